@@ -1,0 +1,185 @@
+// Ball-ball and ball-wall linear contacts with slip (SPEC §4, thesis 3.1-3.16, 3.24-3.25), and the
+// per-particle force/moment gather in neighbour-list order (no float atomics: deterministic).
+// Each pair is evaluated by both of its particles with the same canonical order (A = lower id),
+// so both copies of its shear history evolve bitwise identically.
+
+var<workgroup> wsum: array<vec4<f32>, 512>;   // WG * MAX_WALLS: per-thread wall force (xyz) + stiffness (w)
+var<workgroup> dtmin: array<f32, 64>;
+
+struct LawOut {
+    force: vec3<f32>,     // force on the second body (B, or the wall)
+    shear: vec3<f32>,     // new shear history
+    kn: f32,
+    ks: f32,
+    energy: f32,          // strain energy of the contact
+}
+
+// Linear law with slip for a contact with unit normal n (first body to second), overlap u > 0,
+// relative velocity v_rel of the second body to the first at the contact point, mean spin
+// about the normal `spin_n` (already projected), old shear force `shear`.
+fn linear_law(n: vec3<f32>, u: f32, kn: f32, ks: f32, mu: f32, v_rel: vec3<f32>,
+              spin_n: vec3<f32>, shear: vec3<f32>, dt: f32) -> LawOut {
+    var out: LawOut;
+    let fn_mag = kn * u;
+    // rotate the stored shear force onto the new contact plane, keeping its magnitude (3.7)
+    var fs = shear;
+    let mag0 = length(fs);
+    fs = fs - dot(fs, n) * n;
+    let mag1 = length(fs);
+    if (mag1 > 0.0) { fs = fs * (mag0 / mag1); }
+    // and about the new normal by the mean spin (3.8-3.9)
+    fs = fs + cross(spin_n, fs) * dt;
+    // elastic increment from the shear part of the contact velocity (3.12-3.15)
+    let vs = v_rel - dot(v_rel, n) * n;
+    fs = fs - ks * vs * dt;
+    // slip (3.25)
+    let lim = mu * fn_mag;
+    let m = length(fs);
+    if (m > lim) {
+        if (m > 0.0) { fs = fs * (lim / m); } else { fs = vec3<f32>(0.0); }
+    }
+    out.shear = fs;
+    out.force = fn_mag * n + fs;
+    out.kn = kn;
+    out.ks = ks;
+    var e = 0.5 * fn_mag * u;
+    if (ks > 0.0) { e += 0.5 * dot(fs, fs) / ks; }
+    out.energy = e;
+    return out;
+}
+
+@compute @workgroup_size(64)
+fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let i = (wid.y * nwg.x + wid.x) * WG + lid;
+    let nw = params.n_walls;
+    for (var w = 0u; w < MAX_WALLS; w++) { wsum[lid * MAX_WALLS + w] = vec4<f32>(0.0); }
+    var crit = 3.0e38;
+    let valid = i < params.n_particles && !frozen();
+    if (valid) {
+        let me = particles[i];
+        var f = vec3<f32>(0.0);
+        var mom = vec3<f32>(0.0);
+        var energy = 0.0;
+        var kt = 0.0;       // translational stiffness sum (normal + shear)
+        var kr = 0.0;       // rotational stiffness sum
+        let dt = ctrl.dt;
+        let e4 = 4.0 * params.contact_modulus;
+        let s = nbr_start[i];
+        let e = nbr_start[i + 1u];
+        if ((me.flags & FLAG_REMOVED) == 0u) {
+            for (var k = s; k < e; k++) {
+                let id = nbr[k].id;
+                if ((id & WALL_BIT) == 0u) {
+                    let j = id;
+                    let a_id = min(i, j);
+                    let b_id = max(i, j);
+                    let pa = particles[a_id];
+                    let pb = particles[b_id];
+                    let rsum = pa.radius + pb.radius;
+                    let d = dd_sub(pb.pos_hi, pb.pos_lo, pa.pos_hi, pa.pos_lo);
+                    let d2 = dot(d.s, d.s);
+                    if (d2 >= rsum * rsum * 1.000001 || d2 == 0.0) {
+                        nbr[k].shear = vec3<f32>(0.0);
+                        continue;
+                    }
+                    let n = d.s * inverseSqrt(d2);
+                    // overlap U = R_A + R_B - n.(x_B - x_A), compensated (SPEC §14)
+                    let u = -dot_dd_plus(n, d, vec2<f32>(-pa.radius, -pb.radius));
+                    if (u <= 0.0) {
+                        nbr[k].shear = vec3<f32>(0.0);
+                        continue;
+                    }
+                    let ka = e4 * pa.radius * pa.stiffness_factor;
+                    let kb = e4 * pb.radius * pb.stiffness_factor;
+                    let kn = series(ka, kb);
+                    let ks = kn / params.stiffness_ratio;
+                    let ra = (pa.radius - 0.5 * u) * n;     // A centre -> contact point
+                    let rb = -(pb.radius - 0.5 * u) * n;    // B centre -> contact point
+                    let v_rel = (pb.vel + cross(pb.spin, rb)) - (pa.vel + cross(pa.spin, ra));
+                    let spin_n = 0.5 * dot(pa.spin + pb.spin, n) * n;
+                    let out = linear_law(n, u, kn, ks, params.friction, v_rel, spin_n, nbr[k].shear, dt);
+                    nbr[k].shear = out.shear;
+                    var lever = rb;
+                    var fi = out.force;
+                    if (i == a_id) { lever = ra; fi = -out.force; }
+                    f += fi;
+                    mom += cross(lever, fi);
+                    energy += 0.5 * out.energy;
+                    kt += kn + ks;
+                    kr += ks * dot(lever, lever);
+                } else {
+                    let w = id & 0xFFu;
+                    let wall = walls[w];
+                    if (wall.enabled == 0u) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                    var n: vec3<f32>;
+                    var u: f32;
+                    var wall_vel = wall.vel;
+                    if (wall.kind == WALL_PLANE) {
+                        n = wall.n;
+                        // U = R - n.(p - x)
+                        let dw = dd_sub(wall.p_hi, wall.p_lo, me.pos_hi, me.pos_lo);
+                        u = -dot_dd_plus(n, dw, vec2<f32>(-me.radius, 0.0));
+                    } else {
+                        let dq = dd_sub(me.pos_hi, me.pos_lo, wall.p_hi, wall.p_lo);
+                        let radial = dq.s - dot(dq.s, wall.n) * wall.n;
+                        let rl = length(radial);
+                        if (rl == 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                        n = radial / rl;
+                        // U = R - (R_c - n.(x - c))
+                        let t = two_sum(me.radius, -wall.radius_hi);
+                        u = dot_dd_plus(n, dq, vec2<f32>(t.x, t.y - wall.radius_lo));
+                        wall_vel = wall_vel + wall.radial_vel * n;
+                    }
+                    if (u <= 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                    let kp = e4 * me.radius * me.stiffness_factor;
+                    let kn = series(kp, wall.normal_stiffness);
+                    let ks = series(kp / params.stiffness_ratio, wall.shear_stiffness);
+                    let lever = (me.radius - 0.5 * u) * n;
+                    let v_rel = wall_vel - (me.vel + cross(me.spin, lever));
+                    let spin_n = 0.5 * dot(me.spin, n) * n;
+                    let out = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, nbr[k].shear, dt);
+                    nbr[k].shear = out.shear;
+                    let fi = -out.force;
+                    f += fi;
+                    mom += cross(lever, fi);
+                    energy += out.energy;
+                    kt += kn + ks;
+                    kr += ks * dot(lever, lever);
+                    let slot = lid * MAX_WALLS + w;
+                    wsum[slot] = wsum[slot] + vec4<f32>(out.force, kn);
+                }
+            }
+        }
+        // critical time step of this particle (SPEC §7); a free particle counts as one
+        // contact with a rigid neighbour so that the estimate exists before any contact forms
+        if (kt == 0.0) {
+            let kp = e4 * me.radius * me.stiffness_factor;
+            kt = kp * (1.0 + 1.0 / params.stiffness_ratio);
+            kr = kp / params.stiffness_ratio * me.radius * me.radius;
+        }
+        crit = sqrt(me.mass / kt);
+        if (kr > 0.0) { crit = min(crit, sqrt(me.inertia / kr)); }
+        if ((me.flags & (FLAG_DRIVEN | FLAG_REMOVED)) != 0u) { crit = 3.0e38; }
+        fm[2u * i] = vec4<f32>(f, energy);
+        fm[2u * i + 1u] = vec4<f32>(mom, crit);
+    }
+    dtmin[lid] = crit;
+    // deterministic tree reductions over the workgroup
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        workgroupBarrier();
+        if (lid < stride) {
+            dtmin[lid] = min(dtmin[lid], dtmin[lid + stride]);
+            for (var w = 0u; w < nw; w++) {
+                wsum[lid * MAX_WALLS + w] = wsum[lid * MAX_WALLS + w] + wsum[(lid + stride) * MAX_WALLS + w];
+            }
+        }
+    }
+    if (lid == 0u) {
+        let g = wid.y * nwg.x + wid.x;
+        for (var w = 0u; w < nw; w++) {
+            wall_sums[MAX_WALLS + g * MAX_WALLS + w] = wsum[w];
+        }
+        if (dtmin[0] < 3.0e38) { atomicMin(&ctrl.dt_min_bits, bitcast<u32>(dtmin[0])); }
+    }
+}

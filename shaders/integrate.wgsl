@@ -1,0 +1,38 @@
+// Local damping and leapfrog integration (SPEC §7, thesis 3.17-3.23). Velocities live at half
+// steps, positions at whole steps, as two-float numbers. Flags a neighbour rebuild when a
+// particle has moved more than half the skin since the last build.
+
+fn damp(f: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
+    // each component reduced by alpha |F_i| sign(v_i)
+    return f - params.damping * abs(f) * sign(v);
+}
+
+@compute @workgroup_size(64)
+fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+             @builtin(local_invocation_index) lid: u32) {
+    let i = (wid.y * nwg.x + wid.x) * WG + lid;
+    if (i >= params.n_particles || frozen()) { return; }
+    var p = particles[i];
+    if ((p.flags & FLAG_REMOVED) != 0u) { return; }
+    let dt = step_dt();
+    if ((p.flags & FLAG_DRIVEN) != 0u) {
+        p.vel = params.group_velocity[group_of(p.flags)].xyz;
+        p.spin = vec3<f32>(0.0);
+    } else {
+        let f = fm[2u * i].xyz + p.mass * params.gravity;
+        let m = fm[2u * i + 1u].xyz;
+        p.vel = p.vel + damp(f, p.vel) / p.mass * dt;
+        p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
+    }
+    // x += v dt in two-float arithmetic
+    for (var k = 0u; k < 3u; k++) {
+        let lo = p.pos_lo[k] + p.vel[k] * dt;
+        let t = two_sum(p.pos_hi[k], lo);
+        p.pos_hi[k] = t.x;
+        p.pos_lo[k] = t.y;
+    }
+    particles[i] = p;
+    let moved = p.pos_hi - refpos[i].xyz;
+    let half = 0.5 * params.skin;
+    if (dot(moved, moved) > half * half) { atomicMax(&ctrl.rebuild, 1u); }
+}

@@ -1,0 +1,1 @@
+//! CPU f64 twins of the kernels (see the submodules).

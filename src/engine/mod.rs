@@ -1,0 +1,818 @@
+//! The GPU simulation: state buffers, compiled pipelines, and `step(n)` = the cycle of SPEC §3.
+//!
+//! One step, in order (`encode_step`):
+//! 1. `step_begin` decides on the GPU whether neighbours must be rebuilt (a particle or wall moved
+//!    more than half the skin) and writes the indirect arguments of the rebuild kernels (0 or full).
+//! 2. Rebuild (indirect): save old lists, bin into the grid (count, scan, scatter), count
+//!    candidates, scan, fill sorted lists and carry shear history over by pair key.
+//! 3. `contact_forces`: ball-ball and ball-wall laws, per-particle gather, wall sums, critical Δt.
+//! 4. `integrate`: local damping and leapfrog in two-float positions.
+//! 5. `step_end`: Δt, time, wall motion.
+//! The host reads back a small control block once per submission (many steps) to detect list
+//! overflow; on overflow every kernel freezes, the host grows the lists and the step is redone.
+
+pub mod layout;
+
+use crate::error::{Error, Result};
+use crate::gpu::Gpu;
+use crate::model::{sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};
+use glam::DVec3;
+use layout::*;
+use std::mem::size_of;
+
+/// Indirect-argument entries (`INDIRECT_ENTRIES` in step.wgsl).
+const IND_PARTICLES: u64 = 0;
+const IND_CELLS: u64 = 1;
+const IND_SCAN_CELLS: u64 = 2;
+const IND_SINGLE: u64 = 3;
+const IND_SCAN_NBR: u64 = 4;
+const IND_FINISH: u64 = 5;
+const IND_COPY_OLD: u64 = 6;
+const IND_ENTRIES: usize = 7;
+const IND_ACTIVE: u64 = 32;
+
+struct Pipelines {
+    step_begin: wgpu::ComputePipeline,
+    copy_old: wgpu::ComputePipeline,
+    cell_clear: wgpu::ComputePipeline,
+    cell_count: wgpu::ComputePipeline,
+    scan_cells: [wgpu::ComputePipeline; 3],
+    cell_scatter: wgpu::ComputePipeline,
+    nbr_count: wgpu::ComputePipeline,
+    scan_nbr: [wgpu::ComputePipeline; 3],
+    nbr_fill: wgpu::ComputePipeline,
+    rebuild_finish: wgpu::ComputePipeline,
+    contact_forces: wgpu::ComputePipeline,
+    integrate: wgpu::ComputePipeline,
+    step_end: wgpu::ComputePipeline,
+    wall_reduce: wgpu::ComputePipeline,
+    layout0: wgpu::BindGroupLayout,
+    layout1: wgpu::BindGroupLayout,
+}
+
+fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: false },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl Pipelines {
+    fn new(gpu: &Gpu) -> Result<Pipelines> {
+        let dev = &gpu.device;
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }];
+        entries.extend((1..=15).map(storage_entry));
+        let layout0 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("state"), entries: &entries });
+        let layout1 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("indirect args"),
+            entries: &[storage_entry(0)],
+        });
+        let pl0 = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("state layout"),
+            bind_group_layouts: &[Some(&layout0)],
+            immediate_size: 0,
+        });
+        let pl1 = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("state + indirect layout"),
+            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
+            immediate_size: 0,
+        });
+        let mut modules = std::collections::HashMap::new();
+        for src in crate::shaders::all() {
+            // validate first so that a broken shader reports naga's message, not a device error
+            crate::shaders::validate(&src)?;
+            let m = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(src.name),
+                source: wgpu::ShaderSource::Wgsl(src.code.into()),
+            });
+            modules.insert(src.name, m);
+        }
+        let make = |module: &str, entry: &str, layout: &wgpu::PipelineLayout| {
+            dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(layout),
+                module: &modules[module],
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        Ok(Pipelines {
+            step_begin: make("step", "step_begin", &pl1),
+            copy_old: make("nbr", "copy_old", &pl0),
+            cell_clear: make("grid", "cell_clear", &pl0),
+            cell_count: make("grid", "cell_count", &pl0),
+            scan_cells: [
+                make("scan_cells", "scan_cells_block_sums", &pl0),
+                make("scan_cells", "scan_cells_block_offsets", &pl0),
+                make("scan_cells", "scan_cells_apply", &pl0),
+            ],
+            cell_scatter: make("grid", "cell_scatter", &pl0),
+            nbr_count: make("nbr", "nbr_count", &pl0),
+            scan_nbr: [
+                make("scan_nbr", "scan_nbr_block_sums", &pl0),
+                make("scan_nbr", "scan_nbr_block_offsets", &pl0),
+                make("scan_nbr", "scan_nbr_apply", &pl0),
+            ],
+            nbr_fill: make("nbr", "nbr_fill", &pl0),
+            rebuild_finish: make("nbr", "rebuild_finish", &pl0),
+            contact_forces: make("contact", "contact_forces", &pl0),
+            integrate: make("integrate", "integrate", &pl0),
+            step_end: make("step", "step_end", &pl0),
+            wall_reduce: make("step", "wall_reduce", &pl0),
+            layout0,
+            layout1,
+        })
+    }
+}
+
+/// The simulation's GPU buffers.
+struct Buffers {
+    params: wgpu::Buffer,
+    particles: wgpu::Buffer,
+    fm: wgpu::Buffer,
+    refpos: wgpu::Buffer,
+    ctrl: wgpu::Buffer,
+    walls: wgpu::Buffer,
+    wall_sums: wgpu::Buffer,
+    cell_of: wgpu::Buffer,
+    cell_start: wgpu::Buffer,
+    cell_cursor: wgpu::Buffer,
+    sorted: wgpu::Buffer,
+    nbr_start: wgpu::Buffer,
+    nbr: wgpu::Buffer,
+    old_start: wgpu::Buffer,
+    old_nbr: wgpu::Buffer,
+    scan_blocks: wgpu::Buffer,
+    indirect: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn all_sizes(&self) -> u64 {
+        [
+            &self.params, &self.particles, &self.fm, &self.refpos, &self.ctrl, &self.walls, &self.wall_sums,
+            &self.cell_of, &self.cell_start, &self.cell_cursor, &self.sorted, &self.nbr_start, &self.nbr,
+            &self.old_start, &self.old_nbr, &self.scan_blocks, &self.indirect,
+        ]
+        .iter()
+        .map(|b| b.size())
+        .sum()
+    }
+}
+
+/// Particle state read back from the GPU (positions as f64 = hi + lo).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleState {
+    pub pos: DVec3,
+    pub radius: f64,
+    pub vel: DVec3,
+    pub spin: DVec3,
+    pub mass: f64,
+    pub inertia: f64,
+    pub group: u32,
+}
+
+/// Force and moment on a particle from the last step, with its strain-energy share and
+/// critical time step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleForce {
+    pub force: DVec3,
+    pub moment: DVec3,
+    pub strain_energy: f64,
+    pub critical_dt: f64,
+}
+
+/// A wall's state and the sums of the particles' action on it over the last step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallState {
+    pub point: DVec3,
+    pub radius: f64,
+    /// Total force the particles exert on the wall [N].
+    pub force: DVec3,
+    /// Sum of the normal stiffnesses of its contacts [N/m].
+    pub stiffness: f64,
+}
+
+/// One live contact (overlap > 0) as read back.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactInfo {
+    pub i: u32,
+    /// Other particle, or `WALL_BIT | wall`.
+    pub j: u32,
+    pub overlap: f64,
+    pub shear: DVec3,
+}
+
+pub struct Simulation {
+    pub gpu: Gpu,
+    pipes: Pipelines,
+    bufs: Buffers,
+    bind0: wgpu::BindGroup,
+    bind1: wgpu::BindGroup,
+    params: GpuParams,
+    config: SimConfig,
+    n: u32,
+    n_walls: u32,
+    nbr_capacity: u32,
+    disp: (u32, u32),
+    cell_disp: (u32, u32),
+    force_groups: u32,
+    steps: u64,
+    gpu_step: u32,
+    /// Number of list overflows recovered so far.
+    pub overflows_recovered: u32,
+}
+
+fn dispatch_2d(groups: u32) -> (u32, u32) {
+    if groups <= 65535 {
+        (groups.max(1), 1)
+    } else {
+        (65535, groups.div_ceil(65535))
+    }
+}
+
+impl Simulation {
+    /// Creates a simulation on `gpu` from particles and walls.
+    pub fn new(gpu: Gpu, particles: &[ParticleInit], walls: &[WallInit], config: SimConfig) -> Result<Simulation> {
+        if particles.is_empty() {
+            return Err(Error::Invalid("a simulation needs at least one particle".into()));
+        }
+        if walls.len() > MAX_WALLS {
+            return Err(Error::Invalid(format!("{} walls given; at most {MAX_WALLS} are supported", walls.len())));
+        }
+        if config.groups.len() > MAX_GROUPS {
+            return Err(Error::Invalid(format!("{} groups given; at most {MAX_GROUPS} are supported", config.groups.len())));
+        }
+        let n = particles.len() as u32;
+        let mat = &config.material;
+        let rmin = particles.iter().map(|p| p.radius).fold(f64::MAX, f64::min);
+        let rmax = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+        if !(rmin > 0.0) {
+            return Err(Error::Invalid("every particle radius must be > 0".into()));
+        }
+        let skin = config.skin.unwrap_or(0.1 * rmin);
+        // grid over the particles' bounding box (particles that leave it are clamped to the
+        // boundary cells: still correct, only slower)
+        let mut lo = DVec3::splat(f64::MAX);
+        let mut hi = DVec3::splat(f64::MIN);
+        for p in particles {
+            lo = lo.min(p.pos);
+            hi = hi.max(p.pos);
+        }
+        let mut cell = 2.0 * rmax + skin;
+        let ext = (hi - lo) * 1.1 + DVec3::splat(2.0 * cell);
+        let origin = (lo + hi) * 0.5 - ext * 0.5;
+        let max_cells = (8 * n as u64).max(4096);
+        let mut dims;
+        loop {
+            dims = (ext / cell).ceil().max(DVec3::ONE);
+            if (dims.x * dims.y * dims.z) as u64 <= max_cells {
+                break;
+            }
+            cell *= 1.26;
+        }
+        let grid_dims = [dims.x as u32, dims.y as u32, dims.z as u32];
+        let n_cells = grid_dims[0] * grid_dims[1] * grid_dims[2];
+        let particle_groups = n.div_ceil(WG);
+        let disp = dispatch_2d(particle_groups);
+        let cell_disp = dispatch_2d((n_cells + 1).div_ceil(WG));
+        let n_blocks_cells = n_cells.div_ceil(SCAN_BLOCK);
+        let n_blocks_nbr = n.div_ceil(SCAN_BLOCK);
+        let force_groups = disp.0 * disp.1;
+
+        let (dt_fixed, dt_safety, dt_max) = match config.time_step {
+            TimeStep::Fixed(dt) => (dt, 0.8, dt),
+            TimeStep::Auto { safety, max } => (0.0, safety, max),
+        };
+        let mut group_velocity = [[0f32; 4]; MAX_GROUPS];
+        for (g, m) in config.groups.iter().enumerate() {
+            if let GroupMotion::Driven(v) = m {
+                group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
+            }
+        }
+        let nbr_capacity = ((config.initial_entries_per_particle * n as f64).ceil() as u32).max(64);
+        let params = GpuParams {
+            n_particles: n,
+            n_walls: walls.len() as u32,
+            n_cells,
+            dispatch_x: disp.0,
+            grid_origin: [origin.x as f32, origin.y as f32, origin.z as f32],
+            cell_size: cell as f32,
+            grid_dims,
+            nbr_capacity,
+            contact_modulus: mat.contact_modulus as f32,
+            stiffness_ratio: mat.stiffness_ratio as f32,
+            friction: mat.friction as f32,
+            damping: mat.damping as f32,
+            gravity: [config.gravity.x as f32, config.gravity.y as f32, config.gravity.z as f32],
+            skin: skin as f32,
+            dt_fixed: dt_fixed as f32,
+            dt_safety: dt_safety as f32,
+            dt_max: dt_max as f32,
+            n_blocks_cells,
+            n_blocks_nbr,
+            one: 1.0,
+            _pad: [0; 2],
+            group_velocity,
+        };
+
+        let gp: Vec<GpuParticle> = particles
+            .iter()
+            .map(|p| {
+                let (m, inertia) = sphere_mass_inertia(p.radius, mat.density);
+                let (hx, lx) = split_f64(p.pos.x);
+                let (hy, ly) = split_f64(p.pos.y);
+                let (hz, lz) = split_f64(p.pos.z);
+                let mut flags = (p.group & 0xFF) << GROUP_SHIFT;
+                if matches!(config.groups.get(p.group as usize), Some(GroupMotion::Driven(_))) {
+                    flags |= FLAG_DRIVEN;
+                }
+                GpuParticle {
+                    pos_hi: [hx, hy, hz],
+                    radius: p.radius as f32,
+                    pos_lo: [lx, ly, lz],
+                    mass: m as f32,
+                    vel: [p.vel.x as f32, p.vel.y as f32, p.vel.z as f32],
+                    inertia: inertia as f32,
+                    spin: [p.spin.x as f32, p.spin.y as f32, p.spin.z as f32],
+                    stiffness_factor: 1.0,
+                    flags,
+                    _pad: [0; 3],
+                }
+            })
+            .collect();
+        let gw: Vec<GpuWall> = walls.iter().map(gpu_wall).collect();
+        // initial Δt for the first shear increment: the fixed step or the free-particle estimate
+        let dt0 = match config.time_step {
+            TimeStep::Fixed(dt) => dt as f32,
+            TimeStep::Auto { safety, max } => {
+                let mut c = f64::MAX;
+                for p in &gp {
+                    let kp = 4.0 * mat.contact_modulus * p.radius as f64;
+                    let kt = kp * (1.0 + 1.0 / mat.stiffness_ratio);
+                    c = c.min((p.mass as f64 / kt).sqrt());
+                }
+                (safety * c).min(max) as f32
+            }
+        };
+        let ctrl = GpuCtrl { rebuild: 1, dt_min_bits: 0x7F80_0000, dt: dt0, ..Default::default() };
+
+        let limit = gpu.limits.max_storage_buffer_binding_size;
+        let dev = &gpu.device;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let check = |name: &str, bytes: u64| -> Result<()> {
+            if bytes > limit {
+                Err(Error::BufferTooLarge { name: name.into(), bytes, limit })
+            } else {
+                Ok(())
+            }
+        };
+        let make = |name: &str, bytes: u64| -> Result<wgpu::Buffer> {
+            let bytes = bytes.max(16).next_multiple_of(16);
+            check(name, bytes)?;
+            Ok(dev.create_buffer(&wgpu::BufferDescriptor { label: Some(name), size: bytes, usage: storage, mapped_at_creation: false }))
+        };
+        let nb = n as u64;
+        let entry = size_of::<NbrEntry>() as u64;
+        let mut ind = vec![0u32; IND_ACTIVE as usize + 3 * IND_ENTRIES];
+        let set = |ind: &mut Vec<u32>, e: u64, x: u32, y: u32| {
+            ind[3 * e as usize] = x;
+            ind[3 * e as usize + 1] = y;
+            ind[3 * e as usize + 2] = 1;
+        };
+        set(&mut ind, IND_PARTICLES, disp.0, disp.1);
+        set(&mut ind, IND_CELLS, cell_disp.0, cell_disp.1);
+        set(&mut ind, IND_SCAN_CELLS, n_blocks_cells, 1);
+        set(&mut ind, IND_SINGLE, 1, 1);
+        set(&mut ind, IND_SCAN_NBR, n_blocks_nbr, 1);
+        set(&mut ind, IND_FINISH, 1, 1);
+        set(&mut ind, IND_COPY_OLD, disp.0, disp.1);
+        let bufs = Buffers {
+            params: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("params"),
+                size: size_of::<GpuParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            particles: make("particles", nb * size_of::<GpuParticle>() as u64)?,
+            fm: make("force+moment", nb * 32)?,
+            refpos: make("reference positions", nb * 16)?,
+            ctrl: make("ctrl", size_of::<GpuCtrl>() as u64)?,
+            walls: make("walls", (MAX_WALLS * size_of::<GpuWall>()) as u64)?,
+            wall_sums: make("wall sums", (MAX_WALLS as u64) * 16 * (1 + force_groups as u64))?,
+            cell_of: make("cell of particle", nb * 4)?,
+            cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
+            cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
+            sorted: make("particles sorted by cell", nb * 4)?,
+            nbr_start: make("neighbour start", (nb + 1) * 4)?,
+            nbr: make("neighbour entries", nbr_capacity as u64 * entry)?,
+            old_start: make("old neighbour start", (nb + 1) * 4)?,
+            old_nbr: make("old neighbour entries", nbr_capacity as u64 * entry)?,
+            scan_blocks: make("scan block sums", n_blocks_cells.max(n_blocks_nbr) as u64 * 4)?,
+            indirect: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("indirect args"),
+                size: (ind.len() * 4) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        };
+        let q = &gpu.queue;
+        q.write_buffer(&bufs.params, 0, bytemuck::bytes_of(&params));
+        q.write_buffer(&bufs.particles, 0, bytemuck::cast_slice(&gp));
+        q.write_buffer(&bufs.ctrl, 0, bytemuck::bytes_of(&ctrl));
+        if !gw.is_empty() {
+            q.write_buffer(&bufs.walls, 0, bytemuck::cast_slice(&gw));
+        }
+        q.write_buffer(&bufs.indirect, 0, bytemuck::cast_slice(&ind));
+        let pipes = Pipelines::new(&gpu)?;
+        let (bind0, bind1) = Self::bind_groups(&gpu, &pipes, &bufs);
+        Ok(Simulation {
+            gpu,
+            pipes,
+            bufs,
+            bind0,
+            bind1,
+            params,
+            config,
+            n,
+            n_walls: walls.len() as u32,
+            nbr_capacity,
+            disp,
+            cell_disp,
+            force_groups,
+            steps: 0,
+            gpu_step: 0,
+            overflows_recovered: 0,
+        })
+    }
+
+    fn bind_groups(gpu: &Gpu, pipes: &Pipelines, b: &Buffers) -> (wgpu::BindGroup, wgpu::BindGroup) {
+        let list = [
+            &b.params, &b.particles, &b.fm, &b.refpos, &b.ctrl, &b.walls, &b.wall_sums, &b.cell_of, &b.cell_start,
+            &b.cell_cursor, &b.sorted, &b.nbr_start, &b.nbr, &b.old_start, &b.old_nbr, &b.scan_blocks,
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = list
+            .iter()
+            .enumerate()
+            .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
+            .collect();
+        let bind0 = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("state"), layout: &pipes.layout0, entries: &entries });
+        let bind1 = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("indirect args"),
+            layout: &pipes.layout1,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: b.indirect.as_entire_binding() }],
+        });
+        (bind0, bind1)
+    }
+
+    /// Records one step of SPEC §3 into `enc`.
+    fn encode_step(&self, enc: &mut wgpu::CommandEncoder) {
+        let p = &self.pipes;
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step begin"), timestamp_writes: None });
+            pass.set_pipeline(&p.step_begin);
+            pass.set_bind_group(0, &self.bind0, &[]);
+            pass.set_bind_group(1, &self.bind1, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+        }
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
+        pass.set_bind_group(0, &self.bind0, &[]);
+        let ind = &self.bufs.indirect;
+        let at = |e: u64| (IND_ACTIVE + 3 * e) * 4;
+        // 1. neighbours (only when step_begin asked for a rebuild)
+        pass.set_pipeline(&p.copy_old);
+        pass.dispatch_workgroups_indirect(ind, at(IND_COPY_OLD));
+        pass.set_pipeline(&p.cell_clear);
+        pass.dispatch_workgroups_indirect(ind, at(IND_CELLS));
+        pass.set_pipeline(&p.cell_count);
+        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.set_pipeline(&p.scan_cells[0]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_CELLS));
+        pass.set_pipeline(&p.scan_cells[1]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SINGLE));
+        pass.set_pipeline(&p.scan_cells[2]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_CELLS));
+        pass.set_pipeline(&p.cell_scatter);
+        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.set_pipeline(&p.nbr_count);
+        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.set_pipeline(&p.scan_nbr[0]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_NBR));
+        pass.set_pipeline(&p.scan_nbr[1]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SINGLE));
+        pass.set_pipeline(&p.scan_nbr[2]);
+        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_NBR));
+        pass.set_pipeline(&p.nbr_fill);
+        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.set_pipeline(&p.rebuild_finish);
+        pass.dispatch_workgroups_indirect(ind, at(IND_FINISH));
+        // 2-5. forces, gather, integration, step bookkeeping
+        pass.set_pipeline(&p.contact_forces);
+        pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+        pass.set_pipeline(&p.integrate);
+        pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+        pass.set_pipeline(&p.step_end);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+
+    /// Advances `steps` steps, `steps_per_submit` per GPU submission.
+    pub fn step(&mut self, steps: u64) -> Result<()> {
+        let mut remaining = steps;
+        while remaining > 0 {
+            let k = remaining.min(self.config.steps_per_submit.max(1) as u64);
+            let before = self.gpu_step;
+            let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            for _ in 0..k {
+                self.encode_step(&mut enc);
+            }
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("wall sums"), timestamp_writes: None });
+                pass.set_pipeline(&self.pipes.wall_reduce);
+                pass.set_bind_group(0, &self.bind0, &[]);
+                pass.dispatch_workgroups(1, 1, 1);
+            }
+            self.gpu.queue.submit([enc.finish()]);
+            let c = self.ctrl()?;
+            let done = c.step.wrapping_sub(before) as u64;
+            self.gpu_step = c.step;
+            self.steps += done;
+            remaining -= done.min(remaining);
+            if c.overflow != 0 {
+                self.grow_lists(c.overflow)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// After an overflow: larger neighbour lists, keeping the saved old lists, then the
+    /// interrupted rebuild runs again from the same state.
+    fn grow_lists(&mut self, needed: u32) -> Result<()> {
+        let needed = if needed == u32::MAX { self.nbr_capacity as u64 * 2 } else { needed as u64 };
+        let new_cap = (needed + needed / 4 + 1024).min(u32::MAX as u64 / 2) as u32;
+        let entry = size_of::<NbrEntry>() as u64;
+        let bytes = new_cap as u64 * entry;
+        let limit = self.gpu.limits.max_storage_buffer_binding_size;
+        if bytes > limit {
+            return Err(Error::BufferTooLarge { name: "neighbour entries".into(), bytes, limit });
+        }
+        let dev = &self.gpu.device;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let nbr = dev.create_buffer(&wgpu::BufferDescriptor { label: Some("neighbour entries"), size: bytes, usage, mapped_at_creation: false });
+        let old = dev.create_buffer(&wgpu::BufferDescriptor { label: Some("old neighbour entries"), size: bytes, usage, mapped_at_creation: false });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("grow lists") });
+        enc.copy_buffer_to_buffer(&self.bufs.old_nbr, 0, &old, 0, self.bufs.old_nbr.size());
+        self.gpu.queue.submit([enc.finish()]);
+        self.bufs.nbr = nbr;
+        self.bufs.old_nbr = old;
+        self.nbr_capacity = new_cap;
+        self.params.nbr_capacity = new_cap;
+        let q = &self.gpu.queue;
+        q.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        // overflow = 0, rebuild = 1, recover = 1 (keep the saved old lists)
+        q.write_buffer(&self.bufs.ctrl, 0, bytemuck::cast_slice(&[1u32, 0u32]));
+        q.write_buffer(&self.bufs.ctrl, 12, bytemuck::cast_slice(&[1u32]));
+        let (b0, b1) = Self::bind_groups(&self.gpu, &self.pipes, &self.bufs);
+        self.bind0 = b0;
+        self.bind1 = b1;
+        self.overflows_recovered += 1;
+        Ok(())
+    }
+
+    /// Asks for a neighbour rebuild at the start of the next step.
+    pub fn force_rebuild(&mut self) {
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 0, bytemuck::cast_slice(&[1u32]));
+    }
+
+    pub fn ctrl(&self) -> Result<GpuCtrl> {
+        Ok(self.gpu.read_pod::<GpuCtrl>(&self.bufs.ctrl, 0, 1)?[0])
+    }
+
+    pub fn n_particles(&self) -> usize {
+        self.n as usize
+    }
+    pub fn n_walls(&self) -> usize {
+        self.n_walls as usize
+    }
+    /// Steps done since creation.
+    pub fn steps_done(&self) -> u64 {
+        self.steps
+    }
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+    pub fn skin(&self) -> f64 {
+        self.params.skin as f64
+    }
+    /// Capacity of the neighbour lists (entries).
+    pub fn list_capacity(&self) -> u32 {
+        self.nbr_capacity
+    }
+    /// Bytes of all GPU buffers.
+    pub fn gpu_bytes(&self) -> u64 {
+        self.bufs.all_sizes()
+    }
+
+    /// Simulated time [s].
+    pub fn time(&self) -> Result<f64> {
+        let c = self.ctrl()?;
+        Ok(c.time_hi as f64 + c.time_lo as f64)
+    }
+
+    pub fn raw_particles(&self) -> Result<Vec<GpuParticle>> {
+        self.gpu.read_pod(&self.bufs.particles, 0, self.n as usize)
+    }
+
+    pub fn particles(&self) -> Result<Vec<ParticleState>> {
+        Ok(self
+            .raw_particles()?
+            .iter()
+            .map(|p| ParticleState {
+                pos: DVec3::new(
+                    p.pos_hi[0] as f64 + p.pos_lo[0] as f64,
+                    p.pos_hi[1] as f64 + p.pos_lo[1] as f64,
+                    p.pos_hi[2] as f64 + p.pos_lo[2] as f64,
+                ),
+                radius: p.radius as f64,
+                vel: DVec3::from_array(p.vel.map(|v| v as f64)),
+                spin: DVec3::from_array(p.spin.map(|v| v as f64)),
+                mass: p.mass as f64,
+                inertia: p.inertia as f64,
+                group: (p.flags >> GROUP_SHIFT) & 0xFF,
+            })
+            .collect())
+    }
+
+    /// Forces and moments of the last step.
+    pub fn forces(&self) -> Result<Vec<ParticleForce>> {
+        let raw: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.fm, 0, 2 * self.n as usize)?;
+        Ok(raw
+            .chunks(2)
+            .map(|c| ParticleForce {
+                force: DVec3::new(c[0][0] as f64, c[0][1] as f64, c[0][2] as f64),
+                moment: DVec3::new(c[1][0] as f64, c[1][1] as f64, c[1][2] as f64),
+                strain_energy: c[0][3] as f64,
+                critical_dt: c[1][3] as f64,
+            })
+            .collect())
+    }
+
+    /// Walls with the sums of the last step of the last `step` call.
+    pub fn walls(&self) -> Result<Vec<WallState>> {
+        let nw = self.n_walls as usize;
+        let w: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, nw)?;
+        let s: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.wall_sums, 0, nw)?;
+        Ok((0..nw)
+            .map(|k| WallState {
+                point: DVec3::new(
+                    w[k].p_hi[0] as f64 + w[k].p_lo[0] as f64,
+                    w[k].p_hi[1] as f64 + w[k].p_lo[1] as f64,
+                    w[k].p_hi[2] as f64 + w[k].p_lo[2] as f64,
+                ),
+                radius: w[k].radius_hi as f64 + w[k].radius_lo as f64,
+                force: DVec3::new(s[k][0] as f64, s[k][1] as f64, s[k][2] as f64),
+                stiffness: s[k][3] as f64,
+            })
+            .collect())
+    }
+
+    fn check_wall(&self, w: usize) -> Result<()> {
+        if w >= self.n_walls as usize {
+            return Err(Error::Invalid(format!("wall {w} does not exist ({} walls)", self.n_walls)));
+        }
+        Ok(())
+    }
+
+    /// Sets a wall's translation velocity (applies from the next step).
+    pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + WALL_VEL_OFFSET;
+        self.gpu.queue.write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]));
+        Ok(())
+    }
+
+    /// Sets a cylinder wall's radial velocity (applies from the next step).
+    pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + WALL_RADIAL_VEL_OFFSET;
+        self.gpu.queue.write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v as f32]));
+        Ok(())
+    }
+
+    /// Sets the prescribed velocity of a driven group.
+    pub fn set_group_velocity(&mut self, g: usize, v: DVec3) -> Result<()> {
+        if g >= MAX_GROUPS {
+            return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
+        }
+        self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        Ok(())
+    }
+
+    /// Neighbour lists as (start offsets, entries), for inspection and tests.
+    pub fn neighbor_lists(&self) -> Result<(Vec<u32>, Vec<NbrEntry>)> {
+        let start: Vec<u32> = self.gpu.read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
+        let total = start[self.n as usize] as usize;
+        let entries = self.gpu.read_pod(&self.bufs.nbr, 0, total)?;
+        Ok((start, entries))
+    }
+
+    /// Live contacts (overlap > 0), ball-ball once per pair (i < j), then ball-wall.
+    pub fn contacts(&self) -> Result<Vec<ContactInfo>> {
+        let (start, entries) = self.neighbor_lists()?;
+        let ps = self.particles()?;
+        let walls: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let mut out = Vec::new();
+        for i in 0..self.n as usize {
+            for e in &entries[start[i] as usize..start[i + 1] as usize] {
+                let overlap = if e.id & WALL_BIT == 0 {
+                    let j = e.id as usize;
+                    if j < i {
+                        continue;
+                    }
+                    ps[i].radius + ps[j].radius - (ps[j].pos - ps[i].pos).length()
+                } else {
+                    let w = &walls[(e.id & 0xFF) as usize];
+                    wall_overlap(w, ps[i].pos, ps[i].radius)
+                };
+                if overlap > 0.0 {
+                    out.push(ContactInfo { i: i as u32, j: e.id, overlap, shear: DVec3::from_array(e.shear.map(|v| v as f64)) });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Kinetic (translation + rotation) and strain energy [J].
+    pub fn energy(&self) -> Result<(f64, f64)> {
+        let ps = self.particles()?;
+        let fs = self.forces()?;
+        let ke: f64 = ps.iter().map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared()).sum();
+        let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
+        Ok((ke, se))
+    }
+
+    /// Grid dimensions and cell size (for reports).
+    pub fn grid(&self) -> ([u32; 3], f64) {
+        (self.params.grid_dims, self.params.cell_size as f64)
+    }
+
+    #[doc(hidden)]
+    pub fn dispatch_shape(&self) -> ((u32, u32), (u32, u32), u32) {
+        (self.disp, self.cell_disp, self.force_groups)
+    }
+}
+
+/// Overlap of a sphere with a wall (f64, host side).
+pub fn wall_overlap(w: &GpuWall, x: DVec3, r: f64) -> f64 {
+    let p = DVec3::new(w.p_hi[0] as f64 + w.p_lo[0] as f64, w.p_hi[1] as f64 + w.p_lo[1] as f64, w.p_hi[2] as f64 + w.p_lo[2] as f64);
+    let n = DVec3::from_array(w.n.map(|v| v as f64));
+    if w.kind == WALL_PLANE {
+        r - (p - x).dot(n)
+    } else {
+        let q = x - p;
+        let radial = q - q.dot(n) * n;
+        r - (w.radius_hi as f64 + w.radius_lo as f64 - radial.length())
+    }
+}
+
+fn gpu_wall(w: &WallInit) -> GpuWall {
+    let (kind, point, n, radius) = match w.shape {
+        WallShape::Plane { point, normal } => (WALL_PLANE, point, normal.normalize(), 0.0),
+        WallShape::Cylinder { point, axis, radius } => (WALL_CYLINDER, point, axis.normalize(), radius),
+    };
+    let (hx, lx) = split_f64(point.x);
+    let (hy, ly) = split_f64(point.y);
+    let (hz, lz) = split_f64(point.z);
+    let (rh, rl) = split_f64(radius);
+    GpuWall {
+        p_hi: [hx, hy, hz],
+        kind,
+        p_lo: [lx, ly, lz],
+        normal_stiffness: w.normal_stiffness as f32,
+        n: [n.x as f32, n.y as f32, n.z as f32],
+        shear_stiffness: w.shear_stiffness as f32,
+        vel: [w.velocity.x as f32, w.velocity.y as f32, w.velocity.z as f32],
+        friction: w.friction as f32,
+        radius_hi: rh,
+        radius_lo: rl,
+        radial_vel: w.radial_velocity as f32,
+        enabled: 1,
+        ref_p: [hx, hy, hz],
+        ref_radius: rh,
+    }
+}

@@ -1,0 +1,179 @@
+//! GPU context: adapter choice, device with the limits a run needs, readback helpers.
+
+use crate::error::{Error, Result};
+
+/// Storage buffers the kernels bind at once (group 0 of `shaders/shared/prelude.wgsl`).
+pub const STORAGE_BUFFERS_NEEDED: u32 = 16;
+
+/// One adapter as `spall adapters` reports it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct AdapterReport {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub max_storage_buffers_per_stage: u32,
+    pub max_storage_binding_bytes: u64,
+    pub max_buffer_bytes: u64,
+    pub max_workgroups_per_dimension: u32,
+    pub shader_f64: bool,
+    pub float32_atomics: bool,
+    pub timestamp_query: bool,
+    pub usable: bool,
+}
+
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+fn report(a: &wgpu::Adapter) -> AdapterReport {
+    let info = a.get_info();
+    let l = a.limits();
+    let f = a.features();
+    AdapterReport {
+        name: info.name.clone(),
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
+        max_storage_buffers_per_stage: l.max_storage_buffers_per_shader_stage,
+        max_storage_binding_bytes: l.max_storage_buffer_binding_size as u64,
+        max_buffer_bytes: l.max_buffer_size,
+        max_workgroups_per_dimension: l.max_compute_workgroups_per_dimension,
+        shader_f64: f.contains(wgpu::Features::SHADER_F64),
+        float32_atomics: f.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC),
+        timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
+        usable: l.max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED,
+    }
+}
+
+/// Every adapter wgpu can see, fastest kind first.
+pub fn list_adapters() -> Vec<AdapterReport> {
+    let inst = instance();
+    let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+    adapters.sort_by_key(|a| rank(a.get_info().device_type));
+    adapters.iter().map(report).collect()
+}
+
+const NO_ADAPTER_HINT: &str = "no GPU adapter found. On a machine without a GPU install a software Vulkan \
+driver (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`, which provides lavapipe)";
+
+impl Gpu {
+    /// Opens the adapter whose name contains `selector` (case-insensitive), or the environment
+    /// variable `SPALL_ADAPTER` when `selector` is None, or else the fastest one.
+    pub fn new(selector: Option<&str>) -> Result<Gpu> {
+        let env = std::env::var("SPALL_ADAPTER").ok().filter(|s| !s.is_empty());
+        let wanted = selector.map(str::to_string).or(env);
+        let inst = instance();
+        let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+        if adapters.is_empty() {
+            return Err(Error::NoAdapter(NO_ADAPTER_HINT.to_string()));
+        }
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let adapter = match &wanted {
+            Some(w) => {
+                let wl = w.to_lowercase();
+                let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                match adapters.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&wl)) {
+                    Some(a) => a,
+                    None => {
+                        return Err(Error::NoAdapter(format!(
+                            "no adapter's name contains '{w}' (from --adapter or SPALL_ADAPTER); available: {}",
+                            names.join(", ")
+                        )))
+                    }
+                }
+            }
+            None => {
+                let usable = adapters
+                    .iter()
+                    .position(|a| a.limits().max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED);
+                match usable {
+                    Some(i) => adapters.swap_remove(i),
+                    None => adapters.swap_remove(0),
+                }
+            }
+        };
+        let info = adapter.get_info();
+        let al = adapter.limits();
+        if al.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
+            return Err(Error::AdapterLacks {
+                adapter: info.name.clone(),
+                what: format!(
+                    "it binds at most {} storage buffers per shader stage; spall's kernels need {}",
+                    al.max_storage_buffers_per_shader_stage, STORAGE_BUFFERS_NEEDED
+                ),
+            });
+        }
+        let required_limits = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED.max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
+            max_storage_buffer_binding_size: al.max_storage_buffer_binding_size,
+            max_buffer_size: al.max_buffer_size,
+            max_compute_workgroups_per_dimension: al.max_compute_workgroups_per_dimension,
+            max_bind_groups: al.max_bind_groups.min(4),
+            ..wgpu::Limits::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("spall device"),
+            required_features: wgpu::Features::empty(),
+            required_limits: required_limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::Device(format!("{} ({:?}): {e}", info.name, info.backend)))?;
+        Ok(Gpu { device, queue, info, limits: required_limits })
+    }
+
+    /// A one-line description: name, backend, type.
+    pub fn describe(&self) -> String {
+        format!("{} ({:?}, {:?})", self.info.name, self.info.backend, self.info.device_type)
+    }
+
+    /// Copies `size` bytes of `buffer` from `offset` into host memory (blocks).
+    pub fn read_bytes(&self, buffer: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
+        if size == 0 {
+            return Ok(Vec::new());
+        }
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback staging"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        enc.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| Error::Readback(e.to_string()))?
+            .map_err(|e| Error::Readback(e.to_string()))?;
+        let data = slice.get_mapped_range().map_err(|e| Error::Readback(format!("{e:?}")))?.to_vec();
+        staging.unmap();
+        Ok(data)
+    }
+
+    pub fn read_pod<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, offset: u64, count: usize) -> Result<Vec<T>> {
+        let bytes = self.read_bytes(buffer, offset, (count * std::mem::size_of::<T>()) as u64)?;
+        Ok(bytemuck::pod_collect_to_vec(&bytes))
+    }
+}

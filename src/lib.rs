@@ -1,0 +1,15 @@
+//! spall: a GPU-accelerated 3D discrete element method for rock.
+//!
+//! Data flows one way: scenario -> runner -> engine -> kernels; results come back as readbacks.
+
+pub mod cpu;
+pub mod engine;
+pub mod error;
+pub mod gpu;
+pub mod model;
+pub mod pack;
+pub mod shaders;
+
+pub use engine::Simulation;
+pub use error::{Error, Result};
+pub use model::{Material, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};

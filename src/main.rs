@@ -1,0 +1,5 @@
+fn main() {
+    for a in spall::gpu::list_adapters() {
+        println!("{a:?}");
+    }
+}

@@ -1,0 +1,152 @@
+//! Inputs of a simulation: material, particles, walls, time step. SI units throughout.
+
+use glam::DVec3;
+
+/// Contact material of the particles (thesis Table 5.1 names in the docs).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// E_c [Pa]: particle normal stiffness kn = 4 R E_c.
+    pub contact_modulus: f64,
+    /// kn/ks of a particle.
+    pub stiffness_ratio: f64,
+    /// μ of ball-ball contacts.
+    pub friction: f64,
+    /// ρ [kg/m³].
+    pub density: f64,
+    /// Local damping coefficient (SPEC §7; 0.7 by default).
+    pub damping: f64,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material { contact_modulus: 7e9, stiffness_ratio: 1.0, friction: 0.5, density: 2650.0, damping: 0.7 }
+    }
+}
+
+/// One particle at the start.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleInit {
+    pub pos: DVec3,
+    pub radius: f64,
+    pub vel: DVec3,
+    pub spin: DVec3,
+    /// Group index (0 = the default group).
+    pub group: u32,
+}
+
+impl ParticleInit {
+    pub fn new(pos: DVec3, radius: f64) -> Self {
+        ParticleInit { pos, radius, vel: DVec3::ZERO, spin: DVec3::ZERO, group: 0 }
+    }
+}
+
+/// How a group's particles move.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GroupMotion {
+    /// Newton's laws (the default).
+    Free,
+    /// Velocity prescribed (zero for a fixed group), spin zero.
+    Driven(DVec3),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum WallShape {
+    /// Plane through `point` with outward unit `normal` (the particles are on the other side).
+    Plane { point: DVec3, normal: DVec3 },
+    /// Cylinder with axis through `point` along unit `axis`, particles inside.
+    Cylinder { point: DVec3, axis: DVec3, radius: f64 },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct WallInit {
+    pub shape: WallShape,
+    pub velocity: DVec3,
+    /// Cylinders only: rate of change of the radius [m/s].
+    pub radial_velocity: f64,
+    /// Wall normal stiffness [N/m], in series with the particle's.
+    pub normal_stiffness: f64,
+    /// Wall shear stiffness [N/m].
+    pub shear_stiffness: f64,
+    /// Wall friction (0: frictionless, the default).
+    pub friction: f64,
+}
+
+impl WallInit {
+    pub fn plane(point: DVec3, normal: DVec3, stiffness: f64) -> Self {
+        WallInit {
+            shape: WallShape::Plane { point, normal: normal.normalize() },
+            velocity: DVec3::ZERO,
+            radial_velocity: 0.0,
+            normal_stiffness: stiffness,
+            shear_stiffness: stiffness,
+            friction: 0.0,
+        }
+    }
+    pub fn cylinder(point: DVec3, axis: DVec3, radius: f64, stiffness: f64) -> Self {
+        WallInit {
+            shape: WallShape::Cylinder { point, axis: axis.normalize(), radius },
+            velocity: DVec3::ZERO,
+            radial_velocity: 0.0,
+            normal_stiffness: stiffness,
+            shear_stiffness: stiffness,
+            friction: 0.0,
+        }
+    }
+}
+
+/// Six walls enclosing the box [lo, hi], outward normals.
+pub fn box_walls(lo: DVec3, hi: DVec3, stiffness: f64) -> Vec<WallInit> {
+    vec![
+        WallInit::plane(DVec3::new(lo.x, 0.0, 0.0), -DVec3::X, stiffness),
+        WallInit::plane(DVec3::new(hi.x, 0.0, 0.0), DVec3::X, stiffness),
+        WallInit::plane(DVec3::new(0.0, lo.y, 0.0), -DVec3::Y, stiffness),
+        WallInit::plane(DVec3::new(0.0, hi.y, 0.0), DVec3::Y, stiffness),
+        WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, stiffness),
+        WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, stiffness),
+    ]
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeStep {
+    /// A fixed Δt [s].
+    Fixed(f64),
+    /// Δt = safety × the critical step (SPEC §7), capped at `max`.
+    Auto { safety: f64, max: f64 },
+}
+
+/// Everything besides particles and walls.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    pub material: Material,
+    pub gravity: DVec3,
+    pub time_step: TimeStep,
+    /// Verlet skin [m]; None: 0.1 × the smallest radius.
+    pub skin: Option<f64>,
+    /// Steps recorded in one GPU submission.
+    pub steps_per_submit: u32,
+    /// Initial neighbour-entry capacity per particle (grown on overflow).
+    pub initial_entries_per_particle: f64,
+    /// Motion of each group (index = group id); missing groups are free.
+    pub groups: Vec<GroupMotion>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            material: Material::default(),
+            gravity: DVec3::ZERO,
+            time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
+            skin: None,
+            steps_per_submit: 100,
+            initial_entries_per_particle: 16.0,
+            groups: Vec::new(),
+        }
+    }
+}
+
+/// Mass and moment of inertia of a sphere.
+pub fn sphere_mass_inertia(radius: f64, density: f64) -> (f64, f64) {
+    let m = density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    (m, 0.4 * m * radius * radius)
+}

@@ -1,0 +1,135 @@
+//! Dense random packings made on the host: random points in a cube, radii uniform in
+//! [r_min, r_max], then overlaps relaxed by iterative pairwise separation while the radii grow
+//! to full size (a collective-rearrangement scheme in the spirit of Jodrey & Tory, 1985). Fast
+//! (O(N) per sweep) and deterministic for a seed; used by `spall bench`, tests and scenarios.
+
+use crate::model::ParticleInit;
+use glam::DVec3;
+
+/// Small, fast, seedable generator (PCG-XSH-RR 64/32, O'Neill 2014).
+#[derive(Clone, Debug)]
+pub struct Pcg32 {
+    state: u64,
+    inc: u64,
+}
+
+impl Pcg32 {
+    pub fn new(seed: u64) -> Self {
+        let mut r = Pcg32 { state: 0, inc: (seed << 1) | 1 };
+        r.next_u32();
+        r.state = r.state.wrapping_add(0x853c_49e6_748f_ea9b ^ seed);
+        r.next_u32();
+        r
+    }
+    pub fn next_u32(&mut self) -> u32 {
+        let old = self.state;
+        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
+        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
+        let rot = (old >> 59) as u32;
+        xorshifted.rotate_right(rot)
+    }
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        let hi = (self.next_u32() >> 5) as u64;
+        let lo = (self.next_u32() >> 6) as u64;
+        ((hi << 26) | lo) as f64 / (1u64 << 53) as f64
+    }
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next_f64()
+    }
+}
+
+/// Side of the cube that holds `n` spheres with radii U(r_min, r_max) at solid fraction `phi`.
+pub fn cube_side(n: usize, r_min: f64, r_max: f64, phi: f64) -> f64 {
+    // E[R^3] for R ~ U(a, b) = (b^4 - a^4) / (4 (b - a))
+    let er3 = if (r_max - r_min).abs() < 1e-15 { r_min.powi(3) } else { (r_max.powi(4) - r_min.powi(4)) / (4.0 * (r_max - r_min)) };
+    let v = n as f64 * 4.0 / 3.0 * std::f64::consts::PI * er3;
+    (v / phi).cbrt()
+}
+
+/// A dense random packing of `n` spheres in the cube [0, L]^3 (L from `cube_side`), with the
+/// largest remaining overlap below `tol` × r_min. Returns the particles and L.
+pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec<ParticleInit>, f64) {
+    let side = cube_side(n, r_min, r_max, phi);
+    let mut rng = Pcg32::new(seed);
+    let radii: Vec<f64> = (0..n).map(|_| rng.range(r_min, r_max)).collect();
+    let mut pos: Vec<DVec3> = (0..n)
+        .map(|i| {
+            let r = radii[i];
+            DVec3::new(rng.range(r, side - r), rng.range(r, side - r), rng.range(r, side - r))
+        })
+        .collect();
+    let cell = 2.0 * r_max;
+    let dims = ((side / cell).floor() as usize).max(1);
+    let cell = side / dims as f64;
+    let mut heads = vec![usize::MAX; dims * dims * dims];
+    let mut next = vec![usize::MAX; n];
+    let mut shift = vec![DVec3::ZERO; n];
+    let idx = |p: DVec3| -> (usize, usize, usize) {
+        let f = |v: f64| ((v / cell).floor().max(0.0) as usize).min(dims - 1);
+        (f(p.x), f(p.y), f(p.z))
+    };
+    let grow_sweeps = 60;
+    let max_sweeps = 600;
+    let tol = 1e-3 * r_min;
+    for sweep in 0..max_sweeps {
+        let scale = if sweep < grow_sweeps { 0.6 + 0.4 * (sweep + 1) as f64 / grow_sweeps as f64 } else { 1.0 };
+        heads.iter_mut().for_each(|h| *h = usize::MAX);
+        for i in 0..n {
+            let (x, y, z) = idx(pos[i]);
+            let c = (z * dims + y) * dims + x;
+            next[i] = heads[c];
+            heads[c] = i;
+        }
+        shift.iter_mut().for_each(|s| *s = DVec3::ZERO);
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            let (x, y, z) = idx(pos[i]);
+            let ri = radii[i] * scale;
+            for cz in z.saturating_sub(1)..=(z + 1).min(dims - 1) {
+                for cy in y.saturating_sub(1)..=(y + 1).min(dims - 1) {
+                    for cx in x.saturating_sub(1)..=(x + 1).min(dims - 1) {
+                        let mut j = heads[(cz * dims + cy) * dims + cx];
+                        while j != usize::MAX {
+                            if j > i {
+                                let d = pos[j] - pos[i];
+                                let dist = d.length();
+                                let ov = ri + radii[j] * scale - dist;
+                                if ov > 0.0 {
+                                    worst = worst.max(ov);
+                                    let dir = if dist > 1e-12 { d / dist } else { DVec3::X };
+                                    // heavier (bigger) spheres move less
+                                    let wi = radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
+                                    shift[i] -= dir * ov * wi * 0.55;
+                                    shift[j] += dir * ov * (1.0 - wi) * 0.55;
+                                }
+                            }
+                            j = next[j];
+                        }
+                    }
+                }
+            }
+            // box faces
+            for k in 0..3 {
+                let lo = ri - pos[i][k];
+                if lo > 0.0 {
+                    worst = worst.max(lo);
+                    shift[i][k] += lo;
+                }
+                let hi = pos[i][k] + ri - side;
+                if hi > 0.0 {
+                    worst = worst.max(hi);
+                    shift[i][k] -= hi;
+                }
+            }
+        }
+        for i in 0..n {
+            pos[i] += shift[i];
+        }
+        if sweep >= grow_sweeps && worst < tol {
+            break;
+        }
+    }
+    let parts = (0..n).map(|i| ParticleInit::new(pos[i], radii[i])).collect();
+    (parts, side)
+}
