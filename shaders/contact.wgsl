@@ -77,15 +77,17 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let pa = particles[a_id];
                     let pb = particles[b_id];
                     let rsum = pa.radius + pb.radius;
-                    let d = dd_sub(pb.pos_hi, pb.pos_lo, pa.pos_hi, pa.pos_lo);
-                    let d2 = dot(d.s, d.s);
+                    let fd = fixed_diff(pb.pos_hi, pb.pos_lo, pa.pos_hi, pa.pos_lo);
+                    let d2 = dot(fd.approx, fd.approx);
                     if (d2 >= rsum * rsum * 1.000001 || d2 == 0.0) {
                         nbr[k].shear = vec3<f32>(0.0);
                         continue;
                     }
-                    let n = d.s * inverseSqrt(d2);
-                    // overlap U = R_A + R_B - n.(x_B - x_A), compensated (SPEC §14)
-                    let u = -dot_dd_plus(n, d, vec2<f32>(-pa.radius, -pb.radius));
+                    let dist = sqrt(d2);
+                    let n = fd.approx / dist;
+                    // overlap U = R_A + R_B - |x_B - x_A| from exact integers (SPEC §14)
+                    let c = i64_add(radius_units(pa.radius), radius_units(pb.radius));
+                    let u = -gap_exact(fd.d, vec3<bool>(true), c, dist);
                     if (u <= 0.0) {
                         nbr[k].shear = vec3<f32>(0.0);
                         continue;
@@ -118,17 +120,31 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     if (wall.kind == WALL_PLANE) {
                         n = wall.n;
                         // U = R - n.(p - x)
-                        let dw = dd_sub(wall.p_hi, wall.p_lo, me.pos_hi, me.pos_lo);
-                        u = -dot_dd_plus(n, dw, vec2<f32>(-me.radius, 0.0));
+                        let fd = fixed_diff(wall.p_hi, wall.p_lo, me.pos_hi, me.pos_lo);
+                        if ((wall.axis & 0xFu) < 3u) {
+                            var proj = fd.d[wall.axis & 3u];
+                            if ((wall.axis & 16u) != 0u) { proj = i64_neg(proj); }
+                            u = i64_to_f32(i64_sub(radius_units(me.radius), proj)) * POS_UNIT;
+                        } else {
+                            u = me.radius - dot(fd.approx, n);
+                        }
                     } else {
-                        let dq = dd_sub(me.pos_hi, me.pos_lo, wall.p_hi, wall.p_lo);
-                        let radial = dq.s - dot(dq.s, wall.n) * wall.n;
-                        let rl = length(radial);
-                        if (rl == 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                        let fd = fixed_diff(me.pos_hi, me.pos_lo, wall.p_hi, wall.p_lo);
+                        let q = fd.approx;
+                        let radial = q - dot(q, wall.n) * wall.n;
+                        let r2 = dot(radial, radial);
+                        if (r2 == 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                        let rl = sqrt(r2);
                         n = radial / rl;
-                        // U = R - (R_c - n.(x - c))
-                        let t = two_sum(me.radius, -wall.radius_hi);
-                        u = dot_dd_plus(n, dq, vec2<f32>(t.x, t.y - wall.radius_lo));
+                        let rc = I64(wall.radius_hi, wall.radius_lo);
+                        if ((wall.axis & 0xFu) < 3u) {
+                            // U = R - (R_c - r) = r - (R_c - R), exact for an axis along x, y or z
+                            var use_k = vec3<bool>(true);
+                            use_k[wall.axis & 3u] = false;
+                            u = gap_exact(fd.d, use_k, i64_sub(rc, radius_units(me.radius)), rl);
+                        } else {
+                            u = me.radius - (i64_to_f32(rc) * POS_UNIT - rl);
+                        }
                         wall_vel = wall_vel + wall.radial_vel * n;
                     }
                     if (u <= 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }

@@ -26,7 +26,7 @@ fn cell_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     if (i >= params.n_particles) { return; }
     let p = particles[i];
     if ((p.flags & FLAG_REMOVED) != 0u) { cell_of[i] = 0xFFFFFFFFu; return; }
-    let c = cell_index_of(p.pos_hi);
+    let c = cell_index_of(approx_pos(p.pos_hi, p.pos_lo));
     cell_of[i] = c;
     atomicAdd(&cell_start[c], 1u);
 }

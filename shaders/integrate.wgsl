@@ -1,5 +1,5 @@
 // Local damping and leapfrog integration (SPEC §7, thesis 3.17-3.23). Velocities live at half
-// steps, positions at whole steps, as two-float numbers. Flags a neighbour rebuild when a
+// steps, positions at whole steps, in fixed point. Flags a neighbour rebuild when a
 // particle has moved more than half the skin since the last build.
 
 fn damp(f: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
@@ -24,15 +24,12 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         p.vel = p.vel + damp(f, p.vel) / p.mass * dt;
         p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
     }
-    // x += v dt in two-float arithmetic
-    for (var k = 0u; k < 3u; k++) {
-        let lo = p.pos_lo[k] + p.vel[k] * dt;
-        let t = two_sum(p.pos_hi[k], lo);
-        p.pos_hi[k] = t.x;
-        p.pos_lo[k] = t.y;
-    }
+    // x += v dt in fixed point
+    let np = advance(p.pos_hi, p.pos_lo, p.vel * dt);
+    p.pos_hi = np.hi;
+    p.pos_lo = np.lo;
     particles[i] = p;
-    let moved = p.pos_hi - refpos[i].xyz;
+    let moved = approx_pos(p.pos_hi, p.pos_lo) - refpos[i].xyz;
     let half = 0.5 * params.skin;
     if (dot(moved, moved) > half * half) { atomicMax(&ctrl.rebuild, 1u); }
 }

@@ -17,20 +17,22 @@ fn copy_old(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
 }
 
 fn wall_gap_approx(w: Wall, x: vec3<f32>, r: f32) -> f32 {
+    let p = approx_pos(w.p_hi, w.p_lo);
     if (w.kind == WALL_PLANE) {
-        return dot(w.p_hi - x, w.n) - r;
+        return dot(p - x, w.n) - r;
     }
-    let q = x - w.p_hi;
+    let q = x - p;
     let radial = q - dot(q, w.n) * w.n;
-    return w.radius_hi - length(radial) - r;
+    return i64_to_f32(I64(w.radius_hi, w.radius_lo)) * POS_UNIT - length(radial) - r;
 }
 
 // Visits the candidates of particle i in cell order; writes their ids from `base` when `write`.
 fn enumerate(i: u32, write: bool, base: u32) -> u32 {
     let p = particles[i];
+    let xi = approx_pos(p.pos_hi, p.pos_lo);
     var count = 0u;
     let dims = vec3<i32>(params.grid_dims);
-    let c = vec3<i32>(clamp(floor((p.pos_hi - params.grid_origin) / params.cell_size),
+    let c = vec3<i32>(clamp(floor((xi - params.grid_origin) / params.cell_size),
                             vec3<f32>(0.0), vec3<f32>(params.grid_dims) - vec3<f32>(1.0)));
     let lo = max(c - vec3<i32>(1), vec3<i32>(0));
     let hi = min(c + vec3<i32>(1), dims - vec3<i32>(1));
@@ -44,7 +46,7 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
                     let j = sorted[k];
                     if (j == i) { continue; }
                     let q = particles[j];
-                    let d = q.pos_hi - p.pos_hi;
+                    let d = approx_pos(q.pos_hi, q.pos_lo) - xi;
                     let cut = p.radius + q.radius + params.skin;
                     if (dot(d, d) < cut * cut) {
                         if (write) { nbr[base + count].id = j; }
@@ -57,7 +59,7 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
     for (var w = 0u; w < params.n_walls; w++) {
         let wall = walls[w];
         if (wall.enabled == 0u) { continue; }
-        if (wall_gap_approx(wall, p.pos_hi, p.radius) < params.skin) {
+        if (wall_gap_approx(wall, xi, p.radius) < params.skin) {
             if (write) { nbr[base + count].id = WALL_BIT | w; }
             count++;
         }
@@ -88,7 +90,7 @@ fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     }
     let s = nbr_start[i];
     let e = nbr_start[i + 1u];
-    refpos[i] = vec4<f32>(particles[i].pos_hi, 0.0);
+    refpos[i] = vec4<f32>(approx_pos(particles[i].pos_hi, particles[i].pos_lo), 0.0);
     if (e == s) { return; }
     let written = enumerate(i, true, s);
     // insertion sort of the segment by id: a deterministic order whatever the cell order was
@@ -118,8 +120,8 @@ fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
 fn rebuild_finish() {
     if (frozen()) { return; }
     for (var w = 0u; w < params.n_walls; w++) {
-        walls[w].ref_p = walls[w].p_hi;
-        walls[w].ref_radius = walls[w].radius_hi;
+        walls[w].ref_p = approx_pos(walls[w].p_hi, walls[w].p_lo);
+        walls[w].ref_radius = i64_to_f32(I64(walls[w].radius_hi, walls[w].radius_lo)) * POS_UNIT;
     }
     ctrl.rebuilds += 1u;
     ctrl.nbr_total = nbr_start[params.n_particles];

@@ -33,24 +33,21 @@ fn step_end() {
     ctrl.dt = dt;
     ctrl.dt_crit = bitcast<f32>(atomicLoad(&ctrl.dt_min_bits));
     atomicStore(&ctrl.dt_min_bits, 0x7F800000u);
-    let t = two_sum(ctrl.time_hi, ctrl.time_lo + dt);
-    ctrl.time_hi = t.x;
-    ctrl.time_lo = t.y;
+    let t = i64_add(I64(ctrl.time_hi, ctrl.time_lo), i64_from_f32(dt * TIME_SCALE));
+    ctrl.time_hi = t.hi;
+    ctrl.time_lo = t.lo;
     ctrl.step += 1u;
     let half = 0.5 * params.skin;
     for (var w = 0u; w < params.n_walls; w++) {
         var wall = walls[w];
-        for (var k = 0u; k < 3u; k++) {
-            let lo = wall.p_lo[k] + wall.vel[k] * dt;
-            let s = two_sum(wall.p_hi[k], lo);
-            wall.p_hi[k] = s.x;
-            wall.p_lo[k] = s.y;
-        }
-        let r = two_sum(wall.radius_hi, wall.radius_lo + wall.radial_vel * dt);
-        wall.radius_hi = r.x;
-        wall.radius_lo = r.y;
+        let np = advance(wall.p_hi, wall.p_lo, wall.vel * dt);
+        wall.p_hi = np.hi;
+        wall.p_lo = np.lo;
+        let r = i64_add(I64(wall.radius_hi, wall.radius_lo), i64_from_f32(wall.radial_vel * dt * POS_SCALE));
+        wall.radius_hi = r.hi;
+        wall.radius_lo = r.lo;
         walls[w] = wall;
-        let moved = length(wall.p_hi - wall.ref_p) + abs(wall.radius_hi - wall.ref_radius);
+    let moved = length(approx_pos(wall.p_hi, wall.p_lo) - wall.ref_p) + abs(i64_to_f32(I64(wall.radius_hi, wall.radius_lo)) * POS_UNIT - wall.ref_radius);
         if (wall.enabled != 0u && moved > half) { atomicMax(&ctrl.rebuild, 1u); }
     }
 }

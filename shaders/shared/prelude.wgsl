@@ -1,10 +1,12 @@
 // spall shared prelude: structs, bindings and numerical helpers used by every kernel.
 // Keep in sync with src/engine/layout.rs (sizes are checked by a test against naga's layout).
 //
-// Positions are two-float numbers: x = hi + lo with |lo| <= ulp(hi)/2, so that quasi-static
-// increments of 1e-10 m are not lost on coordinates of 0.1 m (SPEC §14). Overlaps are computed
-// from the two-float difference with error-free transformations (two_sum, bit-mask splitting),
-// which stay exact even where a compiler contracts a*b+c into an fma.
+// Positions are 64-bit fixed-point integers (hi: i32, lo: u32) in units of 2^-52 m (range
+// +-2048 m, resolution 2.2e-16 m), so that quasi-static increments of 1e-12 m are kept on
+// coordinates of 0.1 m (SPEC §14). Overlaps come from exact integer differences and an exact
+// integer |d|^2 - (R_A + R_B)^2. Integers, not float error-free transformations: shader
+// compilers (Mesa's NIR, measured) reassociate and simplify float sums such as (a + b) - a,
+// which silently turns two-float arithmetic back into f32.
 
 const WG: u32 = 64u;            // workgroup size of per-particle kernels (src/engine/layout.rs WG)
 const SCAN_WG: u32 = 64u;       // workgroup size of the scan kernels
@@ -42,16 +44,16 @@ struct Params {
     dt_max: f32,
     n_blocks_cells: u32,      // scan blocks for the cell array
     n_blocks_nbr: u32,        // scan blocks for the neighbour-count array
-    one: f32,                 // 1.0, opaque to the compiler (see two_sum)
+    _pad0: u32,
     _pad1: u32,
     _pad2: u32,
     group_velocity: array<vec4<f32>, 16>,   // xyz: prescribed velocity of a driven group
 }
 
 struct Particle {
-    pos_hi: vec3<f32>,
+    pos_hi: vec3<i32>,        // position = (hi * 2^32 + lo) * 2^-52 m
     radius: f32,
-    pos_lo: vec3<f32>,
+    pos_lo: vec3<u32>,
     mass: f32,
     vel: vec3<f32>,
     inertia: f32,
@@ -69,20 +71,24 @@ struct NbrEntry {
 }
 
 struct Wall {
-    p_hi: vec3<f32>,          // plane: a point on it; cylinder: a point on the axis
+    p_hi: vec3<i32>,          // plane: a point on it; cylinder: a point on the axis (fixed point)
     kind: u32,
-    p_lo: vec3<f32>,
+    p_lo: vec3<u32>,
     normal_stiffness: f32,
     n: vec3<f32>,             // plane: outward unit normal; cylinder: unit axis
     shear_stiffness: f32,
     vel: vec3<f32>,           // translation velocity
     friction: f32,
-    radius_hi: f32,           // cylinder radius (two-float)
-    radius_lo: f32,
+    radius_hi: i32,           // cylinder radius (fixed point)
+    radius_lo: u32,
     radial_vel: f32,
     enabled: u32,
     ref_p: vec3<f32>,         // position at the last neighbour build
     ref_radius: f32,
+    axis: u32,                // normal/axis along x, y, z (0-2) with sign bit 4, or 3 if oblique
+    _w0: u32,
+    _w1: u32,
+    _w2: u32,
 }
 
 struct Ctrl {
@@ -94,8 +100,8 @@ struct Ctrl {
     rebuilds: u32,
     dt: f32,                  // time step of the last integration
     dt_crit: f32,             // critical time step estimate of the last step (before safety)
-    time_hi: f32,
-    time_lo: f32,
+    time_hi: i32,             // time = (hi * 2^32 + lo) * 2^-56 s
+    time_lo: u32,
     nbr_total: u32,
     _c0: u32,
 }
@@ -126,72 +132,181 @@ fn frozen() -> bool {
     return atomicLoad(&ctrl.overflow) != 0u;
 }
 
-// x * 1.0 where the 1.0 comes from a uniform: the compiler cannot see through it. Shader
-// compilers (Mesa's NIR among them, measured) simplify (a + b) - a to b for floats that SPIR-V
-// does not mark exact, which would turn every error-free transformation below into zero.
-fn opaque(x: f32) -> f32 {
-    return x * params.one;
+// ---- 64-bit integers from 32-bit halves --------------------------------------------------
+struct I64 {
+    hi: i32,
+    lo: u32,
 }
 
-// Error-free sum: a + b = s + e exactly (Knuth's TwoSum, no multiplications).
-fn two_sum(a: f32, b: f32) -> vec2<f32> {
-    let s = opaque(a + b);
-    let bb = opaque(s - a);
-    let e = (a - (s - bb)) + (b - bb);
-    return vec2<f32>(s, e);
+const TWO32: f32 = 4294967296.0;
+const POS_SCALE: f32 = 4503599627370496.0;     // 2^52 units per metre
+const POS_UNIT: f32 = 2.220446049250313e-16;   // 2^-52 m
+const TIME_SCALE: f32 = 72057594037927936.0;   // 2^56 units per second
+
+fn i64_add(a: I64, b: I64) -> I64 {
+    let lo = a.lo + b.lo;
+    let carry = select(0, 1, lo < a.lo);
+    return I64(a.hi + b.hi + carry, lo);
 }
 
-// Splits a into a 12-bit high part and the (at most 12-bit) rest, by masking: products of
-// two halves are exact in f32 whatever the compiler fuses.
-fn split(a: f32) -> vec2<f32> {
-    let h = bitcast<f32>(bitcast<u32>(a) & 0xFFFFF000u);
-    return vec2<f32>(h, a - h);
+fn i64_sub(a: I64, b: I64) -> I64 {
+    let lo = a.lo - b.lo;
+    let borrow = select(0, 1, a.lo < b.lo);
+    return I64(a.hi - b.hi - borrow, lo);
 }
 
-// Compensated accumulator (sum, compensation).
-fn acc_add(acc: vec2<f32>, x: f32) -> vec2<f32> {
-    let t = two_sum(acc.x, x);
-    return vec2<f32>(t.x, acc.y + t.y);
+fn i64_neg(a: I64) -> I64 {
+    return i64_sub(I64(0, 0u), a);
 }
 
-// acc + a*b with the product taken exactly (4 partial products of split halves).
-fn acc_add_prod(acc: vec2<f32>, a: f32, b: f32) -> vec2<f32> {
-    let sa = split(a);
-    let sb = split(b);
-    var r = acc_add(acc, sa.x * sb.x);
-    r = acc_add(r, sa.x * sb.y);
-    r = acc_add(r, sa.y * sb.x);
-    r = acc_add(r, sa.y * sb.y);
+fn i64_is_neg(a: I64) -> bool {
+    return a.hi < 0;
+}
+
+// Nearest integer to x (|x| < 2^62).
+fn i64_from_f32(x: f32) -> I64 {
+    let m = abs(x);
+    let h = floor(m / TWO32);
+    let l = m - h * TWO32;              // exact: the low bits of m
+    var lo = u32(l + 0.5);
+    var r = I64(i32(h), lo);
+    if (x < 0.0) { r = i64_neg(r); }
     return r;
 }
 
-// Two-float difference (b_hi + b_lo) - (a_hi + a_lo) per component, returned as (s, e) with
-// s + e accurate to ~1e-16 relative of the coordinates.
-struct DVec3 {
-    s: vec3<f32>,
-    e: vec3<f32>,
+fn i64_to_f32(a: I64) -> f32 {
+    return f32(a.hi) * TWO32 + f32(a.lo);
 }
 
-fn dd_sub(b_hi: vec3<f32>, b_lo: vec3<f32>, a_hi: vec3<f32>, a_lo: vec3<f32>) -> DVec3 {
-    var r: DVec3;
+// Arithmetic shift right by s in [0, 31].
+fn i64_shr(a: I64, s: u32) -> I64 {
+    if (s == 0u) { return a; }
+    let lo = (a.lo >> s) | (bitcast<u32>(a.hi) << (32u - s));
+    return I64(a.hi >> s, lo);
+}
+
+// Non-negative a / 2^s rounded to the nearest integer (fits u32 by the caller's choice of s).
+fn shr_round(a: I64, s: u32) -> u32 {
+    if (s == 0u) { return a.lo; }
+    let r = i64_add(a, I64(0, 1u << (s - 1u)));
+    return i64_shr(r, s).lo;
+}
+
+// Unsigned 32 x 32 -> 64 product (hi, lo) from 16-bit limbs.
+fn mul_wide(a: u32, b: u32) -> vec2<u32> {
+    let a0 = a & 0xFFFFu;
+    let a1 = a >> 16u;
+    let b0 = b & 0xFFFFu;
+    let b1 = b >> 16u;
+    let p00 = a0 * b0;
+    let p01 = a0 * b1;
+    let p10 = a1 * b0;
+    let p11 = a1 * b1;
+    let mid = (p00 >> 16u) + (p01 & 0xFFFFu) + (p10 & 0xFFFFu);
+    let lo = (p00 & 0xFFFFu) | (mid << 16u);
+    let hi = p11 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
+    return vec2<u32>(hi, lo);
+}
+
+fn u64_add(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
+    let lo = a.y + b.y;
+    return vec2<u32>(a.x + b.x + select(0u, 1u, lo < a.y), lo);
+}
+
+// (a - b) as f32 for unsigned 64-bit a, b.
+fn u64_diff_f32(a: vec2<u32>, b: vec2<u32>) -> f32 {
+    var big = a;
+    var small = b;
+    var sign = 1.0;
+    if (a.x < b.x || (a.x == b.x && a.y < b.y)) { big = b; small = a; sign = -1.0; }
+    let lo = big.y - small.y;
+    let hi = big.x - small.x - select(0u, 1u, big.y < small.y);
+    return sign * (f32(hi) * TWO32 + f32(lo));
+}
+
+// Position of a particle or wall point in fixed point, per component.
+fn fx(hi: vec3<i32>, lo: vec3<u32>, k: u32) -> I64 {
+    return I64(hi[k], lo[k]);
+}
+
+// f32 approximation of a fixed-point position (binning, skin checks, lever arms).
+fn approx_pos(hi: vec3<i32>, lo: vec3<u32>) -> vec3<f32> {
+    return vec3<f32>(hi) * (TWO32 * POS_UNIT) + vec3<f32>(lo) * POS_UNIT;
+}
+
+// Fixed-point position advanced by the displacement dx [m], per component.
+struct FixedPos {
+    hi: vec3<i32>,
+    lo: vec3<u32>,
+}
+
+fn advance(hi: vec3<i32>, lo: vec3<u32>, dx: vec3<f32>) -> FixedPos {
+    var r: FixedPos;
     for (var k = 0u; k < 3u; k++) {
-        let t = two_sum(b_hi[k], -a_hi[k]);
-        let e = t.y + (b_lo[k] - a_lo[k]);
-        let u = two_sum(t.x, e);
-        r.s[k] = u.x;
-        r.e[k] = u.y;
+        let s = i64_add(I64(hi[k], lo[k]), i64_from_f32(dx[k] * POS_SCALE));
+        r.hi[k] = s.hi;
+        r.lo[k] = s.lo;
     }
     return r;
 }
 
-// n . (s + e) + c, with every product n_k s_k exact and the sum compensated.
-fn dot_dd_plus(n: vec3<f32>, d: DVec3, c: vec2<f32>) -> f32 {
-    var acc = vec2<f32>(c.x, c.y);
+// Exact difference b - a of two fixed-point positions.
+struct FixedDiff {
+    d: array<I64, 3>,
+    approx: vec3<f32>,        // the same difference in metres, f32
+}
+
+fn fixed_diff(b_hi: vec3<i32>, b_lo: vec3<u32>, a_hi: vec3<i32>, a_lo: vec3<u32>) -> FixedDiff {
+    var r: FixedDiff;
     for (var k = 0u; k < 3u; k++) {
-        acc = acc_add_prod(acc, n[k], d.s[k]);
-        acc = acc_add(acc, n[k] * d.e[k]);
+        r.d[k] = i64_sub(I64(b_hi[k], b_lo[k]), I64(a_hi[k], a_lo[k]));
+        r.approx[k] = i64_to_f32(r.d[k]) * POS_UNIT;
     }
-    return acc.x + acc.y;
+    return r;
+}
+
+// Radius in fixed-point units (exact for radii above ~1e-9 m: their f32 ulp is coarser).
+fn radius_units(r: f32) -> I64 {
+    return i64_from_f32(r * POS_SCALE);
+}
+
+// |d| - c in metres, where d (components with mask `use_k`) and c are exact fixed-point values:
+// (|d|^2 - c^2) / (|d| + c) with the numerator exact in 64-bit integers after a common shift
+// that brings every magnitude below 2^31 (relative resolution 5e-10 of |d|); the squares sum
+// below 2^64 in unsigned arithmetic.
+fn gap_exact(d: array<I64, 3>, use_k: vec3<bool>, c: I64, dist_approx: f32) -> f32 {
+    // magnitudes and the shift
+    var mag: array<I64, 4>;
+    for (var k = 0u; k < 3u; k++) {
+        var v = d[k];
+        if (!use_k[k]) { v = I64(0, 0u); }
+        if (i64_is_neg(v)) { v = i64_neg(v); }
+        mag[k] = v;
+    }
+    var cm = c;
+    if (i64_is_neg(cm)) { cm = i64_neg(cm); }
+    mag[3] = cm;
+    var top = 0u;   // highest set bit + 1 over all magnitudes
+    for (var k = 0u; k < 4u; k++) {
+        var b = 0u;
+        if (mag[k].hi != 0) { b = 33u + u32(firstLeadingBit(u32(mag[k].hi))); }
+        else if (mag[k].lo != 0u) { b = 1u + firstLeadingBit(mag[k].lo); }
+        top = max(top, b);
+    }
+    let shift = select(0u, top - 31u, top > 31u);
+    // shifts above 30 would mean |d| > 2^61 units: far beyond any contact
+    let s = min(shift, 30u);
+    var sum = vec2<u32>(0u, 0u);
+    for (var k = 0u; k < 3u; k++) {
+        let v = shr_round(mag[k], s);
+        sum = u64_add(sum, mul_wide(v, v));
+    }
+    let cv = shr_round(mag[3], s);
+    let cc = mul_wide(cv, cv);
+    let num = u64_diff_f32(sum, cc);           // (|d|^2 - c^2) in (2^s units)^2
+    let unit = POS_UNIT * exp2(f32(s));
+    let cs = f32(cv) * unit;
+    return num * unit * unit / (dist_approx + cs);
 }
 
 // Series stiffness of two springs (3.24).

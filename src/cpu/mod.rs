@@ -1,1 +1,158 @@
-//! CPU f64 twins of the kernels (see the submodules).
+//! CPU f64 twins of the kernels, written line for line like the WGSL over slices: the oracle of
+//! the tests. Integer kernels (binning, neighbour lists) reproduce the GPU's f32 decisions exactly;
+//! force and motion kernels run in f64.
+
+pub mod contact;
+pub mod grid;
+pub mod integrate;
+
+use crate::engine::layout::*;
+use glam::DVec3;
+
+#[derive(Clone, Debug)]
+pub struct CpuParticle {
+    pub pos: DVec3,
+    /// f32 position the GPU would bin with (hi part), kept for the integer kernels.
+    pub radius: f64,
+    pub mass: f64,
+    pub inertia: f64,
+    pub vel: DVec3,
+    pub spin: DVec3,
+    pub stiffness_factor: f64,
+    pub flags: u32,
+}
+
+#[derive(Clone, Debug)]
+pub struct CpuWall {
+    pub kind: u32,
+    pub point: DVec3,
+    pub n: DVec3,
+    pub radius: f64,
+    pub vel: DVec3,
+    pub radial_vel: f64,
+    pub normal_stiffness: f64,
+    pub shear_stiffness: f64,
+    pub friction: f64,
+}
+
+/// Neighbour lists in the GPU's CSR form, with f64 shear history.
+#[derive(Clone, Debug, Default)]
+pub struct Lists {
+    pub start: Vec<u32>,
+    pub id: Vec<u32>,
+    pub shear: Vec<DVec3>,
+}
+
+/// Per-particle output of the force kernel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CpuForce {
+    pub force: DVec3,
+    pub moment: DVec3,
+    pub energy: f64,
+    pub critical_dt: f64,
+    /// Sum of |contact force| on the particle: the scale for relative comparisons.
+    pub force_scale: f64,
+    /// Contacts that slipped this step.
+    pub sliding: u32,
+}
+
+/// Whole-simulation twin: the same cycle as `Simulation::step` in f64.
+pub struct CpuSim {
+    pub particles: Vec<CpuParticle>,
+    pub walls: Vec<CpuWall>,
+    pub params: GpuParams,
+    pub lists: Lists,
+    pub refpos: Vec<DVec3>,
+    pub wall_ref: Vec<(DVec3, f64)>,
+    pub forces: Vec<CpuForce>,
+    pub wall_sums: Vec<[f64; 4]>,
+    pub dt: f64,
+    pub time: f64,
+    pub rebuild: bool,
+    pub rebuilds: u32,
+}
+
+fn v3(a: [f32; 3]) -> DVec3 {
+    DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64)
+}
+
+impl CpuSim {
+    /// From the GPU's own input arrays (so both start from identical numbers).
+    pub fn from_gpu(ps: &[GpuParticle], ws: &[GpuWall], params: &GpuParams, dt0: f64) -> CpuSim {
+        let particles = ps
+            .iter()
+            .map(|p| CpuParticle {
+                pos: from_fixed3(p.pos_hi, p.pos_lo),
+                radius: p.radius as f64,
+                mass: p.mass as f64,
+                inertia: p.inertia as f64,
+                vel: v3(p.vel),
+                spin: v3(p.spin),
+                stiffness_factor: p.stiffness_factor as f64,
+                flags: p.flags,
+            })
+            .collect::<Vec<_>>();
+        let walls = ws
+            .iter()
+            .map(|w| CpuWall {
+                kind: w.kind,
+                point: from_fixed3(w.p_hi, w.p_lo),
+                n: v3(w.n),
+                radius: from_fixed(w.radius_hi, w.radius_lo),
+                vel: v3(w.vel),
+                radial_vel: w.radial_vel as f64,
+                normal_stiffness: w.normal_stiffness as f64,
+                shear_stiffness: w.shear_stiffness as f64,
+                friction: w.friction as f64,
+            })
+            .collect::<Vec<_>>();
+        let n = particles.len();
+        CpuSim {
+            refpos: vec![DVec3::ZERO; n],
+            wall_ref: walls.iter().map(|w| (w.point, w.radius)).collect(),
+            forces: vec![CpuForce::default(); n],
+            wall_sums: vec![[0.0; 4]; walls.len()],
+            particles,
+            walls,
+            params: *params,
+            lists: Lists { start: vec![0; n + 1], ..Default::default() },
+            dt: dt0,
+            time: 0.0,
+            rebuild: true,
+            rebuilds: 0,
+        }
+    }
+
+    /// One step of SPEC §3 (the same order as the GPU).
+    pub fn step(&mut self) {
+        if self.rebuild {
+            self.rebuild = false;
+            let new = grid::build_lists(&self.particles, &self.walls, &self.params, &self.lists);
+            self.lists = new;
+            for (r, p) in self.refpos.iter_mut().zip(&self.particles) {
+                *r = p.pos;
+            }
+            for (r, w) in self.wall_ref.iter_mut().zip(&self.walls) {
+                *r = (w.point, w.radius);
+            }
+            self.rebuilds += 1;
+        }
+        let (forces, sums) = contact::contact_forces(&self.particles, &self.walls, &self.params, &mut self.lists, self.dt);
+        self.forces = forces;
+        self.wall_sums = sums;
+        let dt = integrate::step_dt(&self.params, &self.forces);
+        let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
+        self.dt = dt;
+        self.time += dt;
+        let half = 0.5 * self.params.skin as f64;
+        let mut wall_moved = false;
+        for (w, r) in self.walls.iter_mut().zip(&self.wall_ref) {
+            w.point += w.vel * dt;
+            w.radius += w.radial_vel * dt;
+            if (w.point - r.0).length() + (w.radius - r.1).abs() > half {
+                wall_moved = true;
+            }
+        }
+        self.rebuild = moved || wall_moved;
+    }
+}

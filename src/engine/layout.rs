@@ -41,18 +41,17 @@ pub struct GpuParams {
     pub dt_max: f32,
     pub n_blocks_cells: u32,
     pub n_blocks_nbr: u32,
-    /// Always 1.0: an opaque factor that keeps compilers from simplifying error-free sums.
-    pub one: f32,
-    pub _pad: [u32; 2],
+    pub _pad: [u32; 3],
     pub group_velocity: [[f32; 4]; MAX_GROUPS],
 }
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuParticle {
-    pub pos_hi: [f32; 3],
+    /// Position = (hi * 2^32 + lo) * 2^-52 m, per component.
+    pub pos_hi: [i32; 3],
     pub radius: f32,
-    pub pos_lo: [f32; 3],
+    pub pos_lo: [u32; 3],
     pub mass: f32,
     pub vel: [f32; 3],
     pub inertia: f32,
@@ -72,20 +71,23 @@ pub struct NbrEntry {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuWall {
-    pub p_hi: [f32; 3],
+    pub p_hi: [i32; 3],
     pub kind: u32,
-    pub p_lo: [f32; 3],
+    pub p_lo: [u32; 3],
     pub normal_stiffness: f32,
     pub n: [f32; 3],
     pub shear_stiffness: f32,
     pub vel: [f32; 3],
     pub friction: f32,
-    pub radius_hi: f32,
-    pub radius_lo: f32,
+    pub radius_hi: i32,
+    pub radius_lo: u32,
     pub radial_vel: f32,
     pub enabled: u32,
     pub ref_p: [f32; 3],
     pub ref_radius: f32,
+    /// Axis of the normal (plane) or axis (cylinder): 0-2 for x, y, z (+16 if negative), 3 oblique.
+    pub axis: u32,
+    pub _pad: [u32; 3],
 }
 
 #[repr(C)]
@@ -99,17 +101,42 @@ pub struct GpuCtrl {
     pub rebuilds: u32,
     pub dt: f32,
     pub dt_crit: f32,
-    pub time_hi: f32,
-    pub time_lo: f32,
+    pub time_hi: i32,
+    pub time_lo: u32,
     pub nbr_total: u32,
     pub _pad: u32,
 }
 
-/// Splits an f64 into a two-float (hi, lo) with hi + lo == x to ~1e-16 relative.
-pub fn split_f64(x: f64) -> (f32, f32) {
-    let hi = x as f32;
-    let lo = (x - hi as f64) as f32;
-    (hi, lo)
+/// Fixed-point units per metre of positions (2^52).
+pub const POS_SCALE: f64 = 4503599627370496.0;
+/// Fixed-point units per second of the time (2^56).
+pub const TIME_SCALE: f64 = 72057594037927936.0;
+
+/// Metres to fixed point (hi, lo), rounded to the nearest unit (2.2e-16 m).
+pub fn to_fixed(x: f64) -> (i32, u32) {
+    let v = (x * POS_SCALE).round() as i64;
+    ((v >> 32) as i32, v as u32)
+}
+
+/// Fixed point (hi, lo) to metres.
+pub fn from_fixed(hi: i32, lo: u32) -> f64 {
+    (((hi as i64) << 32) | lo as i64) as f64 / POS_SCALE
+}
+
+pub fn to_fixed3(v: glam::DVec3) -> ([i32; 3], [u32; 3]) {
+    let (a, b, c) = (to_fixed(v.x), to_fixed(v.y), to_fixed(v.z));
+    ([a.0, b.0, c.0], [a.1, b.1, c.1])
+}
+
+pub fn from_fixed3(hi: [i32; 3], lo: [u32; 3]) -> glam::DVec3 {
+    glam::DVec3::new(from_fixed(hi[0], lo[0]), from_fixed(hi[1], lo[1]), from_fixed(hi[2], lo[2]))
+}
+
+/// The f32 position the kernels bin with (`approx_pos`), computed the same way.
+pub fn approx_pos(hi: [i32; 3], lo: [u32; 3]) -> [f32; 3] {
+    let a = 4294967296.0f32 * 2.220446049250313e-16f32;
+    let u = 2.220446049250313e-16f32;
+    [0, 1, 2].map(|k| hi[k] as f32 * a + lo[k] as f32 * u)
 }
 
 /// Offset of `GpuWall::vel` in bytes (written by the host to steer walls).

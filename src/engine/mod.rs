@@ -238,6 +238,47 @@ pub struct Simulation {
     pub overflows_recovered: u32,
 }
 
+/// The uniform grid of the neighbour search: cells of at least 2 R_max + skin over the particles'
+/// bounding box with a margin, coarsened when it would exceed 8 cells per particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    pub origin: [f32; 3],
+    pub cell: f32,
+    pub dims: [u32; 3],
+}
+
+impl Grid {
+    pub fn for_particles(particles: &[ParticleInit], skin: f64) -> Grid {
+        let rmax = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+        let mut lo = DVec3::splat(f64::MAX);
+        let mut hi = DVec3::splat(f64::MIN);
+        for p in particles {
+            lo = lo.min(p.pos);
+            hi = hi.max(p.pos);
+        }
+        let mut cell = 2.0 * rmax + skin;
+        let ext = (hi - lo) * 1.1 + DVec3::splat(2.0 * cell);
+        let origin = (lo + hi) * 0.5 - ext * 0.5;
+        let max_cells = (8 * particles.len() as u64).max(4096);
+        let mut dims;
+        loop {
+            dims = (ext / cell).ceil().max(DVec3::ONE);
+            if (dims.x * dims.y * dims.z) as u64 <= max_cells {
+                break;
+            }
+            cell *= 1.26;
+        }
+        Grid {
+            origin: [origin.x as f32, origin.y as f32, origin.z as f32],
+            cell: cell as f32,
+            dims: [dims.x as u32, dims.y as u32, dims.z as u32],
+        }
+    }
+    pub fn n_cells(&self) -> u32 {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+}
+
 fn dispatch_2d(groups: u32) -> (u32, u32) {
     if groups <= 65535 {
         (groups.max(1), 1)
@@ -261,32 +302,14 @@ impl Simulation {
         let n = particles.len() as u32;
         let mat = &config.material;
         let rmin = particles.iter().map(|p| p.radius).fold(f64::MAX, f64::min);
-        let rmax = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
         if !(rmin > 0.0) {
             return Err(Error::Invalid("every particle radius must be > 0".into()));
         }
         let skin = config.skin.unwrap_or(0.1 * rmin);
-        // grid over the particles' bounding box (particles that leave it are clamped to the
-        // boundary cells: still correct, only slower)
-        let mut lo = DVec3::splat(f64::MAX);
-        let mut hi = DVec3::splat(f64::MIN);
-        for p in particles {
-            lo = lo.min(p.pos);
-            hi = hi.max(p.pos);
-        }
-        let mut cell = 2.0 * rmax + skin;
-        let ext = (hi - lo) * 1.1 + DVec3::splat(2.0 * cell);
-        let origin = (lo + hi) * 0.5 - ext * 0.5;
-        let max_cells = (8 * n as u64).max(4096);
-        let mut dims;
-        loop {
-            dims = (ext / cell).ceil().max(DVec3::ONE);
-            if (dims.x * dims.y * dims.z) as u64 <= max_cells {
-                break;
-            }
-            cell *= 1.26;
-        }
-        let grid_dims = [dims.x as u32, dims.y as u32, dims.z as u32];
+        let grid = Grid::for_particles(particles, skin);
+        let (origin, cell) = (grid.origin, grid.cell);
+        let dims = grid.dims;
+        let grid_dims = dims;
         let n_cells = grid_dims[0] * grid_dims[1] * grid_dims[2];
         let particle_groups = n.div_ceil(WG);
         let disp = dispatch_2d(particle_groups);
@@ -311,8 +334,8 @@ impl Simulation {
             n_walls: walls.len() as u32,
             n_cells,
             dispatch_x: disp.0,
-            grid_origin: [origin.x as f32, origin.y as f32, origin.z as f32],
-            cell_size: cell as f32,
+            grid_origin: origin,
+            cell_size: cell,
             grid_dims,
             nbr_capacity,
             contact_modulus: mat.contact_modulus as f32,
@@ -326,8 +349,7 @@ impl Simulation {
             dt_max: dt_max as f32,
             n_blocks_cells,
             n_blocks_nbr,
-            one: 1.0,
-            _pad: [0; 2],
+            _pad: [0; 3],
             group_velocity,
         };
 
@@ -335,17 +357,15 @@ impl Simulation {
             .iter()
             .map(|p| {
                 let (m, inertia) = sphere_mass_inertia(p.radius, mat.density);
-                let (hx, lx) = split_f64(p.pos.x);
-                let (hy, ly) = split_f64(p.pos.y);
-                let (hz, lz) = split_f64(p.pos.z);
+                let (pos_hi, pos_lo) = to_fixed3(p.pos);
                 let mut flags = (p.group & 0xFF) << GROUP_SHIFT;
                 if matches!(config.groups.get(p.group as usize), Some(GroupMotion::Driven(_))) {
                     flags |= FLAG_DRIVEN;
                 }
                 GpuParticle {
-                    pos_hi: [hx, hy, hz],
+                    pos_hi,
                     radius: p.radius as f32,
-                    pos_lo: [lx, ly, lz],
+                    pos_lo,
                     mass: m as f32,
                     vel: [p.vel.x as f32, p.vel.y as f32, p.vel.z as f32],
                     inertia: inertia as f32,
@@ -630,7 +650,7 @@ impl Simulation {
     /// Simulated time [s].
     pub fn time(&self) -> Result<f64> {
         let c = self.ctrl()?;
-        Ok(c.time_hi as f64 + c.time_lo as f64)
+        Ok((((c.time_hi as i64) << 32) | c.time_lo as i64) as f64 / TIME_SCALE)
     }
 
     pub fn raw_particles(&self) -> Result<Vec<GpuParticle>> {
@@ -642,11 +662,7 @@ impl Simulation {
             .raw_particles()?
             .iter()
             .map(|p| ParticleState {
-                pos: DVec3::new(
-                    p.pos_hi[0] as f64 + p.pos_lo[0] as f64,
-                    p.pos_hi[1] as f64 + p.pos_lo[1] as f64,
-                    p.pos_hi[2] as f64 + p.pos_lo[2] as f64,
-                ),
+                pos: from_fixed3(p.pos_hi, p.pos_lo),
                 radius: p.radius as f64,
                 vel: DVec3::from_array(p.vel.map(|v| v as f64)),
                 spin: DVec3::from_array(p.spin.map(|v| v as f64)),
@@ -678,12 +694,8 @@ impl Simulation {
         let s: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.wall_sums, 0, nw)?;
         Ok((0..nw)
             .map(|k| WallState {
-                point: DVec3::new(
-                    w[k].p_hi[0] as f64 + w[k].p_lo[0] as f64,
-                    w[k].p_hi[1] as f64 + w[k].p_lo[1] as f64,
-                    w[k].p_hi[2] as f64 + w[k].p_lo[2] as f64,
-                ),
-                radius: w[k].radius_hi as f64 + w[k].radius_lo as f64,
+                point: from_fixed3(w[k].p_hi, w[k].p_lo),
+                radius: from_fixed(w[k].radius_hi, w[k].radius_lo),
                 force: DVec3::new(s[k][0] as f64, s[k][1] as f64, s[k][2] as f64),
                 stiffness: s[k][3] as f64,
             })
@@ -766,6 +778,14 @@ impl Simulation {
         Ok((ke, se))
     }
 
+    /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
+    pub fn twin(&self) -> Result<crate::cpu::CpuSim> {
+        let ps = self.raw_particles()?;
+        let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let c = self.ctrl()?;
+        Ok(crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64))
+    }
+
     /// Grid dimensions and cell size (for reports).
     pub fn grid(&self) -> ([u32; 3], f64) {
         (self.params.grid_dims, self.params.cell_size as f64)
@@ -779,14 +799,14 @@ impl Simulation {
 
 /// Overlap of a sphere with a wall (f64, host side).
 pub fn wall_overlap(w: &GpuWall, x: DVec3, r: f64) -> f64 {
-    let p = DVec3::new(w.p_hi[0] as f64 + w.p_lo[0] as f64, w.p_hi[1] as f64 + w.p_lo[1] as f64, w.p_hi[2] as f64 + w.p_lo[2] as f64);
+    let p = from_fixed3(w.p_hi, w.p_lo);
     let n = DVec3::from_array(w.n.map(|v| v as f64));
     if w.kind == WALL_PLANE {
         r - (p - x).dot(n)
     } else {
         let q = x - p;
         let radial = q - q.dot(n) * n;
-        r - (w.radius_hi as f64 + w.radius_lo as f64 - radial.length())
+        r - (from_fixed(w.radius_hi, w.radius_lo) - radial.length())
     }
 }
 
@@ -795,14 +815,21 @@ fn gpu_wall(w: &WallInit) -> GpuWall {
         WallShape::Plane { point, normal } => (WALL_PLANE, point, normal.normalize(), 0.0),
         WallShape::Cylinder { point, axis, radius } => (WALL_CYLINDER, point, axis.normalize(), radius),
     };
-    let (hx, lx) = split_f64(point.x);
-    let (hy, ly) = split_f64(point.y);
-    let (hz, lz) = split_f64(point.z);
-    let (rh, rl) = split_f64(radius);
+    let (p_hi, p_lo) = to_fixed3(point);
+    let (rh, rl) = to_fixed(radius);
+    let axis_of = |v: DVec3| -> u32 {
+        for k in 0..3 {
+            if v[k].abs() == 1.0 && v[(k + 1) % 3] == 0.0 && v[(k + 2) % 3] == 0.0 {
+                return k as u32 | if v[k] < 0.0 && kind == WALL_PLANE { 16 } else { 0 };
+            }
+        }
+        3
+    };
+    let approx = approx_pos(p_hi, p_lo);
     GpuWall {
-        p_hi: [hx, hy, hz],
+        p_hi,
         kind,
-        p_lo: [lx, ly, lz],
+        p_lo,
         normal_stiffness: w.normal_stiffness as f32,
         n: [n.x as f32, n.y as f32, n.z as f32],
         shear_stiffness: w.shear_stiffness as f32,
@@ -812,7 +839,9 @@ fn gpu_wall(w: &WallInit) -> GpuWall {
         radius_lo: rl,
         radial_vel: w.radial_velocity as f32,
         enabled: 1,
-        ref_p: [hx, hy, hz],
-        ref_radius: rh,
+        ref_p: approx,
+        ref_radius: radius as f32,
+        axis: axis_of(n),
+        _pad: [0; 3],
     }
 }

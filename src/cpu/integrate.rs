@@ -1,0 +1,46 @@
+//! Twin of integrate.wgsl and step_dt in f64.
+
+use super::{CpuForce, CpuParticle};
+use crate::engine::layout::*;
+use glam::DVec3;
+
+/// step_dt: fixed, or safety x the smallest critical step, capped.
+pub fn step_dt(params: &GpuParams, forces: &[CpuForce]) -> f64 {
+    if params.dt_fixed > 0.0 {
+        return params.dt_fixed as f64;
+    }
+    let crit = forces.iter().map(|f| f.critical_dt).fold(f64::INFINITY, f64::min);
+    (params.dt_safety as f64 * crit).min(params.dt_max as f64)
+}
+
+fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
+    let s = |x: f64| if x > 0.0 { 1.0 } else if x < 0.0 { -1.0 } else { 0.0 };
+    f - alpha * DVec3::new(f.x.abs() * s(v.x), f.y.abs() * s(v.y), f.z.abs() * s(v.z))
+}
+
+/// integrate: returns whether some particle moved more than half the skin since the last build.
+pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams, refpos: &[DVec3], dt: f64) -> bool {
+    let g = DVec3::new(params.gravity[0] as f64, params.gravity[1] as f64, params.gravity[2] as f64);
+    let alpha = params.damping as f64;
+    let half = 0.5 * params.skin as f64;
+    let mut moved = false;
+    for (i, p) in ps.iter_mut().enumerate() {
+        if p.flags & FLAG_REMOVED != 0 {
+            continue;
+        }
+        if p.flags & FLAG_DRIVEN != 0 {
+            let gv = params.group_velocity[((p.flags >> GROUP_SHIFT) & 0xFF) as usize];
+            p.vel = DVec3::new(gv[0] as f64, gv[1] as f64, gv[2] as f64);
+            p.spin = DVec3::ZERO;
+        } else {
+            let f = forces[i].force + p.mass * g;
+            p.vel += damp(f, p.vel, alpha) / p.mass * dt;
+            p.spin += damp(forces[i].moment, p.spin, alpha) / p.inertia * dt;
+        }
+        p.pos += p.vel * dt;
+        if (p.pos - refpos[i]).length() > half {
+            moved = true;
+        }
+    }
+    moved
+}

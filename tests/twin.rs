@@ -1,0 +1,96 @@
+//! GPU kernels against the CPU f64 twin on a random dense packing with many contacts, some of
+//! them sliding: neighbour lists exactly, forces/moments within 1e-5 relative after one step,
+//! trajectories close after 100 steps.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use spall::model::*;
+use spall::pack::{dense_cube, Pcg32};
+use spall::Simulation;
+
+fn packing(n: usize, seed: u64) -> (Vec<ParticleInit>, f64) {
+    let (mut ps, side) = dense_cube(n, 0.4e-3, 1.3e-3, 0.58, seed);
+    let mut rng = Pcg32::new(seed + 1);
+    for p in ps.iter_mut() {
+        p.radius *= 1.003; // overlaps of ~0.3%: many contacts
+        p.pos += DVec3::splat(0.1); // away from the origin, where f32 is coarse
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.05;
+        p.spin = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 50.0;
+    }
+    (ps, side)
+}
+
+fn setup() -> Simulation {
+    let (ps, side) = packing(2500, 7);
+    let lo = DVec3::splat(0.1);
+    let walls = box_walls(lo, lo + DVec3::splat(side), 1e7);
+    let cfg = SimConfig {
+        material: Material { contact_modulus: 7e9, stiffness_ratio: 2.5, friction: 0.3, density: 2650.0, damping: 0.7 },
+        time_step: TimeStep::Fixed(2e-8),
+        steps_per_submit: 50,
+        ..Default::default()
+    };
+    Simulation::new(gpu(), &ps, &walls, cfg).unwrap()
+}
+
+#[test]
+fn gpu_matches_cpu_twin() {
+    let mut sim = setup();
+    let mut twin = sim.twin().unwrap();
+    sim.step(1).unwrap();
+    twin.step();
+
+    // integer kernels: identical lists
+    let (start, entries) = sim.neighbor_lists().unwrap();
+    let ids: Vec<u32> = entries.iter().map(|e| e.id).collect();
+    assert_eq!(start, twin.lists.start, "neighbour offsets");
+    assert_eq!(ids, twin.lists.id, "neighbour ids");
+
+    let f = sim.forces().unwrap();
+    let contacts: usize = twin.lists.shear.iter().filter(|s| s.length() > 0.0).count() / 2;
+    let sliding: u32 = twin.forces.iter().map(|c| c.sliding).sum();
+    assert!(contacts > 2500, "many contacts: {contacts}");
+    assert!(sliding > 20, "some sliding contacts: {sliding}");
+    let mut worst_f: f64 = 0.0;
+    let mut worst_m: f64 = 0.0;
+    for (g, c) in f.iter().zip(&twin.forces) {
+        if c.force_scale == 0.0 {
+            assert_eq!(g.force, DVec3::ZERO);
+            continue;
+        }
+        worst_f = worst_f.max((g.force - c.force).length() / c.force_scale);
+        let mscale = c.force_scale * 1.3e-3;
+        worst_m = worst_m.max((g.moment - c.moment).length() / mscale);
+    }
+    assert!(worst_f < 1e-5, "force relative error {worst_f:e}");
+    assert!(worst_m < 1e-5, "moment relative error {worst_m:e}");
+
+    // wall sums
+    let ws = sim.walls().unwrap();
+    for (g, c) in ws.iter().zip(&twin.wall_sums) {
+        let scale = (c[0].abs() + c[1].abs() + c[2].abs()).max(1e-9);
+        assert!((g.force - DVec3::new(c[0], c[1], c[2])).length() / scale < 1e-5);
+        assert!(rel(g.stiffness, c[3].max(1e-30)) < 1e-5 || c[3] == 0.0);
+    }
+
+    // 100 steps: trajectories stay close
+    sim.step(99).unwrap();
+    for _ in 0..99 {
+        twin.step();
+    }
+    let ps = sim.particles().unwrap();
+    let mut worst_x: f64 = 0.0;
+    let mut worst_v: f64 = 0.0;
+    let mut vmax: f64 = 0.0;
+    for (g, c) in ps.iter().zip(&twin.particles) {
+        worst_x = worst_x.max((g.pos - c.pos).length());
+        worst_v = worst_v.max((g.vel - c.vel).length());
+        vmax = vmax.max(c.vel.length());
+    }
+    eprintln!("after 100 steps: |dx| max {worst_x:e} m, |dv| max {worst_v:e} m/s of {vmax:e}");
+    // 100 steps of a stiff packing moved particles by ~1e-5 m; f32 forces keep them within 1e-9 m
+    assert!(worst_x < 2e-9, "positions differ by {worst_x:e} m");
+    assert!(worst_v < 1e-4 * vmax, "velocities differ by {worst_v:e} m/s");
+}
+
