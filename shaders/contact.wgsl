@@ -2,6 +2,12 @@
 // per-particle force/moment gather in neighbour-list order (no float atomics: deterministic).
 // Each pair is evaluated by both of its particles with the same canonical order (A = lower id),
 // so both copies of its shear history evolve bitwise identically.
+//
+// Instantiated twice (src/shaders.rs): WITH_SUMS = false for ordinary steps, true for the last
+// step of a submission, which also reduces the wall force/stiffness sums and the critical time
+// step over the workgroup (tree order: deterministic) for the host.
+
+const WITH_SUMS: bool = {{WITH_SUMS}};
 
 var<workgroup> wsum: array<vec4<f32>, 512>;   // WG * MAX_WALLS: per-thread wall force (xyz) + stiffness (w)
 var<workgroup> dtmin: array<f32, 64>;
@@ -9,8 +15,6 @@ var<workgroup> dtmin: array<f32, 64>;
 struct LawOut {
     force: vec3<f32>,     // force on the second body (B, or the wall)
     shear: vec3<f32>,     // new shear history
-    kn: f32,
-    ks: f32,
     energy: f32,          // strain energy of the contact
 }
 
@@ -40,8 +44,6 @@ fn linear_law(n: vec3<f32>, u: f32, kn: f32, ks: f32, mu: f32, v_rel: vec3<f32>,
     }
     out.shear = fs;
     out.force = fn_mag * n + fs;
-    out.kn = kn;
-    out.ks = ks;
     var e = 0.5 * fn_mag * u;
     if (ks > 0.0) { e += 0.5 * dot(fs, fs) / ks; }
     out.energy = e;
@@ -53,7 +55,9 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                   @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
     let nw = params.n_walls;
-    for (var w = 0u; w < MAX_WALLS; w++) { wsum[lid * MAX_WALLS + w] = vec4<f32>(0.0); }
+    if (WITH_SUMS) {
+        for (var w = 0u; w < MAX_WALLS; w++) { wsum[lid * MAX_WALLS + w] = vec4<f32>(0.0); }
+    }
     var crit = 3.0e38;
     let valid = i < params.n_particles && !frozen();
     if (valid) {
@@ -63,48 +67,62 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         var energy = 0.0;
         var kt = 0.0;       // translational stiffness sum (normal + shear)
         var kr = 0.0;       // rotational stiffness sum
-        let dt = ctrl.dt;
+        let dt = ctrl.dt_prev;   // the interval the half-step velocities act over
         let e4 = 4.0 * params.contact_modulus;
         let s = nbr_start[i];
         let e = nbr_start[i + 1u];
+        let me_units = radius_units(me.radius);
         if ((me.flags & FLAG_REMOVED) == 0u) {
             for (var k = s; k < e; k++) {
                 let id = nbr[k].id;
                 if ((id & WALL_BIT) == 0u) {
                     let j = id;
-                    let a_id = min(i, j);
-                    let b_id = max(i, j);
-                    let pa = particles[a_id];
-                    let pb = particles[b_id];
-                    let rsum = pa.radius + pb.radius;
-                    let fd = fixed_diff(pb.pos_hi, pb.pos_lo, pa.pos_hi, pa.pos_lo);
+                    // only the neighbour's position and radius first: most candidates are apart
+                    let o_hi = particles[j].pos_hi;
+                    let o_lo = particles[j].pos_lo;
+                    let o_r = particles[j].radius;
+                    let i_is_a = i < j;
+                    let a_hi = select(o_hi, me.pos_hi, i_is_a);
+                    let a_lo = select(o_lo, me.pos_lo, i_is_a);
+                    let b_hi = select(me.pos_hi, o_hi, i_is_a);
+                    let b_lo = select(me.pos_lo, o_lo, i_is_a);
+                    let ra_ = select(o_r, me.radius, i_is_a);
+                    let rb_ = select(me.radius, o_r, i_is_a);
+                    let rsum = ra_ + rb_;
+                    let fd = fixed_diff(b_hi, b_lo, a_hi, a_lo);
                     let d2 = dot(fd.approx, fd.approx);
                     if (d2 >= rsum * rsum * 1.000001 || d2 == 0.0) {
-                        nbr[k].shear = vec3<f32>(0.0);
+                        if (any(nbr[k].shear != vec3<f32>(0.0))) { nbr[k].shear = vec3<f32>(0.0); }
                         continue;
                     }
                     let dist = sqrt(d2);
                     let n = fd.approx / dist;
                     // overlap U = R_A + R_B - |x_B - x_A| from exact integers (SPEC §14)
-                    let c = i64_add(radius_units(pa.radius), radius_units(pb.radius));
+                    let c = i64_add(radius_units(ra_), radius_units(rb_));
                     let u = -gap_exact(fd.d, vec3<bool>(true), c, dist);
                     if (u <= 0.0) {
-                        nbr[k].shear = vec3<f32>(0.0);
+                        if (any(nbr[k].shear != vec3<f32>(0.0))) { nbr[k].shear = vec3<f32>(0.0); }
                         continue;
                     }
-                    let ka = e4 * pa.radius * pa.stiffness_factor;
-                    let kb = e4 * pb.radius * pb.stiffness_factor;
-                    let kn = series(ka, kb);
+                    let o_vel = particles[j].vel;
+                    let o_spin = particles[j].spin;
+                    let o_sf = particles[j].stiffness_factor;
+                    let va = select(o_vel, me.vel, i_is_a);
+                    let vb = select(me.vel, o_vel, i_is_a);
+                    let wa = select(o_spin, me.spin, i_is_a);
+                    let wb = select(me.spin, o_spin, i_is_a);
+                    let sfa = select(o_sf, me.stiffness_factor, i_is_a);
+                    let sfb = select(me.stiffness_factor, o_sf, i_is_a);
+                    let kn = series(e4 * ra_ * sfa, e4 * rb_ * sfb);
                     let ks = kn / params.stiffness_ratio;
-                    let ra = (pa.radius - 0.5 * u) * n;     // A centre -> contact point
-                    let rb = -(pb.radius - 0.5 * u) * n;    // B centre -> contact point
-                    let v_rel = (pb.vel + cross(pb.spin, rb)) - (pa.vel + cross(pa.spin, ra));
-                    let spin_n = 0.5 * dot(pa.spin + pb.spin, n) * n;
+                    let ra = (ra_ - 0.5 * u) * n;     // A centre -> contact point
+                    let rb = -(rb_ - 0.5 * u) * n;    // B centre -> contact point
+                    let v_rel = (vb + cross(wb, rb)) - (va + cross(wa, ra));
+                    let spin_n = 0.5 * dot(wa + wb, n) * n;
                     let out = linear_law(n, u, kn, ks, params.friction, v_rel, spin_n, nbr[k].shear, dt);
                     nbr[k].shear = out.shear;
-                    var lever = rb;
-                    var fi = out.force;
-                    if (i == a_id) { lever = ra; fi = -out.force; }
+                    let lever = select(rb, ra, i_is_a);
+                    let fi = select(out.force, -out.force, i_is_a);
                     f += fi;
                     mom += cross(lever, fi);
                     energy += 0.5 * out.energy;
@@ -113,7 +131,6 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                 } else {
                     let w = id & 0xFFu;
                     let wall = walls[w];
-                    if (wall.enabled == 0u) { nbr[k].shear = vec3<f32>(0.0); continue; }
                     var n: vec3<f32>;
                     var u: f32;
                     var wall_vel = wall.vel;
@@ -124,7 +141,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         if ((wall.axis & 0xFu) < 3u) {
                             var proj = fd.d[wall.axis & 3u];
                             if ((wall.axis & 16u) != 0u) { proj = i64_neg(proj); }
-                            u = i64_to_f32(i64_sub(radius_units(me.radius), proj)) * POS_UNIT;
+                            u = i64_to_f32(i64_sub(me_units, proj)) * POS_UNIT;
                         } else {
                             u = me.radius - dot(fd.approx, n);
                         }
@@ -141,7 +158,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                             // U = R - (R_c - r) = r - (R_c - R), exact for an axis along x, y or z
                             var use_k = vec3<bool>(true);
                             use_k[wall.axis & 3u] = false;
-                            u = gap_exact(fd.d, use_k, i64_sub(rc, radius_units(me.radius)), rl);
+                            u = gap_exact(fd.d, use_k, i64_sub(rc, me_units), rl);
                         } else {
                             u = me.radius - (i64_to_f32(rc) * POS_UNIT - rl);
                         }
@@ -162,40 +179,46 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     energy += out.energy;
                     kt += kn + ks;
                     kr += ks * dot(lever, lever);
-                    let slot = lid * MAX_WALLS + w;
-                    wsum[slot] = wsum[slot] + vec4<f32>(out.force, kn);
+                    if (WITH_SUMS) {
+                        let slot = lid * MAX_WALLS + w;
+                        wsum[slot] = wsum[slot] + vec4<f32>(out.force, kn);
+                    }
                 }
             }
         }
-        // critical time step of this particle (SPEC §7); a free particle counts as one
-        // contact with a rigid neighbour so that the estimate exists before any contact forms
-        if (kt == 0.0) {
-            let kp = e4 * me.radius * me.stiffness_factor;
-            kt = kp * (1.0 + 1.0 / params.stiffness_ratio);
-            kr = kp / params.stiffness_ratio * me.radius * me.radius;
+        if (WITH_SUMS) {
+            // critical time step of this particle (SPEC §7); a free particle counts as one
+            // contact with a rigid neighbour so that the estimate exists before any contact forms
+            if (kt == 0.0) {
+                let kp = e4 * me.radius * me.stiffness_factor;
+                kt = kp * (1.0 + 1.0 / params.stiffness_ratio);
+                kr = kp / params.stiffness_ratio * me.radius * me.radius;
+            }
+            crit = sqrt(me.mass / kt);
+            if (kr > 0.0) { crit = min(crit, sqrt(me.inertia / kr)); }
+            if ((me.flags & (FLAG_DRIVEN | FLAG_REMOVED)) != 0u) { crit = 3.0e38; }
         }
-        crit = sqrt(me.mass / kt);
-        if (kr > 0.0) { crit = min(crit, sqrt(me.inertia / kr)); }
-        if ((me.flags & (FLAG_DRIVEN | FLAG_REMOVED)) != 0u) { crit = 3.0e38; }
         fm[2u * i] = vec4<f32>(f, energy);
         fm[2u * i + 1u] = vec4<f32>(mom, crit);
     }
-    dtmin[lid] = crit;
-    // deterministic tree reductions over the workgroup
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        workgroupBarrier();
-        if (lid < stride) {
-            dtmin[lid] = min(dtmin[lid], dtmin[lid + stride]);
-            for (var w = 0u; w < nw; w++) {
-                wsum[lid * MAX_WALLS + w] = wsum[lid * MAX_WALLS + w] + wsum[(lid + stride) * MAX_WALLS + w];
+    if (WITH_SUMS) {
+        dtmin[lid] = crit;
+        // deterministic tree reductions over the workgroup
+        for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+            workgroupBarrier();
+            if (lid < stride) {
+                dtmin[lid] = min(dtmin[lid], dtmin[lid + stride]);
+                for (var w = 0u; w < nw; w++) {
+                    wsum[lid * MAX_WALLS + w] = wsum[lid * MAX_WALLS + w] + wsum[(lid + stride) * MAX_WALLS + w];
+                }
             }
         }
-    }
-    if (lid == 0u) {
-        let g = wid.y * nwg.x + wid.x;
-        for (var w = 0u; w < nw; w++) {
-            wall_sums[MAX_WALLS + g * MAX_WALLS + w] = wsum[w];
+        if (lid == 0u) {
+            let g = wid.y * nwg.x + wid.x;
+            for (var w = 0u; w < nw; w++) {
+                wall_sums[MAX_WALLS + g * MAX_WALLS + w] = wsum[w];
+            }
+            if (dtmin[0] < 3.0e38) { atomicMin(&ctrl.dt_min_bits, bitcast<u32>(dtmin[0])); }
         }
-        if (dtmin[0] < 3.0e38) { atomicMin(&ctrl.dt_min_bits, bitcast<u32>(dtmin[0])); }
     }
 }

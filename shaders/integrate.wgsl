@@ -14,7 +14,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     if (i >= params.n_particles || frozen()) { return; }
     var p = particles[i];
     if ((p.flags & FLAG_REMOVED) != 0u) { return; }
-    let dt = step_dt();
+    let dt = ctrl.dt;
     if ((p.flags & FLAG_DRIVEN) != 0u) {
         p.vel = params.group_velocity[group_of(p.flags)].xyz;
         p.spin = vec3<f32>(0.0);

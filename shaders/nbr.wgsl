@@ -118,7 +118,8 @@ fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
 
 @compute @workgroup_size(1)
 fn rebuild_finish() {
-    if (frozen()) { return; }
+    if (atomicLoad(&ctrl.overflow) != 0u) { ctrl.halt = HALT_OVERFLOW; return; }
+    atomicStore(&ctrl.rebuild, 0u);
     for (var w = 0u; w < params.n_walls; w++) {
         walls[w].ref_p = approx_pos(walls[w].p_hi, walls[w].p_lo);
         walls[w].ref_radius = i64_to_f32(I64(walls[w].radius_hi, walls[w].radius_lo)) * POS_UNIT;

@@ -1,38 +1,24 @@
-// Per-step control on the GPU (one thread): rebuild decision with indirect dispatch arguments,
-// wall motion, time and step counters, and the final reduction of the wall sums.
-
-@group(1) @binding(0) var<storage, read_write> indirect: array<u32>;
-
-const INDIRECT_ENTRIES: u32 = 7u;      // keep in sync with src/engine/mod.rs
-const INDIRECT_ACTIVE: u32 = 32u;      // offset (in u32) of the active arguments
-const INDIRECT_COPY_OLD: u32 = 6u;     // entry of copy_old, skipped when recovering
-
-@compute @workgroup_size(1)
-fn step_begin() {
-    let rb = atomicLoad(&ctrl.rebuild) != 0u && !frozen();
-    let rec = atomicLoad(&ctrl.recover) != 0u;
-    for (var e = 0u; e < INDIRECT_ENTRIES; e++) {
-        var on = rb;
-        if (e == INDIRECT_COPY_OLD && rec) { on = false; }
-        for (var k = 0u; k < 3u; k++) {
-            var v = indirect[3u * e + k];
-            if (!on && k == 0u) { v = 0u; }
-            indirect[INDIRECT_ACTIVE + 3u * e + k] = v;
-        }
-    }
-    if (rb) {
-        atomicStore(&ctrl.rebuild, 0u);
-        atomicStore(&ctrl.recover, 0u);
-    }
-}
+// Per-step control on the GPU (one thread): time step, time and step counters, wall motion, the
+// rebuild decision, and the final reduction of the wall sums.
+//
+// When a neighbour rebuild is needed (a particle or wall moved more than half the skin), step_end
+// halts the submission (ctrl.halt = HALT_REBUILD): the remaining steps of the submission return at
+// once, and the host records the rebuild before the next step. Rebuilds are rare, so this costs
+// far less than dispatching the rebuild kernels conditionally every step.
 
 @compute @workgroup_size(1)
 fn step_end() {
     if (frozen()) { return; }
-    let dt = step_dt();
-    ctrl.dt = dt;
-    ctrl.dt_crit = bitcast<f32>(atomicLoad(&ctrl.dt_min_bits));
-    atomicStore(&ctrl.dt_min_bits, 0x7F800000u);
+    let dt = ctrl.dt;
+    ctrl.dt_prev = dt;
+    // a sums step measured the critical step: the next time step follows from it (SPEC §7)
+    let bits = atomicLoad(&ctrl.dt_min_bits);
+    if (bits != 0x7F800000u) {
+        let crit = bitcast<f32>(bits);
+        ctrl.dt_crit = crit;
+        if (params.dt_fixed == 0.0) { ctrl.dt = min(params.dt_safety * crit, params.dt_max); }
+        atomicStore(&ctrl.dt_min_bits, 0x7F800000u);
+    }
     let t = i64_add(I64(ctrl.time_hi, ctrl.time_lo), i64_from_f32(dt * TIME_SCALE));
     ctrl.time_hi = t.hi;
     ctrl.time_lo = t.lo;

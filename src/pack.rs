@@ -64,14 +64,13 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
     let cell = side / dims as f64;
     let mut heads = vec![usize::MAX; dims * dims * dims];
     let mut next = vec![usize::MAX; n];
-    let mut shift = vec![DVec3::ZERO; n];
     let idx = |p: DVec3| -> (usize, usize, usize) {
         let f = |v: f64| ((v / cell).floor().max(0.0) as usize).min(dims - 1);
         (f(p.x), f(p.y), f(p.z))
     };
-    let grow_sweeps = 60;
-    let max_sweeps = 600;
-    let tol = 1e-3 * r_min;
+    let grow_sweeps = 100;
+    let max_sweeps = 2000;
+    let tol = 5e-3 * r_min;
     for sweep in 0..max_sweeps {
         let scale = if sweep < grow_sweeps { 0.6 + 0.4 * (sweep + 1) as f64 / grow_sweeps as f64 } else { 1.0 };
         heads.iter_mut().for_each(|h| *h = usize::MAX);
@@ -81,7 +80,7 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
             next[i] = heads[c];
             heads[c] = i;
         }
-        shift.iter_mut().for_each(|s| *s = DVec3::ZERO);
+        // Gauss-Seidel: each overlap is relaxed at once, in a fixed order (deterministic)
         let mut worst: f64 = 0.0;
         for i in 0..n {
             let (x, y, z) = idx(pos[i]);
@@ -91,17 +90,19 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
                     for cx in x.saturating_sub(1)..=(x + 1).min(dims - 1) {
                         let mut j = heads[(cz * dims + cy) * dims + cx];
                         while j != usize::MAX {
-                            if j > i {
+                            if j != i {
                                 let d = pos[j] - pos[i];
-                                let dist = d.length();
-                                let ov = ri + radii[j] * scale - dist;
-                                if ov > 0.0 {
+                                let dist2 = d.length_squared();
+                                let rr = ri + radii[j] * scale;
+                                if dist2 < rr * rr {
+                                    let dist = dist2.sqrt();
+                                    let ov = rr - dist;
                                     worst = worst.max(ov);
                                     let dir = if dist > 1e-12 { d / dist } else { DVec3::X };
                                     // heavier (bigger) spheres move less
                                     let wi = radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
-                                    shift[i] -= dir * ov * wi * 0.55;
-                                    shift[j] += dir * ov * (1.0 - wi) * 0.55;
+                                    pos[i] -= dir * ov * wi * 1.02;
+                                    pos[j] += dir * ov * (1.0 - wi) * 1.02;
                                 }
                             }
                             j = next[j];
@@ -114,17 +115,17 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
                 let lo = ri - pos[i][k];
                 if lo > 0.0 {
                     worst = worst.max(lo);
-                    shift[i][k] += lo;
+                    pos[i][k] += lo;
                 }
                 let hi = pos[i][k] + ri - side;
                 if hi > 0.0 {
                     worst = worst.max(hi);
-                    shift[i][k] -= hi;
+                    pos[i][k] -= hi;
                 }
             }
         }
-        for i in 0..n {
-            pos[i] += shift[i];
+        if std::env::var_os("SPALL_PACK_DEBUG").is_some() && sweep % 20 == 0 {
+            eprintln!("sweep {sweep}: worst overlap {:.3e} of r_min", worst / r_min);
         }
         if sweep >= grow_sweeps && worst < tol {
             break;

@@ -36,7 +36,8 @@ pub fn all() -> Vec<ShaderSource> {
     vec![
         with_prelude("grid", GRID),
         with_prelude("nbr", NBR),
-        with_prelude("contact", CONTACT),
+        with_prelude("contact", &CONTACT.replace("{{WITH_SUMS}}", "false")),
+        with_prelude("contact_sums", &CONTACT.replace("{{WITH_SUMS}}", "true")),
         with_prelude("integrate", INTEGRATE),
         with_prelude("step", STEP),
         scan_instance("scan_cells", "atomicLoad(&cell_start[i])", "atomicStore(&cell_start[i], v)", "params.n_cells"),

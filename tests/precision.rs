@@ -98,3 +98,42 @@ fn overlap_is_exact_far_from_the_origin() {
     assert!(worst_abs < 1e-11, "overlap absolute error {worst_abs:e} m");
     assert!(worst < 5e-3, "overlap relative error {worst:e}");
 }
+
+#[test]
+fn quasi_static_press_far_from_origin_matches_twin() {
+    // two spheres at x ~ 0.1 m (f32 ulp 7.5e-9 m) pressed together at 1e-4 m/s with dt = 1e-7 s:
+    // 1e-11 m per step, lost entirely by f32 coordinates
+    let r = 1e-3;
+    let dt = 1e-7;
+    let v = 1e-4;
+    let steps = 100_000u64;
+    let mut a = ParticleInit::new(DVec3::new(0.1, 0.02, -0.03), r);
+    a.group = 1;
+    let mut b = ParticleInit::new(DVec3::new(0.1 + 2.0 * r, 0.02, -0.03), r);
+    b.group = 2;
+    let cfg = SimConfig {
+        material: Material { contact_modulus: 7e9, stiffness_ratio: 2.5, friction: 0.5, density: 2650.0, damping: 0.7 },
+        time_step: TimeStep::Fixed(dt),
+        steps_per_submit: 2000,
+        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO), GroupMotion::Driven(DVec3::new(-v, 0.0, 0.0))],
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &[a, b], &[], cfg).unwrap();
+    let mut twin = sim.twin().unwrap();
+    sim.step(steps).unwrap();
+    for _ in 0..steps {
+        twin.step();
+    }
+    let f_gpu = sim.forces().unwrap()[0].force.x.abs();
+    let f_twin = twin.forces[0].force.x.abs();
+    // closed form: K (v t) with K = 4 R E_c / 2, the last force computed before the last move
+    // (radii are f32: 2 R32 - 2 R is an initial overlap of 9.5e-11 m)
+    let r32 = (r as f32) as f64;
+    let k = 4.0 * r32 * 7e9 / 2.0;
+    let v32 = (v as f32) as f64;
+    let dt32 = (dt as f32) as f64;
+    let f_exact = k * (2.0 * (r32 - r) + v32 * dt32 * (steps - 1) as f64);
+    eprintln!("normal force: gpu {f_gpu:.9} twin {f_twin:.9} closed form {f_exact:.9} N");
+    assert!(rel(f_gpu, f_twin) < 1e-4, "gpu {f_gpu} vs twin {f_twin}");
+    assert!(rel(f_twin, f_exact) < 1e-6, "twin {f_twin} vs closed form {f_exact}");
+}

@@ -21,6 +21,9 @@ const FLAG_DRIVEN: u32 = 1u;    // velocity prescribed by its group (fixed = dri
 const FLAG_REMOVED: u32 = 2u;   // not part of the simulation any more
 const GROUP_SHIFT: u32 = 8u;
 
+const HALT_OVERFLOW: u32 = 1u;   // the neighbour lists did not fit: the host grows them
+const HALT_REBUILD: u32 = 2u;    // neighbours must be rebuilt before the next step
+
 const WALL_PLANE: u32 = 0u;
 const WALL_CYLINDER: u32 = 1u;
 
@@ -92,18 +95,22 @@ struct Wall {
 }
 
 struct Ctrl {
-    rebuild: atomic<u32>,     // non-zero: rebuild neighbours at the start of the next step
-    overflow: atomic<u32>,    // non-zero: entries needed; every kernel is frozen until the host grows
-    dt_min_bits: atomic<u32>, // bit pattern of the smallest per-particle critical step this step
-    recover: atomic<u32>,     // 1: the next rebuild keeps the saved old lists (after an overflow)
+    rebuild: atomic<u32>,     // non-zero: some particle or wall moved more than half the skin
+    overflow: atomic<u32>,    // non-zero: entries needed; set when the lists do not fit
+    dt_min_bits: atomic<u32>, // bit pattern of the smallest critical step of the last sums step
+    recover: atomic<u32>,     // unused (kept for layout)
     step: u32,
     rebuilds: u32,
-    dt: f32,                  // time step of the last integration
-    dt_crit: f32,             // critical time step estimate of the last step (before safety)
+    dt: f32,                  // time step of the next integration
+    dt_prev: f32,             // time step of the last integration
     time_hi: i32,             // time = (hi * 2^32 + lo) * 2^-56 s
     time_lo: u32,
     nbr_total: u32,
+    halt: u32,                // non-zero: every kernel returns at once until the host acts (HALT_*)
+    dt_crit: f32,             // critical time step estimate (before safety) of the last sums step
     _c0: u32,
+    _c1: u32,
+    _c2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -129,7 +136,7 @@ fn particle_index(wid: vec3<u32>, lid: u32) -> u32 {
 }
 
 fn frozen() -> bool {
-    return atomicLoad(&ctrl.overflow) != 0u;
+    return ctrl.halt != 0u;
 }
 
 // ---- 64-bit integers from 32-bit halves --------------------------------------------------
@@ -316,12 +323,5 @@ fn series(a: f32, b: f32) -> f32 {
 
 fn group_of(flags: u32) -> u32 {
     return (flags >> GROUP_SHIFT) & 0xFFu;
-}
-
-// Time step of this step: fixed, or safety x the smallest critical step found by contact_forces.
-fn step_dt() -> f32 {
-    if (params.dt_fixed > 0.0) { return params.dt_fixed; }
-    let crit = bitcast<f32>(atomicLoad(&ctrl.dt_min_bits));
-    return min(params.dt_safety * crit, params.dt_max);
 }
 

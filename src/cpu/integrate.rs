@@ -4,13 +4,16 @@ use super::{CpuForce, CpuParticle};
 use crate::engine::layout::*;
 use glam::DVec3;
 
-/// step_dt: fixed, or safety x the smallest critical step, capped.
-pub fn step_dt(params: &GpuParams, forces: &[CpuForce]) -> f64 {
+/// step_end's choice of the next Δt after a sums step: None when fixed.
+pub fn next_dt(params: &GpuParams, forces: &[CpuForce]) -> Option<f64> {
     if params.dt_fixed > 0.0 {
-        return params.dt_fixed as f64;
+        return None;
     }
     let crit = forces.iter().map(|f| f.critical_dt).fold(f64::INFINITY, f64::min);
-    (params.dt_safety as f64 * crit).min(params.dt_max as f64)
+    if !crit.is_finite() {
+        return None;
+    }
+    Some((params.dt_safety as f64 * crit).min(params.dt_max as f64))
 }
 
 fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {

@@ -66,7 +66,12 @@ pub struct CpuSim {
     pub wall_ref: Vec<(DVec3, f64)>,
     pub forces: Vec<CpuForce>,
     pub wall_sums: Vec<[f64; 4]>,
+    /// Δt of the next integration and of the last one (the shear increment's interval).
     pub dt: f64,
+    pub dt_prev: f64,
+    /// The GPU measures the critical step on the last step of each submission: the twin too.
+    pub steps_per_submit: u32,
+    pub steps: u64,
     pub time: f64,
     pub rebuild: bool,
     pub rebuilds: u32,
@@ -78,7 +83,7 @@ fn v3(a: [f32; 3]) -> DVec3 {
 
 impl CpuSim {
     /// From the GPU's own input arrays (so both start from identical numbers).
-    pub fn from_gpu(ps: &[GpuParticle], ws: &[GpuWall], params: &GpuParams, dt0: f64) -> CpuSim {
+    pub fn from_gpu(ps: &[GpuParticle], ws: &[GpuWall], params: &GpuParams, dt0: f64, steps_per_submit: u32) -> CpuSim {
         let particles = ps
             .iter()
             .map(|p| CpuParticle {
@@ -117,6 +122,9 @@ impl CpuSim {
             params: *params,
             lists: Lists { start: vec![0; n + 1], ..Default::default() },
             dt: dt0,
+            dt_prev: dt0,
+            steps_per_submit: steps_per_submit.max(1),
+            steps: 0,
             time: 0.0,
             rebuild: true,
             rebuilds: 0,
@@ -137,12 +145,18 @@ impl CpuSim {
             }
             self.rebuilds += 1;
         }
-        let (forces, sums) = contact::contact_forces(&self.particles, &self.walls, &self.params, &mut self.lists, self.dt);
+        let (forces, sums) = contact::contact_forces(&self.particles, &self.walls, &self.params, &mut self.lists, self.dt_prev);
         self.forces = forces;
         self.wall_sums = sums;
-        let dt = integrate::step_dt(&self.params, &self.forces);
+        let dt = self.dt;
         let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
-        self.dt = dt;
+        self.dt_prev = dt;
+        self.steps += 1;
+        if self.steps % self.steps_per_submit as u64 == 0 {
+            if let Some(next) = integrate::next_dt(&self.params, &self.forces) {
+                self.dt = next;
+            }
+        }
         self.time += dt;
         let half = 0.5 * self.params.skin as f64;
         let mut wall_moved = false;

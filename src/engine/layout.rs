@@ -16,6 +16,8 @@ pub const WALL_BIT: u32 = 0x8000_0000;
 pub const FLAG_DRIVEN: u32 = 1;
 pub const FLAG_REMOVED: u32 = 2;
 pub const GROUP_SHIFT: u32 = 8;
+pub const HALT_OVERFLOW: u32 = 1;
+pub const HALT_REBUILD: u32 = 2;
 pub const WALL_PLANE: u32 = 0;
 pub const WALL_CYLINDER: u32 = 1;
 
@@ -100,11 +102,13 @@ pub struct GpuCtrl {
     pub step: u32,
     pub rebuilds: u32,
     pub dt: f32,
-    pub dt_crit: f32,
+    pub dt_prev: f32,
     pub time_hi: i32,
     pub time_lo: u32,
     pub nbr_total: u32,
-    pub _pad: u32,
+    pub halt: u32,
+    pub dt_crit: f32,
+    pub _pad: [u32; 3],
 }
 
 /// Fixed-point units per metre of positions (2^52).

@@ -1,15 +1,16 @@
 //! The GPU simulation: state buffers, compiled pipelines, and `step(n)` = the cycle of SPEC §3.
 //!
-//! One step, in order (`encode_step`):
-//! 1. `step_begin` decides on the GPU whether neighbours must be rebuilt (a particle or wall moved
-//!    more than half the skin) and writes the indirect arguments of the rebuild kernels (0 or full).
-//! 2. Rebuild (indirect): save old lists, bin into the grid (count, scan, scatter), count
-//!    candidates, scan, fill sorted lists and carry shear history over by pair key.
-//! 3. `contact_forces`: ball-ball and ball-wall laws, per-particle gather, wall sums, critical Δt.
-//! 4. `integrate`: local damping and leapfrog in two-float positions.
-//! 5. `step_end`: Δt, time, wall motion.
-//! The host reads back a small control block once per submission (many steps) to detect list
-//! overflow; on overflow every kernel freezes, the host grows the lists and the step is redone.
+//! A submission (`step`), in order:
+//! 1. Rebuild, when the previous submission asked for one (or at the start): save old lists,
+//!    bin into the grid (count, scan, scatter), count candidates, scan, fill sorted lists and
+//!    carry shear history over by pair key.
+//! 2. Many steps, each: `contact_forces` (ball-ball and ball-wall laws, per-particle gather; the
+//!    last step of the submission also sums wall forces/stiffnesses and the critical Δt),
+//!    `integrate` (local damping, leapfrog in fixed-point positions), `step_end` (Δt, time, wall
+//!    motion, and a halt when some particle or wall moved more than half the skin).
+//! 3. One small readback of the control block: steps done, halts (rebuild needed, list overflow).
+//! On overflow the lists grow and the rebuild is redone from the saved old lists: a contact is
+//! never dropped and the result is the same as with large buffers from the start.
 
 pub mod layout;
 
@@ -20,19 +21,7 @@ use glam::DVec3;
 use layout::*;
 use std::mem::size_of;
 
-/// Indirect-argument entries (`INDIRECT_ENTRIES` in step.wgsl).
-const IND_PARTICLES: u64 = 0;
-const IND_CELLS: u64 = 1;
-const IND_SCAN_CELLS: u64 = 2;
-const IND_SINGLE: u64 = 3;
-const IND_SCAN_NBR: u64 = 4;
-const IND_FINISH: u64 = 5;
-const IND_COPY_OLD: u64 = 6;
-const IND_ENTRIES: usize = 7;
-const IND_ACTIVE: u64 = 32;
-
 struct Pipelines {
-    step_begin: wgpu::ComputePipeline,
     copy_old: wgpu::ComputePipeline,
     cell_clear: wgpu::ComputePipeline,
     cell_count: wgpu::ComputePipeline,
@@ -43,11 +32,11 @@ struct Pipelines {
     nbr_fill: wgpu::ComputePipeline,
     rebuild_finish: wgpu::ComputePipeline,
     contact_forces: wgpu::ComputePipeline,
+    contact_sums: wgpu::ComputePipeline,
     integrate: wgpu::ComputePipeline,
     step_end: wgpu::ComputePipeline,
     wall_reduce: wgpu::ComputePipeline,
     layout0: wgpu::BindGroupLayout,
-    layout1: wgpu::BindGroupLayout,
 }
 
 fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
@@ -78,18 +67,9 @@ impl Pipelines {
         }];
         entries.extend((1..=15).map(storage_entry));
         let layout0 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("state"), entries: &entries });
-        let layout1 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("indirect args"),
-            entries: &[storage_entry(0)],
-        });
         let pl0 = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("state layout"),
             bind_group_layouts: &[Some(&layout0)],
-            immediate_size: 0,
-        });
-        let pl1 = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("state + indirect layout"),
-            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
             immediate_size: 0,
         });
         let mut modules = std::collections::HashMap::new();
@@ -113,7 +93,6 @@ impl Pipelines {
             })
         };
         Ok(Pipelines {
-            step_begin: make("step", "step_begin", &pl1),
             copy_old: make("nbr", "copy_old", &pl0),
             cell_clear: make("grid", "cell_clear", &pl0),
             cell_count: make("grid", "cell_count", &pl0),
@@ -132,11 +111,11 @@ impl Pipelines {
             nbr_fill: make("nbr", "nbr_fill", &pl0),
             rebuild_finish: make("nbr", "rebuild_finish", &pl0),
             contact_forces: make("contact", "contact_forces", &pl0),
+            contact_sums: make("contact_sums", "contact_forces", &pl0),
             integrate: make("integrate", "integrate", &pl0),
             step_end: make("step", "step_end", &pl0),
             wall_reduce: make("step", "wall_reduce", &pl0),
             layout0,
-            layout1,
         })
     }
 }
@@ -159,7 +138,6 @@ struct Buffers {
     old_start: wgpu::Buffer,
     old_nbr: wgpu::Buffer,
     scan_blocks: wgpu::Buffer,
-    indirect: wgpu::Buffer,
 }
 
 impl Buffers {
@@ -167,7 +145,7 @@ impl Buffers {
         [
             &self.params, &self.particles, &self.fm, &self.refpos, &self.ctrl, &self.walls, &self.wall_sums,
             &self.cell_of, &self.cell_start, &self.cell_cursor, &self.sorted, &self.nbr_start, &self.nbr,
-            &self.old_start, &self.old_nbr, &self.scan_blocks, &self.indirect,
+            &self.old_start, &self.old_nbr, &self.scan_blocks,
         ]
         .iter()
         .map(|b| b.size())
@@ -223,7 +201,6 @@ pub struct Simulation {
     pipes: Pipelines,
     bufs: Buffers,
     bind0: wgpu::BindGroup,
-    bind1: wgpu::BindGroup,
     params: GpuParams,
     config: SimConfig,
     n: u32,
@@ -234,6 +211,12 @@ pub struct Simulation {
     force_groups: u32,
     steps: u64,
     gpu_step: u32,
+    /// A rebuild is recorded before the next step (at the start, and after a rebuild halt).
+    need_rebuild: bool,
+    /// The next rebuild keeps the saved old lists (after an overflow).
+    recovering: bool,
+    /// Steps the last submission ran before a rebuild halt (sizes the next submission).
+    last_interval: u64,
     /// Number of list overflows recovered so far.
     pub overflows_recovered: u32,
 }
@@ -390,7 +373,7 @@ impl Simulation {
                 (safety * c).min(max) as f32
             }
         };
-        let ctrl = GpuCtrl { rebuild: 1, dt_min_bits: 0x7F80_0000, dt: dt0, ..Default::default() };
+        let ctrl = GpuCtrl { rebuild: 0, dt_min_bits: 0x7F80_0000, dt: dt0, dt_prev: dt0, ..Default::default() };
 
         let limit = gpu.limits.max_storage_buffer_binding_size;
         let dev = &gpu.device;
@@ -409,19 +392,6 @@ impl Simulation {
         };
         let nb = n as u64;
         let entry = size_of::<NbrEntry>() as u64;
-        let mut ind = vec![0u32; IND_ACTIVE as usize + 3 * IND_ENTRIES];
-        let set = |ind: &mut Vec<u32>, e: u64, x: u32, y: u32| {
-            ind[3 * e as usize] = x;
-            ind[3 * e as usize + 1] = y;
-            ind[3 * e as usize + 2] = 1;
-        };
-        set(&mut ind, IND_PARTICLES, disp.0, disp.1);
-        set(&mut ind, IND_CELLS, cell_disp.0, cell_disp.1);
-        set(&mut ind, IND_SCAN_CELLS, n_blocks_cells, 1);
-        set(&mut ind, IND_SINGLE, 1, 1);
-        set(&mut ind, IND_SCAN_NBR, n_blocks_nbr, 1);
-        set(&mut ind, IND_FINISH, 1, 1);
-        set(&mut ind, IND_COPY_OLD, disp.0, disp.1);
         let bufs = Buffers {
             params: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("params"),
@@ -444,12 +414,6 @@ impl Simulation {
             old_start: make("old neighbour start", (nb + 1) * 4)?,
             old_nbr: make("old neighbour entries", nbr_capacity as u64 * entry)?,
             scan_blocks: make("scan block sums", n_blocks_cells.max(n_blocks_nbr) as u64 * 4)?,
-            indirect: dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("indirect args"),
-                size: (ind.len() * 4) as u64,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
         };
         let q = &gpu.queue;
         q.write_buffer(&bufs.params, 0, bytemuck::bytes_of(&params));
@@ -458,15 +422,13 @@ impl Simulation {
         if !gw.is_empty() {
             q.write_buffer(&bufs.walls, 0, bytemuck::cast_slice(&gw));
         }
-        q.write_buffer(&bufs.indirect, 0, bytemuck::cast_slice(&ind));
         let pipes = Pipelines::new(&gpu)?;
-        let (bind0, bind1) = Self::bind_groups(&gpu, &pipes, &bufs);
+        let bind0 = Self::bind_group(&gpu, &pipes, &bufs);
         Ok(Simulation {
             gpu,
             pipes,
             bufs,
             bind0,
-            bind1,
             params,
             config,
             n,
@@ -477,11 +439,14 @@ impl Simulation {
             force_groups,
             steps: 0,
             gpu_step: 0,
+            need_rebuild: true,
+            recovering: false,
+            last_interval: u64::MAX,
             overflows_recovered: 0,
         })
     }
 
-    fn bind_groups(gpu: &Gpu, pipes: &Pipelines, b: &Buffers) -> (wgpu::BindGroup, wgpu::BindGroup) {
+    fn bind_group(gpu: &Gpu, pipes: &Pipelines, b: &Buffers) -> wgpu::BindGroup {
         let list = [
             &b.params, &b.particles, &b.fm, &b.refpos, &b.ctrl, &b.walls, &b.wall_sums, &b.cell_of, &b.cell_start,
             &b.cell_cursor, &b.sorted, &b.nbr_start, &b.nbr, &b.old_start, &b.old_nbr, &b.scan_blocks,
@@ -491,58 +456,49 @@ impl Simulation {
             .enumerate()
             .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
             .collect();
-        let bind0 = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("state"), layout: &pipes.layout0, entries: &entries });
-        let bind1 = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("indirect args"),
-            layout: &pipes.layout1,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: b.indirect.as_entire_binding() }],
-        });
-        (bind0, bind1)
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("state"), layout: &pipes.layout0, entries: &entries })
     }
 
-    /// Records one step of SPEC §3 into `enc`.
-    fn encode_step(&self, enc: &mut wgpu::CommandEncoder) {
+    /// Records a neighbour rebuild (SPEC §3.1).
+    fn encode_rebuild(&self, pass: &mut wgpu::ComputePass, keep_old: bool) {
         let p = &self.pipes;
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step begin"), timestamp_writes: None });
-            pass.set_pipeline(&p.step_begin);
-            pass.set_bind_group(0, &self.bind0, &[]);
-            pass.set_bind_group(1, &self.bind1, &[]);
-            pass.dispatch_workgroups(1, 1, 1);
+        let (px, py) = self.disp;
+        if !keep_old {
+            pass.set_pipeline(&p.copy_old);
+            pass.dispatch_workgroups(px, py, 1);
         }
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
-        pass.set_bind_group(0, &self.bind0, &[]);
-        let ind = &self.bufs.indirect;
-        let at = |e: u64| (IND_ACTIVE + 3 * e) * 4;
-        // 1. neighbours (only when step_begin asked for a rebuild)
-        pass.set_pipeline(&p.copy_old);
-        pass.dispatch_workgroups_indirect(ind, at(IND_COPY_OLD));
         pass.set_pipeline(&p.cell_clear);
-        pass.dispatch_workgroups_indirect(ind, at(IND_CELLS));
+        pass.dispatch_workgroups(self.cell_disp.0, self.cell_disp.1, 1);
         pass.set_pipeline(&p.cell_count);
-        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.dispatch_workgroups(px, py, 1);
+        let nbc = self.params.n_blocks_cells;
         pass.set_pipeline(&p.scan_cells[0]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_CELLS));
+        pass.dispatch_workgroups(nbc, 1, 1);
         pass.set_pipeline(&p.scan_cells[1]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SINGLE));
+        pass.dispatch_workgroups(1, 1, 1);
         pass.set_pipeline(&p.scan_cells[2]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_CELLS));
+        pass.dispatch_workgroups(nbc, 1, 1);
         pass.set_pipeline(&p.cell_scatter);
-        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.dispatch_workgroups(px, py, 1);
         pass.set_pipeline(&p.nbr_count);
-        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.dispatch_workgroups(px, py, 1);
+        let nbn = self.params.n_blocks_nbr;
         pass.set_pipeline(&p.scan_nbr[0]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_NBR));
+        pass.dispatch_workgroups(nbn, 1, 1);
         pass.set_pipeline(&p.scan_nbr[1]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SINGLE));
+        pass.dispatch_workgroups(1, 1, 1);
         pass.set_pipeline(&p.scan_nbr[2]);
-        pass.dispatch_workgroups_indirect(ind, at(IND_SCAN_NBR));
+        pass.dispatch_workgroups(nbn, 1, 1);
         pass.set_pipeline(&p.nbr_fill);
-        pass.dispatch_workgroups_indirect(ind, at(IND_PARTICLES));
+        pass.dispatch_workgroups(px, py, 1);
         pass.set_pipeline(&p.rebuild_finish);
-        pass.dispatch_workgroups_indirect(ind, at(IND_FINISH));
-        // 2-5. forces, gather, integration, step bookkeeping
-        pass.set_pipeline(&p.contact_forces);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+
+    /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart).
+    fn encode_step(&self, pass: &mut wgpu::ComputePass, sums: bool) {
+        let p = &self.pipes;
+        pass.set_pipeline(if sums { &p.contact_sums } else { &p.contact_forces });
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
         pass.set_pipeline(&p.integrate);
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
@@ -550,20 +506,25 @@ impl Simulation {
         pass.dispatch_workgroups(1, 1, 1);
     }
 
-    /// Advances `steps` steps, `steps_per_submit` per GPU submission.
+    /// Advances `steps` steps, up to `steps_per_submit` per GPU submission.
     pub fn step(&mut self, steps: u64) -> Result<()> {
         let mut remaining = steps;
         while remaining > 0 {
-            let k = remaining.min(self.config.steps_per_submit.max(1) as u64);
+            let spb = self.config.steps_per_submit.max(1) as u64;
+            // after a rebuild halt, size the submission to the observed rebuild interval
+            let k = remaining.min(spb).min(self.last_interval.saturating_add(8).max(8));
             let before = self.gpu_step;
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
-            for _ in 0..k {
-                self.encode_step(&mut enc);
-            }
             {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("wall sums"), timestamp_writes: None });
-                pass.set_pipeline(&self.pipes.wall_reduce);
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
                 pass.set_bind_group(0, &self.bind0, &[]);
+                if self.need_rebuild {
+                    self.encode_rebuild(&mut pass, self.recovering);
+                }
+                for s in 0..k {
+                    self.encode_step(&mut pass, s + 1 == k);
+                }
+                pass.set_pipeline(&self.pipes.wall_reduce);
                 pass.dispatch_workgroups(1, 1, 1);
             }
             self.gpu.queue.submit([enc.finish()]);
@@ -572,11 +533,30 @@ impl Simulation {
             self.gpu_step = c.step;
             self.steps += done;
             remaining -= done.min(remaining);
-            if c.overflow != 0 {
-                self.grow_lists(c.overflow)?;
+            self.need_rebuild = false;
+            self.recovering = false;
+            match c.halt {
+                0 => {}
+                HALT_OVERFLOW => {
+                    self.grow_lists(c.overflow)?;
+                    self.need_rebuild = true;
+                    self.recovering = true;
+                    self.clear_halt();
+                }
+                _ => {
+                    self.need_rebuild = true;
+                    self.last_interval = done;
+                    self.clear_halt();
+                }
             }
         }
         Ok(())
+    }
+
+    fn clear_halt(&self) {
+        // ctrl.overflow = 0 and ctrl.halt = 0 (byte offsets 4 and 44 of GpuCtrl)
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 4, bytemuck::cast_slice(&[0u32]));
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 44, bytemuck::cast_slice(&[0u32]));
     }
 
     /// After an overflow: larger neighbour lists, keeping the saved old lists, then the
@@ -601,21 +581,15 @@ impl Simulation {
         self.bufs.old_nbr = old;
         self.nbr_capacity = new_cap;
         self.params.nbr_capacity = new_cap;
-        let q = &self.gpu.queue;
-        q.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
-        // overflow = 0, rebuild = 1, recover = 1 (keep the saved old lists)
-        q.write_buffer(&self.bufs.ctrl, 0, bytemuck::cast_slice(&[1u32, 0u32]));
-        q.write_buffer(&self.bufs.ctrl, 12, bytemuck::cast_slice(&[1u32]));
-        let (b0, b1) = Self::bind_groups(&self.gpu, &self.pipes, &self.bufs);
-        self.bind0 = b0;
-        self.bind1 = b1;
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.bind0 = Self::bind_group(&self.gpu, &self.pipes, &self.bufs);
         self.overflows_recovered += 1;
         Ok(())
     }
 
-    /// Asks for a neighbour rebuild at the start of the next step.
+    /// Asks for a neighbour rebuild before the next step.
     pub fn force_rebuild(&mut self) {
-        self.gpu.queue.write_buffer(&self.bufs.ctrl, 0, bytemuck::cast_slice(&[1u32]));
+        self.need_rebuild = true;
     }
 
     pub fn ctrl(&self) -> Result<GpuCtrl> {
@@ -783,7 +757,7 @@ impl Simulation {
         let ps = self.raw_particles()?;
         let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let c = self.ctrl()?;
-        Ok(crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64))
+        Ok(crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit))
     }
 
     /// Grid dimensions and cell size (for reports).
