@@ -33,9 +33,11 @@ fn step_end() {
         wall.radius_hi = r.hi;
         wall.radius_lo = r.lo;
         walls[w] = wall;
-    let moved = length(approx_pos(wall.p_hi, wall.p_lo) - wall.ref_p) + abs(i64_to_f32(I64(wall.radius_hi, wall.radius_lo)) * POS_UNIT - wall.ref_radius);
+        let moved = length(approx_pos(wall.p_hi, wall.p_lo) - wall.ref_p)
+            + abs(i64_to_f32(I64(wall.radius_hi, wall.radius_lo)) * POS_UNIT - wall.ref_radius);
         if (wall.enabled != 0u && moved > half) { atomicMax(&ctrl.rebuild, 1u); }
     }
+    if (atomicLoad(&ctrl.rebuild) != 0u) { ctrl.halt = HALT_REBUILD; }
 }
 
 // wall_sums[w] = sum over the force kernel's workgroups of their partial sums, in order.
