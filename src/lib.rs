@@ -7,7 +7,11 @@ pub mod engine;
 pub mod error;
 pub mod gpu;
 pub mod model;
+pub mod bench;
+pub mod output;
 pub mod pack;
+pub mod runner;
+pub mod scenario;
 pub mod shaders;
 
 pub use engine::Simulation;

@@ -1,5 +1,148 @@
-fn main() {
-    for a in spall::gpu::list_adapters() {
-        println!("{a:?}");
+//! The spall command line: run a scenario, benchmark, list adapters.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "spall", version, about = "GPU discrete element method for rock (WGSL through wgpu)")]
+struct Cli {
+    /// Use the adapter whose name contains this text (default: $SPALL_ADAPTER, else the fastest)
+    #[arg(long, global = true)]
+    adapter: Option<String>,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scenario file and write summary.json, history.csv and particles.csv into --out
+    Run {
+        scenario: PathBuf,
+        /// Output folder (default: out/<scenario name>)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Overwrite earlier results in the output folder
+        #[arg(long)]
+        force: bool,
+        /// No progress output
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Throughput benchmark: a dense packing compressed between six walls
+    Bench {
+        #[arg(long, default_value_t = 20_000)]
+        particles: usize,
+        #[arg(long, default_value_t = 500)]
+        steps: u64,
+        /// Use this packing (CSV x,y,z,radius) instead of a generated one
+        #[arg(long)]
+        packing: Option<PathBuf>,
+        #[arg(long, default_value_t = 200)]
+        steps_per_submit: u32,
+        /// Print one JSON object instead of text
+        #[arg(long)]
+        json: bool,
+    },
+    /// List every adapter with its backend, type, and the features and limits spall needs
+    Adapters {
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate scenario files without running them
+    Check { scenarios: Vec<PathBuf> },
+}
+
+fn main() -> ExitCode {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // Mesa warns on every start without it
+        let d = std::env::temp_dir().join("spall-xdg");
+        let _ = std::fs::create_dir_all(&d);
+        std::env::set_var("XDG_RUNTIME_DIR", d);
     }
+    let cli = Cli::parse();
+    match real_main(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main(cli: Cli) -> spall::Result<()> {
+    match cli.cmd {
+        Cmd::Run { scenario, out, force, quiet } => {
+            let res = spall::scenario::load(&scenario)?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
+            });
+            let s = spall::runner::run(&res, &spall::runner::RunOptions { out: &out, force, adapter: cli.adapter.as_deref(), quiet })?;
+            println!(
+                "{}: {} particles, {} steps in {:.2} s on {} ({:.3e} particle-updates/s); results in {}",
+                scenario.display(),
+                s.particles,
+                s.steps,
+                s.wall_clock_s,
+                s.adapter,
+                s.particle_updates_per_s,
+                out.display()
+            );
+        }
+        Cmd::Bench { particles, steps, packing, steps_per_submit, json } => {
+            let r = spall::bench::run(&spall::bench::BenchOptions {
+                particles,
+                steps,
+                packing,
+                adapter: cli.adapter,
+                steps_per_submit,
+                ..Default::default()
+            })?;
+            if json {
+                println!("{}", serde_json::to_string(&r).unwrap_or_default());
+            } else {
+                println!("adapter            {}", r.adapter);
+                println!("packing            {} ({:.1} s)", r.packing, r.packing_seconds);
+                println!("particles          {}", r.particles);
+                println!("contacts           {} at start, {} at end", r.contacts_start, r.contacts_end);
+                println!("steps              {} (dt {:.4e} s, {} neighbour rebuilds)", r.steps, r.time_step_s, r.neighbour_rebuilds);
+                println!("seconds            {:.3}", r.seconds);
+                println!("particle-updates/s {:.3e}", r.particle_updates_per_s);
+                println!("GPU memory         {:.1} MiB ({:.0} B/particle)", r.gpu_bytes as f64 / 1048576.0, r.gpu_bytes_per_particle);
+            }
+        }
+        Cmd::Adapters { json } => {
+            let list = spall::gpu::list_adapters();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+            } else if list.is_empty() {
+                println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
+            } else {
+                for a in list {
+                    println!(
+                        "{} [{} {}] driver: {}\n  storage buffers/stage {}, storage binding {} MiB, buffer {} MiB, workgroups/dim {}, f64 {}, f32 atomics {}, timestamps {}{}",
+                        a.name,
+                        a.backend,
+                        a.device_type,
+                        a.driver,
+                        a.max_storage_buffers_per_stage,
+                        a.max_storage_binding_bytes >> 20,
+                        a.max_buffer_bytes >> 20,
+                        a.max_workgroups_per_dimension,
+                        a.shader_f64,
+                        a.float32_atomics,
+                        a.timestamp_query,
+                        if a.usable { "" } else { "  (too few storage buffers: unusable)" }
+                    );
+                }
+            }
+        }
+        Cmd::Check { scenarios } => {
+            for s in scenarios {
+                let r = spall::scenario::load(&s)?;
+                println!("{}: ok ({} particles, {} walls, {} steps)", s.display(), r.particles.len(), r.walls.len(), r.scenario.steps);
+            }
+        }
+    }
+    Ok(())
 }

@@ -4,7 +4,7 @@ use glam::DVec3;
 
 /// Contact material of the particles (thesis Table 5.1 names in the docs).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Material {
     /// E_c [Pa]: particle normal stiffness kn = 4 R E_c.
     pub contact_modulus: f64,

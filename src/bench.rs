@@ -1,0 +1,122 @@
+//! The throughput benchmark: a dense random packing (radii U(0.4, 1.3) mm, ρ 2650 kg/m³,
+//! E_c 7 GPa, μ 0.5) compressed between six walls moving inward at a strain rate of 20/s, with
+//! the time step of the LIGGGHTS peer run (1.2326e-7 s), so that the two can be compared on the
+//! same packing (`--packing ../shared/peers/pack_L82mm.csv`).
+
+use crate::engine::layout::WALL_BIT;
+use crate::error::Result;
+use crate::gpu::Gpu;
+use crate::model::*;
+use crate::Simulation;
+use glam::DVec3;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    pub particles: usize,
+    pub steps: u64,
+    pub packing: Option<PathBuf>,
+    pub adapter: Option<String>,
+    pub seed: u64,
+    pub steps_per_submit: u32,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions { particles: 20_000, steps: 500, packing: None, adapter: None, seed: 1, steps_per_submit: 200 }
+    }
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchResult {
+    pub adapter: String,
+    pub particles: usize,
+    pub contacts_start: usize,
+    pub contacts_end: usize,
+    pub steps: u64,
+    pub seconds: f64,
+    pub particle_updates_per_s: f64,
+    pub steps_per_s: f64,
+    pub time_step_s: f64,
+    pub neighbour_rebuilds: u32,
+    pub gpu_bytes: u64,
+    pub gpu_bytes_per_particle: f64,
+    pub packing: String,
+    pub packing_seconds: f64,
+}
+
+/// LIGGGHTS peer time step (shared/peers/in.bench).
+pub const PEER_DT: f64 = 1.232639744911954e-07;
+
+fn ball_contacts(sim: &Simulation) -> Result<usize> {
+    Ok(sim.contacts()?.iter().filter(|c| c.j & WALL_BIT == 0).count())
+}
+
+pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
+    let t0 = Instant::now();
+    let (mut ps, label) = match &opt.packing {
+        Some(p) => {
+            let rows = crate::scenario::read_particle_csv(p)?;
+            (rows.into_iter().map(|(p, _)| p).collect::<Vec<_>>(), p.display().to_string())
+        }
+        None => {
+            let (ps, _) = crate::pack::dense_cube(opt.particles, 0.4e-3, 1.3e-3, 0.5, opt.seed);
+            (ps, format!("dense_cube(n={}, phi=0.5, seed={})", opt.particles, opt.seed))
+        }
+    };
+    let packing_seconds = t0.elapsed().as_secs_f64();
+    // walls at the packing's bounding box, as the peer case does
+    let mut lo = DVec3::splat(f64::MAX);
+    let mut hi = DVec3::splat(f64::MIN);
+    for p in &ps {
+        lo = lo.min(p.pos - DVec3::splat(p.radius));
+        hi = hi.max(p.pos + DVec3::splat(p.radius));
+    }
+    for p in ps.iter_mut() {
+        p.pos -= lo;
+    }
+    let ext = hi - lo;
+    let l = ext.max_element();
+    let rate = 20.0;
+    let mat = Material { contact_modulus: 7e9, stiffness_ratio: 1.0, friction: 0.5, density: 2650.0, damping: 0.7 };
+    let kw = 4.0 * 1.3e-3 * mat.contact_modulus;
+    let mut walls = box_walls(DVec3::ZERO, ext, kw);
+    for (k, w) in walls.iter_mut().enumerate() {
+        let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
+        w.velocity = axis * if k % 2 == 0 { rate * l / 2.0 } else { -rate * l / 2.0 };
+    }
+    let cfg = SimConfig {
+        material: mat,
+        time_step: TimeStep::Fixed(PEER_DT),
+        steps_per_submit: opt.steps_per_submit,
+        ..Default::default()
+    };
+    let gpu = Gpu::new(opt.adapter.as_deref())?;
+    let adapter = gpu.describe();
+    let mut sim = Simulation::new(gpu, &ps, &walls, cfg)?;
+    // warm-up (not timed): first neighbour build, pipeline caches
+    sim.step(20)?;
+    let contacts_start = ball_contacts(&sim)?;
+    let rb0 = sim.ctrl()?.rebuilds;
+    let t = Instant::now();
+    sim.step(opt.steps)?;
+    let seconds = t.elapsed().as_secs_f64();
+    let n = sim.n_particles();
+    Ok(BenchResult {
+        adapter,
+        particles: n,
+        contacts_start,
+        contacts_end: ball_contacts(&sim)?,
+        steps: opt.steps,
+        seconds,
+        particle_updates_per_s: n as f64 * opt.steps as f64 / seconds,
+        steps_per_s: opt.steps as f64 / seconds,
+        time_step_s: PEER_DT,
+        neighbour_rebuilds: sim.ctrl()?.rebuilds - rb0,
+        gpu_bytes: sim.gpu_bytes(),
+        gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
+        packing: label,
+        packing_seconds,
+    })
+}

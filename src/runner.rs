@@ -1,0 +1,158 @@
+//! Runs a resolved scenario on the engine and writes its results (summary.json, history.csv,
+//! particles.csv) into an output folder.
+
+use crate::engine::layout::WALL_BIT;
+use crate::error::Result;
+use crate::gpu::Gpu;
+use crate::output::{OutDir, Progress};
+use crate::scenario::Resolved;
+use crate::Simulation;
+use glam::DVec3;
+use std::path::Path;
+use std::time::Instant;
+
+pub struct RunOptions<'a> {
+    pub out: &'a Path,
+    pub force: bool,
+    pub adapter: Option<&'a str>,
+    pub quiet: bool,
+}
+
+/// What a run measured (also in summary.json).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub adapter: String,
+    pub particles: usize,
+    pub walls: usize,
+    pub steps: u64,
+    pub simulated_time_s: f64,
+    pub time_step_initial_s: f64,
+    pub time_step_final_s: f64,
+    pub critical_time_step_s: f64,
+    pub wall_clock_s: f64,
+    pub steps_per_s: f64,
+    pub particle_updates_per_s: f64,
+    pub contacts_final: usize,
+    pub neighbour_rebuilds: u32,
+    pub list_overflows_recovered: u32,
+    pub gpu_bytes: u64,
+    pub gpu_bytes_per_particle: f64,
+    pub kinetic_energy_final_j: f64,
+    pub strain_energy_final_j: f64,
+}
+
+fn f3(v: DVec3) -> String {
+    format!("{:.9e},{:.9e},{:.9e}", v.x, v.y, v.z)
+}
+
+/// Runs `res` and writes its outputs; returns the summary.
+pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
+    let out = OutDir::open(opt.out, opt.force)?;
+    let gpu = Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let sc = &res.scenario;
+    let mut sim = Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?;
+    let dt0 = sim.ctrl()?.dt as f64;
+
+    let groups_tracked: Vec<(String, u32)> = sc
+        .output
+        .group_forces
+        .iter()
+        .map(|g| (g.clone(), res.group_names.iter().position(|n| n == g).unwrap_or(0) as u32))
+        .collect();
+    let group_of: Vec<u32> = res.particles.iter().map(|p| p.group).collect();
+    let mut hist = out.create("history.csv")?;
+    let mut header = vec!["step".to_string(), "time".into(), "kinetic_energy".into(), "strain_energy".into()];
+    for w in 0..sim.n_walls() {
+        for c in ["x", "y", "z", "radius", "fx", "fy", "fz", "stiffness"] {
+            header.push(format!("wall{w}_{c}"));
+        }
+    }
+    for (g, _) in &groups_tracked {
+        for c in ["fx", "fy", "fz"] {
+            header.push(format!("group_{g}_{c}"));
+        }
+    }
+    for &t in &sc.output.track {
+        for c in ["x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"] {
+            header.push(format!("p{t}_{c}"));
+        }
+    }
+    hist.line(&header.join(","))?;
+    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
+        let ps = sim.particles()?;
+        let fs = sim.forces()?;
+        let ke: f64 = ps.iter().map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared()).sum();
+        let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
+        let mut row = format!("{step},{:.9e},{ke:.9e},{se:.9e}", sim.time()?);
+        for w in sim.walls()? {
+            row += &format!(",{},{:.9e},{},{:.9e}", f3(w.point), w.radius, f3(w.force), w.stiffness);
+        }
+        for (_, gi) in &groups_tracked {
+            let total: DVec3 = fs.iter().zip(&group_of).filter(|(_, g)| *g == gi).map(|(f, _)| f.force).sum();
+            row += &format!(",{}", f3(total));
+        }
+        for &t in &sc.output.track {
+            row += &format!(",{},{},{}", f3(ps[t].pos), f3(ps[t].vel), f3(ps[t].spin));
+        }
+        hist.line(&row)
+    };
+    write_row(&mut hist, &sim, 0)?;
+
+    let mut progress = Progress::new(if sc.name.is_empty() { "run" } else { &sc.name }, sc.steps, opt.quiet);
+    let start = Instant::now();
+    let mut done = 0u64;
+    while done < sc.steps {
+        let k = (sc.steps - done).min(sc.output.history_every);
+        sim.step(k)?;
+        done += k;
+        write_row(&mut hist, &sim, done)?;
+        hist.flush()?;
+        progress.update(done);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    hist.finish()?;
+
+    let ctrl = sim.ctrl()?;
+    let contacts = sim.contacts()?;
+    let (ke, se) = sim.energy()?;
+    if sc.output.particles {
+        let ps = sim.particles()?;
+        let mut f = out.create("particles.csv")?;
+        f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group")?;
+        for (i, p) in ps.iter().enumerate() {
+            f.line(&format!("{i},{},{:.9e},{},{},{}", f3(p.pos), p.radius, f3(p.vel), f3(p.spin), res.group_names[p.group as usize]))?;
+        }
+        f.finish()?;
+    }
+    let n = sim.n_particles();
+    let summary = RunSummary {
+        scenario: res.file.display().to_string(),
+        adapter,
+        particles: n,
+        walls: sim.n_walls(),
+        steps: sim.steps_done(),
+        simulated_time_s: sim.time()?,
+        time_step_initial_s: dt0,
+        time_step_final_s: ctrl.dt_prev as f64,
+        critical_time_step_s: ctrl.dt_crit as f64,
+        wall_clock_s: wall,
+        steps_per_s: sc.steps as f64 / wall,
+        particle_updates_per_s: n as f64 * sc.steps as f64 / wall,
+        contacts_final: contacts.iter().filter(|c| c.j & WALL_BIT == 0).count(),
+        neighbour_rebuilds: ctrl.rebuilds,
+        list_overflows_recovered: sim.overflows_recovered,
+        gpu_bytes: sim.gpu_bytes(),
+        gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
+        kinetic_energy_final_j: ke,
+        strain_energy_final_j: se,
+    };
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "inputs": sc,
+        "results": summary,
+    });
+    out.write("summary.json", serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;
+    Ok(summary)
+}

@@ -1,0 +1,489 @@
+//! Scenario files (`scenarios/*.json`): the schema, its validation with errors that name the
+//! file, the field and the allowed range, and the resolution into engine inputs.
+//!
+//! ```json
+//! {
+//!   "name": "two-sphere collision",
+//!   "seed": 1,
+//!   "material": { "contact_modulus": 7e9, "stiffness_ratio": 1.0, "friction": 0.5,
+//!                 "density": 2650, "damping": 0.7 },
+//!   "particles": { "csv": "pack.csv" }                 // x,y,z,radius[,vx,vy,vz][,group]
+//!              | { "list": [ { "pos": [x,y,z], "radius": r, "vel": [..], "group": "top" } ] }
+//!              | { "dense_box": { "count": 5000, "radius": [4e-4, 1.3e-3], "solid_fraction": 0.5,
+//!                                 "origin": [0,0,0] } },
+//!   "groups": { "top": { "velocity": [0, 0, -0.01] }, "bottom": { "fixed": true } },
+//!   "walls": [ { "plane": { "point": [..], "normal": [..] }, "velocity": [..], "stiffness": 1e8 },
+//!              { "cylinder": { "point": [..], "axis": [..], "radius": 0.025 }, "radial_velocity": 0 },
+//!              { "box": { "min": [..], "max": [..] }, "strain_rate": 20, "stiffness": 1e8 },
+//!              { "box_fit": { "margin": 0 }, "strain_rate": 20 } ],   // around the particles
+//!   "gravity": [0, 0, -9.81],
+//!   "time_step": { "fixed": 1e-7 } | { "auto": { "safety": 0.8, "max": 1e-5 } },
+//!   "skin": 4e-5,
+//!   "steps": 10000,
+//!   "steps_per_submit": 100,
+//!   "output": { "history_every": 100, "track": [0, 17], "group_forces": ["top"] }
+//! }
+//! ```
+//! Units are SI. Wall stiffness defaults to the stiffest particle's normal stiffness.
+
+use crate::error::{Error, Result};
+use crate::model::*;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub material: Material,
+    pub particles: ParticleSource,
+    #[serde(default)]
+    pub groups: BTreeMap<String, GroupSpec>,
+    #[serde(default)]
+    pub walls: Vec<WallSpec>,
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    #[serde(default)]
+    pub time_step: Option<TimeStepSpec>,
+    #[serde(default)]
+    pub skin: Option<f64>,
+    pub steps: u64,
+    #[serde(default = "default_spb")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+fn default_spb() -> u32 {
+    100
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum ParticleSource {
+    Csv(PathBuf),
+    List(Vec<ParticleSpec>),
+    DenseBox(DenseBoxSpec),
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    pub pos: [f64; 3],
+    pub radius: f64,
+    #[serde(default)]
+    pub vel: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default)]
+    pub group: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DenseBoxSpec {
+    pub count: usize,
+    pub radius: [f64; 2],
+    #[serde(default = "default_phi")]
+    pub solid_fraction: f64,
+    #[serde(default)]
+    pub origin: [f64; 3],
+}
+
+fn default_phi() -> f64 {
+    0.5
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSpec {
+    /// Fixed in place (velocity zero).
+    #[serde(default)]
+    pub fixed: bool,
+    /// Driven at this velocity [m/s].
+    #[serde(default)]
+    pub velocity: Option<[f64; 3]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum WallGeometry {
+    Plane { point: [f64; 3], normal: [f64; 3] },
+    Cylinder { point: [f64; 3], axis: [f64; 3], radius: f64 },
+    Box { min: [f64; 3], max: [f64; 3] },
+    /// A box around the particles' bounding box, `margin` [m] beyond it on every side.
+    BoxFit { margin: f64 },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    #[serde(flatten)]
+    pub geometry: WallGeometry,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub radial_velocity: f64,
+    /// Box only: the six walls move inward at this strain rate [1/s] (each at rate × half-size).
+    #[serde(default)]
+    pub strain_rate: f64,
+    #[serde(default)]
+    pub stiffness: Option<f64>,
+    #[serde(default)]
+    pub shear_stiffness: Option<f64>,
+    #[serde(default)]
+    pub friction: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum TimeStepSpec {
+    Fixed(f64),
+    Auto { safety: f64, max: f64 },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    #[serde(default = "default_history")]
+    pub history_every: u64,
+    /// Particle indices whose position, velocity and spin go into the history.
+    #[serde(default)]
+    pub track: Vec<usize>,
+    /// Groups whose total force goes into the history.
+    #[serde(default)]
+    pub group_forces: Vec<String>,
+    /// Write the final state as particles.csv.
+    #[serde(default = "yes")]
+    pub particles: bool,
+}
+
+fn default_history() -> u64 {
+    100
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { history_every: 100, track: Vec::new(), group_forces: Vec::new(), particles: true }
+    }
+}
+
+/// A scenario resolved into engine inputs.
+pub struct Resolved {
+    pub scenario: Scenario,
+    pub file: PathBuf,
+    pub particles: Vec<ParticleInit>,
+    pub walls: Vec<WallInit>,
+    pub config: SimConfig,
+    /// Group names by index (index 0 = the default, unnamed group).
+    pub group_names: Vec<String>,
+}
+
+struct Ctx<'a> {
+    file: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, field: &str, msg: impl Into<String>) -> Error {
+        Error::scenario(self.file, field, msg)
+    }
+    fn positive(&self, field: &str, v: f64) -> Result<()> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be a finite number > 0 (got {v})")))
+        }
+    }
+    fn range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be in [{lo}, {hi}] (got {v})")))
+        }
+    }
+    fn finite3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(DVec3::from_array(v))
+        } else {
+            Err(self.err(field, format!("must be three finite numbers (got {v:?})")))
+        }
+    }
+    fn unit3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
+        let d = self.finite3(field, v)?;
+        if d.length() < 1e-12 {
+            return Err(self.err(field, "must be a non-zero direction"));
+        }
+        Ok(d.normalize())
+    }
+}
+
+/// Reads and validates a scenario file.
+pub fn load(path: &Path) -> Result<Resolved> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse(&text, path)
+}
+
+/// Parses and validates scenario text; `path` names it in errors and anchors relative paths.
+pub fn parse(text: &str, path: &Path) -> Result<Resolved> {
+    let file = path.display().to_string();
+    let scenario: Scenario = serde_json::from_str(text).map_err(|e| {
+        let field = if e.is_syntax() || e.is_eof() { "(syntax)".to_string() } else { "(schema)".to_string() };
+        Error::scenario(&file, field, format!("{e} (line {}, column {})", e.line(), e.column()))
+    })?;
+    resolve(scenario, path)
+}
+
+fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
+    let file = path.display().to_string();
+    let cx = Ctx { file: &file };
+    let m = &sc.material;
+    cx.positive("material.contact_modulus", m.contact_modulus)?;
+    cx.positive("material.stiffness_ratio", m.stiffness_ratio)?;
+    cx.range("material.friction", m.friction, 0.0, 100.0)?;
+    cx.positive("material.density", m.density)?;
+    cx.range("material.damping", m.damping, 0.0, 1.0)?;
+    if sc.steps == 0 {
+        return Err(cx.err("steps", "must be at least 1"));
+    }
+    if sc.steps_per_submit == 0 || sc.steps_per_submit > 100_000 {
+        return Err(cx.err("steps_per_submit", format!("must be in [1, 100000] (got {})", sc.steps_per_submit)));
+    }
+    if sc.output.history_every == 0 {
+        return Err(cx.err("output.history_every", "must be at least 1"));
+    }
+    // groups: index 0 is the default group
+    let mut group_names = vec![String::new()];
+    let mut groups = vec![GroupMotion::Free];
+    for (name, g) in &sc.groups {
+        if name.is_empty() {
+            return Err(cx.err("groups", "a group name must not be empty"));
+        }
+        let field = format!("groups.{name}");
+        let motion = match (g.fixed, g.velocity) {
+            (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
+            (true, None) => GroupMotion::Driven(DVec3::ZERO),
+            (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
+            (false, None) => GroupMotion::Free,
+        };
+        group_names.push(name.clone());
+        groups.push(motion);
+    }
+    if groups.len() > crate::engine::layout::MAX_GROUPS {
+        return Err(cx.err("groups", format!("at most {} groups (got {})", crate::engine::layout::MAX_GROUPS - 1, groups.len() - 1)));
+    }
+    let group_index = |name: &Option<String>, field: &str| -> Result<u32> {
+        match name {
+            None => Ok(0),
+            Some(n) => group_names
+                .iter()
+                .position(|g| g == n)
+                .map(|i| i as u32)
+                .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
+        }
+    };
+    // particles
+    let base = path.parent().unwrap_or(Path::new("."));
+    let particles: Vec<ParticleInit> = match &sc.particles {
+        ParticleSource::Csv(p) => {
+            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
+            let rows = read_particle_csv(&full)?;
+            let mut out = Vec::with_capacity(rows.len());
+            for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
+                pi.group = group_index(&gname, &format!("particles.csv row {}", k + 1))?;
+                out.push(pi);
+            }
+            out
+        }
+        ParticleSource::List(list) => {
+            let mut out = Vec::with_capacity(list.len());
+            for (k, p) in list.iter().enumerate() {
+                let f = format!("particles.list[{k}]");
+                cx.positive(&format!("{f}.radius"), p.radius)?;
+                let mut pi = ParticleInit::new(cx.finite3(&format!("{f}.pos"), p.pos)?, p.radius);
+                pi.vel = cx.finite3(&format!("{f}.vel"), p.vel)?;
+                pi.spin = cx.finite3(&format!("{f}.spin"), p.spin)?;
+                pi.group = group_index(&p.group, &format!("{f}.group"))?;
+                out.push(pi);
+            }
+            out
+        }
+        ParticleSource::DenseBox(d) => {
+            if d.count == 0 || d.count > 50_000_000 {
+                return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
+            }
+            cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
+            if !(d.radius[1] >= d.radius[0]) {
+                return Err(cx.err("particles.dense_box.radius", format!("must be [min, max] with max >= min (got {:?})", d.radius)));
+            }
+            cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
+            let o = cx.finite3("particles.dense_box.origin", d.origin)?;
+            let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
+            for p in ps.iter_mut() {
+                p.pos += o;
+            }
+            ps
+        }
+    };
+    if particles.is_empty() {
+        return Err(cx.err("particles", "no particles given"));
+    }
+    let kp_max = particles.iter().map(|p| 4.0 * p.radius * m.contact_modulus).fold(0.0, f64::max);
+    // walls
+    let mut walls = Vec::new();
+    for (k, w) in sc.walls.iter().enumerate() {
+        let f = format!("walls[{k}]");
+        let kn = w.stiffness.unwrap_or(kp_max);
+        cx.positive(&format!("{f}.stiffness"), kn)?;
+        let ks = w.shear_stiffness.unwrap_or(kn);
+        cx.positive(&format!("{f}.shear_stiffness"), ks)?;
+        cx.range(&format!("{f}.friction"), w.friction, 0.0, 100.0)?;
+        let vel = cx.finite3(&format!("{f}.velocity"), w.velocity)?;
+        let mut add = |shape: WallShape, velocity: DVec3, radial: f64| {
+            walls.push(WallInit { shape, velocity, radial_velocity: radial, normal_stiffness: kn, shear_stiffness: ks, friction: w.friction });
+        };
+        match &w.geometry {
+            WallGeometry::Plane { point, normal } => {
+                let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
+                let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
+                add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
+            }
+            WallGeometry::Cylinder { point, axis, radius } => {
+                let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
+                let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
+                cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
+                if !w.radial_velocity.is_finite() {
+                    return Err(cx.err(&format!("{f}.radial_velocity"), "must be finite"));
+                }
+                add(WallShape::Cylinder { point: p, axis: a, radius: *radius }, vel, w.radial_velocity);
+            }
+            WallGeometry::Box { .. } | WallGeometry::BoxFit { .. } => {
+                let (lo, hi) = match &w.geometry {
+                    WallGeometry::Box { min, max } => (cx.finite3(&format!("{f}.box.min"), *min)?, cx.finite3(&format!("{f}.box.max"), *max)?),
+                    WallGeometry::BoxFit { margin } => {
+                        cx.range(&format!("{f}.box_fit.margin"), *margin, 0.0, 1e3)?;
+                        let mut lo = DVec3::splat(f64::MAX);
+                        let mut hi = DVec3::splat(f64::MIN);
+                        for p in &particles {
+                            lo = lo.min(p.pos - DVec3::splat(p.radius));
+                            hi = hi.max(p.pos + DVec3::splat(p.radius));
+                        }
+                        (lo - DVec3::splat(*margin), hi + DVec3::splat(*margin))
+                    }
+                    _ => unreachable!(),
+                };
+                let (min, max) = (lo.to_array(), hi.to_array());
+                if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) {
+                    return Err(cx.err(&format!("{f}.box"), format!("max must exceed min in x, y and z (min {min:?}, max {max:?})")));
+                }
+                if !w.strain_rate.is_finite() {
+                    return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
+                }
+                let half = (hi - lo) * 0.5;
+                for (j, mut b) in box_walls(lo, hi, kn).into_iter().enumerate() {
+                    let axis = j / 2;
+                    let inward = if j % 2 == 0 { 1.0 } else { -1.0 };
+                    let mut v = DVec3::ZERO;
+                    v[axis] = inward * w.strain_rate * half[axis];
+                    b.velocity = v + vel;
+                    b.shear_stiffness = ks;
+                    b.friction = w.friction;
+                    walls.push(b);
+                }
+            }
+        }
+    }
+    if walls.len() > crate::engine::layout::MAX_WALLS {
+        return Err(cx.err("walls", format!("at most {} walls (a box counts 6; got {})", crate::engine::layout::MAX_WALLS, walls.len())));
+    }
+    let time_step = match &sc.time_step {
+        None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
+        Some(TimeStepSpec::Fixed(dt)) => {
+            cx.positive("time_step.fixed", *dt)?;
+            TimeStep::Fixed(*dt)
+        }
+        Some(TimeStepSpec::Auto { safety, max }) => {
+            cx.range("time_step.auto.safety", *safety, 1e-3, 1.0)?;
+            cx.positive("time_step.auto.max", *max)?;
+            TimeStep::Auto { safety: *safety, max: *max }
+        }
+    };
+    if let Some(s) = sc.skin {
+        cx.positive("skin", s)?;
+    }
+    for (k, &t) in sc.output.track.iter().enumerate() {
+        if t >= particles.len() {
+            return Err(cx.err(&format!("output.track[{k}]"), format!("particle {t} does not exist (0..{})", particles.len())));
+        }
+    }
+    for (k, g) in sc.output.group_forces.iter().enumerate() {
+        if !group_names.iter().skip(1).any(|n| n == g) {
+            return Err(cx.err(&format!("output.group_forces[{k}]"), format!("group '{g}' is not defined under \"groups\"")));
+        }
+    }
+    let gravity = cx.finite3("gravity", sc.gravity)?;
+    let config = SimConfig {
+        material: sc.material.clone(),
+        gravity,
+        time_step,
+        skin: sc.skin,
+        steps_per_submit: sc.steps_per_submit,
+        initial_entries_per_particle: 16.0,
+        groups,
+    };
+    Ok(Resolved { scenario: sc, file: path.to_path_buf(), particles, walls, config, group_names })
+}
+
+/// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units).
+pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let csv_err = |line: usize, message: String| Error::Csv { path: path.to_path_buf(), line, message };
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or_else(|| csv_err(1, "empty file: expected a header x,y,z,radius".into()))?;
+    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    let find = |name: &str| cols.iter().position(|c| c == name);
+    let (ix, iy, iz, ir) = match (find("x"), find("y"), find("z"), find("radius")) {
+        (Some(a), Some(b), Some(c), Some(d)) => (a, b, c, d),
+        _ => return Err(csv_err(1, format!("header must name the columns x, y, z and radius (got '{header}')"))),
+    };
+    let vel = match (find("vx"), find("vy"), find("vz")) {
+        (Some(a), Some(b), Some(c)) => Some((a, b, c)),
+        _ => None,
+    };
+    let ig = find("group");
+    let mut out = Vec::new();
+    for (n, line) in lines {
+        let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        if f.len() < cols.len() {
+            return Err(csv_err(n + 1, format!("expected {} columns, found {}", cols.len(), f.len())));
+        }
+        let num = |k: usize| -> Result<f64> {
+            f[k].parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| csv_err(n + 1, format!("column '{}' is not a finite number: '{}'", cols[k], f[k])))
+        };
+        let r = num(ir)?;
+        if r <= 0.0 {
+            return Err(csv_err(n + 1, format!("radius must be > 0 (got {r})")));
+        }
+        let mut p = ParticleInit::new(DVec3::new(num(ix)?, num(iy)?, num(iz)?), r);
+        if let Some((a, b, c)) = vel {
+            p.vel = DVec3::new(num(a)?, num(b)?, num(c)?);
+        }
+        let g = ig.map(|k| f[k].to_string()).filter(|s| !s.is_empty());
+        out.push((p, g));
+    }
+    if out.is_empty() {
+        return Err(csv_err(2, "no particle rows".into()));
+    }
+    Ok(out)
+}
