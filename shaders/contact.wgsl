@@ -73,9 +73,13 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         let e = nbr_start[i + 1u];
         let me_units = radius_units(me.radius);
         if ((me.flags & FLAG_REMOVED) == 0u) {
-            for (var k = s; k < e; k++) {
+            // particles first (the list is sorted: walls come last), then walls: two loops keep
+            // SIMD lanes from stepping through the wall code for particle entries
+            var k = s;
+            for (; k < e; k++) {
                 let id = nbr[k].id;
-                if ((id & WALL_BIT) == 0u) {
+                if ((id & WALL_BIT) != 0u) { break; }
+                {
                     let j = id;
                     // only the neighbour's position and radius first: most candidates are apart
                     let o_hi = particles[j].pos_hi;
@@ -99,7 +103,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let n = fd.approx / dist;
                     // overlap U = R_A + R_B - |x_B - x_A| from exact integers (SPEC §14)
                     let c = i64_add(radius_units(ra_), radius_units(rb_));
-                    let u = -gap_exact(fd.d, vec3<bool>(true), c, dist);
+                    let u = -gap_exact(fd.x, fd.y, fd.z, c, dist);
                     if (u <= 0.0) {
                         if (any(nbr[k].shear != vec3<f32>(0.0))) { nbr[k].shear = vec3<f32>(0.0); }
                         continue;
@@ -128,7 +132,11 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     energy += 0.5 * out.energy;
                     kt += kn + ks;
                     kr += ks * dot(lever, lever);
-                } else {
+                }
+            }
+            for (; k < e; k++) {
+                let id = nbr[k].id;
+                {
                     let w = id & 0xFFu;
                     let wall = walls[w];
                     var n: vec3<f32>;
@@ -139,7 +147,9 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         // U = R - n.(p - x)
                         let fd = fixed_diff(wall.p_hi, wall.p_lo, me.pos_hi, me.pos_lo);
                         if ((wall.axis & 0xFu) < 3u) {
-                            var proj = fd.d[wall.axis & 3u];
+                            let ax = wall.axis & 3u;
+                            var proj = fd.z;
+                            if (ax == 0u) { proj = fd.x; } else if (ax == 1u) { proj = fd.y; }
                             if ((wall.axis & 16u) != 0u) { proj = i64_neg(proj); }
                             u = i64_to_f32(i64_sub(me_units, proj)) * POS_UNIT;
                         } else {
@@ -156,9 +166,12 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         let rc = I64(wall.radius_hi, wall.radius_lo);
                         if ((wall.axis & 0xFu) < 3u) {
                             // U = R - (R_c - r) = r - (R_c - R), exact for an axis along x, y or z
-                            var use_k = vec3<bool>(true);
-                            use_k[wall.axis & 3u] = false;
-                            u = gap_exact(fd.d, use_k, i64_sub(rc, me_units), rl);
+                            let ax = wall.axis & 3u;
+                            var rx = fd.x;
+                            var ry = fd.y;
+                            var rz = fd.z;
+                            if (ax == 0u) { rx = I64(0, 0u); } else if (ax == 1u) { ry = I64(0, 0u); } else { rz = I64(0, 0u); }
+                            u = gap_exact(rx, ry, rz, i64_sub(rc, me_units), rl);
                         } else {
                             u = me.radius - (i64_to_f32(rc) * POS_UNIT - rl);
                         }

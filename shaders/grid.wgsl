@@ -25,8 +25,11 @@ fn cell_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
     if (i >= params.n_particles) { return; }
     let p = particles[i];
+    // the position of this build, kept for the skin check and read by the neighbour search
+    let x = approx_pos(p.pos_hi, p.pos_lo);
+    refpos[i] = vec4<f32>(x, p.radius);
     if ((p.flags & FLAG_REMOVED) != 0u) { cell_of[i] = 0xFFFFFFFFu; return; }
-    let c = cell_index_of(approx_pos(p.pos_hi, p.pos_lo));
+    let c = cell_index_of(x);
     cell_of[i] = c;
     atomicAdd(&cell_start[c], 1u);
 }

@@ -28,8 +28,8 @@ fn wall_gap_approx(w: Wall, x: vec3<f32>, r: f32) -> f32 {
 
 // Visits the candidates of particle i in cell order; writes their ids from `base` when `write`.
 fn enumerate(i: u32, write: bool, base: u32) -> u32 {
-    let p = particles[i];
-    let xi = approx_pos(p.pos_hi, p.pos_lo);
+    let me = refpos[i];
+    let xi = me.xyz;
     var count = 0u;
     let dims = vec3<i32>(params.grid_dims);
     let c = vec3<i32>(clamp(floor((xi - params.grid_origin) / params.cell_size),
@@ -45,9 +45,9 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
                 for (var k = s; k < e; k++) {
                     let j = sorted[k];
                     if (j == i) { continue; }
-                    let q = particles[j];
-                    let d = approx_pos(q.pos_hi, q.pos_lo) - xi;
-                    let cut = p.radius + q.radius + params.skin;
+                    let q = refpos[j];
+                    let d = q.xyz - xi;
+                    let cut = me.w + q.w + params.skin;
                     if (dot(d, d) < cut * cut) {
                         if (write) { nbr[base + count].id = j; }
                         count++;
@@ -59,7 +59,7 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
     for (var w = 0u; w < params.n_walls; w++) {
         let wall = walls[w];
         if (wall.enabled == 0u) { continue; }
-        if (wall_gap_approx(wall, xi, p.radius) < params.skin) {
+        if (wall_gap_approx(wall, xi, me.w) < params.skin) {
             if (write) { nbr[base + count].id = WALL_BIT | w; }
             count++;
         }
@@ -90,7 +90,6 @@ fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     }
     let s = nbr_start[i];
     let e = nbr_start[i + 1u];
-    refpos[i] = vec4<f32>(approx_pos(particles[i].pos_hi, particles[i].pos_lo), 0.0);
     if (e == s) { return; }
     let written = enumerate(i, true, s);
     // insertion sort of the segment by id: a deterministic order whatever the cell order was

@@ -20,11 +20,21 @@ pub struct BenchOptions {
     pub adapter: Option<String>,
     pub seed: u64,
     pub steps_per_submit: u32,
+    /// Also time each kernel stage alone.
+    pub profile: bool,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions { particles: 20_000, steps: 500, packing: None, adapter: None, seed: 1, steps_per_submit: 200 }
+        BenchOptions {
+            particles: 20_000,
+            steps: 500,
+            packing: None,
+            adapter: None,
+            seed: 1,
+            steps_per_submit: 200,
+            profile: false,
+        }
     }
 }
 
@@ -44,13 +54,19 @@ pub struct BenchResult {
     pub gpu_bytes_per_particle: f64,
     pub packing: String,
     pub packing_seconds: f64,
+    /// Seconds per dispatch of each stage (with --profile).
+    pub stage_seconds: Vec<(String, f64)>,
 }
 
 /// LIGGGHTS peer time step (shared/peers/in.bench).
 pub const PEER_DT: f64 = 1.232639744911954e-07;
 
 fn ball_contacts(sim: &Simulation) -> Result<usize> {
-    Ok(sim.contacts()?.iter().filter(|c| c.j & WALL_BIT == 0).count())
+    Ok(sim
+        .contacts()?
+        .iter()
+        .filter(|c| c.j & WALL_BIT == 0)
+        .count())
 }
 
 pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
@@ -58,11 +74,20 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let (mut ps, label) = match &opt.packing {
         Some(p) => {
             let rows = crate::scenario::read_particle_csv(p)?;
-            (rows.into_iter().map(|(p, _)| p).collect::<Vec<_>>(), p.display().to_string())
+            (
+                rows.into_iter().map(|(p, _)| p).collect::<Vec<_>>(),
+                p.display().to_string(),
+            )
         }
         None => {
             let (ps, _) = crate::pack::dense_cube(opt.particles, 0.4e-3, 1.3e-3, 0.5, opt.seed);
-            (ps, format!("dense_cube(n={}, phi=0.5, seed={})", opt.particles, opt.seed))
+            (
+                ps,
+                format!(
+                    "dense_cube(n={}, phi=0.5, seed={})",
+                    opt.particles, opt.seed
+                ),
+            )
         }
     };
     let packing_seconds = t0.elapsed().as_secs_f64();
@@ -79,12 +104,23 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let ext = hi - lo;
     let l = ext.max_element();
     let rate = 20.0;
-    let mat = Material { contact_modulus: 7e9, stiffness_ratio: 1.0, friction: 0.5, density: 2650.0, damping: 0.7 };
+    let mat = Material {
+        contact_modulus: 7e9,
+        stiffness_ratio: 1.0,
+        friction: 0.5,
+        density: 2650.0,
+        damping: 0.7,
+    };
     let kw = 4.0 * 1.3e-3 * mat.contact_modulus;
     let mut walls = box_walls(DVec3::ZERO, ext, kw);
     for (k, w) in walls.iter_mut().enumerate() {
         let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
-        w.velocity = axis * if k % 2 == 0 { rate * l / 2.0 } else { -rate * l / 2.0 };
+        w.velocity = axis
+            * if k % 2 == 0 {
+                rate * l / 2.0
+            } else {
+                -rate * l / 2.0
+            };
     }
     let cfg = SimConfig {
         material: mat,
@@ -103,20 +139,28 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     sim.step(opt.steps)?;
     let seconds = t.elapsed().as_secs_f64();
     let n = sim.n_particles();
+    let contacts_end = ball_contacts(&sim)?;
+    let rebuilds = sim.ctrl()?.rebuilds - rb0;
+    let stage_seconds = if opt.profile {
+        sim.profile(10)?
+    } else {
+        Vec::new()
+    };
     Ok(BenchResult {
         adapter,
         particles: n,
         contacts_start,
-        contacts_end: ball_contacts(&sim)?,
+        contacts_end,
         steps: opt.steps,
         seconds,
         particle_updates_per_s: n as f64 * opt.steps as f64 / seconds,
         steps_per_s: opt.steps as f64 / seconds,
         time_step_s: PEER_DT,
-        neighbour_rebuilds: sim.ctrl()?.rebuilds - rb0,
+        neighbour_rebuilds: rebuilds,
         gpu_bytes: sim.gpu_bytes(),
         gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
         packing: label,
         packing_seconds,
+        stage_seconds,
     })
 }

@@ -2,12 +2,12 @@
 //!
 //! Data flows one way: scenario -> runner -> engine -> kernels; results come back as readbacks.
 
+pub mod bench;
 pub mod cpu;
 pub mod engine;
 pub mod error;
 pub mod gpu;
 pub mod model;
-pub mod bench;
 pub mod output;
 pub mod pack;
 pub mod runner;

@@ -5,7 +5,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "spall", version, about = "GPU discrete element method for rock (WGSL through wgpu)")]
+#[command(
+    name = "spall",
+    version,
+    about = "GPU discrete element method for rock (WGSL through wgpu)"
+)]
 struct Cli {
     /// Use the adapter whose name contains this text (default: $SPALL_ADAPTER, else the fastest)
     #[arg(long, global = true)]
@@ -43,6 +47,9 @@ enum Cmd {
         /// Print one JSON object instead of text
         #[arg(long)]
         json: bool,
+        /// Also time each kernel stage alone
+        #[arg(long)]
+        profile: bool,
     },
     /// List every adapter with its backend, type, and the features and limits spall needs
     Adapters {
@@ -72,12 +79,30 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> spall::Result<()> {
     match cli.cmd {
-        Cmd::Run { scenario, out, force, quiet } => {
+        Cmd::Run {
+            scenario,
+            out,
+            force,
+            quiet,
+        } => {
             let res = spall::scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
+                PathBuf::from("out").join(
+                    scenario
+                        .file_stem()
+                        .map(|s| s.to_os_string())
+                        .unwrap_or_else(|| "run".into()),
+                )
             });
-            let s = spall::runner::run(&res, &spall::runner::RunOptions { out: &out, force, adapter: cli.adapter.as_deref(), quiet })?;
+            let s = spall::runner::run(
+                &res,
+                &spall::runner::RunOptions {
+                    out: &out,
+                    force,
+                    adapter: cli.adapter.as_deref(),
+                    quiet,
+                },
+            )?;
             println!(
                 "{}: {} particles, {} steps in {:.2} s on {} ({:.3e} particle-updates/s); results in {}",
                 scenario.display(),
@@ -89,32 +114,59 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 out.display()
             );
         }
-        Cmd::Bench { particles, steps, packing, steps_per_submit, json } => {
+        Cmd::Bench {
+            particles,
+            steps,
+            packing,
+            steps_per_submit,
+            json,
+            profile,
+        } => {
             let r = spall::bench::run(&spall::bench::BenchOptions {
                 particles,
                 steps,
                 packing,
                 adapter: cli.adapter,
                 steps_per_submit,
+                profile,
                 ..Default::default()
             })?;
             if json {
                 println!("{}", serde_json::to_string(&r).unwrap_or_default());
             } else {
                 println!("adapter            {}", r.adapter);
-                println!("packing            {} ({:.1} s)", r.packing, r.packing_seconds);
+                println!(
+                    "packing            {} ({:.1} s)",
+                    r.packing, r.packing_seconds
+                );
                 println!("particles          {}", r.particles);
-                println!("contacts           {} at start, {} at end", r.contacts_start, r.contacts_end);
-                println!("steps              {} (dt {:.4e} s, {} neighbour rebuilds)", r.steps, r.time_step_s, r.neighbour_rebuilds);
+                println!(
+                    "contacts           {} at start, {} at end",
+                    r.contacts_start, r.contacts_end
+                );
+                println!(
+                    "steps              {} (dt {:.4e} s, {} neighbour rebuilds)",
+                    r.steps, r.time_step_s, r.neighbour_rebuilds
+                );
                 println!("seconds            {:.3}", r.seconds);
                 println!("particle-updates/s {:.3e}", r.particle_updates_per_s);
-                println!("GPU memory         {:.1} MiB ({:.0} B/particle)", r.gpu_bytes as f64 / 1048576.0, r.gpu_bytes_per_particle);
+                println!(
+                    "GPU memory         {:.1} MiB ({:.0} B/particle)",
+                    r.gpu_bytes as f64 / 1048576.0,
+                    r.gpu_bytes_per_particle
+                );
+                for (s, t) in &r.stage_seconds {
+                    println!("  {s:<16} {:.3} ms per dispatch", t * 1e3);
+                }
             }
         }
         Cmd::Adapters { json } => {
             let list = spall::gpu::list_adapters();
             if json {
-                println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&list).unwrap_or_default()
+                );
             } else if list.is_empty() {
                 println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
             } else {
@@ -140,7 +192,13 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         Cmd::Check { scenarios } => {
             for s in scenarios {
                 let r = spall::scenario::load(&s)?;
-                println!("{}: ok ({} particles, {} walls, {} steps)", s.display(), r.particles.len(), r.walls.len(), r.scenario.steps);
+                println!(
+                    "{}: ok ({} particles, {} walls, {} steps)",
+                    s.display(),
+                    r.particles.len(),
+                    r.walls.len(),
+                    r.scenario.steps
+                );
             }
         }
     }

@@ -20,7 +20,13 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Material { contact_modulus: 7e9, stiffness_ratio: 1.0, friction: 0.5, density: 2650.0, damping: 0.7 }
+        Material {
+            contact_modulus: 7e9,
+            stiffness_ratio: 1.0,
+            friction: 0.5,
+            density: 2650.0,
+            damping: 0.7,
+        }
     }
 }
 
@@ -37,7 +43,13 @@ pub struct ParticleInit {
 
 impl ParticleInit {
     pub fn new(pos: DVec3, radius: f64) -> Self {
-        ParticleInit { pos, radius, vel: DVec3::ZERO, spin: DVec3::ZERO, group: 0 }
+        ParticleInit {
+            pos,
+            radius,
+            vel: DVec3::ZERO,
+            spin: DVec3::ZERO,
+            group: 0,
+        }
     }
 }
 
@@ -55,7 +67,11 @@ pub enum WallShape {
     /// Plane through `point` with outward unit `normal` (the particles are on the other side).
     Plane { point: DVec3, normal: DVec3 },
     /// Cylinder with axis through `point` along unit `axis`, particles inside.
-    Cylinder { point: DVec3, axis: DVec3, radius: f64 },
+    Cylinder {
+        point: DVec3,
+        axis: DVec3,
+        radius: f64,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -75,7 +91,10 @@ pub struct WallInit {
 impl WallInit {
     pub fn plane(point: DVec3, normal: DVec3, stiffness: f64) -> Self {
         WallInit {
-            shape: WallShape::Plane { point, normal: normal.normalize() },
+            shape: WallShape::Plane {
+                point,
+                normal: normal.normalize(),
+            },
             velocity: DVec3::ZERO,
             radial_velocity: 0.0,
             normal_stiffness: stiffness,
@@ -85,7 +104,11 @@ impl WallInit {
     }
     pub fn cylinder(point: DVec3, axis: DVec3, radius: f64, stiffness: f64) -> Self {
         WallInit {
-            shape: WallShape::Cylinder { point, axis: axis.normalize(), radius },
+            shape: WallShape::Cylinder {
+                point,
+                axis: axis.normalize(),
+                radius,
+            },
             velocity: DVec3::ZERO,
             radial_velocity: 0.0,
             normal_stiffness: stiffness,
@@ -136,10 +159,13 @@ impl Default for SimConfig {
         SimConfig {
             material: Material::default(),
             gravity: DVec3::ZERO,
-            time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
+            time_step: TimeStep::Auto {
+                safety: 0.8,
+                max: 1e-3,
+            },
             skin: None,
             steps_per_submit: 100,
-            initial_entries_per_particle: 16.0,
+            initial_entries_per_particle: 8.0,
             groups: Vec::new(),
         }
     }

@@ -19,16 +19,28 @@ impl OutDir {
     pub fn open(path: &Path, force: bool) -> Result<OutDir> {
         if path.exists() {
             if !path.is_dir() {
-                return Err(Error::Invalid(format!("--out {} exists and is not a folder", path.display())));
+                return Err(Error::Invalid(format!(
+                    "--out {} exists and is not a folder",
+                    path.display()
+                )));
             }
-            let existing: Vec<&str> = RESULT_FILES.iter().copied().filter(|f| path.join(f).exists()).collect();
+            let existing: Vec<&str> = RESULT_FILES
+                .iter()
+                .copied()
+                .filter(|f| path.join(f).exists())
+                .collect();
             if !existing.is_empty() && !force {
-                return Err(Error::OutputExists { path: path.to_path_buf(), what: existing.join(", ") });
+                return Err(Error::OutputExists {
+                    path: path.to_path_buf(),
+                    what: existing.join(", "),
+                });
             }
         } else {
             std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
         }
-        Ok(OutDir { path: path.to_path_buf() })
+        Ok(OutDir {
+            path: path.to_path_buf(),
+        })
     }
 
     /// A file being written under a temporary name, renamed into place by `finish`.
@@ -36,7 +48,11 @@ impl OutDir {
         let fin = self.path.join(name);
         let tmp = self.path.join(format!(".{name}.tmp"));
         let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(AtomicFile { w: std::io::BufWriter::new(f), tmp, fin })
+        Ok(AtomicFile {
+            w: std::io::BufWriter::new(f),
+            tmp,
+            fin,
+        })
     }
 
     /// Writes a whole file atomically.
@@ -83,7 +99,14 @@ pub struct Progress {
 impl Progress {
     pub fn new(label: &str, total: u64, quiet: bool) -> Progress {
         let now = Instant::now();
-        Progress { total, start: now, last: now, tty: std::io::stderr().is_terminal(), quiet, label: label.to_string() }
+        Progress {
+            total,
+            start: now,
+            last: now,
+            tty: std::io::stderr().is_terminal(),
+            quiet,
+            label: label.to_string(),
+        }
     }
 
     pub fn update(&mut self, done: u64) {
@@ -99,7 +122,11 @@ impl Progress {
         self.last = now;
         let el = now.duration_since(self.start).as_secs_f64().max(1e-9);
         let rate = done as f64 / el;
-        let eta = if rate > 0.0 { (self.total - done.min(self.total)) as f64 / rate } else { 0.0 };
+        let eta = if rate > 0.0 {
+            (self.total - done.min(self.total)) as f64 / rate
+        } else {
+            0.0
+        };
         let frac = done as f64 / self.total.max(1) as f64;
         if self.tty {
             let width = 30;
@@ -119,7 +146,15 @@ impl Progress {
                 eprintln!();
             }
         } else {
-            eprintln!("{}: {}/{} steps ({:.1}%), {:.0} steps/s, ETA {}", self.label, done, self.total, frac * 100.0, rate, hms(eta));
+            eprintln!(
+                "{}: {}/{} steps ({:.1}%), {:.0} steps/s, ETA {}",
+                self.label,
+                done,
+                self.total,
+                frac * 100.0,
+                rate,
+                hms(eta)
+            );
         }
     }
 }

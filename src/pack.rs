@@ -15,7 +15,10 @@ pub struct Pcg32 {
 
 impl Pcg32 {
     pub fn new(seed: u64) -> Self {
-        let mut r = Pcg32 { state: 0, inc: (seed << 1) | 1 };
+        let mut r = Pcg32 {
+            state: 0,
+            inc: (seed << 1) | 1,
+        };
         r.next_u32();
         r.state = r.state.wrapping_add(0x853c_49e6_748f_ea9b ^ seed);
         r.next_u32();
@@ -23,7 +26,9 @@ impl Pcg32 {
     }
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
-        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
+        self.state = old
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(self.inc);
         let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
         let rot = (old >> 59) as u32;
         xorshifted.rotate_right(rot)
@@ -42,21 +47,35 @@ impl Pcg32 {
 /// Side of the cube that holds `n` spheres with radii U(r_min, r_max) at solid fraction `phi`.
 pub fn cube_side(n: usize, r_min: f64, r_max: f64, phi: f64) -> f64 {
     // E[R^3] for R ~ U(a, b) = (b^4 - a^4) / (4 (b - a))
-    let er3 = if (r_max - r_min).abs() < 1e-15 { r_min.powi(3) } else { (r_max.powi(4) - r_min.powi(4)) / (4.0 * (r_max - r_min)) };
+    let er3 = if (r_max - r_min).abs() < 1e-15 {
+        r_min.powi(3)
+    } else {
+        (r_max.powi(4) - r_min.powi(4)) / (4.0 * (r_max - r_min))
+    };
     let v = n as f64 * 4.0 / 3.0 * std::f64::consts::PI * er3;
     (v / phi).cbrt()
 }
 
 /// A dense random packing of `n` spheres in the cube [0, L]^3 (L from `cube_side`), with the
 /// largest remaining overlap below `tol` × r_min. Returns the particles and L.
-pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec<ParticleInit>, f64) {
+pub fn dense_cube(
+    n: usize,
+    r_min: f64,
+    r_max: f64,
+    phi: f64,
+    seed: u64,
+) -> (Vec<ParticleInit>, f64) {
     let side = cube_side(n, r_min, r_max, phi);
     let mut rng = Pcg32::new(seed);
     let radii: Vec<f64> = (0..n).map(|_| rng.range(r_min, r_max)).collect();
     let mut pos: Vec<DVec3> = (0..n)
         .map(|i| {
             let r = radii[i];
-            DVec3::new(rng.range(r, side - r), rng.range(r, side - r), rng.range(r, side - r))
+            DVec3::new(
+                rng.range(r, side - r),
+                rng.range(r, side - r),
+                rng.range(r, side - r),
+            )
         })
         .collect();
     let cell = 2.0 * r_max;
@@ -72,7 +91,11 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
     let max_sweeps = 2000;
     let tol = 5e-3 * r_min;
     for sweep in 0..max_sweeps {
-        let scale = if sweep < grow_sweeps { 0.6 + 0.4 * (sweep + 1) as f64 / grow_sweeps as f64 } else { 1.0 };
+        let scale = if sweep < grow_sweeps {
+            0.6 + 0.4 * (sweep + 1) as f64 / grow_sweeps as f64
+        } else {
+            1.0
+        };
         heads.iter_mut().for_each(|h| *h = usize::MAX);
         for i in 0..n {
             let (x, y, z) = idx(pos[i]);
@@ -100,7 +123,8 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
                                     worst = worst.max(ov);
                                     let dir = if dist > 1e-12 { d / dist } else { DVec3::X };
                                     // heavier (bigger) spheres move less
-                                    let wi = radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
+                                    let wi =
+                                        radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
                                     pos[i] -= dir * ov * wi * 1.02;
                                     pos[j] += dir * ov * (1.0 - wi) * 1.02;
                                 }
@@ -125,12 +149,17 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
             }
         }
         if std::env::var_os("SPALL_PACK_DEBUG").is_some() && sweep % 20 == 0 {
-            eprintln!("sweep {sweep}: worst overlap {:.3e} of r_min", worst / r_min);
+            eprintln!(
+                "sweep {sweep}: worst overlap {:.3e} of r_min",
+                worst / r_min
+            );
         }
         if sweep >= grow_sweeps && worst < tol {
             break;
         }
     }
-    let parts = (0..n).map(|i| ParticleInit::new(pos[i], radii[i])).collect();
+    let parts = (0..n)
+        .map(|i| ParticleInit::new(pos[i], radii[i]))
+        .collect();
     (parts, side)
 }

@@ -114,11 +114,23 @@ pub struct GroupSpec {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum WallGeometry {
-    Plane { point: [f64; 3], normal: [f64; 3] },
-    Cylinder { point: [f64; 3], axis: [f64; 3], radius: f64 },
-    Box { min: [f64; 3], max: [f64; 3] },
+    Plane {
+        point: [f64; 3],
+        normal: [f64; 3],
+    },
+    Cylinder {
+        point: [f64; 3],
+        axis: [f64; 3],
+        radius: f64,
+    },
+    Box {
+        min: [f64; 3],
+        max: [f64; 3],
+    },
     /// A box around the particles' bounding box, `margin` [m] beyond it on every side.
-    BoxFit { margin: f64 },
+    BoxFit {
+        margin: f64,
+    },
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -173,7 +185,12 @@ fn yes() -> bool {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { history_every: 100, track: Vec::new(), group_forces: Vec::new(), particles: true }
+        OutputSpec {
+            history_every: 100,
+            track: Vec::new(),
+            group_forces: Vec::new(),
+            particles: true,
+        }
     }
 }
 
@@ -236,8 +253,16 @@ pub fn load(path: &Path) -> Result<Resolved> {
 pub fn parse(text: &str, path: &Path) -> Result<Resolved> {
     let file = path.display().to_string();
     let scenario: Scenario = serde_json::from_str(text).map_err(|e| {
-        let field = if e.is_syntax() || e.is_eof() { "(syntax)".to_string() } else { "(schema)".to_string() };
-        Error::scenario(&file, field, format!("{e} (line {}, column {})", e.line(), e.column()))
+        let field = if e.is_syntax() || e.is_eof() {
+            "(syntax)".to_string()
+        } else {
+            "(schema)".to_string()
+        };
+        Error::scenario(
+            &file,
+            field,
+            format!("{e} (line {}, column {})", e.line(), e.column()),
+        )
     })?;
     resolve(scenario, path)
 }
@@ -255,7 +280,10 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         return Err(cx.err("steps", "must be at least 1"));
     }
     if sc.steps_per_submit == 0 || sc.steps_per_submit > 100_000 {
-        return Err(cx.err("steps_per_submit", format!("must be in [1, 100000] (got {})", sc.steps_per_submit)));
+        return Err(cx.err(
+            "steps_per_submit",
+            format!("must be in [1, 100000] (got {})", sc.steps_per_submit),
+        ));
     }
     if sc.output.history_every == 0 {
         return Err(cx.err("output.history_every", "must be at least 1"));
@@ -269,7 +297,12 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         }
         let field = format!("groups.{name}");
         let motion = match (g.fixed, g.velocity) {
-            (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
+            (true, Some(_)) => {
+                return Err(cx.err(
+                    &field,
+                    "give either \"fixed\": true or a \"velocity\", not both",
+                ))
+            }
             (true, None) => GroupMotion::Driven(DVec3::ZERO),
             (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
             (false, None) => GroupMotion::Free,
@@ -278,7 +311,14 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         groups.push(motion);
     }
     if groups.len() > crate::engine::layout::MAX_GROUPS {
-        return Err(cx.err("groups", format!("at most {} groups (got {})", crate::engine::layout::MAX_GROUPS - 1, groups.len() - 1)));
+        return Err(cx.err(
+            "groups",
+            format!(
+                "at most {} groups (got {})",
+                crate::engine::layout::MAX_GROUPS - 1,
+                groups.len() - 1
+            ),
+        ));
     }
     let group_index = |name: &Option<String>, field: &str| -> Result<u32> {
         match name {
@@ -287,14 +327,23 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 .iter()
                 .position(|g| g == n)
                 .map(|i| i as u32)
-                .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
+                .ok_or_else(|| {
+                    cx.err(
+                        field,
+                        format!("group '{n}' is not defined under \"groups\""),
+                    )
+                }),
         }
     };
     // particles
     let base = path.parent().unwrap_or(Path::new("."));
     let particles: Vec<ParticleInit> = match &sc.particles {
         ParticleSource::Csv(p) => {
-            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
+            let full = if p.is_absolute() {
+                p.clone()
+            } else {
+                base.join(p)
+            };
             let rows = read_particle_csv(&full)?;
             let mut out = Vec::with_capacity(rows.len());
             for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
@@ -318,15 +367,32 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         }
         ParticleSource::DenseBox(d) => {
             if d.count == 0 || d.count > 50_000_000 {
-                return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
+                return Err(cx.err(
+                    "particles.dense_box.count",
+                    format!("must be in [1, 50000000] (got {})", d.count),
+                ));
             }
             cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
             if !(d.radius[1] >= d.radius[0]) {
-                return Err(cx.err("particles.dense_box.radius", format!("must be [min, max] with max >= min (got {:?})", d.radius)));
+                return Err(cx.err(
+                    "particles.dense_box.radius",
+                    format!("must be [min, max] with max >= min (got {:?})", d.radius),
+                ));
             }
-            cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
+            cx.range(
+                "particles.dense_box.solid_fraction",
+                d.solid_fraction,
+                0.01,
+                0.6,
+            )?;
             let o = cx.finite3("particles.dense_box.origin", d.origin)?;
-            let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
+            let (mut ps, _) = crate::pack::dense_cube(
+                d.count,
+                d.radius[0],
+                d.radius[1],
+                d.solid_fraction,
+                sc.seed,
+            );
             for p in ps.iter_mut() {
                 p.pos += o;
             }
@@ -336,7 +402,10 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     if particles.is_empty() {
         return Err(cx.err("particles", "no particles given"));
     }
-    let kp_max = particles.iter().map(|p| 4.0 * p.radius * m.contact_modulus).fold(0.0, f64::max);
+    let kp_max = particles
+        .iter()
+        .map(|p| 4.0 * p.radius * m.contact_modulus)
+        .fold(0.0, f64::max);
     // walls
     let mut walls = Vec::new();
     for (k, w) in sc.walls.iter().enumerate() {
@@ -348,26 +417,55 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         cx.range(&format!("{f}.friction"), w.friction, 0.0, 100.0)?;
         let vel = cx.finite3(&format!("{f}.velocity"), w.velocity)?;
         let mut add = |shape: WallShape, velocity: DVec3, radial: f64| {
-            walls.push(WallInit { shape, velocity, radial_velocity: radial, normal_stiffness: kn, shear_stiffness: ks, friction: w.friction });
+            walls.push(WallInit {
+                shape,
+                velocity,
+                radial_velocity: radial,
+                normal_stiffness: kn,
+                shear_stiffness: ks,
+                friction: w.friction,
+            });
         };
         match &w.geometry {
             WallGeometry::Plane { point, normal } => {
                 let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
                 let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
-                add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
+                add(
+                    WallShape::Plane {
+                        point: p,
+                        normal: n,
+                    },
+                    vel,
+                    0.0,
+                );
             }
-            WallGeometry::Cylinder { point, axis, radius } => {
+            WallGeometry::Cylinder {
+                point,
+                axis,
+                radius,
+            } => {
                 let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
                 let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
                 cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
                 if !w.radial_velocity.is_finite() {
                     return Err(cx.err(&format!("{f}.radial_velocity"), "must be finite"));
                 }
-                add(WallShape::Cylinder { point: p, axis: a, radius: *radius }, vel, w.radial_velocity);
+                add(
+                    WallShape::Cylinder {
+                        point: p,
+                        axis: a,
+                        radius: *radius,
+                    },
+                    vel,
+                    w.radial_velocity,
+                );
             }
             WallGeometry::Box { .. } | WallGeometry::BoxFit { .. } => {
                 let (lo, hi) = match &w.geometry {
-                    WallGeometry::Box { min, max } => (cx.finite3(&format!("{f}.box.min"), *min)?, cx.finite3(&format!("{f}.box.max"), *max)?),
+                    WallGeometry::Box { min, max } => (
+                        cx.finite3(&format!("{f}.box.min"), *min)?,
+                        cx.finite3(&format!("{f}.box.max"), *max)?,
+                    ),
                     WallGeometry::BoxFit { margin } => {
                         cx.range(&format!("{f}.box_fit.margin"), *margin, 0.0, 1e3)?;
                         let mut lo = DVec3::splat(f64::MAX);
@@ -382,7 +480,10 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 };
                 let (min, max) = (lo.to_array(), hi.to_array());
                 if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) {
-                    return Err(cx.err(&format!("{f}.box"), format!("max must exceed min in x, y and z (min {min:?}, max {max:?})")));
+                    return Err(cx.err(
+                        &format!("{f}.box"),
+                        format!("max must exceed min in x, y and z (min {min:?}, max {max:?})"),
+                    ));
                 }
                 if !w.strain_rate.is_finite() {
                     return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
@@ -402,10 +503,20 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         }
     }
     if walls.len() > crate::engine::layout::MAX_WALLS {
-        return Err(cx.err("walls", format!("at most {} walls (a box counts 6; got {})", crate::engine::layout::MAX_WALLS, walls.len())));
+        return Err(cx.err(
+            "walls",
+            format!(
+                "at most {} walls (a box counts 6; got {})",
+                crate::engine::layout::MAX_WALLS,
+                walls.len()
+            ),
+        ));
     }
     let time_step = match &sc.time_step {
-        None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
+        None => TimeStep::Auto {
+            safety: 0.8,
+            max: 1e-3,
+        },
         Some(TimeStepSpec::Fixed(dt)) => {
             cx.positive("time_step.fixed", *dt)?;
             TimeStep::Fixed(*dt)
@@ -413,7 +524,10 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         Some(TimeStepSpec::Auto { safety, max }) => {
             cx.range("time_step.auto.safety", *safety, 1e-3, 1.0)?;
             cx.positive("time_step.auto.max", *max)?;
-            TimeStep::Auto { safety: *safety, max: *max }
+            TimeStep::Auto {
+                safety: *safety,
+                max: *max,
+            }
         }
     };
     if let Some(s) = sc.skin {
@@ -421,12 +535,18 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     }
     for (k, &t) in sc.output.track.iter().enumerate() {
         if t >= particles.len() {
-            return Err(cx.err(&format!("output.track[{k}]"), format!("particle {t} does not exist (0..{})", particles.len())));
+            return Err(cx.err(
+                &format!("output.track[{k}]"),
+                format!("particle {t} does not exist (0..{})", particles.len()),
+            ));
         }
     }
     for (k, g) in sc.output.group_forces.iter().enumerate() {
         if !group_names.iter().skip(1).any(|n| n == g) {
-            return Err(cx.err(&format!("output.group_forces[{k}]"), format!("group '{g}' is not defined under \"groups\"")));
+            return Err(cx.err(
+                &format!("output.group_forces[{k}]"),
+                format!("group '{g}' is not defined under \"groups\""),
+            ));
         }
     }
     let gravity = cx.finite3("gravity", sc.gravity)?;
@@ -436,23 +556,44 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         time_step,
         skin: sc.skin,
         steps_per_submit: sc.steps_per_submit,
-        initial_entries_per_particle: 16.0,
+        initial_entries_per_particle: 8.0,
         groups,
     };
-    Ok(Resolved { scenario: sc, file: path.to_path_buf(), particles, walls, config, group_names })
+    Ok(Resolved {
+        scenario: sc,
+        file: path.to_path_buf(),
+        particles,
+        walls,
+        config,
+        group_names,
+    })
 }
 
 /// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units).
 pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String>)>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let csv_err = |line: usize, message: String| Error::Csv { path: path.to_path_buf(), line, message };
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| csv_err(1, "empty file: expected a header x,y,z,radius".into()))?;
+    let csv_err = |line: usize, message: String| Error::Csv {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| csv_err(1, "empty file: expected a header x,y,z,radius".into()))?;
     let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
     let find = |name: &str| cols.iter().position(|c| c == name);
     let (ix, iy, iz, ir) = match (find("x"), find("y"), find("z"), find("radius")) {
         (Some(a), Some(b), Some(c), Some(d)) => (a, b, c, d),
-        _ => return Err(csv_err(1, format!("header must name the columns x, y, z and radius (got '{header}')"))),
+        _ => {
+            return Err(csv_err(
+                1,
+                format!("header must name the columns x, y, z and radius (got '{header}')"),
+            ))
+        }
     };
     let vel = match (find("vx"), find("vy"), find("vz")) {
         (Some(a), Some(b), Some(c)) => Some((a, b, c)),
@@ -463,13 +604,21 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
     for (n, line) in lines {
         let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if f.len() < cols.len() {
-            return Err(csv_err(n + 1, format!("expected {} columns, found {}", cols.len(), f.len())));
+            return Err(csv_err(
+                n + 1,
+                format!("expected {} columns, found {}", cols.len(), f.len()),
+            ));
         }
         let num = |k: usize| -> Result<f64> {
             f[k].parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| csv_err(n + 1, format!("column '{}' is not a finite number: '{}'", cols[k], f[k])))
+                .ok_or_else(|| {
+                    csv_err(
+                        n + 1,
+                        format!("column '{}' is not a finite number: '{}'", cols[k], f[k]),
+                    )
+                })
         };
         let r = num(ir)?;
         if r <= 0.0 {

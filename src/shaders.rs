@@ -19,7 +19,10 @@ pub struct ShaderSource {
 }
 
 fn with_prelude(name: &'static str, body: &str) -> ShaderSource {
-    ShaderSource { name, code: format!("{PRELUDE}\n{body}") }
+    ShaderSource {
+        name,
+        code: format!("{PRELUDE}\n{body}"),
+    }
 }
 
 fn scan_instance(name: &'static str, load: &str, store: &str, len: &str) -> ShaderSource {
@@ -40,18 +43,36 @@ pub fn all() -> Vec<ShaderSource> {
         with_prelude("contact_sums", &CONTACT.replace("{{WITH_SUMS}}", "true")),
         with_prelude("integrate", INTEGRATE),
         with_prelude("step", STEP),
-        scan_instance("scan_cells", "atomicLoad(&cell_start[i])", "atomicStore(&cell_start[i], v)", "params.n_cells"),
-        scan_instance("scan_nbr", "nbr_start[i]", "nbr_start[i] = v", "params.n_particles"),
+        scan_instance(
+            "scan_cells",
+            "atomicLoad(&cell_start[i])",
+            "atomicStore(&cell_start[i], v)",
+            "params.n_cells",
+        ),
+        scan_instance(
+            "scan_nbr",
+            "nbr_start[i]",
+            "nbr_start[i] = v",
+            "params.n_particles",
+        ),
     ]
 }
 
 /// Parses and validates a module with naga; returns the module for layout checks.
 pub fn validate(src: &ShaderSource) -> Result<naga::Module> {
-    let module = naga::front::wgsl::parse_str(&src.code)
-        .map_err(|e| Error::Shader { name: src.name.to_string(), message: e.emit_to_string(&src.code) })?;
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
-        .validate(&module)
-        .map_err(|e| Error::Shader { name: src.name.to_string(), message: e.emit_to_string(&src.code) })?;
+    let module = naga::front::wgsl::parse_str(&src.code).map_err(|e| Error::Shader {
+        name: src.name.to_string(),
+        message: e.emit_to_string(&src.code),
+    })?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(&module)
+    .map_err(|e| Error::Shader {
+        name: src.name.to_string(),
+        message: e.emit_to_string(&src.code),
+    })?;
     Ok(module)
 }
 

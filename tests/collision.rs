@@ -23,7 +23,13 @@ fn head_on_collision_duration_and_restitution() {
     let mut b = ParticleInit::new(DVec3::new(0.1 + r + gap0 / 2.0, 0.02, -0.03), r);
     b.vel = DVec3::new(-v0, 0.0, 0.0);
     let cfg = SimConfig {
-        material: Material { contact_modulus: e_c, stiffness_ratio: 1.0, friction: 0.5, density: rho, damping: 0.0 },
+        material: Material {
+            contact_modulus: e_c,
+            stiffness_ratio: 1.0,
+            friction: 0.5,
+            density: rho,
+            damping: 0.0,
+        },
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 1,
         ..Default::default()
@@ -51,13 +57,20 @@ fn head_on_collision_duration_and_restitution() {
     }
     let duration = t_out.unwrap() - t_in.unwrap();
     // positions are sampled at whole steps, so the crossing estimate is good to ~dt^2
-    assert!(rel(duration, t_contact) < 0.01, "duration {duration} vs {t_contact}");
+    assert!(
+        rel(duration, t_contact) < 0.01,
+        "duration {duration} vs {t_contact}"
+    );
     sim.step(10).unwrap();
     let p = sim.particles().unwrap();
     let e = (p[1].vel.x - p[0].vel.x) / (2.0 * v0);
     assert!((e - 1.0).abs() < 0.005, "restitution {e}");
     // momentum is conserved exactly in a pair evaluated by both particles with the same numbers
-    assert!((p[0].vel.x + p[1].vel.x).abs() < 1e-9, "momentum {}", p[0].vel.x + p[1].vel.x);
+    assert!(
+        (p[0].vel.x + p[1].vel.x).abs() < 1e-9,
+        "momentum {}",
+        p[0].vel.x + p[1].vel.x
+    );
 }
 
 #[test]
@@ -81,7 +94,13 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
     floor.friction = mu;
     let dt = 2e-7;
     let cfg = SimConfig {
-        material: Material { contact_modulus: e_c, stiffness_ratio: 1.0, friction: 0.5, density: rho, damping: 0.0 },
+        material: Material {
+            contact_modulus: e_c,
+            stiffness_ratio: 1.0,
+            friction: 0.5,
+            density: rho,
+            damping: 0.0,
+        },
         gravity: DVec3::new(0.0, 0.0, -g),
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 10,
@@ -106,8 +125,20 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
     }
     let s = &sim.particles().unwrap()[0];
     let t_found = t_found.expect("the sphere never stopped slipping");
-    eprintln!("rolling from t = {t_found:.6e} s (closed form {t_roll:.6e}), v = {:.6} (5/7 v0 = {:.6})", s.vel.x, v0 * 5.0 / 7.0);
+    eprintln!(
+        "rolling from t = {t_found:.6e} s (closed form {t_roll:.6e}), v = {:.6} (5/7 v0 = {:.6})",
+        s.vel.x,
+        v0 * 5.0 / 7.0
+    );
     assert!(rel(t_found, t_roll) < 0.02, "t_roll {t_found} vs {t_roll}");
-    assert!(rel(s.vel.x, v0 * 5.0 / 7.0) < 0.02, "v {} vs {}", s.vel.x, v0 * 5.0 / 7.0);
-    assert!(rel(s.spin.y * r, v0 * 5.0 / 7.0) < 0.02, "rolling without slip");
+    assert!(
+        rel(s.vel.x, v0 * 5.0 / 7.0) < 0.02,
+        "v {} vs {}",
+        s.vel.x,
+        v0 * 5.0 / 7.0
+    );
+    assert!(
+        rel(s.spin.y * r, v0 * 5.0 / 7.0) < 0.02,
+        "rolling without slip"
+    );
 }

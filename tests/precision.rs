@@ -40,7 +40,8 @@ fn fixed_point_arithmetic_matches_i64() {
         let got = ((out[6 * k].to_bits() as i32 as i64) << 32) | out[6 * k + 1].to_bits() as i64;
         // f32 x 2^52 is exact; rounding to the nearest unit
         assert!((got - want).abs() <= 1, "increment {dx:e}: {got} vs {want}");
-        let back = ((out[6 * k + 2].to_bits() as i32 as i64) << 32) | out[6 * k + 3].to_bits() as i64;
+        let back =
+            ((out[6 * k + 2].to_bits() as i32 as i64) << 32) | out[6 * k + 3].to_bits() as i64;
         assert_eq!(back, got, "(a + d) - a == d exactly");
         let lo = a_v[k].1 as u64;
         let prod = lo * (lo >> 3);
@@ -61,8 +62,17 @@ fn overlap_is_exact_far_from_the_origin() {
         let ra = rng.range(0.4e-3, 1.3e-3) as f32;
         let rb = rng.range(0.4e-3, 1.3e-3) as f32;
         let u = 10f64.powf(rng.range(-9.0, -5.0));
-        let dir = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize();
-        let xa = DVec3::new(0.1 + rng.range(0.0, 0.01), -0.07 + rng.range(0.0, 0.01), 0.05);
+        let dir = DVec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        )
+        .normalize();
+        let xa = DVec3::new(
+            0.1 + rng.range(0.0, 0.01),
+            -0.07 + rng.range(0.0, 0.01),
+            0.05,
+        );
         let xb = xa + dir * (ra as f64 + rb as f64 - u);
         let (ah, al) = to_fixed3(xa);
         let (bh, bl) = to_fixed3(xb);
@@ -85,7 +95,7 @@ fn overlap_is_exact_far_from_the_origin() {
         }
         let fd = fixed_diff(bh, bl, ah, al);
         let c = i64_add(radius_units(input[o + 12u]), radius_units(input[o + 13u]));
-        output[i] = -gap_exact(fd.d, vec3<bool>(true), c, length(fd.approx));";
+        output[i] = -gap_exact(fd.x, fd.y, fd.z, c, length(fd.approx));";
     let out = run_prelude_kernel(&g, body, &input, n, n as usize);
     let mut worst: f64 = 0.0;
     let mut worst_abs: f64 = 0.0;
@@ -112,10 +122,20 @@ fn quasi_static_press_far_from_origin_matches_twin() {
     let mut b = ParticleInit::new(DVec3::new(0.1 + 2.0 * r, 0.02, -0.03), r);
     b.group = 2;
     let cfg = SimConfig {
-        material: Material { contact_modulus: 7e9, stiffness_ratio: 2.5, friction: 0.5, density: 2650.0, damping: 0.7 },
+        material: Material {
+            contact_modulus: 7e9,
+            stiffness_ratio: 2.5,
+            friction: 0.5,
+            density: 2650.0,
+            damping: 0.7,
+        },
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 2000,
-        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO), GroupMotion::Driven(DVec3::new(-v, 0.0, 0.0))],
+        groups: vec![
+            GroupMotion::Free,
+            GroupMotion::Driven(DVec3::ZERO),
+            GroupMotion::Driven(DVec3::new(-v, 0.0, 0.0)),
+        ],
         ..Default::default()
     };
     let mut sim = Simulation::new(gpu(), &[a, b], &[], cfg).unwrap();
@@ -135,5 +155,8 @@ fn quasi_static_press_far_from_origin_matches_twin() {
     let f_exact = k * (2.0 * (r32 - r) + v32 * dt32 * (steps - 1) as f64);
     eprintln!("normal force: gpu {f_gpu:.9} twin {f_twin:.9} closed form {f_exact:.9} N");
     assert!(rel(f_gpu, f_twin) < 1e-4, "gpu {f_gpu} vs twin {f_twin}");
-    assert!(rel(f_twin, f_exact) < 1e-6, "twin {f_twin} vs closed form {f_exact}");
+    assert!(
+        rel(f_twin, f_exact) < 1e-6,
+        "twin {f_twin} vs closed form {f_exact}"
+    );
 }

@@ -29,7 +29,11 @@ fn layout_matches_wgsl() {
             _ => continue,
         };
         seen += 1;
-        assert_eq!(layouter[handle].size as usize, want, "size of {:?}", ty.name);
+        assert_eq!(
+            layouter[handle].size as usize, want,
+            "size of {:?}",
+            ty.name
+        );
     }
     assert_eq!(seen, 5, "all mirrored structs found");
 }

@@ -248,28 +248,41 @@ struct FixedPos {
 }
 
 fn advance(hi: vec3<i32>, lo: vec3<u32>, dx: vec3<f32>) -> FixedPos {
-    var r: FixedPos;
-    for (var k = 0u; k < 3u; k++) {
-        let s = i64_add(I64(hi[k], lo[k]), i64_from_f32(dx[k] * POS_SCALE));
-        r.hi[k] = s.hi;
-        r.lo[k] = s.lo;
-    }
-    return r;
+    // written out per axis: dynamic indexing of vectors and arrays costs memory round trips on
+    // CPU adapters (measured on lavapipe)
+    let d = dx * POS_SCALE;
+    let x = i64_add(I64(hi.x, lo.x), i64_from_f32(d.x));
+    let y = i64_add(I64(hi.y, lo.y), i64_from_f32(d.y));
+    let z = i64_add(I64(hi.z, lo.z), i64_from_f32(d.z));
+    return FixedPos(vec3<i32>(x.hi, y.hi, z.hi), vec3<u32>(x.lo, y.lo, z.lo));
 }
 
 // Exact difference b - a of two fixed-point positions.
 struct FixedDiff {
-    d: array<I64, 3>,
+    x: I64,
+    y: I64,
+    z: I64,
     approx: vec3<f32>,        // the same difference in metres, f32
 }
 
 fn fixed_diff(b_hi: vec3<i32>, b_lo: vec3<u32>, a_hi: vec3<i32>, a_lo: vec3<u32>) -> FixedDiff {
-    var r: FixedDiff;
-    for (var k = 0u; k < 3u; k++) {
-        r.d[k] = i64_sub(I64(b_hi[k], b_lo[k]), I64(a_hi[k], a_lo[k]));
-        r.approx[k] = i64_to_f32(r.d[k]) * POS_UNIT;
-    }
-    return r;
+    let x = i64_sub(I64(b_hi.x, b_lo.x), I64(a_hi.x, a_lo.x));
+    let y = i64_sub(I64(b_hi.y, b_lo.y), I64(a_hi.y, a_lo.y));
+    let z = i64_sub(I64(b_hi.z, b_lo.z), I64(a_hi.z, a_lo.z));
+    let approx = vec3<f32>(i64_to_f32(x), i64_to_f32(y), i64_to_f32(z)) * POS_UNIT;
+    return FixedDiff(x, y, z, approx);
+}
+
+fn i64_abs(a: I64) -> I64 {
+    if (i64_is_neg(a)) { return i64_neg(a); }
+    return a;
+}
+
+// Bits needed for a non-negative a (0 for 0).
+fn i64_bits(a: I64) -> u32 {
+    if (a.hi != 0) { return 33u + firstLeadingBit(u32(a.hi)); }
+    if (a.lo != 0u) { return 1u + firstLeadingBit(a.lo); }
+    return 0u;
 }
 
 // Radius in fixed-point units (exact for radii above ~1e-9 m: their f32 ulp is coarser).
@@ -277,42 +290,26 @@ fn radius_units(r: f32) -> I64 {
     return i64_from_f32(r * POS_SCALE);
 }
 
-// |d| - c in metres, where d (components with mask `use_k`) and c are exact fixed-point values:
+// |d| - c in metres, where d = (dx, dy, dz) and c are exact fixed-point values:
 // (|d|^2 - c^2) / (|d| + c) with the numerator exact in 64-bit integers after a common shift
 // that brings every magnitude below 2^31 (relative resolution 5e-10 of |d|); the squares sum
-// below 2^64 in unsigned arithmetic.
-fn gap_exact(d: array<I64, 3>, use_k: vec3<bool>, c: I64, dist_approx: f32) -> f32 {
-    // magnitudes and the shift
-    var mag: array<I64, 4>;
-    for (var k = 0u; k < 3u; k++) {
-        var v = d[k];
-        if (!use_k[k]) { v = I64(0, 0u); }
-        if (i64_is_neg(v)) { v = i64_neg(v); }
-        mag[k] = v;
-    }
-    var cm = c;
-    if (i64_is_neg(cm)) { cm = i64_neg(cm); }
-    mag[3] = cm;
-    var top = 0u;   // highest set bit + 1 over all magnitudes
-    for (var k = 0u; k < 4u; k++) {
-        var b = 0u;
-        if (mag[k].hi != 0) { b = 33u + u32(firstLeadingBit(u32(mag[k].hi))); }
-        else if (mag[k].lo != 0u) { b = 1u + firstLeadingBit(mag[k].lo); }
-        top = max(top, b);
-    }
-    let shift = select(0u, top - 31u, top > 31u);
+// below 2^64 in unsigned arithmetic. A zero component leaves an axis out (cylinders).
+fn gap_exact(dx: I64, dy: I64, dz: I64, c: I64, dist_approx: f32) -> f32 {
+    let mx = i64_abs(dx);
+    let my = i64_abs(dy);
+    let mz = i64_abs(dz);
+    let mc = i64_abs(c);
+    let top = max(max(i64_bits(mx), i64_bits(my)), max(i64_bits(mz), i64_bits(mc)));
     // shifts above 30 would mean |d| > 2^61 units: far beyond any contact
-    let s = min(shift, 30u);
-    var sum = vec2<u32>(0u, 0u);
-    for (var k = 0u; k < 3u; k++) {
-        let v = shr_round(mag[k], s);
-        sum = u64_add(sum, mul_wide(v, v));
-    }
-    let cv = shr_round(mag[3], s);
-    let cc = mul_wide(cv, cv);
-    let num = u64_diff_f32(sum, cc);           // (|d|^2 - c^2) in (2^s units)^2
+    let s = min(select(0u, top - 31u, top > 31u), 30u);
+    let vx = shr_round(mx, s);
+    let vy = shr_round(my, s);
+    let vz = shr_round(mz, s);
+    let vc = shr_round(mc, s);
+    let sum = u64_add(u64_add(mul_wide(vx, vx), mul_wide(vy, vy)), mul_wide(vz, vz));
+    let num = u64_diff_f32(sum, mul_wide(vc, vc));   // (|d|^2 - c^2) in (2^s units)^2
     let unit = POS_UNIT * exp2(f32(s));
-    let cs = f32(cv) * unit;
+    let cs = f32(vc) * unit;
     return num * unit * unit / (dist_approx + cs);
 }
 

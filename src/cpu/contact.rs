@@ -13,7 +13,17 @@ pub struct LawOut {
 
 /// linear_law
 #[allow(clippy::too_many_arguments)]
-pub fn linear_law(n: DVec3, u: f64, kn: f64, ks: f64, mu: f64, v_rel: DVec3, spin_n: DVec3, shear: DVec3, dt: f64) -> LawOut {
+pub fn linear_law(
+    n: DVec3,
+    u: f64,
+    kn: f64,
+    ks: f64,
+    mu: f64,
+    v_rel: DVec3,
+    spin_n: DVec3,
+    shear: DVec3,
+    dt: f64,
+) -> LawOut {
     let fn_mag = kn * u;
     let mut fs = shear;
     let mag0 = fs.length();
@@ -36,7 +46,12 @@ pub fn linear_law(n: DVec3, u: f64, kn: f64, ks: f64, mu: f64, v_rel: DVec3, spi
     if ks > 0.0 {
         e += 0.5 * fs.dot(fs) / ks;
     }
-    LawOut { force: fn_mag * n + fs, shear: fs, energy: e, slipped }
+    LawOut {
+        force: fn_mag * n + fs,
+        shear: fs,
+        energy: e,
+        slipped,
+    }
 }
 
 fn series(a: f64, b: f64) -> f64 {
@@ -44,7 +59,13 @@ fn series(a: f64, b: f64) -> f64 {
 }
 
 /// contact_forces: per particle, in list order; returns forces and per-wall (force, stiffness).
-pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, lists: &mut Lists, dt: f64) -> (Vec<CpuForce>, Vec<[f64; 4]>) {
+pub fn contact_forces(
+    ps: &[CpuParticle],
+    ws: &[CpuWall],
+    params: &GpuParams,
+    lists: &mut Lists,
+    dt: f64,
+) -> (Vec<CpuForce>, Vec<[f64; 4]>) {
     let e4 = 4.0 * params.contact_modulus as f64;
     let ratio = params.stiffness_ratio as f64;
     let mu = params.friction as f64;
@@ -86,7 +107,11 @@ pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, li
                     let spin_n = 0.5 * (pa.spin + pb.spin).dot(n) * n;
                     let o = linear_law(n, u, kn, ks, mu, v_rel, spin_n, lists.shear[k], dt);
                     lists.shear[k] = o.shear;
-                    let (lever, fi) = if i == a { (ra, -o.force) } else { (rb, o.force) };
+                    let (lever, fi) = if i == a {
+                        (ra, -o.force)
+                    } else {
+                        (rb, o.force)
+                    };
                     f += fi;
                     mom += lever.cross(fi);
                     energy += 0.5 * o.energy;
@@ -98,7 +123,11 @@ pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, li
                     let w = (id & 0xFF) as usize;
                     let wall = &ws[w];
                     let (n, u, wall_vel) = if wall.kind == WALL_PLANE {
-                        (wall.n, me.radius - (wall.point - me.pos).dot(wall.n), wall.vel)
+                        (
+                            wall.n,
+                            me.radius - (wall.point - me.pos).dot(wall.n),
+                            wall.vel,
+                        )
                     } else {
                         let q = me.pos - wall.point;
                         let radial = q - q.dot(wall.n) * wall.n;
@@ -108,7 +137,11 @@ pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, li
                             continue;
                         }
                         let n = radial / rl;
-                        (n, me.radius - (wall.radius - rl), wall.vel + wall.radial_vel * n)
+                        (
+                            n,
+                            me.radius - (wall.radius - rl),
+                            wall.vel + wall.radial_vel * n,
+                        )
                     };
                     if u <= 0.0 {
                         lists.shear[k] = DVec3::ZERO;
@@ -120,7 +153,17 @@ pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, li
                     let lever = (me.radius - 0.5 * u) * n;
                     let v_rel = wall_vel - (me.vel + me.spin.cross(lever));
                     let spin_n = 0.5 * me.spin.dot(n) * n;
-                    let o = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, lists.shear[k], dt);
+                    let o = linear_law(
+                        n,
+                        u,
+                        kn,
+                        ks,
+                        wall.friction,
+                        v_rel,
+                        spin_n,
+                        lists.shear[k],
+                        dt,
+                    );
                     lists.shear[k] = o.shear;
                     let fi = -o.force;
                     f += fi;
@@ -149,7 +192,14 @@ pub fn contact_forces(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, li
         if me.flags & (FLAG_DRIVEN | FLAG_REMOVED) != 0 {
             crit = f64::INFINITY;
         }
-        out[i] = CpuForce { force: f, moment: mom, energy, critical_dt: crit, force_scale: scale, sliding };
+        out[i] = CpuForce {
+            force: f,
+            moment: mom,
+            energy,
+            critical_dt: crit,
+            force_scale: scale,
+            sliding,
+        };
     }
     (out, sums)
 }

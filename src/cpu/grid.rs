@@ -31,7 +31,13 @@ pub fn bin(ps: &[CpuParticle], params: &GpuParams) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; nc + 1];
     let cells: Vec<u32> = ps
         .iter()
-        .map(|p| if p.flags & FLAG_REMOVED != 0 { u32::MAX } else { cell_index(hi(p), params) })
+        .map(|p| {
+            if p.flags & FLAG_REMOVED != 0 {
+                u32::MAX
+            } else {
+                cell_index(hi(p), params)
+            }
+        })
         .collect();
     for &c in &cells {
         if c != u32::MAX {
@@ -74,7 +80,14 @@ fn wall_gap_approx(w: &CpuWall, x: [f32; 3], r: f32) -> f32 {
 }
 
 /// Candidates of particle i, sorted by id, walls last (enumerate + insertion sort).
-pub fn candidates(i: usize, ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, start: &[u32], sorted: &[u32]) -> Vec<u32> {
+pub fn candidates(
+    i: usize,
+    ps: &[CpuParticle],
+    ws: &[CpuWall],
+    params: &GpuParams,
+    start: &[u32],
+    sorted: &[u32],
+) -> Vec<u32> {
     let p = &ps[i];
     let ph = hi(p);
     let c = cell_coords(ph, params);
@@ -111,20 +124,31 @@ pub fn candidates(i: usize, ps: &[CpuParticle], ws: &[CpuWall], params: &GpuPara
 /// New lists with history carried over from `old` by pair key (nbr_fill).
 pub fn build_lists(ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, old: &Lists) -> Lists {
     let (start, sorted) = bin(ps, params);
-    let mut lists = Lists { start: Vec::with_capacity(ps.len() + 1), ..Default::default() };
+    let mut lists = Lists {
+        start: Vec::with_capacity(ps.len() + 1),
+        ..Default::default()
+    };
     for i in 0..ps.len() {
         lists.start.push(lists.id.len() as u32);
         if ps[i].flags & FLAG_REMOVED != 0 {
             continue;
         }
         let cand = candidates(i, ps, ws, params, &start, &sorted);
-        let (os, oe) = if old.start.len() > i + 1 { (old.start[i] as usize, old.start[i + 1] as usize) } else { (0, 0) };
+        let (os, oe) = if old.start.len() > i + 1 {
+            (old.start[i] as usize, old.start[i + 1] as usize)
+        } else {
+            (0, 0)
+        };
         let mut o = os;
         for id in cand {
             while o < oe && old.id[o] < id {
                 o += 1;
             }
-            let h = if o < oe && old.id[o] == id { old.shear[o] } else { glam::DVec3::ZERO };
+            let h = if o < oe && old.id[o] == id {
+                old.shear[o]
+            } else {
+                glam::DVec3::ZERO
+            };
             lists.id.push(id);
             lists.shear.push(h);
         }

@@ -16,7 +16,9 @@ pub mod layout;
 
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
-use crate::model::{sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};
+use crate::model::{
+    sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape,
+};
 use glam::DVec3;
 use layout::*;
 use std::mem::size_of;
@@ -66,7 +68,10 @@ impl Pipelines {
             count: None,
         }];
         entries.extend((1..=15).map(storage_entry));
-        let layout0 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("state"), entries: &entries });
+        let layout0 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("state"),
+            entries: &entries,
+        });
         let pl0 = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("state layout"),
             bind_group_layouts: &[Some(&layout0)],
@@ -76,10 +81,25 @@ impl Pipelines {
         for src in crate::shaders::all() {
             // validate first so that a broken shader reports naga's message, not a device error
             crate::shaders::validate(&src)?;
-            let m = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(src.name),
-                source: wgpu::ShaderSource::Wgsl(src.code.into()),
-            });
+            // SAFETY: spall's own shaders, validated by naga above. Every loop is bounded by
+            // construction (list and cell ranges, fixed trip counts), so wgpu's injected loop
+            // counters are not needed; integer divisions have constant non-zero divisors; buffer
+            // indices are in range by construction, and the Vulkan backend's robust buffer access
+            // still confines any access to its binding. wgpu's checks cost ~2x on CPU adapters.
+            let m = unsafe {
+                dev.create_shader_module_trusted(
+                    wgpu::ShaderModuleDescriptor {
+                        label: Some(src.name),
+                        source: wgpu::ShaderSource::Wgsl(src.code.into()),
+                    },
+                    wgpu::ShaderRuntimeChecks {
+                        bounds_checks: false,
+                        force_loop_bounding: false,
+                        int_div_checks: false,
+                        ..wgpu::ShaderRuntimeChecks::checked()
+                    },
+                )
+            };
             modules.insert(src.name, m);
         }
         let make = |module: &str, entry: &str, layout: &wgpu::PipelineLayout| {
@@ -143,9 +163,22 @@ struct Buffers {
 impl Buffers {
     fn all_sizes(&self) -> u64 {
         [
-            &self.params, &self.particles, &self.fm, &self.refpos, &self.ctrl, &self.walls, &self.wall_sums,
-            &self.cell_of, &self.cell_start, &self.cell_cursor, &self.sorted, &self.nbr_start, &self.nbr,
-            &self.old_start, &self.old_nbr, &self.scan_blocks,
+            &self.params,
+            &self.particles,
+            &self.fm,
+            &self.refpos,
+            &self.ctrl,
+            &self.walls,
+            &self.wall_sums,
+            &self.cell_of,
+            &self.cell_start,
+            &self.cell_cursor,
+            &self.sorted,
+            &self.nbr_start,
+            &self.nbr,
+            &self.old_start,
+            &self.old_nbr,
+            &self.scan_blocks,
         ]
         .iter()
         .map(|b| b.size())
@@ -211,6 +244,9 @@ pub struct Simulation {
     force_groups: u32,
     steps: u64,
     gpu_step: u32,
+    /// Storage index -> the caller's particle index, and back.
+    order: Vec<u32>,
+    user_to_gpu: Vec<u32>,
     /// A rebuild is recorded before the next step (at the start, and after a rebuild halt).
     need_rebuild: bool,
     /// The next rebuild keeps the saved old lists (after an overflow).
@@ -220,6 +256,19 @@ pub struct Simulation {
     /// Number of list overflows recovered so far.
     pub overflows_recovered: u32,
 }
+
+/// Stages of a neighbour rebuild, in order.
+pub const REBUILD_STAGES: [&str; 9] = [
+    "copy_old",
+    "cell_clear",
+    "cell_count",
+    "scan_cells",
+    "cell_scatter",
+    "nbr_count",
+    "scan_nbr",
+    "nbr_fill",
+    "finish",
+];
 
 /// The uniform grid of the neighbour search: cells of at least 2 R_max + skin over the particles'
 /// bounding box with a margin, coarsened when it would exceed 8 cells per particle.
@@ -262,6 +311,36 @@ impl Grid {
     }
 }
 
+/// Particle indices sorted along a Morton (Z-order) curve of their grid cells, ties by index.
+fn morton_order(particles: &[ParticleInit], grid: &Grid) -> Vec<u32> {
+    fn spread(v: u32) -> u64 {
+        let mut x = v as u64 & 0x1F_FFFF;
+        x = (x | x << 32) & 0x1F_0000_0000_FFFF;
+        x = (x | x << 16) & 0x1F_0000_FF00_00FF;
+        x = (x | x << 8) & 0x100F_00F0_0F00_F00F;
+        x = (x | x << 4) & 0x10C3_0C30_C30C_30C3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    let o = DVec3::new(
+        grid.origin[0] as f64,
+        grid.origin[1] as f64,
+        grid.origin[2] as f64,
+    );
+    let c = grid.cell as f64;
+    let mut keys: Vec<(u64, u32)> = particles
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = ((p.pos - o) / c).max(DVec3::ZERO);
+            let key = spread(q.x as u32) | spread(q.y as u32) << 1 | spread(q.z as u32) << 2;
+            (key, i as u32)
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter().map(|(_, i)| i).collect()
+}
+
 fn dispatch_2d(groups: u32) -> (u32, u32) {
     if groups <= 65535 {
         (groups.max(1), 1)
@@ -272,15 +351,28 @@ fn dispatch_2d(groups: u32) -> (u32, u32) {
 
 impl Simulation {
     /// Creates a simulation on `gpu` from particles and walls.
-    pub fn new(gpu: Gpu, particles: &[ParticleInit], walls: &[WallInit], config: SimConfig) -> Result<Simulation> {
+    pub fn new(
+        gpu: Gpu,
+        particles: &[ParticleInit],
+        walls: &[WallInit],
+        config: SimConfig,
+    ) -> Result<Simulation> {
         if particles.is_empty() {
-            return Err(Error::Invalid("a simulation needs at least one particle".into()));
+            return Err(Error::Invalid(
+                "a simulation needs at least one particle".into(),
+            ));
         }
         if walls.len() > MAX_WALLS {
-            return Err(Error::Invalid(format!("{} walls given; at most {MAX_WALLS} are supported", walls.len())));
+            return Err(Error::Invalid(format!(
+                "{} walls given; at most {MAX_WALLS} are supported",
+                walls.len()
+            )));
         }
         if config.groups.len() > MAX_GROUPS {
-            return Err(Error::Invalid(format!("{} groups given; at most {MAX_GROUPS} are supported", config.groups.len())));
+            return Err(Error::Invalid(format!(
+                "{} groups given; at most {MAX_GROUPS} are supported",
+                config.groups.len()
+            )));
         }
         let n = particles.len() as u32;
         let mat = &config.material;
@@ -325,7 +417,11 @@ impl Simulation {
             stiffness_ratio: mat.stiffness_ratio as f32,
             friction: mat.friction as f32,
             damping: mat.damping as f32,
-            gravity: [config.gravity.x as f32, config.gravity.y as f32, config.gravity.z as f32],
+            gravity: [
+                config.gravity.x as f32,
+                config.gravity.y as f32,
+                config.gravity.z as f32,
+            ],
             skin: skin as f32,
             dt_fixed: dt_fixed as f32,
             dt_safety: dt_safety as f32,
@@ -336,13 +432,24 @@ impl Simulation {
             group_velocity,
         };
 
-        let gp: Vec<GpuParticle> = particles
+        // particles are stored in the order of a Morton curve through the grid, so that the
+        // neighbours a kernel reads sit close in memory; `order` maps storage to the caller's ids
+        let order = morton_order(particles, &grid);
+        let mut user_to_gpu = vec![0u32; particles.len()];
+        for (k, &u) in order.iter().enumerate() {
+            user_to_gpu[u as usize] = k as u32;
+        }
+        let gp: Vec<GpuParticle> = order
             .iter()
+            .map(|&u| &particles[u as usize])
             .map(|p| {
                 let (m, inertia) = sphere_mass_inertia(p.radius, mat.density);
                 let (pos_hi, pos_lo) = to_fixed3(p.pos);
                 let mut flags = (p.group & 0xFF) << GROUP_SHIFT;
-                if matches!(config.groups.get(p.group as usize), Some(GroupMotion::Driven(_))) {
+                if matches!(
+                    config.groups.get(p.group as usize),
+                    Some(GroupMotion::Driven(_))
+                ) {
                     flags |= FLAG_DRIVEN;
                 }
                 GpuParticle {
@@ -373,14 +480,26 @@ impl Simulation {
                 (safety * c).min(max) as f32
             }
         };
-        let ctrl = GpuCtrl { rebuild: 0, dt_min_bits: 0x7F80_0000, dt: dt0, dt_prev: dt0, ..Default::default() };
+        let ctrl = GpuCtrl {
+            rebuild: 0,
+            dt_min_bits: 0x7F80_0000,
+            dt: dt0,
+            dt_prev: dt0,
+            ..Default::default()
+        };
 
         let limit = gpu.limits.max_storage_buffer_binding_size;
         let dev = &gpu.device;
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
         let check = |name: &str, bytes: u64| -> Result<()> {
             if bytes > limit {
-                Err(Error::BufferTooLarge { name: name.into(), bytes, limit })
+                Err(Error::BufferTooLarge {
+                    name: name.into(),
+                    bytes,
+                    limit,
+                })
             } else {
                 Ok(())
             }
@@ -388,7 +507,12 @@ impl Simulation {
         let make = |name: &str, bytes: u64| -> Result<wgpu::Buffer> {
             let bytes = bytes.max(16).next_multiple_of(16);
             check(name, bytes)?;
-            Ok(dev.create_buffer(&wgpu::BufferDescriptor { label: Some(name), size: bytes, usage: storage, mapped_at_creation: false }))
+            Ok(dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(name),
+                size: bytes,
+                usage: storage,
+                mapped_at_creation: false,
+            }))
         };
         let nb = n as u64;
         let entry = size_of::<NbrEntry>() as u64;
@@ -404,7 +528,10 @@ impl Simulation {
             refpos: make("reference positions", nb * 16)?,
             ctrl: make("ctrl", size_of::<GpuCtrl>() as u64)?,
             walls: make("walls", (MAX_WALLS * size_of::<GpuWall>()) as u64)?,
-            wall_sums: make("wall sums", (MAX_WALLS as u64) * 16 * (1 + force_groups as u64))?,
+            wall_sums: make(
+                "wall sums",
+                (MAX_WALLS as u64) * 16 * (1 + force_groups as u64),
+            )?,
             cell_of: make("cell of particle", nb * 4)?,
             cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
             cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
@@ -413,7 +540,10 @@ impl Simulation {
             nbr: make("neighbour entries", nbr_capacity as u64 * entry)?,
             old_start: make("old neighbour start", (nb + 1) * 4)?,
             old_nbr: make("old neighbour entries", nbr_capacity as u64 * entry)?,
-            scan_blocks: make("scan block sums", n_blocks_cells.max(n_blocks_nbr) as u64 * 4)?,
+            scan_blocks: make(
+                "scan block sums",
+                n_blocks_cells.max(n_blocks_nbr) as u64 * 4,
+            )?,
         };
         let q = &gpu.queue;
         q.write_buffer(&bufs.params, 0, bytemuck::bytes_of(&params));
@@ -439,6 +569,8 @@ impl Simulation {
             force_groups,
             steps: 0,
             gpu_step: 0,
+            order,
+            user_to_gpu,
             need_rebuild: true,
             recovering: false,
             last_interval: u64::MAX,
@@ -448,57 +580,80 @@ impl Simulation {
 
     fn bind_group(gpu: &Gpu, pipes: &Pipelines, b: &Buffers) -> wgpu::BindGroup {
         let list = [
-            &b.params, &b.particles, &b.fm, &b.refpos, &b.ctrl, &b.walls, &b.wall_sums, &b.cell_of, &b.cell_start,
-            &b.cell_cursor, &b.sorted, &b.nbr_start, &b.nbr, &b.old_start, &b.old_nbr, &b.scan_blocks,
+            &b.params,
+            &b.particles,
+            &b.fm,
+            &b.refpos,
+            &b.ctrl,
+            &b.walls,
+            &b.wall_sums,
+            &b.cell_of,
+            &b.cell_start,
+            &b.cell_cursor,
+            &b.sorted,
+            &b.nbr_start,
+            &b.nbr,
+            &b.old_start,
+            &b.old_nbr,
+            &b.scan_blocks,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = list
             .iter()
             .enumerate()
-            .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
+            .map(|(i, buf)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: buf.as_entire_binding(),
+            })
             .collect();
-        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("state"), layout: &pipes.layout0, entries: &entries })
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("state"),
+            layout: &pipes.layout0,
+            entries: &entries,
+        })
     }
 
     /// Records a neighbour rebuild (SPEC §3.1).
     fn encode_rebuild(&self, pass: &mut wgpu::ComputePass, keep_old: bool) {
+        self.encode_rebuild_stages(pass, keep_old, usize::MAX);
+    }
+
+    /// The rebuild's first `stages` stages (all of them for usize::MAX); see `REBUILD_STAGES`.
+    fn encode_rebuild_stages(&self, pass: &mut wgpu::ComputePass, keep_old: bool, stages: usize) {
         let p = &self.pipes;
         let (px, py) = self.disp;
-        if !keep_old {
-            pass.set_pipeline(&p.copy_old);
-            pass.dispatch_workgroups(px, py, 1);
+        let (nbc, nbn) = (self.params.n_blocks_cells, self.params.n_blocks_nbr);
+        let seq: [(&wgpu::ComputePipeline, u32, u32, usize); 13] = [
+            (&p.copy_old, px, py, 0),
+            (&p.cell_clear, self.cell_disp.0, self.cell_disp.1, 1),
+            (&p.cell_count, px, py, 2),
+            (&p.scan_cells[0], nbc, 1, 3),
+            (&p.scan_cells[1], 1, 1, 3),
+            (&p.scan_cells[2], nbc, 1, 3),
+            (&p.cell_scatter, px, py, 4),
+            (&p.nbr_count, px, py, 5),
+            (&p.scan_nbr[0], nbn, 1, 6),
+            (&p.scan_nbr[1], 1, 1, 6),
+            (&p.scan_nbr[2], nbn, 1, 6),
+            (&p.nbr_fill, px, py, 7),
+            (&p.rebuild_finish, 1, 1, 8),
+        ];
+        for (pipe, x, y, stage) in seq {
+            if stage >= stages || (stage == 0 && keep_old) {
+                continue;
+            }
+            pass.set_pipeline(pipe);
+            pass.dispatch_workgroups(x, y, 1);
         }
-        pass.set_pipeline(&p.cell_clear);
-        pass.dispatch_workgroups(self.cell_disp.0, self.cell_disp.1, 1);
-        pass.set_pipeline(&p.cell_count);
-        pass.dispatch_workgroups(px, py, 1);
-        let nbc = self.params.n_blocks_cells;
-        pass.set_pipeline(&p.scan_cells[0]);
-        pass.dispatch_workgroups(nbc, 1, 1);
-        pass.set_pipeline(&p.scan_cells[1]);
-        pass.dispatch_workgroups(1, 1, 1);
-        pass.set_pipeline(&p.scan_cells[2]);
-        pass.dispatch_workgroups(nbc, 1, 1);
-        pass.set_pipeline(&p.cell_scatter);
-        pass.dispatch_workgroups(px, py, 1);
-        pass.set_pipeline(&p.nbr_count);
-        pass.dispatch_workgroups(px, py, 1);
-        let nbn = self.params.n_blocks_nbr;
-        pass.set_pipeline(&p.scan_nbr[0]);
-        pass.dispatch_workgroups(nbn, 1, 1);
-        pass.set_pipeline(&p.scan_nbr[1]);
-        pass.dispatch_workgroups(1, 1, 1);
-        pass.set_pipeline(&p.scan_nbr[2]);
-        pass.dispatch_workgroups(nbn, 1, 1);
-        pass.set_pipeline(&p.nbr_fill);
-        pass.dispatch_workgroups(px, py, 1);
-        pass.set_pipeline(&p.rebuild_finish);
-        pass.dispatch_workgroups(1, 1, 1);
     }
 
     /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart).
     fn encode_step(&self, pass: &mut wgpu::ComputePass, sums: bool) {
         let p = &self.pipes;
-        pass.set_pipeline(if sums { &p.contact_sums } else { &p.contact_forces });
+        pass.set_pipeline(if sums {
+            &p.contact_sums
+        } else {
+            &p.contact_forces
+        });
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
         pass.set_pipeline(&p.integrate);
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
@@ -512,11 +667,21 @@ impl Simulation {
         while remaining > 0 {
             let spb = self.config.steps_per_submit.max(1) as u64;
             // after a rebuild halt, size the submission to the observed rebuild interval
-            let k = remaining.min(spb).min(self.last_interval.saturating_add(8).max(8));
+            let k = remaining
+                .min(spb)
+                .min(self.last_interval.saturating_add(8).max(8));
             let before = self.gpu_step;
-            let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            let mut enc = self
+                .gpu
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("steps"),
+                });
             {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("steps"),
+                    timestamp_writes: None,
+                });
                 pass.set_bind_group(0, &self.bind0, &[]);
                 if self.need_rebuild {
                     self.encode_rebuild(&mut pass, self.recovering);
@@ -555,36 +720,115 @@ impl Simulation {
 
     fn clear_halt(&self) {
         // ctrl.overflow = 0 and ctrl.halt = 0 (byte offsets 4 and 44 of GpuCtrl)
-        self.gpu.queue.write_buffer(&self.bufs.ctrl, 4, bytemuck::cast_slice(&[0u32]));
-        self.gpu.queue.write_buffer(&self.bufs.ctrl, 44, bytemuck::cast_slice(&[0u32]));
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.ctrl, 4, bytemuck::cast_slice(&[0u32]));
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.ctrl, 44, bytemuck::cast_slice(&[0u32]));
     }
 
     /// After an overflow: larger neighbour lists, keeping the saved old lists, then the
     /// interrupted rebuild runs again from the same state.
     fn grow_lists(&mut self, needed: u32) -> Result<()> {
-        let needed = if needed == u32::MAX { self.nbr_capacity as u64 * 2 } else { needed as u64 };
+        let needed = if needed == u32::MAX {
+            self.nbr_capacity as u64 * 2
+        } else {
+            needed as u64
+        };
         let new_cap = (needed + needed / 4 + 1024).min(u32::MAX as u64 / 2) as u32;
         let entry = size_of::<NbrEntry>() as u64;
         let bytes = new_cap as u64 * entry;
         let limit = self.gpu.limits.max_storage_buffer_binding_size;
         if bytes > limit {
-            return Err(Error::BufferTooLarge { name: "neighbour entries".into(), bytes, limit });
+            return Err(Error::BufferTooLarge {
+                name: "neighbour entries".into(),
+                bytes,
+                limit,
+            });
         }
         let dev = &self.gpu.device;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let nbr = dev.create_buffer(&wgpu::BufferDescriptor { label: Some("neighbour entries"), size: bytes, usage, mapped_at_creation: false });
-        let old = dev.create_buffer(&wgpu::BufferDescriptor { label: Some("old neighbour entries"), size: bytes, usage, mapped_at_creation: false });
-        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("grow lists") });
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let nbr = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("neighbour entries"),
+            size: bytes,
+            usage,
+            mapped_at_creation: false,
+        });
+        let old = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("old neighbour entries"),
+            size: bytes,
+            usage,
+            mapped_at_creation: false,
+        });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("grow lists"),
+        });
         enc.copy_buffer_to_buffer(&self.bufs.old_nbr, 0, &old, 0, self.bufs.old_nbr.size());
         self.gpu.queue.submit([enc.finish()]);
         self.bufs.nbr = nbr;
         self.bufs.old_nbr = old;
         self.nbr_capacity = new_cap;
         self.params.nbr_capacity = new_cap;
-        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         self.bind0 = Self::bind_group(&self.gpu, &self.pipes, &self.bufs);
         self.overflows_recovered += 1;
         Ok(())
+    }
+
+    /// Wall-clock seconds per dispatch of each stage, measured by dispatching it `reps` times in
+    /// one submission. The rebuild's stages are timed as differences of growing prefixes.
+    /// The state changes: profile at the end of a run, not in the middle of one.
+    pub fn profile(&mut self, reps: u32) -> Result<Vec<(String, f64)>> {
+        let time = |sim: &Simulation, f: &dyn Fn(&mut wgpu::ComputePass)| -> Result<f64> {
+            let mut enc = sim
+                .gpu
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("profile"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("profile"),
+                    timestamp_writes: None,
+                });
+                pass.set_bind_group(0, &sim.bind0, &[]);
+                for _ in 0..reps {
+                    f(&mut pass);
+                }
+            }
+            let t = std::time::Instant::now();
+            sim.gpu.queue.submit([enc.finish()]);
+            sim.ctrl()?;
+            Ok(t.elapsed().as_secs_f64() / reps as f64)
+        };
+        let mut out = Vec::new();
+        let d = self.disp;
+        for (name, pipe) in [
+            ("contact_forces", &self.pipes.contact_forces),
+            ("contact_sums", &self.pipes.contact_sums),
+            ("integrate", &self.pipes.integrate),
+        ] {
+            out.push((
+                name.to_string(),
+                time(self, &|pass| {
+                    pass.set_pipeline(pipe);
+                    pass.dispatch_workgroups(d.0, d.1, 1);
+                })?,
+            ));
+        }
+        let mut prev = 0.0;
+        for (k, name) in REBUILD_STAGES.iter().enumerate() {
+            let t = time(self, &|pass| self.encode_rebuild_stages(pass, true, k + 1))?;
+            out.push((format!("rebuild:{name}"), t - prev));
+            prev = t;
+        }
+        self.need_rebuild = true;
+        Ok(out)
     }
 
     /// Asks for a neighbour rebuild before the next step.
@@ -627,11 +871,35 @@ impl Simulation {
         Ok((((c.time_hi as i64) << 32) | c.time_lo as i64) as f64 / TIME_SCALE)
     }
 
+    /// The GPU's particle array in storage order (see `storage_order`).
     pub fn raw_particles(&self) -> Result<Vec<GpuParticle>> {
         self.gpu.read_pod(&self.bufs.particles, 0, self.n as usize)
     }
 
+    /// Storage index -> the caller's particle index. `raw_particles`, `neighbor_lists`,
+    /// `twin` and `forces_storage` use storage order; everything else the caller's order.
+    pub fn storage_order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// The caller's index of a particle -> its storage index.
+    pub fn storage_index(&self, user: usize) -> usize {
+        self.user_to_gpu[user] as usize
+    }
+
+    fn to_user<T: Clone>(&self, v: Vec<T>) -> Vec<T> {
+        self.user_to_gpu
+            .iter()
+            .map(|&k| v[k as usize].clone())
+            .collect()
+    }
+
+    /// Particle states in the caller's order.
     pub fn particles(&self) -> Result<Vec<ParticleState>> {
+        Ok(self.to_user(self.particles_storage()?))
+    }
+
+    fn particles_storage(&self) -> Result<Vec<ParticleState>> {
         Ok(self
             .raw_particles()?
             .iter()
@@ -647,8 +915,13 @@ impl Simulation {
             .collect())
     }
 
-    /// Forces and moments of the last step.
+    /// Forces and moments of the last step, in the caller's order.
     pub fn forces(&self) -> Result<Vec<ParticleForce>> {
+        Ok(self.to_user(self.forces_storage()?))
+    }
+
+    /// Forces and moments of the last step, in storage order.
+    pub fn forces_storage(&self) -> Result<Vec<ParticleForce>> {
         let raw: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.fm, 0, 2 * self.n as usize)?;
         Ok(raw
             .chunks(2)
@@ -678,7 +951,10 @@ impl Simulation {
 
     fn check_wall(&self, w: usize) -> Result<()> {
         if w >= self.n_walls as usize {
-            return Err(Error::Invalid(format!("wall {w} does not exist ({} walls)", self.n_walls)));
+            return Err(Error::Invalid(format!(
+                "wall {w} does not exist ({} walls)",
+                self.n_walls
+            )));
         }
         Ok(())
     }
@@ -687,7 +963,11 @@ impl Simulation {
     pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
         self.check_wall(w)?;
         let off = (w * size_of::<GpuWall>()) as u64 + WALL_VEL_OFFSET;
-        self.gpu.queue.write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]));
+        self.gpu.queue.write_buffer(
+            &self.bufs.walls,
+            off,
+            bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]),
+        );
         Ok(())
     }
 
@@ -695,33 +975,44 @@ impl Simulation {
     pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
         self.check_wall(w)?;
         let off = (w * size_of::<GpuWall>()) as u64 + WALL_RADIAL_VEL_OFFSET;
-        self.gpu.queue.write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v as f32]));
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v as f32]));
         Ok(())
     }
 
     /// Sets the prescribed velocity of a driven group.
     pub fn set_group_velocity(&mut self, g: usize, v: DVec3) -> Result<()> {
         if g >= MAX_GROUPS {
-            return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
+            return Err(Error::Invalid(format!(
+                "group {g} out of range (at most {MAX_GROUPS})"
+            )));
         }
         self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
-        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         Ok(())
     }
 
     /// Neighbour lists as (start offsets, entries), for inspection and tests.
     pub fn neighbor_lists(&self) -> Result<(Vec<u32>, Vec<NbrEntry>)> {
-        let start: Vec<u32> = self.gpu.read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
+        let start: Vec<u32> = self
+            .gpu
+            .read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
         let total = start[self.n as usize] as usize;
         let entries = self.gpu.read_pod(&self.bufs.nbr, 0, total)?;
         Ok((start, entries))
     }
 
-    /// Live contacts (overlap > 0), ball-ball once per pair (i < j), then ball-wall.
+    /// Live contacts (overlap > 0), ball-ball once per pair, and ball-wall, with the caller's
+    /// particle indices.
     pub fn contacts(&self) -> Result<Vec<ContactInfo>> {
         let (start, entries) = self.neighbor_lists()?;
-        let ps = self.particles()?;
-        let walls: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let ps = self.particles_storage()?;
+        let walls: Vec<GpuWall> = self
+            .gpu
+            .read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let mut out = Vec::new();
         for i in 0..self.n as usize {
             for e in &entries[start[i] as usize..start[i + 1] as usize] {
@@ -736,7 +1027,17 @@ impl Simulation {
                     wall_overlap(w, ps[i].pos, ps[i].radius)
                 };
                 if overlap > 0.0 {
-                    out.push(ContactInfo { i: i as u32, j: e.id, overlap, shear: DVec3::from_array(e.shear.map(|v| v as f64)) });
+                    let j = if e.id & WALL_BIT == 0 {
+                        self.order[e.id as usize]
+                    } else {
+                        e.id
+                    };
+                    out.push(ContactInfo {
+                        i: self.order[i],
+                        j,
+                        overlap,
+                        shear: DVec3::from_array(e.shear.map(|v| v as f64)),
+                    });
                 }
             }
         }
@@ -747,7 +1048,12 @@ impl Simulation {
     pub fn energy(&self) -> Result<(f64, f64)> {
         let ps = self.particles()?;
         let fs = self.forces()?;
-        let ke: f64 = ps.iter().map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared()).sum();
+        let ke: f64 = ps
+            .iter()
+            .map(|p| {
+                0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared()
+            })
+            .sum();
         let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
         Ok((ke, se))
     }
@@ -755,9 +1061,17 @@ impl Simulation {
     /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
     pub fn twin(&self) -> Result<crate::cpu::CpuSim> {
         let ps = self.raw_particles()?;
-        let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let ws: Vec<GpuWall> = self
+            .gpu
+            .read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let c = self.ctrl()?;
-        Ok(crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit))
+        Ok(crate::cpu::CpuSim::from_gpu(
+            &ps,
+            &ws,
+            &self.params,
+            c.dt as f64,
+            self.config.steps_per_submit,
+        ))
     }
 
     /// Grid dimensions and cell size (for reports).
@@ -787,14 +1101,23 @@ pub fn wall_overlap(w: &GpuWall, x: DVec3, r: f64) -> f64 {
 fn gpu_wall(w: &WallInit) -> GpuWall {
     let (kind, point, n, radius) = match w.shape {
         WallShape::Plane { point, normal } => (WALL_PLANE, point, normal.normalize(), 0.0),
-        WallShape::Cylinder { point, axis, radius } => (WALL_CYLINDER, point, axis.normalize(), radius),
+        WallShape::Cylinder {
+            point,
+            axis,
+            radius,
+        } => (WALL_CYLINDER, point, axis.normalize(), radius),
     };
     let (p_hi, p_lo) = to_fixed3(point);
     let (rh, rl) = to_fixed(radius);
     let axis_of = |v: DVec3| -> u32 {
         for k in 0..3 {
             if v[k].abs() == 1.0 && v[(k + 1) % 3] == 0.0 && v[(k + 2) % 3] == 0.0 {
-                return k as u32 | if v[k] < 0.0 && kind == WALL_PLANE { 16 } else { 0 };
+                return k as u32
+                    | if v[k] < 0.0 && kind == WALL_PLANE {
+                        16
+                    } else {
+                        0
+                    };
             }
         }
         3
@@ -807,7 +1130,11 @@ fn gpu_wall(w: &WallInit) -> GpuWall {
         normal_stiffness: w.normal_stiffness as f32,
         n: [n.x as f32, n.y as f32, n.z as f32],
         shear_stiffness: w.shear_stiffness as f32,
-        vel: [w.velocity.x as f32, w.velocity.y as f32, w.velocity.z as f32],
+        vel: [
+            w.velocity.x as f32,
+            w.velocity.y as f32,
+            w.velocity.z as f32,
+        ],
         friction: w.friction as f32,
         radius_hi: rh,
         radius_lo: rl,

@@ -17,14 +17,23 @@ pub fn rel(a: f64, b: f64) -> f64 {
 
 /// Runs `body` (WGSL statements over `input: array<f32>`, `output: array<f32>`, index `i`)
 /// after the engine's prelude, one invocation per index, and returns `output`.
-pub fn run_prelude_kernel(gpu: &Gpu, body: &str, input: &[f32], n: u32, out_len: usize) -> Vec<f32> {
+pub fn run_prelude_kernel(
+    gpu: &Gpu,
+    body: &str,
+    input: &[f32],
+    n: u32,
+    out_len: usize,
+) -> Vec<f32> {
     use spall::engine::layout::GpuParams;
     let code = format!(
         "{}\n@group(1) @binding(0) var<storage, read_write> input: array<f32>;\n@group(1) @binding(1) var<storage, read_write> output: array<f32>;\n@compute @workgroup_size(64) fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {{ _ = params.n_particles; let i = gid.x; if (i >= {n}u) {{ return; }} {body} }}",
         spall::shaders::PRELUDE
     );
     let dev = &gpu.device;
-    let m = dev.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("probe"), source: wgpu::ShaderSource::Wgsl(code.into()) });
+    let m = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("probe"),
+        source: wgpu::ShaderSource::Wgsl(code.into()),
+    });
     let p = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("probe"),
         layout: None,
@@ -35,14 +44,43 @@ pub fn run_prelude_kernel(gpu: &Gpu, body: &str, input: &[f32], n: u32, out_len:
     });
     use wgpu::util::DeviceExt;
     let params = GpuParams::default();
-    let ub = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::bytes_of(&params), usage: wgpu::BufferUsages::UNIFORM });
-    let ib = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(input), usage: wgpu::BufferUsages::STORAGE });
-    let ob = dev.create_buffer(&wgpu::BufferDescriptor { label: None, size: (out_len * 4) as u64, usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC, mapped_at_creation: false });
-    let bg0 = dev.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout: &p.get_bind_group_layout(0), entries: &[wgpu::BindGroupEntry { binding: 0, resource: ub.as_entire_binding() }] });
+    let ub = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::bytes_of(&params),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let ib = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(input),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let ob = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (out_len * 4) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let bg0 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &p.get_bind_group_layout(0),
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: ub.as_entire_binding(),
+        }],
+    });
     let bg1 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
         layout: &p.get_bind_group_layout(1),
-        entries: &[wgpu::BindGroupEntry { binding: 0, resource: ib.as_entire_binding() }, wgpu::BindGroupEntry { binding: 1, resource: ob.as_entire_binding() }],
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: ib.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: ob.as_entire_binding(),
+            },
+        ],
     });
     let mut enc = dev.create_command_encoder(&Default::default());
     {
