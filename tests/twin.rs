@@ -61,7 +61,8 @@ fn gpu_matches_cpu_twin() {
     assert_eq!(start, twin.lists.start, "neighbour offsets");
     assert_eq!(ids, twin.lists.id, "neighbour ids");
 
-    let f = sim.forces().unwrap();
+    // the twin works in the GPU's storage order
+    let f = sim.forces_storage().unwrap();
     let contacts: usize = twin.lists.shear.iter().filter(|s| s.length() > 0.0).count() / 2;
     let sliding: u32 = twin.forces.iter().map(|c| c.sliding).sum();
     assert!(contacts > 2500, "many contacts: {contacts}");
@@ -93,7 +94,8 @@ fn gpu_matches_cpu_twin() {
     for _ in 0..99 {
         twin.step();
     }
-    let ps = sim.particles().unwrap();
+    let ps_user = sim.particles().unwrap();
+    let ps: Vec<_> = sim.storage_order().iter().map(|&u| ps_user[u as usize].clone()).collect();
     let mut worst_x: f64 = 0.0;
     let mut worst_v: f64 = 0.0;
     let mut vmax: f64 = 0.0;
