@@ -163,3 +163,25 @@ pub fn dense_cube(
         .collect();
     (parts, side)
 }
+
+/// A dense packing of about `n` spheres for large n: m^3 copies of one `dense_cube` tile of at
+/// most `tile_max` spheres side by side (each tile lies inside its own cube, so the copies do
+/// not overlap). Returns the particles and the side of the whole cube.
+pub fn tiled_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64, tile_max: usize) -> (Vec<ParticleInit>, f64) {
+    if n <= tile_max {
+        return dense_cube(n, r_min, r_max, phi, seed);
+    }
+    let m = ((n as f64 / tile_max as f64).cbrt().ceil() as usize).max(1);
+    let per = n.div_ceil(m * m * m);
+    let (tile, side) = dense_cube(per, r_min, r_max, phi, seed);
+    let mut out = Vec::with_capacity(per * m * m * m);
+    for z in 0..m {
+        for y in 0..m {
+            for x in 0..m {
+                let off = DVec3::new(x as f64, y as f64, z as f64) * side;
+                out.extend(tile.iter().map(|p| ParticleInit::new(p.pos + off, p.radius)));
+            }
+        }
+    }
+    (out, side * m as f64)
+}
