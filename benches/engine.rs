@@ -8,10 +8,7 @@ fn main() {
         std::env::set_var("XDG_RUNTIME_DIR", d);
     }
     let ns = std::env::var("SPALL_BENCH_N").unwrap_or_else(|_| "20000".into());
-    let steps: u64 = std::env::var("SPALL_BENCH_STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(300);
+    let steps: u64 = std::env::var("SPALL_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
     for n in ns.split(',').filter_map(|s| s.trim().parse::<usize>().ok()) {
         let opt = spall::bench::BenchOptions {
             particles: n,

@@ -2,14 +2,8 @@ use glam::DVec3;
 use spall::model::*;
 use spall::Simulation;
 fn main() {
-    let n: usize = std::env::args()
-        .nth(1)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(2);
-    let steps: u64 = std::env::args()
-        .nth(2)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(5000);
+    let n: usize = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(2);
+    let steps: u64 = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(5000);
     let t = std::time::Instant::now();
     let (ps, side) = spall::pack::dense_cube(n, 0.4e-3, 1.3e-3, 0.5, 1);
     eprintln!("packing {:.2} s", t.elapsed().as_secs_f64());

@@ -62,11 +62,7 @@ pub struct BenchResult {
 pub const PEER_DT: f64 = 1.232639744911954e-07;
 
 fn ball_contacts(sim: &Simulation) -> Result<usize> {
-    Ok(sim
-        .contacts()?
-        .iter()
-        .filter(|c| c.j & WALL_BIT == 0)
-        .count())
+    Ok(sim.contacts()?.iter().filter(|c| c.j & WALL_BIT == 0).count())
 }
 
 pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
@@ -74,20 +70,17 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let (mut ps, label) = match &opt.packing {
         Some(p) => {
             let rows = crate::scenario::read_particle_csv(p)?;
-            (
-                rows.into_iter().map(|(p, _)| p).collect::<Vec<_>>(),
-                p.display().to_string(),
-            )
+            (rows.into_iter().map(|(p, _)| p).collect::<Vec<_>>(), p.display().to_string())
         }
         None => {
-            let (ps, _) = crate::pack::dense_cube(opt.particles, 0.4e-3, 1.3e-3, 0.5, opt.seed);
-            (
-                ps,
-                format!(
-                    "dense_cube(n={}, phi=0.5, seed={})",
-                    opt.particles, opt.seed
-                ),
-            )
+            // above 125,000 particles: copies of a 125,000-particle tile (generation is O(N) but slow)
+            let (ps, _) = crate::pack::tiled_cube(opt.particles, 0.4e-3, 1.3e-3, 0.5, opt.seed, 125_000);
+            let label = if ps.len() == opt.particles {
+                format!("dense random packing (n={}, phi=0.5, seed={})", opt.particles, opt.seed)
+            } else {
+                format!("dense random packing tiled to n={} (phi=0.5, seed={})", ps.len(), opt.seed)
+            };
+            (ps, label)
         }
     };
     let packing_seconds = t0.elapsed().as_secs_f64();
@@ -115,12 +108,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let mut walls = box_walls(DVec3::ZERO, ext, kw);
     for (k, w) in walls.iter_mut().enumerate() {
         let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
-        w.velocity = axis
-            * if k % 2 == 0 {
-                rate * l / 2.0
-            } else {
-                -rate * l / 2.0
-            };
+        w.velocity = axis * if k % 2 == 0 { rate * l / 2.0 } else { -rate * l / 2.0 };
     }
     let cfg = SimConfig {
         material: mat,
@@ -141,11 +129,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let n = sim.n_particles();
     let contacts_end = ball_contacts(&sim)?;
     let rebuilds = sim.ctrl()?.rebuilds - rb0;
-    let stage_seconds = if opt.profile {
-        sim.profile(10)?
-    } else {
-        Vec::new()
-    };
+    let stage_seconds = if opt.profile { sim.profile(10)? } else { Vec::new() };
     Ok(BenchResult {
         adapter,
         particles: n,

@@ -18,24 +18,13 @@ pub enum Error {
     Shader { name: String, message: String },
     /// A scenario file is malformed or a value is out of range.
     #[error("{file}: {field}: {message}")]
-    Scenario {
-        file: String,
-        field: String,
-        message: String,
-    },
+    Scenario { file: String, field: String, message: String },
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     /// A particle CSV is malformed.
     #[error("{}:{line}: {message}", path.display())]
-    Csv {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    Csv { path: PathBuf, line: usize, message: String },
     /// The output folder holds earlier results.
     #[error("output folder {} already holds results ({what}); pass --force to overwrite them or choose another --out", path.display())]
     OutputExists { path: PathBuf, what: String },
@@ -44,11 +33,7 @@ pub enum Error {
     Invalid(String),
     /// A GPU buffer would exceed what the adapter allows.
     #[error("buffer '{name}' needs {bytes} bytes but the adapter allows at most {limit} per binding (reduce the particle count or use an adapter with larger limits)")]
-    BufferTooLarge {
-        name: String,
-        bytes: u64,
-        limit: u64,
-    },
+    BufferTooLarge { name: String, bytes: u64, limit: u64 },
     /// Reading results back from the GPU failed.
     #[error("GPU readback failed: {0}")]
     Readback(String),
@@ -58,16 +43,9 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io {
-            path: path.into(),
-            source,
-        }
+        Error::Io { path: path.into(), source }
     }
-    pub fn scenario(
-        file: impl Into<String>,
-        field: impl Into<String>,
-        message: impl Into<String>,
-    ) -> Self {
+    pub fn scenario(file: impl Into<String>, field: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Scenario {
             file: file.into(),
             field: field.into(),

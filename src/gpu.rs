@@ -51,9 +51,7 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
         name: info.name.clone(),
         backend: format!("{:?}", info.backend),
         device_type: format!("{:?}", info.device_type),
-        driver: format!("{} {}", info.driver, info.driver_info)
-            .trim()
-            .to_string(),
+        driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
         max_storage_buffers_per_stage: l.max_storage_buffers_per_shader_stage,
         max_storage_binding_bytes: l.max_storage_buffer_binding_size as u64,
         max_buffer_bytes: l.max_buffer_size,
@@ -73,17 +71,14 @@ pub fn list_adapters() -> Vec<AdapterReport> {
     adapters.iter().map(report).collect()
 }
 
-const NO_ADAPTER_HINT: &str =
-    "no GPU adapter found. On a machine without a GPU install a software Vulkan \
+const NO_ADAPTER_HINT: &str = "no GPU adapter found. On a machine without a GPU install a software Vulkan \
 driver (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`, which provides lavapipe)";
 
 impl Gpu {
     /// Opens the adapter whose name contains `selector` (case-insensitive), or the environment
     /// variable `SPALL_ADAPTER` when `selector` is None, or else the fastest one.
     pub fn new(selector: Option<&str>) -> Result<Gpu> {
-        let env = std::env::var("SPALL_ADAPTER")
-            .ok()
-            .filter(|s| !s.is_empty());
+        let env = std::env::var("SPALL_ADAPTER").ok().filter(|s| !s.is_empty());
         let wanted = selector.map(str::to_string).or(env);
         let inst = instance();
         let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
@@ -106,9 +101,9 @@ impl Gpu {
                 }
             }
             None => {
-                let usable = adapters.iter().position(|a| {
-                    a.limits().max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED
-                });
+                let usable = adapters
+                    .iter()
+                    .position(|a| a.limits().max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED);
                 match usable {
                     Some(i) => adapters.swap_remove(i),
                     None => adapters.swap_remove(0),
@@ -127,8 +122,7 @@ impl Gpu {
             });
         }
         let required_limits = wgpu::Limits {
-            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED
-                .max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
+            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED.max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
             max_storage_buffer_binding_size: al.max_storage_buffer_binding_size,
             max_buffer_size: al.max_buffer_size,
             max_compute_workgroups_per_dimension: al.max_compute_workgroups_per_dimension,
@@ -152,10 +146,7 @@ impl Gpu {
 
     /// A one-line description: name, backend, type.
     pub fn describe(&self) -> String {
-        format!(
-            "{} ({:?}, {:?})",
-            self.info.name, self.info.backend, self.info.device_type
-        )
+        format!("{} ({:?}, {:?})", self.info.name, self.info.backend, self.info.device_type)
     }
 
     /// Copies `size` bytes of `buffer` from `offset` into host memory (blocks).
@@ -171,9 +162,7 @@ impl Gpu {
         });
         let mut enc = self
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("readback"),
-            });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
         enc.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
@@ -187,20 +176,12 @@ impl Gpu {
         rx.recv()
             .map_err(|e| Error::Readback(e.to_string()))?
             .map_err(|e| Error::Readback(e.to_string()))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Readback(format!("{e:?}")))?
-            .to_vec();
+        let data = slice.get_mapped_range().map_err(|e| Error::Readback(format!("{e:?}")))?.to_vec();
         staging.unmap();
         Ok(data)
     }
 
-    pub fn read_pod<T: bytemuck::Pod>(
-        &self,
-        buffer: &wgpu::Buffer,
-        offset: u64,
-        count: usize,
-    ) -> Result<Vec<T>> {
+    pub fn read_pod<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, offset: u64, count: usize) -> Result<Vec<T>> {
         let bytes = self.read_bytes(buffer, offset, (count * std::mem::size_of::<T>()) as u64)?;
         Ok(bytemuck::pod_collect_to_vec(&bytes))
     }

@@ -5,11 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(
-    name = "spall",
-    version,
-    about = "GPU discrete element method for rock (WGSL through wgpu)"
-)]
+#[command(name = "spall", version, about = "GPU discrete element method for rock (WGSL through wgpu)")]
 struct Cli {
     /// Use the adapter whose name contains this text (default: $SPALL_ADAPTER, else the fastest)
     #[arg(long, global = true)]
@@ -87,12 +83,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         } => {
             let res = spall::scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(
-                    scenario
-                        .file_stem()
-                        .map(|s| s.to_os_string())
-                        .unwrap_or_else(|| "run".into()),
-                )
+                PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
             });
             let s = spall::runner::run(
                 &res,
@@ -135,15 +126,9 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 println!("{}", serde_json::to_string(&r).unwrap_or_default());
             } else {
                 println!("adapter            {}", r.adapter);
-                println!(
-                    "packing            {} ({:.1} s)",
-                    r.packing, r.packing_seconds
-                );
+                println!("packing            {} ({:.1} s)", r.packing, r.packing_seconds);
                 println!("particles          {}", r.particles);
-                println!(
-                    "contacts           {} at start, {} at end",
-                    r.contacts_start, r.contacts_end
-                );
+                println!("contacts           {} at start, {} at end", r.contacts_start, r.contacts_end);
                 println!(
                     "steps              {} (dt {:.4e} s, {} neighbour rebuilds)",
                     r.steps, r.time_step_s, r.neighbour_rebuilds
@@ -163,10 +148,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         Cmd::Adapters { json } => {
             let list = spall::gpu::list_adapters();
             if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&list).unwrap_or_default()
-                );
+                println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
             } else if list.is_empty() {
                 println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
             } else {

@@ -67,11 +67,7 @@ pub enum WallShape {
     /// Plane through `point` with outward unit `normal` (the particles are on the other side).
     Plane { point: DVec3, normal: DVec3 },
     /// Cylinder with axis through `point` along unit `axis`, particles inside.
-    Cylinder {
-        point: DVec3,
-        axis: DVec3,
-        radius: f64,
-    },
+    Cylinder { point: DVec3, axis: DVec3, radius: f64 },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -159,10 +155,7 @@ impl Default for SimConfig {
         SimConfig {
             material: Material::default(),
             gravity: DVec3::ZERO,
-            time_step: TimeStep::Auto {
-                safety: 0.8,
-                max: 1e-3,
-            },
+            time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
             skin: None,
             steps_per_submit: 100,
             initial_entries_per_particle: 8.0,

@@ -19,16 +19,9 @@ impl OutDir {
     pub fn open(path: &Path, force: bool) -> Result<OutDir> {
         if path.exists() {
             if !path.is_dir() {
-                return Err(Error::Invalid(format!(
-                    "--out {} exists and is not a folder",
-                    path.display()
-                )));
+                return Err(Error::Invalid(format!("--out {} exists and is not a folder", path.display())));
             }
-            let existing: Vec<&str> = RESULT_FILES
-                .iter()
-                .copied()
-                .filter(|f| path.join(f).exists())
-                .collect();
+            let existing: Vec<&str> = RESULT_FILES.iter().copied().filter(|f| path.join(f).exists()).collect();
             if !existing.is_empty() && !force {
                 return Err(Error::OutputExists {
                     path: path.to_path_buf(),
@@ -38,9 +31,7 @@ impl OutDir {
         } else {
             std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
         }
-        Ok(OutDir {
-            path: path.to_path_buf(),
-        })
+        Ok(OutDir { path: path.to_path_buf() })
     }
 
     /// A file being written under a temporary name, renamed into place by `finish`.

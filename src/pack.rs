@@ -26,9 +26,7 @@ impl Pcg32 {
     }
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
-        self.state = old
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(self.inc);
+        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
         let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
         let rot = (old >> 59) as u32;
         xorshifted.rotate_right(rot)
@@ -58,24 +56,14 @@ pub fn cube_side(n: usize, r_min: f64, r_max: f64, phi: f64) -> f64 {
 
 /// A dense random packing of `n` spheres in the cube [0, L]^3 (L from `cube_side`), with the
 /// largest remaining overlap below `tol` × r_min. Returns the particles and L.
-pub fn dense_cube(
-    n: usize,
-    r_min: f64,
-    r_max: f64,
-    phi: f64,
-    seed: u64,
-) -> (Vec<ParticleInit>, f64) {
+pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec<ParticleInit>, f64) {
     let side = cube_side(n, r_min, r_max, phi);
     let mut rng = Pcg32::new(seed);
     let radii: Vec<f64> = (0..n).map(|_| rng.range(r_min, r_max)).collect();
     let mut pos: Vec<DVec3> = (0..n)
         .map(|i| {
             let r = radii[i];
-            DVec3::new(
-                rng.range(r, side - r),
-                rng.range(r, side - r),
-                rng.range(r, side - r),
-            )
+            DVec3::new(rng.range(r, side - r), rng.range(r, side - r), rng.range(r, side - r))
         })
         .collect();
     let cell = 2.0 * r_max;
@@ -123,8 +111,7 @@ pub fn dense_cube(
                                     worst = worst.max(ov);
                                     let dir = if dist > 1e-12 { d / dist } else { DVec3::X };
                                     // heavier (bigger) spheres move less
-                                    let wi =
-                                        radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
+                                    let wi = radii[j].powi(3) / (radii[i].powi(3) + radii[j].powi(3));
                                     pos[i] -= dir * ov * wi * 1.02;
                                     pos[j] += dir * ov * (1.0 - wi) * 1.02;
                                 }
@@ -149,18 +136,13 @@ pub fn dense_cube(
             }
         }
         if std::env::var_os("SPALL_PACK_DEBUG").is_some() && sweep % 20 == 0 {
-            eprintln!(
-                "sweep {sweep}: worst overlap {:.3e} of r_min",
-                worst / r_min
-            );
+            eprintln!("sweep {sweep}: worst overlap {:.3e} of r_min", worst / r_min);
         }
         if sweep >= grow_sweeps && worst < tol {
             break;
         }
     }
-    let parts = (0..n)
-        .map(|i| ParticleInit::new(pos[i], radii[i]))
-        .collect();
+    let parts = (0..n).map(|i| ParticleInit::new(pos[i], radii[i])).collect();
     (parts, side)
 }
 

@@ -59,21 +59,11 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         .output
         .group_forces
         .iter()
-        .map(|g| {
-            (
-                g.clone(),
-                res.group_names.iter().position(|n| n == g).unwrap_or(0) as u32,
-            )
-        })
+        .map(|g| (g.clone(), res.group_names.iter().position(|n| n == g).unwrap_or(0) as u32))
         .collect();
     let group_of: Vec<u32> = res.particles.iter().map(|p| p.group).collect();
     let mut hist = out.create("history.csv")?;
-    let mut header = vec![
-        "step".to_string(),
-        "time".into(),
-        "kinetic_energy".into(),
-        "strain_energy".into(),
-    ];
+    let mut header = vec!["step".to_string(), "time".into(), "kinetic_energy".into(), "strain_energy".into()];
     for w in 0..sim.n_walls() {
         for c in ["x", "y", "z", "radius", "fx", "fy", "fz", "stiffness"] {
             header.push(format!("wall{w}_{c}"));
@@ -90,49 +80,30 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         }
     }
     hist.line(&header.join(","))?;
-    let write_row =
-        |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
-            let ps = sim.particles()?;
-            let fs = sim.forces()?;
-            let ke: f64 = ps
-                .iter()
-                .map(|p| {
-                    0.5 * p.mass * p.vel.length_squared()
-                        + 0.5 * p.inertia * p.spin.length_squared()
-                })
-                .sum();
-            let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
-            let mut row = format!("{step},{:.9e},{ke:.9e},{se:.9e}", sim.time()?);
-            for w in sim.walls()? {
-                row += &format!(
-                    ",{},{:.9e},{},{:.9e}",
-                    f3(w.point),
-                    w.radius,
-                    f3(w.force),
-                    w.stiffness
-                );
-            }
-            for (_, gi) in &groups_tracked {
-                let total: DVec3 = fs
-                    .iter()
-                    .zip(&group_of)
-                    .filter(|(_, g)| *g == gi)
-                    .map(|(f, _)| f.force)
-                    .sum();
-                row += &format!(",{}", f3(total));
-            }
-            for &t in &sc.output.track {
-                row += &format!(",{},{},{}", f3(ps[t].pos), f3(ps[t].vel), f3(ps[t].spin));
-            }
-            hist.line(&row)
-        };
+    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
+        let ps = sim.particles()?;
+        let fs = sim.forces()?;
+        let ke: f64 = ps
+            .iter()
+            .map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared())
+            .sum();
+        let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
+        let mut row = format!("{step},{:.9e},{ke:.9e},{se:.9e}", sim.time()?);
+        for w in sim.walls()? {
+            row += &format!(",{},{:.9e},{},{:.9e}", f3(w.point), w.radius, f3(w.force), w.stiffness);
+        }
+        for (_, gi) in &groups_tracked {
+            let total: DVec3 = fs.iter().zip(&group_of).filter(|(_, g)| *g == gi).map(|(f, _)| f.force).sum();
+            row += &format!(",{}", f3(total));
+        }
+        for &t in &sc.output.track {
+            row += &format!(",{},{},{}", f3(ps[t].pos), f3(ps[t].vel), f3(ps[t].spin));
+        }
+        hist.line(&row)
+    };
     write_row(&mut hist, &sim, 0)?;
 
-    let mut progress = Progress::new(
-        if sc.name.is_empty() { "run" } else { &sc.name },
-        sc.steps,
-        opt.quiet,
-    );
+    let mut progress = Progress::new(if sc.name.is_empty() { "run" } else { &sc.name }, sc.steps, opt.quiet);
     let start = Instant::now();
     let mut done = 0u64;
     while done < sc.steps {
@@ -192,11 +163,6 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         "inputs": sc,
         "results": summary,
     });
-    out.write(
-        "summary.json",
-        serde_json::to_string_pretty(&doc)
-            .unwrap_or_default()
-            .as_bytes(),
-    )?;
+    out.write("summary.json", serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;
     Ok(summary)
 }

@@ -258,11 +258,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Resolved> {
         } else {
             "(schema)".to_string()
         };
-        Error::scenario(
-            &file,
-            field,
-            format!("{e} (line {}, column {})", e.line(), e.column()),
-        )
+        Error::scenario(&file, field, format!("{e} (line {}, column {})", e.line(), e.column()))
     })?;
     resolve(scenario, path)
 }
@@ -280,10 +276,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         return Err(cx.err("steps", "must be at least 1"));
     }
     if sc.steps_per_submit == 0 || sc.steps_per_submit > 100_000 {
-        return Err(cx.err(
-            "steps_per_submit",
-            format!("must be in [1, 100000] (got {})", sc.steps_per_submit),
-        ));
+        return Err(cx.err("steps_per_submit", format!("must be in [1, 100000] (got {})", sc.steps_per_submit)));
     }
     if sc.output.history_every == 0 {
         return Err(cx.err("output.history_every", "must be at least 1"));
@@ -297,12 +290,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         }
         let field = format!("groups.{name}");
         let motion = match (g.fixed, g.velocity) {
-            (true, Some(_)) => {
-                return Err(cx.err(
-                    &field,
-                    "give either \"fixed\": true or a \"velocity\", not both",
-                ))
-            }
+            (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
             (true, None) => GroupMotion::Driven(DVec3::ZERO),
             (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
             (false, None) => GroupMotion::Free,
@@ -327,23 +315,14 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 .iter()
                 .position(|g| g == n)
                 .map(|i| i as u32)
-                .ok_or_else(|| {
-                    cx.err(
-                        field,
-                        format!("group '{n}' is not defined under \"groups\""),
-                    )
-                }),
+                .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
         }
     };
     // particles
     let base = path.parent().unwrap_or(Path::new("."));
     let particles: Vec<ParticleInit> = match &sc.particles {
         ParticleSource::Csv(p) => {
-            let full = if p.is_absolute() {
-                p.clone()
-            } else {
-                base.join(p)
-            };
+            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
             let rows = read_particle_csv(&full)?;
             let mut out = Vec::with_capacity(rows.len());
             for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
@@ -367,10 +346,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         }
         ParticleSource::DenseBox(d) => {
             if d.count == 0 || d.count > 50_000_000 {
-                return Err(cx.err(
-                    "particles.dense_box.count",
-                    format!("must be in [1, 50000000] (got {})", d.count),
-                ));
+                return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
             }
             cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
             if !(d.radius[1] >= d.radius[0]) {
@@ -379,20 +355,9 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                     format!("must be [min, max] with max >= min (got {:?})", d.radius),
                 ));
             }
-            cx.range(
-                "particles.dense_box.solid_fraction",
-                d.solid_fraction,
-                0.01,
-                0.6,
-            )?;
+            cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
             let o = cx.finite3("particles.dense_box.origin", d.origin)?;
-            let (mut ps, _) = crate::pack::dense_cube(
-                d.count,
-                d.radius[0],
-                d.radius[1],
-                d.solid_fraction,
-                sc.seed,
-            );
+            let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
             for p in ps.iter_mut() {
                 p.pos += o;
             }
@@ -402,10 +367,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     if particles.is_empty() {
         return Err(cx.err("particles", "no particles given"));
     }
-    let kp_max = particles
-        .iter()
-        .map(|p| 4.0 * p.radius * m.contact_modulus)
-        .fold(0.0, f64::max);
+    let kp_max = particles.iter().map(|p| 4.0 * p.radius * m.contact_modulus).fold(0.0, f64::max);
     // walls
     let mut walls = Vec::new();
     for (k, w) in sc.walls.iter().enumerate() {
@@ -430,20 +392,9 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
             WallGeometry::Plane { point, normal } => {
                 let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
                 let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
-                add(
-                    WallShape::Plane {
-                        point: p,
-                        normal: n,
-                    },
-                    vel,
-                    0.0,
-                );
+                add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
             }
-            WallGeometry::Cylinder {
-                point,
-                axis,
-                radius,
-            } => {
+            WallGeometry::Cylinder { point, axis, radius } => {
                 let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
                 let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
                 cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
@@ -513,10 +464,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         ));
     }
     let time_step = match &sc.time_step {
-        None => TimeStep::Auto {
-            safety: 0.8,
-            max: 1e-3,
-        },
+        None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
         Some(TimeStepSpec::Fixed(dt)) => {
             cx.positive("time_step.fixed", *dt)?;
             TimeStep::Fixed(*dt)
@@ -577,10 +525,7 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
         line,
         message,
     };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let (_, header) = lines
         .next()
         .ok_or_else(|| csv_err(1, "empty file: expected a header x,y,z,radius".into()))?;
@@ -604,21 +549,13 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
     for (n, line) in lines {
         let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if f.len() < cols.len() {
-            return Err(csv_err(
-                n + 1,
-                format!("expected {} columns, found {}", cols.len(), f.len()),
-            ));
+            return Err(csv_err(n + 1, format!("expected {} columns, found {}", cols.len(), f.len())));
         }
         let num = |k: usize| -> Result<f64> {
             f[k].parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    csv_err(
-                        n + 1,
-                        format!("column '{}' is not a finite number: '{}'", cols[k], f[k]),
-                    )
-                })
+                .ok_or_else(|| csv_err(n + 1, format!("column '{}' is not a finite number: '{}'", cols[k], f[k])))
         };
         let r = num(ir)?;
         if r <= 0.0 {

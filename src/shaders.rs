@@ -49,12 +49,7 @@ pub fn all() -> Vec<ShaderSource> {
             "atomicStore(&cell_start[i], v)",
             "params.n_cells",
         ),
-        scan_instance(
-            "scan_nbr",
-            "nbr_start[i]",
-            "nbr_start[i] = v",
-            "params.n_particles",
-        ),
+        scan_instance("scan_nbr", "nbr_start[i]", "nbr_start[i] = v", "params.n_particles"),
     ]
 }
 
@@ -64,15 +59,12 @@ pub fn validate(src: &ShaderSource) -> Result<naga::Module> {
         name: src.name.to_string(),
         message: e.emit_to_string(&src.code),
     })?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::empty(),
-    )
-    .validate(&module)
-    .map_err(|e| Error::Shader {
-        name: src.name.to_string(),
-        message: e.emit_to_string(&src.code),
-    })?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        .validate(&module)
+        .map_err(|e| Error::Shader {
+            name: src.name.to_string(),
+            message: e.emit_to_string(&src.code),
+        })?;
     Ok(module)
 }
 

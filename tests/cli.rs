@@ -30,8 +30,7 @@ fn run_writes_results_and_refuses_to_overwrite() {
     let out = tmp("collision");
     let o = run("scenarios/collision.json", &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let r = &summary["results"];
     assert_eq!(r["particles"], 2);
     assert_eq!(r["steps"], 6000);
@@ -40,22 +39,11 @@ fn run_writes_results_and_refuses_to_overwrite() {
     assert_eq!(summary["inputs"]["time_step"]["fixed"], 5e-9);
     let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
     let header = hist.lines().next().unwrap();
-    assert!(
-        header.starts_with("step,time,kinetic_energy,strain_energy,p0_x"),
-        "{header}"
-    );
+    assert!(header.starts_with("step,time,kinetic_energy,strain_energy,p0_x"), "{header}");
     assert_eq!(hist.lines().count(), 1 + 1 + 6000 / 50);
     // the spheres bounced: their velocities reversed
     let parts = std::fs::read_to_string(out.join("particles.csv")).unwrap();
-    let vx0: f64 = parts
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .nth(5)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let vx0: f64 = parts.lines().nth(1).unwrap().split(',').nth(5).unwrap().parse().unwrap();
     assert!(vx0 < -0.049, "particle 0 bounced back: vx = {vx0}");
 
     // a second run into the same folder is refused and leaves the results alone
@@ -63,10 +51,7 @@ fn run_writes_results_and_refuses_to_overwrite() {
     let o = run("scenarios/collision.json", &out, &[]);
     assert!(!o.status.success());
     let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        msg.contains("already holds results") && msg.contains("--force"),
-        "{msg}"
-    );
+    assert!(msg.contains("already holds results") && msg.contains("--force"), "{msg}");
     assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before);
     // --force overwrites
     let o = run("scenarios/collision.json", &out, &["--force"]);
@@ -89,15 +74,7 @@ fn same_scenario_twice_gives_identical_state() {
     let hist = std::fs::read_to_string(a.join("history.csv")).unwrap();
     let header: Vec<&str> = hist.lines().next().unwrap().split(',').collect();
     let col = header.iter().position(|h| *h == "group_top_fz").unwrap();
-    let last: f64 = hist
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .nth(col)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let last: f64 = hist.lines().last().unwrap().split(',').nth(col).unwrap().parse().unwrap();
     assert!(last > 0.1, "the grains push the top platen up: {last} N");
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
@@ -135,21 +112,10 @@ fn adapters_lists_the_software_adapter() {
     let list: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(!list.as_array().unwrap().is_empty());
     let o = spall()
-        .args([
-            "--adapter",
-            "no-such-gpu",
-            "bench",
-            "--particles",
-            "100",
-            "--steps",
-            "1",
-        ])
+        .args(["--adapter", "no-such-gpu", "bench", "--particles", "100", "--steps", "1"])
         .output()
         .unwrap();
     assert!(!o.status.success());
     let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        msg.contains("no adapter's name contains 'no-such-gpu'"),
-        "{msg}"
-    );
+    assert!(msg.contains("no adapter's name contains 'no-such-gpu'"), "{msg}");
 }

@@ -57,20 +57,13 @@ fn head_on_collision_duration_and_restitution() {
     }
     let duration = t_out.unwrap() - t_in.unwrap();
     // positions are sampled at whole steps, so the crossing estimate is good to ~dt^2
-    assert!(
-        rel(duration, t_contact) < 0.01,
-        "duration {duration} vs {t_contact}"
-    );
+    assert!(rel(duration, t_contact) < 0.01, "duration {duration} vs {t_contact}");
     sim.step(10).unwrap();
     let p = sim.particles().unwrap();
     let e = (p[1].vel.x - p[0].vel.x) / (2.0 * v0);
     assert!((e - 1.0).abs() < 0.005, "restitution {e}");
     // momentum is conserved exactly in a pair evaluated by both particles with the same numbers
-    assert!(
-        (p[0].vel.x + p[1].vel.x).abs() < 1e-9,
-        "momentum {}",
-        p[0].vel.x + p[1].vel.x
-    );
+    assert!((p[0].vel.x + p[1].vel.x).abs() < 1e-9, "momentum {}", p[0].vel.x + p[1].vel.x);
 }
 
 #[test]
@@ -131,14 +124,6 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
         v0 * 5.0 / 7.0
     );
     assert!(rel(t_found, t_roll) < 0.02, "t_roll {t_found} vs {t_roll}");
-    assert!(
-        rel(s.vel.x, v0 * 5.0 / 7.0) < 0.02,
-        "v {} vs {}",
-        s.vel.x,
-        v0 * 5.0 / 7.0
-    );
-    assert!(
-        rel(s.spin.y * r, v0 * 5.0 / 7.0) < 0.02,
-        "rolling without slip"
-    );
+    assert!(rel(s.vel.x, v0 * 5.0 / 7.0) < 0.02, "v {} vs {}", s.vel.x, v0 * 5.0 / 7.0);
+    assert!(rel(s.spin.y * r, v0 * 5.0 / 7.0) < 0.02, "rolling without slip");
 }

@@ -16,11 +16,7 @@ fn elastic_gas_conserves_energy_and_momentum() {
     let margin = 2e-3;
     for p in ps.iter_mut() {
         p.pos += DVec3::splat(0.05 + margin);
-        p.vel = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        ) * 3.0;
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 3.0;
     }
     let lo = DVec3::splat(0.05);
     let walls = box_walls(lo, lo + DVec3::splat(side + 2.0 * margin), 2e7);
@@ -53,11 +49,7 @@ fn elastic_gas_conserves_energy_and_momentum() {
     let contacts = sim.contacts().unwrap().len();
     assert!(contacts > 20, "collisions happen: {contacts} contacts");
     eprintln!("momentum drift {:e} of {:e}", (p1 - p0).length(), scale);
-    assert!(
-        (p1 - p0).length() < 1e-6 * scale,
-        "momentum drift {:e}",
-        (p1 - p0).length()
-    );
+    assert!((p1 - p0).length() < 1e-6 * scale, "momentum drift {:e}", (p1 - p0).length());
 
     sim.step(9800).unwrap();
     let (k1, s1) = sim.energy().unwrap();

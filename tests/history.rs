@@ -42,25 +42,13 @@ fn shear_force_survives_a_forced_rebuild_exactly() {
     }
     let before = plain.contacts().unwrap();
     assert_eq!(before.len(), 1);
-    assert!(
-        before[0].shear.length() > 1e-3,
-        "the contact is sheared: {:?}",
-        before[0].shear
-    );
+    assert!(before[0].shear.length() > 1e-3, "the contact is sheared: {:?}", before[0].shear);
     rebuilt.force_rebuild();
     let rebuilds0 = rebuilt.ctrl().unwrap().rebuilds;
     plain.step(5).unwrap();
     rebuilt.step(5).unwrap();
-    assert_eq!(
-        rebuilt.ctrl().unwrap().rebuilds,
-        rebuilds0 + 1,
-        "a rebuild happened"
-    );
-    assert_eq!(
-        plain.ctrl().unwrap().rebuilds,
-        rebuilds0,
-        "no rebuild in the other run"
-    );
+    assert_eq!(rebuilt.ctrl().unwrap().rebuilds, rebuilds0 + 1, "a rebuild happened");
+    assert_eq!(plain.ctrl().unwrap().rebuilds, rebuilds0, "no rebuild in the other run");
     let (_, a) = plain.neighbor_lists().unwrap();
     let (_, b) = rebuilt.neighbor_lists().unwrap();
     assert_eq!(a, b, "shear history bitwise identical across the rebuild");
@@ -71,11 +59,7 @@ fn compressed_box(entries_per_particle: f64) -> Simulation {
     let (mut ps, side) = dense_cube(3000, 0.4e-3, 1.3e-3, 0.5, 21);
     let mut rng = Pcg32::new(22);
     for p in ps.iter_mut() {
-        p.vel = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        ) * 0.1;
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.1;
     }
     let mut walls = box_walls(DVec3::ZERO, DVec3::splat(side), 1e7);
     for (k, w) in walls.iter_mut().enumerate() {
@@ -83,10 +67,7 @@ fn compressed_box(entries_per_particle: f64) -> Simulation {
         w.velocity = axis * if k % 2 == 0 { 3.0 } else { -3.0 };
     }
     let cfg = SimConfig {
-        time_step: TimeStep::Auto {
-            safety: 0.5,
-            max: 1e-6,
-        },
+        time_step: TimeStep::Auto { safety: 0.5, max: 1e-6 },
         steps_per_submit: 64,
         initial_entries_per_particle: entries_per_particle,
         ..Default::default()
@@ -113,13 +94,7 @@ fn small_buffers_overflow_and_give_the_same_result() {
     large.step(1500).unwrap();
     assert!(small.overflows_recovered >= 1, "the small lists overflowed");
     assert_eq!(large.overflows_recovered, 0);
-    assert_eq!(
-        small.raw_particles().unwrap(),
-        large.raw_particles().unwrap()
-    );
-    assert_eq!(
-        small.neighbor_lists().unwrap(),
-        large.neighbor_lists().unwrap()
-    );
+    assert_eq!(small.raw_particles().unwrap(), large.raw_particles().unwrap());
+    assert_eq!(small.neighbor_lists().unwrap(), large.neighbor_lists().unwrap());
     assert_eq!(small.time().unwrap(), large.time().unwrap());
 }

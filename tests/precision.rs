@@ -40,8 +40,7 @@ fn fixed_point_arithmetic_matches_i64() {
         let got = ((out[6 * k].to_bits() as i32 as i64) << 32) | out[6 * k + 1].to_bits() as i64;
         // f32 x 2^52 is exact; rounding to the nearest unit
         assert!((got - want).abs() <= 1, "increment {dx:e}: {got} vs {want}");
-        let back =
-            ((out[6 * k + 2].to_bits() as i32 as i64) << 32) | out[6 * k + 3].to_bits() as i64;
+        let back = ((out[6 * k + 2].to_bits() as i32 as i64) << 32) | out[6 * k + 3].to_bits() as i64;
         assert_eq!(back, got, "(a + d) - a == d exactly");
         let lo = a_v[k].1 as u64;
         let prod = lo * (lo >> 3);
@@ -62,17 +61,8 @@ fn overlap_is_exact_far_from_the_origin() {
         let ra = rng.range(0.4e-3, 1.3e-3) as f32;
         let rb = rng.range(0.4e-3, 1.3e-3) as f32;
         let u = 10f64.powf(rng.range(-9.0, -5.0));
-        let dir = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        )
-        .normalize();
-        let xa = DVec3::new(
-            0.1 + rng.range(0.0, 0.01),
-            -0.07 + rng.range(0.0, 0.01),
-            0.05,
-        );
+        let dir = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize();
+        let xa = DVec3::new(0.1 + rng.range(0.0, 0.01), -0.07 + rng.range(0.0, 0.01), 0.05);
         let xb = xa + dir * (ra as f64 + rb as f64 - u);
         let (ah, al) = to_fixed3(xa);
         let (bh, bl) = to_fixed3(xb);
@@ -155,8 +145,5 @@ fn quasi_static_press_far_from_origin_matches_twin() {
     let f_exact = k * (2.0 * (r32 - r) + v32 * dt32 * (steps - 1) as f64);
     eprintln!("normal force: gpu {f_gpu:.9} twin {f_twin:.9} closed form {f_exact:.9} N");
     assert!(rel(f_gpu, f_twin) < 1e-4, "gpu {f_gpu} vs twin {f_twin}");
-    assert!(
-        rel(f_twin, f_exact) < 1e-6,
-        "twin {f_twin} vs closed form {f_exact}"
-    );
+    assert!(rel(f_twin, f_exact) < 1e-6, "twin {f_twin} vs closed form {f_exact}");
 }

@@ -11,8 +11,7 @@ fn err(json: &str) -> String {
     }
 }
 
-const BASE_PARTICLES: &str =
-    r#""particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001 } ] }"#;
+const BASE_PARTICLES: &str = r#""particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001 } ] }"#;
 
 fn with(extra: &str) -> String {
     format!("{{ {BASE_PARTICLES}, \"steps\": 10{extra} }}")
@@ -34,10 +33,7 @@ fn syntax_error_names_file_and_position() {
 #[test]
 fn unknown_field_is_refused() {
     let e = err(&with(", \"stpes\": 3"));
-    assert!(
-        e.contains("(schema)") && e.contains("unknown field `stpes`"),
-        "{e}"
-    );
+    assert!(e.contains("(schema)") && e.contains("unknown field `stpes`"), "{e}");
 }
 
 #[test]
@@ -54,59 +50,37 @@ fn zero_steps() {
 
 #[test]
 fn negative_radius() {
-    let e =
-        err(r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": -1 } ] }, "steps": 10 }"#);
-    assert!(
-        e.contains("particles.list[0].radius: must be a finite number > 0 (got -1)"),
-        "{e}"
-    );
+    let e = err(r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": -1 } ] }, "steps": 10 }"#);
+    assert!(e.contains("particles.list[0].radius: must be a finite number > 0 (got -1)"), "{e}");
 }
 
 #[test]
 fn friction_out_of_range() {
     let e = err(&with(r#", "material": { "friction": -0.5 }"#));
-    assert!(
-        e.contains("material.friction: must be in [0, 100] (got -0.5)"),
-        "{e}"
-    );
+    assert!(e.contains("material.friction: must be in [0, 100] (got -0.5)"), "{e}");
 }
 
 #[test]
 fn damping_out_of_range() {
     let e = err(&with(r#", "material": { "damping": 1.5 }"#));
-    assert!(
-        e.contains("material.damping: must be in [0, 1] (got 1.5)"),
-        "{e}"
-    );
+    assert!(e.contains("material.damping: must be in [0, 1] (got 1.5)"), "{e}");
 }
 
 #[test]
 fn time_step_safety_out_of_range() {
-    let e = err(&with(
-        r#", "time_step": { "auto": { "safety": 2.0, "max": 1e-6 } }"#,
-    ));
-    assert!(
-        e.contains("time_step.auto.safety: must be in [0.001, 1] (got 2)"),
-        "{e}"
-    );
+    let e = err(&with(r#", "time_step": { "auto": { "safety": 2.0, "max": 1e-6 } }"#));
+    assert!(e.contains("time_step.auto.safety: must be in [0.001, 1] (got 2)"), "{e}");
 }
 
 #[test]
 fn zero_wall_normal() {
-    let e = err(&with(
-        r#", "walls": [ { "plane": { "point": [0, 0, 0], "normal": [0, 0, 0] } } ]"#,
-    ));
-    assert!(
-        e.contains("walls[0].plane.normal: must be a non-zero direction"),
-        "{e}"
-    );
+    let e = err(&with(r#", "walls": [ { "plane": { "point": [0, 0, 0], "normal": [0, 0, 0] } } ]"#));
+    assert!(e.contains("walls[0].plane.normal: must be a non-zero direction"), "{e}");
 }
 
 #[test]
 fn inverted_box() {
-    let e = err(&with(
-        r#", "walls": [ { "box": { "min": [1, 0, 0], "max": [0, 1, 1] } } ]"#,
-    ));
+    let e = err(&with(r#", "walls": [ { "box": { "min": [1, 0, 0], "max": [0, 1, 1] } } ]"#));
     assert!(e.contains("walls[0].box: max must exceed min"), "{e}");
 }
 
@@ -115,38 +89,25 @@ fn too_many_walls() {
     let e = err(&with(
         r#", "walls": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] } }, { "box": { "min": [0, 0, 0], "max": [1, 1, 1] } } ]"#,
     ));
-    assert!(
-        e.contains("walls: at most 8 walls (a box counts 6; got 12)"),
-        "{e}"
-    );
+    assert!(e.contains("walls: at most 8 walls (a box counts 6; got 12)"), "{e}");
 }
 
 #[test]
 fn undefined_group() {
-    let e = err(
-        r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001, "group": "top" } ] }, "steps": 10 }"#,
-    );
-    assert!(
-        e.contains("particles.list[0].group: group 'top' is not defined"),
-        "{e}"
-    );
+    let e = err(r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001, "group": "top" } ] }, "steps": 10 }"#);
+    assert!(e.contains("particles.list[0].group: group 'top' is not defined"), "{e}");
 }
 
 #[test]
 fn fixed_and_driven_group() {
-    let e = err(&with(
-        r#", "groups": { "top": { "fixed": true, "velocity": [0, 0, 1] } }"#,
-    ));
+    let e = err(&with(r#", "groups": { "top": { "fixed": true, "velocity": [0, 0, 1] } }"#));
     assert!(e.contains("groups.top: give either"), "{e}");
 }
 
 #[test]
 fn tracked_particle_out_of_range() {
     let e = err(&with(r#", "output": { "track": [5] }"#));
-    assert!(
-        e.contains("output.track[0]: particle 5 does not exist (0..1)"),
-        "{e}"
-    );
+    assert!(e.contains("output.track[0]: particle 5 does not exist (0..1)"), "{e}");
 }
 
 #[test]
@@ -160,42 +121,24 @@ fn missing_csv_names_the_path() {
 fn malformed_csv_names_line_and_column() {
     let dir = std::env::temp_dir().join(format!("spall-csv-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(
-        dir.join("bad.csv"),
-        "x,y,z,radius\n0,0,0,0.001\n0,abc,0,0.001\n",
-    )
-    .unwrap();
+    std::fs::write(dir.join("bad.csv"), "x,y,z,radius\n0,0,0,0.001\n0,abc,0,0.001\n").unwrap();
     let scen = dir.join("s.json");
-    let e = match parse(
-        r#"{ "particles": { "csv": "bad.csv" }, "steps": 10 }"#,
-        &scen,
-    ) {
+    let e = match parse(r#"{ "particles": { "csv": "bad.csv" }, "steps": 10 }"#, &scen) {
         Ok(_) => panic!("accepted"),
         Err(e) => e.to_string(),
     };
-    assert!(
-        e.contains("bad.csv:3: column 'y' is not a finite number: 'abc'"),
-        "{e}"
-    );
+    assert!(e.contains("bad.csv:3: column 'y' is not a finite number: 'abc'"), "{e}");
     std::fs::write(dir.join("bad.csv"), "x,y,radius\n0,0,0.001\n").unwrap();
-    let e = parse(
-        r#"{ "particles": { "csv": "bad.csv" }, "steps": 10 }"#,
-        &scen,
-    )
-    .err()
-    .unwrap()
-    .to_string();
-    assert!(
-        e.contains("bad.csv:1: header must name the columns x, y, z and radius"),
-        "{e}"
-    );
+    let e = parse(r#"{ "particles": { "csv": "bad.csv" }, "steps": 10 }"#, &scen)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("bad.csv:1: header must name the columns x, y, z and radius"), "{e}");
 }
 
 #[test]
 fn dense_box_solid_fraction_out_of_range() {
-    let e = err(
-        r#"{ "particles": { "dense_box": { "count": 10, "radius": [0.001, 0.002], "solid_fraction": 0.9 } }, "steps": 10 }"#,
-    );
+    let e = err(r#"{ "particles": { "dense_box": { "count": 10, "radius": [0.001, 0.002], "solid_fraction": 0.9 } }, "steps": 10 }"#);
     assert!(
         e.contains("particles.dense_box.solid_fraction: must be in [0.01, 0.6] (got 0.9)"),
         "{e}"

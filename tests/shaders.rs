@@ -29,11 +29,7 @@ fn layout_matches_wgsl() {
             _ => continue,
         };
         seen += 1;
-        assert_eq!(
-            layouter[handle].size as usize, want,
-            "size of {:?}",
-            ty.name
-        );
+        assert_eq!(layouter[handle].size as usize, want, "size of {:?}", ty.name);
     }
     assert_eq!(seen, 5, "all mirrored structs found");
 }

@@ -15,16 +15,8 @@ fn packing(n: usize, seed: u64) -> (Vec<ParticleInit>, f64) {
     for p in ps.iter_mut() {
         p.radius *= 1.003; // overlaps of ~0.3%: many contacts
         p.pos += DVec3::splat(0.1); // away from the origin, where f32 is coarse
-        p.vel = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        ) * 0.05;
-        p.spin = DVec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        ) * 50.0;
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.05;
+        p.spin = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 50.0;
     }
     (ps, side)
 }
@@ -107,8 +99,5 @@ fn gpu_matches_cpu_twin() {
     eprintln!("after 100 steps: |dx| max {worst_x:e} m, |dv| max {worst_v:e} m/s of {vmax:e}");
     // 100 steps of a stiff packing moved particles by ~1e-5 m; f32 forces keep them within 1e-9 m
     assert!(worst_x < 2e-9, "positions differ by {worst_x:e} m");
-    assert!(
-        worst_v < 1e-4 * vmax,
-        "velocities differ by {worst_v:e} m/s"
-    );
+    assert!(worst_v < 1e-4 * vmax, "velocities differ by {worst_v:e} m/s");
 }

@@ -13,17 +13,7 @@ pub struct LawOut {
 
 /// linear_law
 #[allow(clippy::too_many_arguments)]
-pub fn linear_law(
-    n: DVec3,
-    u: f64,
-    kn: f64,
-    ks: f64,
-    mu: f64,
-    v_rel: DVec3,
-    spin_n: DVec3,
-    shear: DVec3,
-    dt: f64,
-) -> LawOut {
+pub fn linear_law(n: DVec3, u: f64, kn: f64, ks: f64, mu: f64, v_rel: DVec3, spin_n: DVec3, shear: DVec3, dt: f64) -> LawOut {
     let fn_mag = kn * u;
     let mut fs = shear;
     let mag0 = fs.length();
@@ -107,11 +97,7 @@ pub fn contact_forces(
                     let spin_n = 0.5 * (pa.spin + pb.spin).dot(n) * n;
                     let o = linear_law(n, u, kn, ks, mu, v_rel, spin_n, lists.shear[k], dt);
                     lists.shear[k] = o.shear;
-                    let (lever, fi) = if i == a {
-                        (ra, -o.force)
-                    } else {
-                        (rb, o.force)
-                    };
+                    let (lever, fi) = if i == a { (ra, -o.force) } else { (rb, o.force) };
                     f += fi;
                     mom += lever.cross(fi);
                     energy += 0.5 * o.energy;
@@ -123,11 +109,7 @@ pub fn contact_forces(
                     let w = (id & 0xFF) as usize;
                     let wall = &ws[w];
                     let (n, u, wall_vel) = if wall.kind == WALL_PLANE {
-                        (
-                            wall.n,
-                            me.radius - (wall.point - me.pos).dot(wall.n),
-                            wall.vel,
-                        )
+                        (wall.n, me.radius - (wall.point - me.pos).dot(wall.n), wall.vel)
                     } else {
                         let q = me.pos - wall.point;
                         let radial = q - q.dot(wall.n) * wall.n;
@@ -137,11 +119,7 @@ pub fn contact_forces(
                             continue;
                         }
                         let n = radial / rl;
-                        (
-                            n,
-                            me.radius - (wall.radius - rl),
-                            wall.vel + wall.radial_vel * n,
-                        )
+                        (n, me.radius - (wall.radius - rl), wall.vel + wall.radial_vel * n)
                     };
                     if u <= 0.0 {
                         lists.shear[k] = DVec3::ZERO;
@@ -153,17 +131,7 @@ pub fn contact_forces(
                     let lever = (me.radius - 0.5 * u) * n;
                     let v_rel = wall_vel - (me.vel + me.spin.cross(lever));
                     let spin_n = 0.5 * me.spin.dot(n) * n;
-                    let o = linear_law(
-                        n,
-                        u,
-                        kn,
-                        ks,
-                        wall.friction,
-                        v_rel,
-                        spin_n,
-                        lists.shear[k],
-                        dt,
-                    );
+                    let o = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, lists.shear[k], dt);
                     lists.shear[k] = o.shear;
                     let fi = -o.force;
                     f += fi;

@@ -80,14 +80,7 @@ fn wall_gap_approx(w: &CpuWall, x: [f32; 3], r: f32) -> f32 {
 }
 
 /// Candidates of particle i, sorted by id, walls last (enumerate + insertion sort).
-pub fn candidates(
-    i: usize,
-    ps: &[CpuParticle],
-    ws: &[CpuWall],
-    params: &GpuParams,
-    start: &[u32],
-    sorted: &[u32],
-) -> Vec<u32> {
+pub fn candidates(i: usize, ps: &[CpuParticle], ws: &[CpuWall], params: &GpuParams, start: &[u32], sorted: &[u32]) -> Vec<u32> {
     let p = &ps[i];
     let ph = hi(p);
     let c = cell_coords(ph, params);

@@ -9,10 +9,7 @@ pub fn next_dt(params: &GpuParams, forces: &[CpuForce]) -> Option<f64> {
     if params.dt_fixed > 0.0 {
         return None;
     }
-    let crit = forces
-        .iter()
-        .map(|f| f.critical_dt)
-        .fold(f64::INFINITY, f64::min);
+    let crit = forces.iter().map(|f| f.critical_dt).fold(f64::INFINITY, f64::min);
     if !crit.is_finite() {
         return None;
     }
@@ -33,18 +30,8 @@ fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
 }
 
 /// integrate: returns whether some particle moved more than half the skin since the last build.
-pub fn integrate(
-    ps: &mut [CpuParticle],
-    forces: &[CpuForce],
-    params: &GpuParams,
-    refpos: &[DVec3],
-    dt: f64,
-) -> bool {
-    let g = DVec3::new(
-        params.gravity[0] as f64,
-        params.gravity[1] as f64,
-        params.gravity[2] as f64,
-    );
+pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams, refpos: &[DVec3], dt: f64) -> bool {
+    let g = DVec3::new(params.gravity[0] as f64, params.gravity[1] as f64, params.gravity[2] as f64);
     let alpha = params.damping as f64;
     let half = 0.5 * params.skin as f64;
     let mut moved = false;

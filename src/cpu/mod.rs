@@ -83,13 +83,7 @@ fn v3(a: [f32; 3]) -> DVec3 {
 
 impl CpuSim {
     /// From the GPU's own input arrays (so both start from identical numbers).
-    pub fn from_gpu(
-        ps: &[GpuParticle],
-        ws: &[GpuWall],
-        params: &GpuParams,
-        dt0: f64,
-        steps_per_submit: u32,
-    ) -> CpuSim {
+    pub fn from_gpu(ps: &[GpuParticle], ws: &[GpuWall], params: &GpuParams, dt0: f64, steps_per_submit: u32) -> CpuSim {
         let particles = ps
             .iter()
             .map(|p| CpuParticle {
@@ -154,23 +148,11 @@ impl CpuSim {
             }
             self.rebuilds += 1;
         }
-        let (forces, sums) = contact::contact_forces(
-            &self.particles,
-            &self.walls,
-            &self.params,
-            &mut self.lists,
-            self.dt_prev,
-        );
+        let (forces, sums) = contact::contact_forces(&self.particles, &self.walls, &self.params, &mut self.lists, self.dt_prev);
         self.forces = forces;
         self.wall_sums = sums;
         let dt = self.dt;
-        let moved = integrate::integrate(
-            &mut self.particles,
-            &self.forces,
-            &self.params,
-            &self.refpos,
-            dt,
-        );
+        let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
         self.dt_prev = dt;
         self.steps += 1;
         if self.steps % self.steps_per_submit as u64 == 0 {

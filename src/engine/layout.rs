@@ -133,11 +133,7 @@ pub fn to_fixed3(v: glam::DVec3) -> ([i32; 3], [u32; 3]) {
 }
 
 pub fn from_fixed3(hi: [i32; 3], lo: [u32; 3]) -> glam::DVec3 {
-    glam::DVec3::new(
-        from_fixed(hi[0], lo[0]),
-        from_fixed(hi[1], lo[1]),
-        from_fixed(hi[2], lo[2]),
-    )
+    glam::DVec3::new(from_fixed(hi[0], lo[0]), from_fixed(hi[1], lo[1]), from_fixed(hi[2], lo[2]))
 }
 
 /// The f32 position the kernels bin with (`approx_pos`), computed the same way.

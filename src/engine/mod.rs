@@ -16,9 +16,7 @@ pub mod layout;
 
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
-use crate::model::{
-    sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape,
-};
+use crate::model::{sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};
 use glam::DVec3;
 use layout::*;
 use std::mem::size_of;
@@ -322,11 +320,7 @@ fn morton_order(particles: &[ParticleInit], grid: &Grid) -> Vec<u32> {
         x = (x | x << 2) & 0x1249_2492_4924_9249;
         x
     }
-    let o = DVec3::new(
-        grid.origin[0] as f64,
-        grid.origin[1] as f64,
-        grid.origin[2] as f64,
-    );
+    let o = DVec3::new(grid.origin[0] as f64, grid.origin[1] as f64, grid.origin[2] as f64);
     let c = grid.cell as f64;
     let mut keys: Vec<(u64, u32)> = particles
         .iter()
@@ -351,16 +345,9 @@ fn dispatch_2d(groups: u32) -> (u32, u32) {
 
 impl Simulation {
     /// Creates a simulation on `gpu` from particles and walls.
-    pub fn new(
-        gpu: Gpu,
-        particles: &[ParticleInit],
-        walls: &[WallInit],
-        config: SimConfig,
-    ) -> Result<Simulation> {
+    pub fn new(gpu: Gpu, particles: &[ParticleInit], walls: &[WallInit], config: SimConfig) -> Result<Simulation> {
         if particles.is_empty() {
-            return Err(Error::Invalid(
-                "a simulation needs at least one particle".into(),
-            ));
+            return Err(Error::Invalid("a simulation needs at least one particle".into()));
         }
         if walls.len() > MAX_WALLS {
             return Err(Error::Invalid(format!(
@@ -417,11 +404,7 @@ impl Simulation {
             stiffness_ratio: mat.stiffness_ratio as f32,
             friction: mat.friction as f32,
             damping: mat.damping as f32,
-            gravity: [
-                config.gravity.x as f32,
-                config.gravity.y as f32,
-                config.gravity.z as f32,
-            ],
+            gravity: [config.gravity.x as f32, config.gravity.y as f32, config.gravity.z as f32],
             skin: skin as f32,
             dt_fixed: dt_fixed as f32,
             dt_safety: dt_safety as f32,
@@ -446,10 +429,7 @@ impl Simulation {
                 let (m, inertia) = sphere_mass_inertia(p.radius, mat.density);
                 let (pos_hi, pos_lo) = to_fixed3(p.pos);
                 let mut flags = (p.group & 0xFF) << GROUP_SHIFT;
-                if matches!(
-                    config.groups.get(p.group as usize),
-                    Some(GroupMotion::Driven(_))
-                ) {
+                if matches!(config.groups.get(p.group as usize), Some(GroupMotion::Driven(_))) {
                     flags |= FLAG_DRIVEN;
                 }
                 GpuParticle {
@@ -490,9 +470,7 @@ impl Simulation {
 
         let limit = gpu.limits.max_storage_buffer_binding_size;
         let dev = &gpu.device;
-        let storage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let check = |name: &str, bytes: u64| -> Result<()> {
             if bytes > limit {
                 Err(Error::BufferTooLarge {
@@ -528,10 +506,7 @@ impl Simulation {
             refpos: make("reference positions", nb * 16)?,
             ctrl: make("ctrl", size_of::<GpuCtrl>() as u64)?,
             walls: make("walls", (MAX_WALLS * size_of::<GpuWall>()) as u64)?,
-            wall_sums: make(
-                "wall sums",
-                (MAX_WALLS as u64) * 16 * (1 + force_groups as u64),
-            )?,
+            wall_sums: make("wall sums", (MAX_WALLS as u64) * 16 * (1 + force_groups as u64))?,
             cell_of: make("cell of particle", nb * 4)?,
             cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
             cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
@@ -540,10 +515,7 @@ impl Simulation {
             nbr: make("neighbour entries", nbr_capacity as u64 * entry)?,
             old_start: make("old neighbour start", (nb + 1) * 4)?,
             old_nbr: make("old neighbour entries", nbr_capacity as u64 * entry)?,
-            scan_blocks: make(
-                "scan block sums",
-                n_blocks_cells.max(n_blocks_nbr) as u64 * 4,
-            )?,
+            scan_blocks: make("scan block sums", n_blocks_cells.max(n_blocks_nbr) as u64 * 4)?,
         };
         let q = &gpu.queue;
         q.write_buffer(&bufs.params, 0, bytemuck::bytes_of(&params));
@@ -649,11 +621,7 @@ impl Simulation {
     /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart).
     fn encode_step(&self, pass: &mut wgpu::ComputePass, sums: bool) {
         let p = &self.pipes;
-        pass.set_pipeline(if sums {
-            &p.contact_sums
-        } else {
-            &p.contact_forces
-        });
+        pass.set_pipeline(if sums { &p.contact_sums } else { &p.contact_forces });
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
         pass.set_pipeline(&p.integrate);
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
@@ -667,16 +635,12 @@ impl Simulation {
         while remaining > 0 {
             let spb = self.config.steps_per_submit.max(1) as u64;
             // after a rebuild halt, size the submission to the observed rebuild interval
-            let k = remaining
-                .min(spb)
-                .min(self.last_interval.saturating_add(8).max(8));
+            let k = remaining.min(spb).min(self.last_interval.saturating_add(8).max(8));
             let before = self.gpu_step;
             let mut enc = self
                 .gpu
                 .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("steps"),
-                });
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("steps"),
@@ -720,12 +684,8 @@ impl Simulation {
 
     fn clear_halt(&self) {
         // ctrl.overflow = 0 and ctrl.halt = 0 (byte offsets 4 and 44 of GpuCtrl)
-        self.gpu
-            .queue
-            .write_buffer(&self.bufs.ctrl, 4, bytemuck::cast_slice(&[0u32]));
-        self.gpu
-            .queue
-            .write_buffer(&self.bufs.ctrl, 44, bytemuck::cast_slice(&[0u32]));
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 4, bytemuck::cast_slice(&[0u32]));
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 44, bytemuck::cast_slice(&[0u32]));
     }
 
     /// After an overflow: larger neighbour lists, keeping the saved old lists, then the
@@ -748,9 +708,7 @@ impl Simulation {
             });
         }
         let dev = &self.gpu.device;
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let nbr = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("neighbour entries"),
             size: bytes,
@@ -763,18 +721,14 @@ impl Simulation {
             usage,
             mapped_at_creation: false,
         });
-        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("grow lists"),
-        });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("grow lists") });
         enc.copy_buffer_to_buffer(&self.bufs.old_nbr, 0, &old, 0, self.bufs.old_nbr.size());
         self.gpu.queue.submit([enc.finish()]);
         self.bufs.nbr = nbr;
         self.bufs.old_nbr = old;
         self.nbr_capacity = new_cap;
         self.params.nbr_capacity = new_cap;
-        self.gpu
-            .queue
-            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         self.bind0 = Self::bind_group(&self.gpu, &self.pipes, &self.bufs);
         self.overflows_recovered += 1;
         Ok(())
@@ -788,9 +742,7 @@ impl Simulation {
             let mut enc = sim
                 .gpu
                 .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("profile"),
-                });
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("profile"),
@@ -888,10 +840,7 @@ impl Simulation {
     }
 
     fn to_user<T: Clone>(&self, v: Vec<T>) -> Vec<T> {
-        self.user_to_gpu
-            .iter()
-            .map(|&k| v[k as usize].clone())
-            .collect()
+        self.user_to_gpu.iter().map(|&k| v[k as usize].clone()).collect()
     }
 
     /// Particle states in the caller's order.
@@ -951,10 +900,7 @@ impl Simulation {
 
     fn check_wall(&self, w: usize) -> Result<()> {
         if w >= self.n_walls as usize {
-            return Err(Error::Invalid(format!(
-                "wall {w} does not exist ({} walls)",
-                self.n_walls
-            )));
+            return Err(Error::Invalid(format!("wall {w} does not exist ({} walls)", self.n_walls)));
         }
         Ok(())
     }
@@ -963,11 +909,9 @@ impl Simulation {
     pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
         self.check_wall(w)?;
         let off = (w * size_of::<GpuWall>()) as u64 + WALL_VEL_OFFSET;
-        self.gpu.queue.write_buffer(
-            &self.bufs.walls,
-            off,
-            bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]),
-        );
+        self.gpu
+            .queue
+            .write_buffer(&self.bufs.walls, off, bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]));
         Ok(())
     }
 
@@ -984,22 +928,16 @@ impl Simulation {
     /// Sets the prescribed velocity of a driven group.
     pub fn set_group_velocity(&mut self, g: usize, v: DVec3) -> Result<()> {
         if g >= MAX_GROUPS {
-            return Err(Error::Invalid(format!(
-                "group {g} out of range (at most {MAX_GROUPS})"
-            )));
+            return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
         }
         self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
-        self.gpu
-            .queue
-            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         Ok(())
     }
 
     /// Neighbour lists as (start offsets, entries), for inspection and tests.
     pub fn neighbor_lists(&self) -> Result<(Vec<u32>, Vec<NbrEntry>)> {
-        let start: Vec<u32> = self
-            .gpu
-            .read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
+        let start: Vec<u32> = self.gpu.read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
         let total = start[self.n as usize] as usize;
         let entries = self.gpu.read_pod(&self.bufs.nbr, 0, total)?;
         Ok((start, entries))
@@ -1010,9 +948,7 @@ impl Simulation {
     pub fn contacts(&self) -> Result<Vec<ContactInfo>> {
         let (start, entries) = self.neighbor_lists()?;
         let ps = self.particles_storage()?;
-        let walls: Vec<GpuWall> = self
-            .gpu
-            .read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let walls: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let mut out = Vec::new();
         for i in 0..self.n as usize {
             for e in &entries[start[i] as usize..start[i + 1] as usize] {
@@ -1027,11 +963,7 @@ impl Simulation {
                     wall_overlap(w, ps[i].pos, ps[i].radius)
                 };
                 if overlap > 0.0 {
-                    let j = if e.id & WALL_BIT == 0 {
-                        self.order[e.id as usize]
-                    } else {
-                        e.id
-                    };
+                    let j = if e.id & WALL_BIT == 0 { self.order[e.id as usize] } else { e.id };
                     out.push(ContactInfo {
                         i: self.order[i],
                         j,
@@ -1050,9 +982,7 @@ impl Simulation {
         let fs = self.forces()?;
         let ke: f64 = ps
             .iter()
-            .map(|p| {
-                0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared()
-            })
+            .map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared())
             .sum();
         let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
         Ok((ke, se))
@@ -1061,9 +991,7 @@ impl Simulation {
     /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
     pub fn twin(&self) -> Result<crate::cpu::CpuSim> {
         let ps = self.raw_particles()?;
-        let ws: Vec<GpuWall> = self
-            .gpu
-            .read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
+        let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let c = self.ctrl()?;
         Ok(crate::cpu::CpuSim::from_gpu(
             &ps,
@@ -1101,23 +1029,14 @@ pub fn wall_overlap(w: &GpuWall, x: DVec3, r: f64) -> f64 {
 fn gpu_wall(w: &WallInit) -> GpuWall {
     let (kind, point, n, radius) = match w.shape {
         WallShape::Plane { point, normal } => (WALL_PLANE, point, normal.normalize(), 0.0),
-        WallShape::Cylinder {
-            point,
-            axis,
-            radius,
-        } => (WALL_CYLINDER, point, axis.normalize(), radius),
+        WallShape::Cylinder { point, axis, radius } => (WALL_CYLINDER, point, axis.normalize(), radius),
     };
     let (p_hi, p_lo) = to_fixed3(point);
     let (rh, rl) = to_fixed(radius);
     let axis_of = |v: DVec3| -> u32 {
         for k in 0..3 {
             if v[k].abs() == 1.0 && v[(k + 1) % 3] == 0.0 && v[(k + 2) % 3] == 0.0 {
-                return k as u32
-                    | if v[k] < 0.0 && kind == WALL_PLANE {
-                        16
-                    } else {
-                        0
-                    };
+                return k as u32 | if v[k] < 0.0 && kind == WALL_PLANE { 16 } else { 0 };
             }
         }
         3
@@ -1130,11 +1049,7 @@ fn gpu_wall(w: &WallInit) -> GpuWall {
         normal_stiffness: w.normal_stiffness as f32,
         n: [n.x as f32, n.y as f32, n.z as f32],
         shear_stiffness: w.shear_stiffness as f32,
-        vel: [
-            w.velocity.x as f32,
-            w.velocity.y as f32,
-            w.velocity.z as f32,
-        ],
+        vel: [w.velocity.x as f32, w.velocity.y as f32, w.velocity.z as f32],
         friction: w.friction as f32,
         radius_hi: rh,
         radius_lo: rl,

@@ -17,13 +17,7 @@ pub fn rel(a: f64, b: f64) -> f64 {
 
 /// Runs `body` (WGSL statements over `input: array<f32>`, `output: array<f32>`, index `i`)
 /// after the engine's prelude, one invocation per index, and returns `output`.
-pub fn run_prelude_kernel(
-    gpu: &Gpu,
-    body: &str,
-    input: &[f32],
-    n: u32,
-    out_len: usize,
-) -> Vec<f32> {
+pub fn run_prelude_kernel(gpu: &Gpu, body: &str, input: &[f32], n: u32, out_len: usize) -> Vec<f32> {
     use spall::engine::layout::GpuParams;
     let code = format!(
         "{}\n@group(1) @binding(0) var<storage, read_write> input: array<f32>;\n@group(1) @binding(1) var<storage, read_write> output: array<f32>;\n@compute @workgroup_size(64) fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {{ _ = params.n_particles; let i = gid.x; if (i >= {n}u) {{ return; }} {body} }}",
