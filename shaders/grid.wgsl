@@ -42,5 +42,7 @@ fn cell_scatter(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let c = cell_of[i];
     if (c == 0xFFFFFFFFu) { return; }
     let slot = atomicLoad(&cell_start[c]) + atomicAdd(&cell_cursor[c], 1u);
-    sorted[slot] = i;
+    // the position travels with the index: the neighbour search then reads each cell's
+    // candidates from one contiguous run of memory
+    sorted[slot] = vec4<f32>(refpos[i].xyz, bitcast<f32>(i));
 }

@@ -30,6 +30,7 @@ fn wall_gap_approx(w: Wall, x: vec3<f32>, r: f32) -> f32 {
 fn enumerate(i: u32, write: bool, base: u32) -> u32 {
     let me = refpos[i];
     let xi = me.xyz;
+    let pre = me.w + params.max_radius + params.skin;
     var count = 0u;
     let dims = vec3<i32>(params.grid_dims);
     let c = vec3<i32>(clamp(floor((xi - params.grid_origin) / params.cell_size),
@@ -43,12 +44,15 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
                 let s = atomicLoad(&cell_start[cell]);
                 let e = atomicLoad(&cell_start[cell + 1u]);
                 for (var k = s; k < e; k++) {
-                    let j = sorted[k];
-                    if (j == i) { continue; }
-                    let q = refpos[j];
+                    let q = sorted[k];
                     let d = q.xyz - xi;
-                    let cut = me.w + q.w + params.skin;
-                    if (dot(d, d) < cut * cut) {
+                    let d2 = dot(d, d);
+                    // prefilter with the largest radius, then the candidate's own
+                    if (d2 >= pre * pre) { continue; }
+                    let j = bitcast<u32>(q.w);
+                    if (j == i) { continue; }
+                    let cut = me.w + refpos[j].w + params.skin;
+                    if (d2 < cut * cut) {
                         if (write) { nbr[base + count].id = j; }
                         count++;
                     }

@@ -47,7 +47,7 @@ struct Params {
     dt_max: f32,
     n_blocks_cells: u32,      // scan blocks for the cell array
     n_blocks_nbr: u32,        // scan blocks for the neighbour-count array
-    _pad0: u32,
+    max_radius: f32,          // largest particle radius (neighbour prefilter)
     _pad1: u32,
     _pad2: u32,
     group_velocity: array<vec4<f32>, 16>,   // xyz: prescribed velocity of a driven group
@@ -123,7 +123,7 @@ struct Ctrl {
 @group(0) @binding(7) var<storage, read_write> cell_of: array<u32>;
 @group(0) @binding(8) var<storage, read_write> cell_start: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_cursor: array<atomic<u32>>;
-@group(0) @binding(10) var<storage, read_write> sorted: array<u32>;
+@group(0) @binding(10) var<storage, read_write> sorted: array<vec4<f32>>;   // by cell: position (xyz) of the build, bitcast index (w)
 @group(0) @binding(11) var<storage, read_write> nbr_start: array<u32>;
 @group(0) @binding(12) var<storage, read_write> nbr: array<NbrEntry>;
 @group(0) @binding(13) var<storage, read_write> old_start: array<u32>;

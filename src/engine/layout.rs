@@ -43,7 +43,8 @@ pub struct GpuParams {
     pub dt_max: f32,
     pub n_blocks_cells: u32,
     pub n_blocks_nbr: u32,
-    pub _pad: [u32; 3],
+    pub max_radius: f32,
+    pub _pad: [u32; 2],
     pub group_velocity: [[f32; 4]; MAX_GROUPS],
 }
 

@@ -411,7 +411,8 @@ impl Simulation {
             dt_max: dt_max as f32,
             n_blocks_cells,
             n_blocks_nbr,
-            _pad: [0; 3],
+            max_radius: particles.iter().map(|p| p.radius as f32).fold(0.0, f32::max),
+            _pad: [0; 2],
             group_velocity,
         };
 
@@ -510,7 +511,7 @@ impl Simulation {
             cell_of: make("cell of particle", nb * 4)?,
             cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
             cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
-            sorted: make("particles sorted by cell", nb * 4)?,
+            sorted: make("particles sorted by cell", nb * 16)?,
             nbr_start: make("neighbour start", (nb + 1) * 4)?,
             nbr: make("neighbour entries", nbr_capacity as u64 * entry)?,
             old_start: make("old neighbour start", (nb + 1) * 4)?,
