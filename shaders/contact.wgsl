@@ -50,6 +50,12 @@ fn linear_law(n: vec3<f32>, u: f32, kn: f32, ks: f32, mu: f32, v_rel: vec3<f32>,
     return out;
 }
 
+// A contact ended (no overlap): its history goes (SPEC §4: no tension, history ends).
+fn end_history(k: u32, raw: u32) {
+    nbr[k].shear = vec3<f32>(0.0);
+    nbr[k].id = raw & ~HIST_BIT;
+}
+
 @compute @workgroup_size(64)
 fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
@@ -77,10 +83,13 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
             // SIMD lanes from stepping through the wall code for particle entries
             var k = s;
             for (; k < e; k++) {
-                let id = nbr[k].id;
-                if ((id & WALL_BIT) != 0u) { break; }
+                let raw = nbr[k].id;
+                if ((raw & WALL_BIT) != 0u) { break; }
+                // HIST_BIT: the entry holds a non-zero shear history; entries without it need
+                // no history read (most candidates are not in contact)
+                let has_hist = (raw & HIST_BIT) != 0u;
                 {
-                    let j = id;
+                    let j = raw & ID_MASK;
                     // only the neighbour's position and radius first: most candidates are apart
                     let o_hi = particles[j].pos_hi;
                     let o_lo = particles[j].pos_lo;
@@ -96,7 +105,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let fd = fixed_diff(b_hi, b_lo, a_hi, a_lo);
                     let d2 = dot(fd.approx, fd.approx);
                     if (d2 >= rsum * rsum * 1.000001 || d2 == 0.0) {
-                        if (any(nbr[k].shear != vec3<f32>(0.0))) { nbr[k].shear = vec3<f32>(0.0); }
+                        if (has_hist) { end_history(k, raw); }
                         continue;
                     }
                     let dist = sqrt(d2);
@@ -105,7 +114,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let c = i64_add(radius_units(ra_), radius_units(rb_));
                     let u = -gap_exact(fd.x, fd.y, fd.z, c, dist);
                     if (u <= 0.0) {
-                        if (any(nbr[k].shear != vec3<f32>(0.0))) { nbr[k].shear = vec3<f32>(0.0); }
+                        if (has_hist) { end_history(k, raw); }
                         continue;
                     }
                     let o_vel = particles[j].vel;
@@ -123,8 +132,11 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let rb = -(rb_ - 0.5 * u) * n;    // B centre -> contact point
                     let v_rel = (vb + cross(wb, rb)) - (va + cross(wa, ra));
                     let spin_n = 0.5 * dot(wa + wb, n) * n;
-                    let out = linear_law(n, u, kn, ks, params.friction, v_rel, spin_n, nbr[k].shear, dt);
+                    var old_shear = vec3<f32>(0.0);
+                    if (has_hist) { old_shear = nbr[k].shear; }
+                    let out = linear_law(n, u, kn, ks, params.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
+                    if (!has_hist) { nbr[k].id = raw | HIST_BIT; }
                     let lever = select(rb, ra, i_is_a);
                     let fi = select(out.force, -out.force, i_is_a);
                     f += fi;
@@ -135,9 +147,10 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                 }
             }
             for (; k < e; k++) {
-                let id = nbr[k].id;
+                let raw = nbr[k].id;
+                let has_hist = (raw & HIST_BIT) != 0u;
                 {
-                    let w = id & 0xFFu;
+                    let w = raw & 0xFFu;
                     let wall = walls[w];
                     var n: vec3<f32>;
                     var u: f32;
@@ -160,7 +173,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         let q = fd.approx;
                         let radial = q - dot(q, wall.n) * wall.n;
                         let r2 = dot(radial, radial);
-                        if (r2 == 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                        if (r2 == 0.0) { if (has_hist) { end_history(k, raw); } continue; }
                         let rl = sqrt(r2);
                         n = radial / rl;
                         let rc = I64(wall.radius_hi, wall.radius_lo);
@@ -177,15 +190,18 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         }
                         wall_vel = wall_vel + wall.radial_vel * n;
                     }
-                    if (u <= 0.0) { nbr[k].shear = vec3<f32>(0.0); continue; }
+                    if (u <= 0.0) { if (has_hist) { end_history(k, raw); } continue; }
                     let kp = e4 * me.radius * me.stiffness_factor;
                     let kn = series(kp, wall.normal_stiffness);
                     let ks = series(kp / params.stiffness_ratio, wall.shear_stiffness);
                     let lever = (me.radius - 0.5 * u) * n;
                     let v_rel = wall_vel - (me.vel + cross(me.spin, lever));
                     let spin_n = 0.5 * dot(me.spin, n) * n;
-                    let out = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, nbr[k].shear, dt);
+                    var old_shear = vec3<f32>(0.0);
+                    if (has_hist) { old_shear = nbr[k].shear; }
+                    let out = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
+                    if (!has_hist) { nbr[k].id = raw | HIST_BIT; }
                     let fi = -out.force;
                     f += fi;
                     mom += cross(lever, fi);

@@ -111,10 +111,15 @@ fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     let oe = old_start[i + 1u];
     for (var a = s; a < e; a++) {
         let key = nbr[a].id;
-        while (o < oe && old_nbr[o].id < key) { o++; }
+        while (o < oe && (old_nbr[o].id & ~HIST_BIT) < key) { o++; }
         var h = vec3<f32>(0.0);
-        if (o < oe && old_nbr[o].id == key) { h = old_nbr[o].shear; }
+        var flag = 0u;
+        if (o < oe && old_nbr[o].id == (key | HIST_BIT)) {
+            h = old_nbr[o].shear;
+            flag = HIST_BIT;
+        }
         nbr[a].shear = h;
+        nbr[a].id = key | flag;
     }
     if (written != e - s) { atomicMax(&ctrl.overflow, 0xFFFFFFFFu); }
 }

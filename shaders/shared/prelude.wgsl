@@ -15,6 +15,8 @@ const SCAN_BLOCK: u32 = 1024u;  // SCAN_WG * SCAN_PER_THREAD
 const MAX_WALLS: u32 = 8u;
 const MAX_GROUPS: u32 = 16u;
 const WALL_BIT: u32 = 0x80000000u;   // neighbour entry that refers to a wall, low bits = wall index
+const HIST_BIT: u32 = 0x40000000u;   // neighbour entry whose shear history is non-zero
+const ID_MASK: u32 = 0x3FFFFFFFu;    // particle index (or wall index) of an entry
 
 // particle flags (bits of Particle.flags)
 const FLAG_DRIVEN: u32 = 1u;    // velocity prescribed by its group (fixed = driven at zero)
@@ -70,7 +72,7 @@ struct Particle {
 
 struct NbrEntry {
     shear: vec3<f32>,   // shear-force history of the contact (force on the higher id / on the wall)
-    id: u32,            // neighbour particle index, or WALL_BIT | wall index
+    id: u32,            // neighbour particle index, or WALL_BIT | wall index; HIST_BIT if shear != 0
 }
 
 struct Wall {

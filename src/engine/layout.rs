@@ -13,6 +13,8 @@ pub const MAX_WALLS: usize = 8;
 pub const MAX_GROUPS: usize = 16;
 /// Neighbour entries with this bit refer to a wall (`WALL_BIT`).
 pub const WALL_BIT: u32 = 0x8000_0000;
+/// Neighbour entries with this bit hold a non-zero shear history (masked off in readbacks).
+pub const HIST_BIT: u32 = 0x4000_0000;
 pub const FLAG_DRIVEN: u32 = 1;
 pub const FLAG_REMOVED: u32 = 2;
 pub const GROUP_SHIFT: u32 = 8;

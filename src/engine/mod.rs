@@ -940,7 +940,10 @@ impl Simulation {
     pub fn neighbor_lists(&self) -> Result<(Vec<u32>, Vec<NbrEntry>)> {
         let start: Vec<u32> = self.gpu.read_pod(&self.bufs.nbr_start, 0, self.n as usize + 1)?;
         let total = start[self.n as usize] as usize;
-        let entries = self.gpu.read_pod(&self.bufs.nbr, 0, total)?;
+        let mut entries: Vec<NbrEntry> = self.gpu.read_pod(&self.bufs.nbr, 0, total)?;
+        for e in entries.iter_mut() {
+            e.id &= !HIST_BIT;
+        }
         Ok((start, entries))
     }
 
