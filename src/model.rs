@@ -144,7 +144,8 @@ pub struct SimConfig {
     pub skin: Option<f64>,
     /// Steps recorded in one GPU submission.
     pub steps_per_submit: u32,
-    /// Initial neighbour-entry capacity per particle (grown on overflow).
+    /// Initial neighbour-entry capacity per particle. Small on purpose: the first build
+    /// overflows and sizes the lists to what they need plus 1/8 (grown again on overflow).
     pub initial_entries_per_particle: f64,
     /// Motion of each group (index = group id); missing groups are free.
     pub groups: Vec<GroupMotion>,
@@ -158,7 +159,7 @@ impl Default for SimConfig {
             time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
             skin: None,
             steps_per_submit: 100,
-            initial_entries_per_particle: 8.0,
+            initial_entries_per_particle: 2.0,
             groups: Vec::new(),
         }
     }

@@ -504,7 +504,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         time_step,
         skin: sc.skin,
         steps_per_submit: sc.steps_per_submit,
-        initial_entries_per_particle: 8.0,
+        initial_entries_per_particle: 2.0,
         groups,
     };
     Ok(Resolved {

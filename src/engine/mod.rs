@@ -697,7 +697,7 @@ impl Simulation {
         } else {
             needed as u64
         };
-        let new_cap = (needed + needed / 4 + 1024).min(u32::MAX as u64 / 2) as u32;
+        let new_cap = (needed + needed / 8 + 1024).min(u32::MAX as u64 / 2) as u32;
         let entry = size_of::<NbrEntry>() as u64;
         let bytes = new_cap as u64 * entry;
         let limit = self.gpu.limits.max_storage_buffer_binding_size;
