@@ -75,7 +75,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
         None => {
             // above 125,000 particles: copies of a 125,000-particle tile (generation is O(N) but slow)
             let (ps, _) = crate::pack::tiled_cube(opt.particles, 0.4e-3, 1.3e-3, 0.5, opt.seed, 125_000);
-            let label = if ps.len() == opt.particles {
+            let label = if opt.particles <= 125_000 {
                 format!("dense random packing (n={}, phi=0.5, seed={})", opt.particles, opt.seed)
             } else {
                 format!("dense random packing tiled to n={} (phi=0.5, seed={})", ps.len(), opt.seed)
