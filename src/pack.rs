@@ -135,9 +135,6 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
                 }
             }
         }
-        if std::env::var_os("SPALL_PACK_DEBUG").is_some() && sweep % 20 == 0 {
-            eprintln!("sweep {sweep}: worst overlap {:.3e} of r_min", worst / r_min);
-        }
         if sweep >= grow_sweeps && worst < tol {
             break;
         }

@@ -83,11 +83,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
         let ps = sim.particles()?;
         let fs = sim.forces()?;
-        let ke: f64 = ps
-            .iter()
-            .map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared())
-            .sum();
-        let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
+        let (ke, se) = crate::engine::energy_of(&ps, &fs);
         let mut row = format!("{step},{:.9e},{ke:.9e},{se:.9e}", sim.time()?);
         for w in sim.walls()? {
             row += &format!(",{},{:.9e},{},{:.9e}", f3(w.point), w.radius, f3(w.force), w.stiffness);

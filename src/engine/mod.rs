@@ -982,14 +982,7 @@ impl Simulation {
 
     /// Kinetic (translation + rotation) and strain energy [J].
     pub fn energy(&self) -> Result<(f64, f64)> {
-        let ps = self.particles()?;
-        let fs = self.forces()?;
-        let ke: f64 = ps
-            .iter()
-            .map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared())
-            .sum();
-        let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
-        Ok((ke, se))
+        Ok(energy_of(&self.particles()?, &self.forces()?))
     }
 
     /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
@@ -1015,6 +1008,16 @@ impl Simulation {
     pub fn dispatch_shape(&self) -> ((u32, u32), (u32, u32), u32) {
         (self.disp, self.cell_disp, self.force_groups)
     }
+}
+
+/// Kinetic (translation + rotation) and strain energy [J] of read-back states and forces.
+pub fn energy_of(ps: &[ParticleState], fs: &[ParticleForce]) -> (f64, f64) {
+    let ke: f64 = ps
+        .iter()
+        .map(|p| 0.5 * p.mass * p.vel.length_squared() + 0.5 * p.inertia * p.spin.length_squared())
+        .sum();
+    let se: f64 = fs.iter().map(|f| f.strain_energy).sum();
+    (ke, se)
 }
 
 /// Overlap of a sphere with a wall (f64, host side).
