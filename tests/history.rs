@@ -98,3 +98,31 @@ fn small_buffers_overflow_and_give_the_same_result() {
     assert_eq!(small.neighbor_lists().unwrap(), large.neighbor_lists().unwrap());
     assert_eq!(small.time().unwrap(), large.time().unwrap());
 }
+
+#[test]
+fn a_buffer_beyond_the_adapter_limit_is_refused_by_name() {
+    let g = gpu();
+    let limit = g.limits.max_storage_buffer_binding_size;
+    let n = (limit / 80 + 1) as usize; // the particle array is 80 B per particle
+    if n > 4_000_000 {
+        eprintln!("skipped: this adapter allows {limit} B per binding");
+        return;
+    }
+    let side = (n as f64).cbrt().ceil() as usize;
+    let ps: Vec<ParticleInit> = (0..n)
+        .map(|k| {
+            ParticleInit::new(
+                DVec3::new((k % side) as f64, ((k / side) % side) as f64, (k / side / side) as f64) * 2e-3,
+                9e-4,
+            )
+        })
+        .collect();
+    match Simulation::new(g, &ps, &[], SimConfig::default()) {
+        Err(spall::Error::BufferTooLarge { name, bytes, limit: l }) => {
+            assert_eq!(name, "particles");
+            assert!(bytes > l);
+        }
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(_) => panic!("a {n}-particle simulation fit in {limit} B bindings"),
+    }
+}
