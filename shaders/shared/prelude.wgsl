@@ -100,7 +100,7 @@ struct Ctrl {
     rebuild: atomic<u32>,     // non-zero: some particle or wall moved more than half the skin
     overflow: atomic<u32>,    // non-zero: entries needed; set when the lists do not fit
     dt_min_bits: atomic<u32>, // bit pattern of the smallest critical step of the last sums step
-    recover: atomic<u32>,     // unused (kept for layout)
+    _reserved: u32,
     step: u32,
     rebuilds: u32,
     dt: f32,                  // time step of the next integration

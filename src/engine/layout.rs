@@ -101,7 +101,7 @@ pub struct GpuCtrl {
     pub rebuild: u32,
     pub overflow: u32,
     pub dt_min_bits: u32,
-    pub recover: u32,
+    pub _reserved: u32,
     pub step: u32,
     pub rebuilds: u32,
     pub dt: f32,
