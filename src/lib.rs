@@ -7,6 +7,7 @@ pub mod cpu;
 pub mod engine;
 pub mod error;
 pub mod gpu;
+pub mod measure;
 pub mod model;
 pub mod output;
 pub mod pack;

@@ -1,0 +1,271 @@
+//! Averaged measurements on the host from readbacks (SPEC §10, thesis 3.33-3.49): coordination
+//! number, porosity with overlap and partial volumes, average stress, strain rate by least
+//! squares, unbalanced-force ratio, over sphere and box regions.
+
+use glam::{DMat3, DVec3};
+use std::f64::consts::PI;
+
+/// A measurement region.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Region {
+    Sphere { center: DVec3, radius: f64 },
+    Box { min: DVec3, max: DVec3 },
+}
+
+/// Volume of the lens shared by spheres of radii `a`, `b` with centres `d` apart (0 if apart).
+pub fn lens_volume(a: f64, b: f64, d: f64) -> f64 {
+    if d >= a + b {
+        return 0.0;
+    }
+    if d <= (a - b).abs() {
+        let r = a.min(b);
+        return 4.0 / 3.0 * PI * r.powi(3);
+    }
+    PI * (a + b - d).powi(2) * (d * d + 2.0 * d * (a + b) - 3.0 * (a - b).powi(2)) / (12.0 * d)
+}
+
+/// Gauss-Legendre nodes and weights on [-1, 1] (n points, Newton on the Legendre recurrence).
+fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, x);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
+            let dx = p1 / dp;
+            x -= dx;
+            if dx.abs() < 1e-15 {
+                break;
+            }
+        }
+        out.push((x, 2.0 / ((1.0 - x * x) * dp * dp)));
+    }
+    out
+}
+
+/// Area of the disc of radius rho at the origin inside [x0, x1] x [y0, y1], in closed form:
+/// the chord in y is integrated piecewise over x, with G(x) = ∫ sqrt(rho² - x²) dx.
+fn disc_rect_area(rho: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+    let a = x0.max(-rho);
+    let b = x1.min(rho);
+    if b <= a || y1 <= y0 {
+        return 0.0;
+    }
+    let g = |x: f64| {
+        let x = x.clamp(-rho, rho);
+        0.5 * (x * (rho * rho - x * x).max(0.0).sqrt() + rho * rho * (x / rho).asin())
+    };
+    // break points where the half-chord sqrt(rho² - x²) equals |y0| or |y1|
+    let mut pts = vec![a, b];
+    for y in [y0, y1] {
+        if y.abs() < rho {
+            let x = (rho * rho - y * y).sqrt();
+            pts.extend([-x, x].into_iter().filter(|&t| t > a && t < b));
+        }
+    }
+    pts.sort_by(|p, q| p.partial_cmp(q).unwrap_or(std::cmp::Ordering::Equal));
+    let mut area = 0.0;
+    for w in pts.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        let xm = 0.5 * (lo + hi);
+        let h = (rho * rho - xm * xm).max(0.0).sqrt();
+        let len = hi - lo;
+        let upper_is_arc = h < y1;
+        let lower_is_arc = -h > y0;
+        let upper = if upper_is_arc { h } else { y1 };
+        let lower = if lower_is_arc { -h } else { y0 };
+        if upper <= lower {
+            continue;
+        }
+        let gi = g(hi) - g(lo);
+        let up = if upper_is_arc { gi } else { y1 * len };
+        let down = if lower_is_arc { -gi } else { y0 * len };
+        area += up - down;
+    }
+    area
+}
+
+impl Region {
+    pub fn volume(&self) -> f64 {
+        match *self {
+            Region::Sphere { radius, .. } => 4.0 / 3.0 * PI * radius.powi(3),
+            Region::Box { min, max } => {
+                let e = max - min;
+                e.x * e.y * e.z
+            }
+        }
+    }
+
+    pub fn contains(&self, p: DVec3) -> bool {
+        match *self {
+            Region::Sphere { center, radius } => (p - center).length_squared() <= radius * radius,
+            Region::Box { min, max } => p.cmpge(min).all() && p.cmple(max).all(),
+        }
+    }
+
+    /// Volume of the sphere (c, r) inside the region: exact for sphere regions (a lens); for
+    /// boxes a Gauss-Legendre quadrature over the chords, split where the integrand has kinks
+    /// (relative error below 1e-6 for a sphere cut by faces, edges or corners).
+    pub fn sphere_volume_inside(&self, c: DVec3, r: f64) -> f64 {
+        match *self {
+            Region::Sphere { center, radius } => lens_volume(radius, r, (c - center).length()),
+            Region::Box { min, max } => {
+                let full = 4.0 / 3.0 * PI * r.powi(3);
+                if (c - DVec3::splat(r)).cmpge(min).all() && (c + DVec3::splat(r)).cmple(max).all() {
+                    return full;
+                }
+                if (c + DVec3::splat(r)).cmple(min).any() || (c - DVec3::splat(r)).cmpge(max).any() {
+                    return 0.0;
+                }
+                // volume = ∫ area(disc(z) ∩ rectangle) dz; the area is closed-form and smooth
+                // between the heights where the disc starts to cross a face, where the
+                // Gauss-Legendre quadrature is split
+                let gl = gauss_legendre(24);
+                let z0 = (c.z - r).max(min.z);
+                let z1 = (c.z + r).min(max.z);
+                let slice = |z: f64| -> f64 {
+                    let rho2 = r * r - (z - c.z).powi(2);
+                    if rho2 <= 0.0 {
+                        return 0.0;
+                    }
+                    disc_rect_area(rho2.sqrt(), min.x - c.x, max.x - c.x, min.y - c.y, max.y - c.y)
+                };
+                let mut pts = vec![z0, z1];
+                for (f, cc) in [(min.x, c.x), (max.x, c.x), (min.y, c.y), (max.y, c.y)] {
+                    let d = f - cc;
+                    if d * d < r * r {
+                        let dz = (r * r - d * d).sqrt();
+                        pts.extend([c.z - dz, c.z + dz].into_iter().filter(|&t| t > z0 && t < z1));
+                    }
+                }
+                pts.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+                let mut v = 0.0;
+                for w in pts.windows(2) {
+                    let h = 0.5 * (w[1] - w[0]);
+                    for &(x, wt) in &gl {
+                        v += wt * h * slice(w[0] + h * (x + 1.0));
+                    }
+                }
+                v.min(full)
+            }
+        }
+    }
+}
+
+/// A particle for measurements (read back from the engine).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grain {
+    pub pos: DVec3,
+    pub radius: f64,
+    pub vel: DVec3,
+}
+
+/// A ball-ball contact: the particles, and the force on `j` (the force on `i` is its negative).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairContact {
+    pub i: usize,
+    pub j: usize,
+    pub point: DVec3,
+    pub force_on_j: DVec3,
+}
+
+/// Coordination numbers: (2 N_c / N_p, and the mechanical one without floaters (Thornton):
+/// (2 N_c - N_1) / (N_p - N_0 - N_1), N_0 and N_1 the particles with 0 and 1 contacts).
+pub fn coordination(n_particles: usize, contacts: &[(usize, usize)]) -> (f64, f64) {
+    let mut count = vec![0usize; n_particles];
+    for &(i, j) in contacts {
+        count[i] += 1;
+        count[j] += 1;
+    }
+    let n0 = count.iter().filter(|&&c| c == 0).count();
+    let n1 = count.iter().filter(|&&c| c == 1).count();
+    let nc = contacts.len() as f64;
+    let all = 2.0 * nc / n_particles.max(1) as f64;
+    let denom = (n_particles - n0 - n1) as f64;
+    let mech = if denom > 0.0 { (2.0 * nc - n1 as f64) / denom } else { 0.0 };
+    (all, mech)
+}
+
+/// Porosity n = 1 - V_mat / V_region (3.34-3.36): particle volume inside the region minus the
+/// overlap lenses of contacting pairs (counted by the midpoint of their centres).
+pub fn porosity(region: &Region, grains: &[Grain], pairs: &[(usize, usize)]) -> f64 {
+    let mut solid: f64 = grains.iter().map(|g| region.sphere_volume_inside(g.pos, g.radius)).sum();
+    for &(i, j) in pairs {
+        let (a, b) = (&grains[i], &grains[j]);
+        if region.contains(0.5 * (a.pos + b.pos)) {
+            solid -= lens_volume(a.radius, b.radius, (a.pos - b.pos).length());
+        }
+    }
+    1.0 - solid / region.volume()
+}
+
+/// Average stress in a region (3.48), compression positive:
+/// σ_ij = -((1 - n) / Σ V_p) Σ_p Σ_c (x_c - x_p)_i F_j, over the particles whose centres lie in
+/// the region and the forces acting on them.
+pub fn average_stress(region: &Region, grains: &[Grain], contacts: &[PairContact], porosity: f64) -> DMat3 {
+    let mut sum = DMat3::ZERO;
+    let mut vol = 0.0;
+    let inside: Vec<bool> = grains.iter().map(|g| region.contains(g.pos)).collect();
+    for (g, _) in grains.iter().zip(&inside).filter(|(_, &k)| k) {
+        vol += 4.0 / 3.0 * PI * g.radius.powi(3);
+    }
+    for c in contacts {
+        for (p, f) in [(c.i, -c.force_on_j), (c.j, c.force_on_j)] {
+            if inside[p] {
+                let r = c.point - grains[p].pos;
+                sum += DMat3::from_cols(r * f.x, r * f.y, r * f.z);
+            }
+        }
+    }
+    if vol == 0.0 {
+        return DMat3::ZERO;
+    }
+    sum * (-(1.0 - porosity) / vol)
+}
+
+/// Strain-rate tensor by least squares over the particles in a region (3.49): the velocity
+/// gradient L minimising Σ |v_p - v̄ - L (x_p - x̄)|², symmetrised. None if the particles do
+/// not span three dimensions.
+pub fn strain_rate(region: &Region, grains: &[Grain]) -> Option<DMat3> {
+    let sel: Vec<&Grain> = grains.iter().filter(|g| region.contains(g.pos)).collect();
+    if sel.len() < 4 {
+        return None;
+    }
+    let n = sel.len() as f64;
+    let xm: DVec3 = sel.iter().map(|g| g.pos).sum::<DVec3>() / n;
+    let vm: DVec3 = sel.iter().map(|g| g.vel).sum::<DVec3>() / n;
+    let mut xx = DMat3::ZERO;
+    let mut vx = DMat3::ZERO;
+    for g in &sel {
+        let dx = g.pos - xm;
+        let dv = g.vel - vm;
+        xx += DMat3::from_cols(dx * dx.x, dx * dx.y, dx * dx.z);
+        vx += DMat3::from_cols(dv * dx.x, dv * dx.y, dv * dx.z);
+    }
+    if xx.determinant().abs() < 1e-300 {
+        return None;
+    }
+    let l = vx * xx.inverse();
+    Some((l + l.transpose()) * 0.5)
+}
+
+/// Unbalanced-force ratio: mean |resultant force| over mean |contact force|; equilibrium is
+/// ratio <= 0.01 (the thesis' criterion).
+pub fn unbalanced_force_ratio(resultants: &[DVec3], contact_forces: &[DVec3]) -> f64 {
+    if resultants.is_empty() || contact_forces.is_empty() {
+        return 0.0;
+    }
+    let mr = resultants.iter().map(|f| f.length()).sum::<f64>() / resultants.len() as f64;
+    let mc = contact_forces.iter().map(|f| f.length()).sum::<f64>() / contact_forces.len() as f64;
+    if mc == 0.0 {
+        0.0
+    } else {
+        mr / mc
+    }
+}

@@ -1,0 +1,209 @@
+//! Host measurements against closed forms: porosity of regular packings, partial volumes,
+//! overlap subtraction, average stress, strain rate, coordination number.
+
+use glam::{DMat3, DVec3};
+use spall::measure::*;
+use std::f64::consts::PI;
+
+fn lattice(points: &[DVec3], a: f64, n: i32, r: f64) -> Vec<Grain> {
+    let mut out = Vec::new();
+    for i in -n..n {
+        for j in -n..n {
+            for k in -n..n {
+                for p in points {
+                    let pos = (DVec3::new(i as f64, j as f64, k as f64) + *p) * a;
+                    out.push(Grain {
+                        pos,
+                        radius: r,
+                        vel: DVec3::ZERO,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn porosity_of_simple_cubic_and_fcc_packings() {
+    let r: f64 = 1e-3;
+    let sc = lattice(&[DVec3::ZERO], 2.0 * r, 14, r);
+    let a = 2.0 * 2f64.sqrt() * r;
+    let fcc = lattice(
+        &[
+            DVec3::ZERO,
+            DVec3::new(0.5, 0.5, 0.0),
+            DVec3::new(0.5, 0.0, 0.5),
+            DVec3::new(0.0, 0.5, 0.5),
+        ],
+        a,
+        9,
+        r,
+    );
+    let off = DVec3::new(0.37e-3, -0.21e-3, 0.13e-3); // regions not aligned with the lattice
+    for (name, grains, cell, expect) in [
+        ("SC", &sc, 2.0 * r, 1.0 - PI / 6.0),
+        ("FCC", &fcc, a, 1.0 - PI / (3.0 * 2f64.sqrt())),
+    ] {
+        let sphere = Region::Sphere {
+            center: off,
+            radius: 18e-3,
+        };
+        // a box of whole cells at any offset holds exactly the lattice's solid fraction
+        let cube = Region::Box {
+            min: off - DVec3::splat(4.0 * cell),
+            max: off + DVec3::splat(4.0 * cell),
+        };
+        for region in [sphere, cube] {
+            let n = porosity(&region, grains, &[]);
+            eprintln!("{name} {region:?}: porosity {n:.5} vs {expect:.5}");
+            assert!((n - expect).abs() / expect < 0.005, "{name}: {n} vs {expect}");
+            if let Region::Box { .. } = region {
+                assert!(
+                    (n - expect).abs() < 1e-6,
+                    "{name}: whole cells give the exact fraction: {n} vs {expect}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn partial_volumes_at_faces_edges_and_corners() {
+    let r: f64 = 1e-3;
+    let v = 4.0 / 3.0 * PI * r.powi(3);
+    let b = Region::Box {
+        min: DVec3::ZERO,
+        max: DVec3::splat(0.01),
+    };
+    for (c, frac) in [
+        (DVec3::new(0.005, 0.005, 0.0), 0.5),
+        (DVec3::new(0.0, 0.005, 0.0), 0.25),
+        (DVec3::ZERO, 0.125),
+    ] {
+        let got = b.sphere_volume_inside(c, r);
+        assert!((got - frac * v).abs() < 1e-6 * v, "{c:?}: {got} vs {}", frac * v);
+    }
+    // a cap: centre 0.4 r outside a face
+    let h = 0.6 * r;
+    let cap = PI * h * h * (3.0 * r - h) / 3.0;
+    let got = b.sphere_volume_inside(DVec3::new(0.005, 0.005, -0.4 * r), r);
+    assert!((got - cap).abs() < 1e-6 * cap, "cap {got} vs {cap}");
+    // sphere regions: lens volumes
+    let s = Region::Sphere {
+        center: DVec3::ZERO,
+        radius: 2.0 * r,
+    };
+    assert!((s.sphere_volume_inside(DVec3::new(2.0 * r, 0.0, 0.0), r) - lens_volume(2.0 * r, r, 2.0 * r)).abs() < 1e-20);
+}
+
+#[test]
+fn overlap_volume_is_subtracted_exactly() {
+    let r: f64 = 1e-3;
+    let d = 1.9e-3;
+    let g = [
+        Grain {
+            pos: DVec3::new(0.005, 0.005, 0.005),
+            radius: r,
+            vel: DVec3::ZERO,
+        },
+        Grain {
+            pos: DVec3::new(0.005 + d, 0.005, 0.005),
+            radius: r,
+            vel: DVec3::ZERO,
+        },
+    ];
+    let b = Region::Box {
+        min: DVec3::ZERO,
+        max: DVec3::splat(0.01),
+    };
+    let v = 4.0 / 3.0 * PI * r.powi(3);
+    let h = r - d / 2.0;
+    let lens = 2.0 * PI * h * h * (3.0 * r - h) / 3.0;
+    let n = porosity(&b, &g, &[(0, 1)]);
+    let expect = 1.0 - (2.0 * v - lens) / 1e-6;
+    assert!((n - expect).abs() < 1e-12, "{n} vs {expect}");
+    assert!((lens_volume(r, r, d) - lens).abs() < 1e-22);
+}
+
+#[test]
+fn average_stress_of_a_compressed_cubic_packing() {
+    // every contact of a simple cubic packing carries a compressive force F: sigma = F / (2R)^2
+    // along each axis, no shear
+    let r: f64 = 1e-3;
+    let f = 10.0;
+    let grains = lattice(&[DVec3::ZERO], 2.0 * r, 6, r);
+    let idx = |p: DVec3| grains.iter().position(|g| (g.pos - p).length() < 1e-9);
+    let mut contacts = Vec::new();
+    for (i, g) in grains.iter().enumerate() {
+        for ax in [DVec3::X, DVec3::Y, DVec3::Z] {
+            if let Some(j) = idx(g.pos + 2.0 * r * ax) {
+                contacts.push(PairContact {
+                    i,
+                    j,
+                    point: g.pos + r * ax,
+                    force_on_j: f * ax,
+                });
+            }
+        }
+    }
+    let region = Region::Sphere {
+        center: DVec3::splat(1e-4),
+        radius: 7e-3,
+    };
+    let n = 1.0 - PI / 6.0;
+    let s = average_stress(&region, &grains, &contacts, n);
+    let expect = f / (2.0 * r).powi(2);
+    for k in 0..3 {
+        assert!(
+            (s.col(k)[k] - expect).abs() < 1e-9 * expect,
+            "sigma_{k}{k} {} vs {expect}",
+            s.col(k)[k]
+        );
+        for l in 0..3 {
+            if l != k {
+                assert!(s.col(k)[l].abs() < 1e-9 * expect);
+            }
+        }
+    }
+}
+
+#[test]
+fn strain_rate_of_an_affine_field_is_recovered_exactly() {
+    let l = DMat3::from_cols(
+        DVec3::new(0.3, -0.1, 0.05),
+        DVec3::new(0.2, -0.4, 0.0),
+        DVec3::new(-0.07, 0.11, 0.9),
+    );
+    let v0 = DVec3::new(0.01, -0.02, 0.03);
+    let mut rng = spall::pack::Pcg32::new(8);
+    let grains: Vec<Grain> = (0..500)
+        .map(|_| {
+            let pos = DVec3::new(rng.range(0.0, 0.02), rng.range(0.0, 0.02), rng.range(0.0, 0.02));
+            Grain {
+                pos,
+                radius: 1e-3,
+                vel: v0 + l * pos,
+            }
+        })
+        .collect();
+    let region = Region::Box {
+        min: DVec3::splat(0.002),
+        max: DVec3::splat(0.018),
+    };
+    let e = strain_rate(&region, &grains).unwrap();
+    let want = (l + l.transpose()) * 0.5;
+    for k in 0..3 {
+        assert!((e.col(k) - want.col(k)).length() < 1e-12, "{e:?} vs {want:?}");
+    }
+}
+
+#[test]
+fn coordination_numbers_and_unbalanced_ratio() {
+    // a chain 0-1-2-3 plus a floater 4: N = 2*3/5, mechanical (2*3 - 2)/(5 - 1 - 2) = 2
+    let (all, mech) = coordination(5, &[(0, 1), (1, 2), (2, 3)]);
+    assert!((all - 1.2).abs() < 1e-12);
+    assert!((mech - 2.0).abs() < 1e-12);
+    let r = unbalanced_force_ratio(&[DVec3::new(0.0, 0.0, 0.1), DVec3::ZERO], &[DVec3::X * 10.0]);
+    assert!((r - 0.005).abs() < 1e-15);
+}
