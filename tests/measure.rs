@@ -207,3 +207,71 @@ fn coordination_numbers_and_unbalanced_ratio() {
     let r = unbalanced_force_ratio(&[DVec3::new(0.0, 0.0, 0.1), DVec3::ZERO], &[DVec3::X * 10.0]);
     assert!((r - 0.005).abs() < 1e-15);
 }
+
+#[test]
+fn host_contact_forces_add_up_to_the_gpu_gather() {
+    // a packing held in place (one fixed group) with overlaps: forces are constant, so the pair
+    // forces recomputed on the host from the read-back state must sum per particle to the
+    // GPU's gathered force
+    use spall::model::*;
+    std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    let (mut ps, side) = spall::pack::dense_cube(1500, 0.4e-3, 1.3e-3, 0.5, 3);
+    for p in ps.iter_mut() {
+        p.radius *= 1.003;
+        p.group = 1;
+    }
+    let walls = box_walls(DVec3::ZERO, DVec3::splat(side), 1e7);
+    let cfg = SimConfig {
+        time_step: TimeStep::Fixed(2e-8),
+        steps_per_submit: 10,
+        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
+        ..Default::default()
+    };
+    let mut sim = spall::Simulation::new(spall::gpu::Gpu::new(None).unwrap(), &ps, &walls, cfg).unwrap();
+    sim.step(20).unwrap();
+    let pairs = sim.pair_contacts().unwrap();
+    assert!(pairs.len() > 1000, "{} contacts", pairs.len());
+    let gpu = sim.forces().unwrap();
+    let mut sum = vec![DVec3::ZERO; ps.len()];
+    let mut scale = vec![0.0; ps.len()];
+    for c in &pairs {
+        sum[c.j] += c.force_on_j;
+        sum[c.i] -= c.force_on_j;
+        scale[c.i] += c.force_on_j.length();
+        scale[c.j] += c.force_on_j.length();
+    }
+    // particles touching no wall: the pair forces are all there is
+    let walls = sim.walls().unwrap();
+    let wall_contact: Vec<bool> = {
+        let mut v = vec![false; ps.len()];
+        for c in sim.contacts().unwrap() {
+            if c.j & spall::engine::layout::WALL_BIT != 0 {
+                v[c.i as usize] = true;
+            }
+        }
+        v
+    };
+    let mut worst: f64 = 0.0;
+    let mut checked = 0;
+    for k in 0..ps.len() {
+        if !wall_contact[k] && scale[k] > 0.0 {
+            worst = worst.max((sum[k] - gpu[k].force).length() / scale[k]);
+            checked += 1;
+        }
+    }
+    assert!(checked > 500);
+    eprintln!("host pair forces vs GPU gather, worst of {checked}: {worst:e}");
+    assert!(worst < 1e-5, "host pair forces vs GPU gather: {worst:e}");
+    assert!(walls.iter().all(|w| w.stiffness > 0.0), "every wall is loaded");
+    // and the measurements run on them
+    let grains = sim.grains().unwrap();
+    let inner = Region::Box {
+        min: DVec3::splat(0.25 * side),
+        max: DVec3::splat(0.75 * side),
+    };
+    let ij: Vec<(usize, usize)> = pairs.iter().map(|c| (c.i, c.j)).collect();
+    let n = porosity(&inner, &grains, &ij);
+    assert!(n > 0.3 && n < 0.6, "porosity {n}");
+    let s = average_stress(&inner, &grains, &pairs, n);
+    assert!(s.col(0)[0] > 0.0 && s.col(1)[1] > 0.0 && s.col(2)[2] > 0.0, "compressed: {s:?}");
+}

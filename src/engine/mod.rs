@@ -947,6 +947,57 @@ impl Simulation {
         Ok((start, entries))
     }
 
+    /// Particles as measurement grains (caller's order).
+    pub fn grains(&self) -> Result<Vec<crate::measure::Grain>> {
+        Ok(self
+            .particles()?
+            .iter()
+            .map(|p| crate::measure::Grain {
+                pos: p.pos,
+                radius: p.radius,
+                vel: p.vel,
+            })
+            .collect())
+    }
+
+    /// Ball-ball contact forces of the current state, recomputed on the host in f64 from the
+    /// read-back geometry and shear histories (caller's indices): for averaged stresses and the
+    /// unbalanced-force ratio. Ball-wall contacts are in `walls()`.
+    pub fn pair_contacts(&self) -> Result<Vec<crate::measure::PairContact>> {
+        let (start, entries) = self.neighbor_lists()?;
+        let raw = self.raw_particles()?;
+        let e4 = 4.0 * self.params.contact_modulus as f64;
+        let mut out = Vec::new();
+        for i in 0..self.n as usize {
+            for e in &entries[start[i] as usize..start[i + 1] as usize] {
+                if e.id & WALL_BIT != 0 || (e.id as usize) < i {
+                    continue;
+                }
+                let j = e.id as usize;
+                let (a, b) = (&raw[i], &raw[j]);
+                let (xa, xb) = (from_fixed3(a.pos_hi, a.pos_lo), from_fixed3(b.pos_hi, b.pos_lo));
+                let (ra, rb) = (a.radius as f64, b.radius as f64);
+                let d = xb - xa;
+                let dist = d.length();
+                let u = ra + rb - dist;
+                if u <= 0.0 || dist == 0.0 {
+                    continue;
+                }
+                let n = d / dist;
+                let (ka, kb) = (e4 * ra * a.stiffness_factor as f64, e4 * rb * b.stiffness_factor as f64);
+                let kn = ka * kb / (ka + kb);
+                let shear = DVec3::from_array(e.shear.map(|v| v as f64));
+                out.push(crate::measure::PairContact {
+                    i: self.order[i] as usize,
+                    j: self.order[j] as usize,
+                    point: xa + (ra - 0.5 * u) * n,
+                    force_on_j: kn * u * n + shear,
+                });
+            }
+        }
+        Ok(out)
+    }
+
     /// Live contacts (overlap > 0), ball-ball once per pair, and ball-wall, with the caller's
     /// particle indices.
     pub fn contacts(&self) -> Result<Vec<ContactInfo>> {
