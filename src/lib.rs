@@ -13,6 +13,7 @@ pub mod output;
 pub mod pack;
 pub mod runner;
 pub mod scenario;
+pub mod servo;
 pub mod shaders;
 
 pub use engine::Simulation;

@@ -1,0 +1,130 @@
+//! Host servo control of walls (SPEC §8, thesis 3.50-3.52): every `interval` steps the host reads
+//! the wall sums and sets each wall's speed along its outward normal to
+//! u = G (σ_w - σ_target), G = relax · A / (K_wall · Δt · interval), clamped to ±max_speed.
+//! Stresses are compression positive.
+
+use crate::engine::WallState;
+use crate::error::{Error, Result};
+use crate::Simulation;
+use glam::DVec3;
+
+/// Servo settings common to all walls.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoSettings {
+    /// Relaxation factor of the gain (0.5 in the thesis).
+    pub relax: f64,
+    /// Largest wall speed [m/s].
+    pub max_speed: f64,
+    /// Steps between servo updates (one readback each).
+    pub interval: u32,
+}
+
+impl Default for ServoSettings {
+    fn default() -> Self {
+        ServoSettings {
+            relax: 0.5,
+            max_speed: 0.5,
+            interval: 50,
+        }
+    }
+}
+
+/// Six plane walls of a box, in the order of `model::box_walls` (x-, x+, y-, y+, z-, z+), each
+/// opposite pair held at its own stress: σx, σy, σz can all differ.
+#[derive(Clone, Debug)]
+pub struct BoxServo {
+    /// Index of the first of the six box walls in the simulation.
+    pub first_wall: usize,
+    /// Target stresses [Pa] along x, y, z.
+    pub targets: [f64; 3],
+    pub settings: ServoSettings,
+}
+
+/// The state of a box under servo control after an update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxReading {
+    /// Stress on each of the six walls [Pa], compression positive.
+    pub wall_stress: [f64; 6],
+    /// Mean of each opposite pair [Pa].
+    pub stress: [f64; 3],
+    /// Box size along x, y, z [m].
+    pub size: DVec3,
+}
+
+const NORMALS: [DVec3; 6] = [DVec3::NEG_X, DVec3::X, DVec3::NEG_Y, DVec3::Y, DVec3::NEG_Z, DVec3::Z];
+
+impl BoxServo {
+    pub fn new(first_wall: usize, targets: [f64; 3], settings: ServoSettings) -> Result<BoxServo> {
+        if settings.interval == 0 || !(settings.relax > 0.0 && settings.relax <= 1.0) || !(settings.max_speed > 0.0) {
+            return Err(Error::Invalid(format!(
+                "servo settings out of range: interval >= 1, relax in (0, 1], max_speed > 0 (got {settings:?})"
+            )));
+        }
+        if targets.iter().any(|t| !t.is_finite() || *t < 0.0) {
+            return Err(Error::Invalid(format!(
+                "servo target stresses must be finite and >= 0 (got {targets:?})"
+            )));
+        }
+        Ok(BoxServo {
+            first_wall,
+            targets,
+            settings,
+        })
+    }
+
+    /// Stresses and size from the walls' last sums.
+    pub fn read(&self, walls: &[WallState]) -> Result<BoxReading> {
+        let w = walls
+            .get(self.first_wall..self.first_wall + 6)
+            .ok_or_else(|| Error::Invalid(format!("the box servo needs walls {}..{}", self.first_wall, self.first_wall + 6)))?;
+        let size = DVec3::new(
+            w[1].point.x - w[0].point.x,
+            w[3].point.y - w[2].point.y,
+            w[5].point.z - w[4].point.z,
+        );
+        let area = [size.y * size.z, size.x * size.z, size.x * size.y];
+        let mut wall_stress = [0.0; 6];
+        for k in 0..6 {
+            // the particles push the wall outward: compression is the force along the outward normal
+            wall_stress[k] = w[k].force.dot(NORMALS[k]) / area[k / 2];
+        }
+        let stress = [0, 1, 2].map(|a| 0.5 * (wall_stress[2 * a] + wall_stress[2 * a + 1]));
+        Ok(BoxReading { wall_stress, stress, size })
+    }
+
+    /// Runs `steps` steps, updating the wall speeds every `interval` steps; returns the last reading.
+    pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<BoxReading> {
+        let mut done = 0;
+        let mut reading = self.read(&sim.walls()?)?;
+        while done < steps {
+            self.update(sim)?;
+            let k = (steps - done).min(self.settings.interval as u64);
+            sim.step(k)?;
+            done += k;
+            reading = self.read(&sim.walls()?)?;
+        }
+        Ok(reading)
+    }
+
+    /// One servo update from the walls' last sums.
+    pub fn update(&self, sim: &mut Simulation) -> Result<()> {
+        let walls = sim.walls()?;
+        let r = self.read(&walls)?;
+        let dt = sim.ctrl()?.dt as f64;
+        let area = [r.size.y * r.size.z, r.size.x * r.size.z, r.size.x * r.size.y];
+        let s = &self.settings;
+        for k in 0..6 {
+            let w = &walls[self.first_wall + k];
+            let err = r.wall_stress[k] - self.targets[k / 2];
+            let speed = if w.stiffness > 0.0 {
+                let gain = s.relax * area[k / 2] / (w.stiffness * dt * s.interval as f64);
+                (gain * err).clamp(-s.max_speed, s.max_speed)
+            } else {
+                // no contact yet: approach at full speed
+                -s.max_speed
+            };
+            sim.set_wall_velocity(self.first_wall + k, NORMALS[k] * speed)?;
+        }
+        Ok(())
+    }
+}
