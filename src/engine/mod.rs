@@ -666,7 +666,8 @@ impl Simulation {
             self.need_rebuild = false;
             self.recovering = false;
             match c.halt {
-                0 => {}
+                // a submission that ran through: let the next ones grow back towards steps_per_submit
+                0 => self.last_interval = self.last_interval.saturating_mul(2),
                 HALT_OVERFLOW => {
                     self.grow_lists(c.overflow)?;
                     self.need_rebuild = true;
