@@ -28,7 +28,11 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     let np = advance(p.pos_hi, p.pos_lo, p.vel * dt);
     p.pos_hi = np.hi;
     p.pos_lo = np.lo;
-    particles[i] = p;
+    // only what changed: the radius, mass, inertia and flags stay
+    particles[i].pos_hi = p.pos_hi;
+    particles[i].pos_lo = p.pos_lo;
+    particles[i].vel = p.vel;
+    particles[i].spin = p.spin;
     let moved = approx_pos(p.pos_hi, p.pos_lo) - refpos[i].xyz;
     let half = 0.5 * params.skin;
     if (dot(moved, moved) > half * half) { atomicMax(&ctrl.rebuild, 1u); }
