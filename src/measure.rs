@@ -269,3 +269,53 @@ pub fn unbalanced_force_ratio(resultants: &[DVec3], contact_forces: &[DVec3]) ->
         mr / mc
     }
 }
+
+/// Everything measured in one region at once (the history columns of a scenario region).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegionMeasure {
+    pub particles: usize,
+    pub porosity: f64,
+    /// Contacts per particle whose centre lies in the region (all, and without floaters).
+    pub coordination: f64,
+    pub mechanical_coordination: f64,
+    /// Average stress (3.48), compression positive.
+    pub stress: DMat3,
+    pub unbalanced_ratio: f64,
+}
+
+/// Porosity, coordination, average stress and unbalanced-force ratio over a region, from the
+/// grains, their ball-ball contacts and the resultant force on each grain.
+pub fn measure_region(region: &Region, grains: &[Grain], contacts: &[PairContact], resultants: &[DVec3]) -> RegionMeasure {
+    let inside: Vec<bool> = grains.iter().map(|g| region.contains(g.pos)).collect();
+    let pairs: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
+    let n = porosity(region, grains, &pairs);
+    let mut count = vec![0usize; grains.len()];
+    let mut forces = Vec::new();
+    for c in contacts {
+        count[c.i] += 1;
+        count[c.j] += 1;
+        if inside[c.i] || inside[c.j] {
+            forces.push(c.force_on_j);
+        }
+    }
+    let sel: Vec<usize> = (0..grains.len()).filter(|&k| inside[k]).collect();
+    let np = sel.len();
+    let total: usize = sel.iter().map(|&k| count[k]).sum();
+    let n0 = sel.iter().filter(|&&k| count[k] == 0).count();
+    let n1 = sel.iter().filter(|&&k| count[k] == 1).count();
+    let coordination = if np > 0 { total as f64 / np as f64 } else { 0.0 };
+    let mech = if np > n0 + n1 {
+        (total - n1) as f64 / (np - n0 - n1) as f64
+    } else {
+        0.0
+    };
+    let res: Vec<DVec3> = sel.iter().map(|&k| resultants[k]).collect();
+    RegionMeasure {
+        particles: np,
+        porosity: n,
+        coordination,
+        mechanical_coordination: mech,
+        stress: average_stress(region, grains, contacts, n),
+        unbalanced_ratio: unbalanced_force_ratio(&res, &forces),
+    }
+}

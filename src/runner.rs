@@ -79,6 +79,23 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             header.push(format!("p{t}_{c}"));
         }
     }
+    for (name, _) in &res.regions {
+        for c in [
+            "particles",
+            "porosity",
+            "coordination",
+            "mech_coordination",
+            "sxx",
+            "syy",
+            "szz",
+            "sxy",
+            "syz",
+            "szx",
+            "unbalanced",
+        ] {
+            header.push(format!("{name}_{c}"));
+        }
+    }
     hist.line(&header.join(","))?;
     let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
         let ps = sim.particles()?;
@@ -94,6 +111,29 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         }
         for &t in &sc.output.track {
             row += &format!(",{},{},{}", f3(ps[t].pos), f3(ps[t].vel), f3(ps[t].spin));
+        }
+        if !res.regions.is_empty() {
+            let grains = sim.grains()?;
+            let pairs = sim.pair_contacts()?;
+            let resultants: Vec<DVec3> = fs.iter().map(|f| f.force).collect();
+            for (_, region) in &res.regions {
+                let m = crate::measure::measure_region(region, &grains, &pairs, &resultants);
+                let s = m.stress;
+                row += &format!(
+                    ",{},{:.6},{:.4},{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+                    m.particles,
+                    m.porosity,
+                    m.coordination,
+                    m.mechanical_coordination,
+                    s.x_axis.x,
+                    s.y_axis.y,
+                    s.z_axis.z,
+                    s.y_axis.x,
+                    s.z_axis.y,
+                    s.x_axis.z,
+                    m.unbalanced_ratio
+                );
+            }
         }
         hist.line(&row)
     };

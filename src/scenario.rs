@@ -174,6 +174,25 @@ pub struct OutputSpec {
     /// Write the final state as particles.csv.
     #[serde(default = "yes")]
     pub particles: bool,
+    /// Regions whose porosity, coordination, average stress and unbalanced-force ratio go into
+    /// the history (SPEC §10).
+    #[serde(default)]
+    pub regions: Vec<RegionSpec>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    pub name: String,
+    #[serde(flatten)]
+    pub shape: RegionShape,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum RegionShape {
+    Sphere { center: [f64; 3], radius: f64 },
+    Box { min: [f64; 3], max: [f64; 3] },
 }
 
 fn default_history() -> u64 {
@@ -190,6 +209,7 @@ impl Default for OutputSpec {
             track: Vec::new(),
             group_forces: Vec::new(),
             particles: true,
+            regions: Vec::new(),
         }
     }
 }
@@ -203,6 +223,8 @@ pub struct Resolved {
     pub config: SimConfig,
     /// Group names by index (index 0 = the default, unnamed group).
     pub group_names: Vec<String>,
+    /// Measurement regions of the history, by name.
+    pub regions: Vec<(String, crate::measure::Region)>,
 }
 
 struct Ctx<'a> {
@@ -497,6 +519,37 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
             ));
         }
     }
+    let mut regions = Vec::new();
+    for (k, r) in sc.output.regions.iter().enumerate() {
+        let f = format!("output.regions[{k}]");
+        if r.name.is_empty() || !r.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            return Err(cx.err(
+                &format!("{f}.name"),
+                format!("must be a non-empty name of letters, digits, '_' or '-' (got '{}')", r.name),
+            ));
+        }
+        if regions.iter().any(|(n, _)| n == &r.name) {
+            return Err(cx.err(&format!("{f}.name"), format!("region '{}' is defined twice", r.name)));
+        }
+        let region = match &r.shape {
+            RegionShape::Sphere { center, radius } => {
+                cx.positive(&format!("{f}.sphere.radius"), *radius)?;
+                crate::measure::Region::Sphere {
+                    center: cx.finite3(&format!("{f}.sphere.center"), *center)?,
+                    radius: *radius,
+                }
+            }
+            RegionShape::Box { min, max } => {
+                let lo = cx.finite3(&format!("{f}.box.min"), *min)?;
+                let hi = cx.finite3(&format!("{f}.box.max"), *max)?;
+                if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) {
+                    return Err(cx.err(&format!("{f}.box"), "max must exceed min in x, y and z"));
+                }
+                crate::measure::Region::Box { min: lo, max: hi }
+            }
+        };
+        regions.push((r.name.clone(), region));
+    }
     let gravity = cx.finite3("gravity", sc.gravity)?;
     let config = SimConfig {
         material: sc.material.clone(),
@@ -514,6 +567,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         walls,
         config,
         group_names,
+        regions,
     })
 }
 

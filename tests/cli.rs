@@ -119,3 +119,26 @@ fn adapters_lists_the_software_adapter() {
     let msg = String::from_utf8_lossy(&o.stderr);
     assert!(msg.contains("no adapter's name contains 'no-such-gpu'"), "{msg}");
 }
+
+#[test]
+fn region_measurements_go_into_the_history() {
+    let out = tmp("regions");
+    let o = run("scenarios/compress-box.json", &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let header: Vec<&str> = hist.lines().next().unwrap().split(',').collect();
+    let last: Vec<f64> = hist.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"))];
+    for region in ["core", "inner"] {
+        let n = col(&format!("{region}_porosity"));
+        assert!(n > 0.3 && n < 0.55, "{region} porosity {n}");
+        assert!(col(&format!("{region}_particles")) > 100.0);
+        assert!(col(&format!("{region}_coordination")) > 1.0);
+        // compressed by the walls: the diagonal stresses are compressive (positive)
+        for s in ["sxx", "syy", "szz"] {
+            assert!(col(&format!("{region}_{s}")) > 0.0, "{region} {s}");
+        }
+        assert!(col(&format!("{region}_unbalanced")) >= 0.0);
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -144,3 +144,18 @@ fn dense_box_solid_fraction_out_of_range() {
         "{e}"
     );
 }
+
+#[test]
+fn bad_region() {
+    let e = err(&with(
+        r#", "output": { "regions": [ { "name": "core", "sphere": { "center": [0, 0, 0], "radius": 0 } } ] }"#,
+    ));
+    assert!(
+        e.contains("output.regions[0].sphere.radius: must be a finite number > 0 (got 0)"),
+        "{e}"
+    );
+    let e = err(&with(
+        r#", "output": { "regions": [ { "name": "a b", "box": { "min": [0, 0, 0], "max": [1, 1, 1] } } ] }"#,
+    ));
+    assert!(e.contains("output.regions[0].name"), "{e}");
+}
