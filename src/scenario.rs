@@ -256,6 +256,20 @@ impl Ctx<'_> {
             Err(self.err(field, format!("must be three finite numbers (got {v:?})")))
         }
     }
+    fn box3(&self, field: &str, lo: DVec3, hi: DVec3) -> Result<()> {
+        if hi.x > lo.x && hi.y > lo.y && hi.z > lo.z {
+            Ok(())
+        } else {
+            Err(self.err(
+                field,
+                format!(
+                    "max must exceed min in x, y and z (min {:?}, max {:?})",
+                    lo.to_array(),
+                    hi.to_array()
+                ),
+            ))
+        }
+    }
     fn unit3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
         let d = self.finite3(field, v)?;
         if d.length() < 1e-12 {
@@ -451,13 +465,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                     }
                     _ => unreachable!(),
                 };
-                let (min, max) = (lo.to_array(), hi.to_array());
-                if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) {
-                    return Err(cx.err(
-                        &format!("{f}.box"),
-                        format!("max must exceed min in x, y and z (min {min:?}, max {max:?})"),
-                    ));
-                }
+                cx.box3(&format!("{f}.box"), lo, hi)?;
                 if !w.strain_rate.is_finite() {
                     return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
                 }
@@ -542,9 +550,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
             RegionShape::Box { min, max } => {
                 let lo = cx.finite3(&format!("{f}.box.min"), *min)?;
                 let hi = cx.finite3(&format!("{f}.box.max"), *max)?;
-                if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) {
-                    return Err(cx.err(&format!("{f}.box"), "max must exceed min in x, y and z"));
-                }
+                cx.box3(&format!("{f}.box"), lo, hi)?;
                 crate::measure::Region::Box { min: lo, max: hi }
             }
         };

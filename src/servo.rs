@@ -95,21 +95,20 @@ impl BoxServo {
     /// Runs `steps` steps, updating the wall speeds every `interval` steps; returns the last reading.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<BoxReading> {
         let mut done = 0;
-        let mut reading = self.read(&sim.walls()?)?;
+        let mut walls = sim.walls()?;
         while done < steps {
-            self.update(sim)?;
+            self.update(sim, &walls)?;
             let k = (steps - done).min(self.settings.interval as u64);
             sim.step(k)?;
             done += k;
-            reading = self.read(&sim.walls()?)?;
+            walls = sim.walls()?;
         }
-        Ok(reading)
+        self.read(&walls)
     }
 
-    /// One servo update from the walls' last sums.
-    pub fn update(&self, sim: &mut Simulation) -> Result<()> {
-        let walls = sim.walls()?;
-        let r = self.read(&walls)?;
+    /// One servo update from the walls' last sums (`sim.walls()`, read once by the caller).
+    pub fn update(&self, sim: &mut Simulation, walls: &[WallState]) -> Result<()> {
+        let r = self.read(walls)?;
         let dt = sim.ctrl()?.dt as f64;
         let area = [r.size.y * r.size.z, r.size.x * r.size.z, r.size.x * r.size.y];
         let s = &self.settings;

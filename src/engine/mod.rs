@@ -239,7 +239,6 @@ pub struct Simulation {
     nbr_capacity: u32,
     disp: (u32, u32),
     cell_disp: (u32, u32),
-    force_groups: u32,
     steps: u64,
     gpu_step: u32,
     /// Storage index -> the caller's particle index, and back.
@@ -539,7 +538,6 @@ impl Simulation {
             nbr_capacity,
             disp,
             cell_disp,
-            force_groups,
             steps: 0,
             gpu_step: 0,
             order,
@@ -1054,11 +1052,6 @@ impl Simulation {
     /// Grid dimensions and cell size (for reports).
     pub fn grid(&self) -> ([u32; 3], f64) {
         (self.params.grid_dims, self.params.cell_size as f64)
-    }
-
-    #[doc(hidden)]
-    pub fn dispatch_shape(&self) -> ((u32, u32), (u32, u32), u32) {
-        (self.disp, self.cell_disp, self.force_groups)
     }
 }
 
