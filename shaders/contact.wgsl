@@ -25,14 +25,7 @@ fn linear_law(n: vec3<f32>, u: f32, kn: f32, ks: f32, mu: f32, v_rel: vec3<f32>,
               spin_n: vec3<f32>, shear: vec3<f32>, dt: f32) -> LawOut {
     var out: LawOut;
     let fn_mag = kn * u;
-    // rotate the stored shear force onto the new contact plane, keeping its magnitude (3.7)
-    var fs = shear;
-    let mag0 = length(fs);
-    fs = fs - dot(fs, n) * n;
-    let mag1 = length(fs);
-    if (mag1 > 0.0) { fs = fs * (mag0 / mag1); }
-    // and about the new normal by the mean spin (3.8-3.9)
-    fs = fs + cross(spin_n, fs) * dt;
+    var fs = rotate_shear(shear, n, spin_n, dt);
     // elastic increment from the shear part of the contact velocity (3.12-3.15)
     let vs = v_rel - dot(v_rel, n) * n;
     fs = fs - ks * vs * dt;
@@ -73,6 +66,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         var energy = 0.0;
         var kt = 0.0;       // translational stiffness sum (normal + shear)
         var kr = 0.0;       // rotational stiffness sum
+        var load = 0.0;     // largest normal contact force (crushing, SPEC §6)
         let dt = ctrl.dt_prev;   // the interval the half-step velocities act over
         let e4 = 4.0 * params.contact_modulus;
         let s = nbr_start[i];
@@ -144,6 +138,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     energy += 0.5 * out.energy;
                     kt += kn + ks;
                     kr += ks * dot(lever, lever);
+                    load = max(load, kn * u);
                 }
             }
             for (; k < e; k++) {
@@ -208,6 +203,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     energy += out.energy;
                     kt += kn + ks;
                     kr += ks * dot(lever, lever);
+                    load = max(load, kn * u);
                     if (WITH_SUMS) {
                         let slot = lid * MAX_WALLS + w;
                         wsum[slot] = wsum[slot] + vec4<f32>(out.force, kn);
@@ -215,6 +211,31 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                 }
             }
         }
+        // parallel bonds (SPEC §5): their forces and moments were computed once per bond by
+        // bond_forces; gathered here in the fixed order of the particle's bond references
+        if (params.n_bonds > 0u) {
+            let bs = bond_refs[i];
+            let be = bond_refs[i + 1u];
+            let base = params.n_particles + 1u;
+            for (var q = bs; q < be; q++) {
+                let r = bond_refs[base + q];
+                let k = 3u * (r & ~B_END_BIT);
+                let fk = bond_out[k];
+                if ((r & B_END_BIT) != 0u) {
+                    let mk = bond_out[k + 2u];
+                    f += fk.xyz;
+                    mom += mk.xyz;
+                    kr += mk.w;
+                } else {
+                    let mk = bond_out[k + 1u];
+                    f -= fk.xyz;
+                    mom += mk.xyz;
+                    kr += mk.w;
+                }
+                kt += fk.w;
+            }
+        }
+        if ((params.model_flags & MODEL_CRUSHING) != 0u) { particles[i].load = load; }
         if (WITH_SUMS) {
             // critical time step of this particle (SPEC §7); a free particle counts as one
             // contact with a rigid neighbour so that the estimate exists before any contact forms

@@ -17,7 +17,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     let dt = ctrl.dt;
     if ((p.flags & FLAG_DRIVEN) != 0u) {
         p.vel = params.group_velocity[group_of(p.flags)].xyz;
-        p.spin = vec3<f32>(0.0);
+        p.spin = params.group_spin[group_of(p.flags)].xyz;
     } else {
         let f = fm[2u * i].xyz + p.mass * params.gravity;
         let m = fm[2u * i + 1u].xyz;

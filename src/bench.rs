@@ -103,6 +103,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
         friction: 0.5,
         density: 2650.0,
         damping: 0.7,
+        ..Material::default()
     };
     let kw = 4.0 * 1.3e-3 * mat.contact_modulus;
     let mut walls = box_walls(DVec3::ZERO, ext, kw);

@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 
 /// Storage buffers the kernels bind at once (group 0 of `shaders/shared/prelude.wgsl`).
-pub const STORAGE_BUFFERS_NEEDED: u32 = 15;
+pub const STORAGE_BUFFERS_NEEDED: u32 = 19;
 
 /// One adapter as `spall adapters` reports it.
 #[derive(Clone, Debug, serde::Serialize)]

@@ -11,6 +11,7 @@ pub mod measure;
 pub mod model;
 pub mod output;
 pub mod pack;
+pub mod rock;
 pub mod runner;
 pub mod scenario;
 pub mod servo;

@@ -41,7 +41,7 @@ pub struct Scenario {
     #[serde(default)]
     pub seed: u64,
     #[serde(default)]
-    pub material: Material,
+    pub material: MaterialSpec,
     pub particles: ParticleSource,
     #[serde(default)]
     pub groups: BTreeMap<String, GroupSpec>,
@@ -58,6 +58,80 @@ pub struct Scenario {
     pub steps_per_submit: u32,
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// `"material": "castlegate"`, or an object of `Material` fields, optionally with
+/// `"base": "castlegate"` whose fields it overrides.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MaterialSpec {
+    Named(String),
+    Fields(serde_json::Map<String, serde_json::Value>),
+}
+
+impl Default for MaterialSpec {
+    fn default() -> Self {
+        MaterialSpec::Fields(Default::default())
+    }
+}
+
+fn named_material(cx: &Ctx, field: &str, name: &str) -> Result<Material> {
+    Material::named(name).ok_or_else(|| {
+        cx.err(
+            field,
+            format!("unknown material '{name}' (built-in: {})", Material::NAMES.join(", ")),
+        )
+    })
+}
+
+fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material> {
+    let m = match spec {
+        MaterialSpec::Named(name) => named_material(cx, "material", name)?,
+        MaterialSpec::Fields(map) => {
+            let mut map = map.clone();
+            let base = match map.remove("base") {
+                None => Material::default(),
+                Some(serde_json::Value::String(name)) => named_material(cx, "material.base", &name)?,
+                Some(v) => return Err(cx.err("material.base", format!("must be a material name (got {v})"))),
+            };
+            let mut merged = match serde_json::to_value(&base) {
+                Ok(serde_json::Value::Object(o)) => o,
+                _ => unreachable!("a material serializes to an object"),
+            };
+            for (k, v) in map {
+                merged.insert(k, v);
+            }
+            serde_json::from_value(serde_json::Value::Object(merged)).map_err(|e| cx.err("material", e.to_string()))?
+        }
+    };
+    cx.positive("material.contact_modulus", m.contact_modulus)?;
+    cx.positive("material.stiffness_ratio", m.stiffness_ratio)?;
+    cx.range("material.friction", m.friction, 0.0, 100.0)?;
+    cx.positive("material.density", m.density)?;
+    cx.range("material.damping", m.damping, 0.0, 1.0)?;
+    cx.positive("material.radius[0]", m.radius[0])?;
+    cx.range("material.radius[1]", m.radius[1], m.radius[0], 1e3)?;
+    cx.range("material.bonded_fraction", m.bonded_fraction, 0.0, 1.0)?;
+    cx.range("material.bond_gap", m.bond_gap, 0.0, 1e3)?;
+    if m.bonded_fraction > 0.0 {
+        cx.positive("material.bond_modulus", m.bond_modulus)?;
+        cx.positive("material.bond_stiffness_ratio", m.bond_stiffness_ratio)?;
+        cx.positive("material.bond_normal_strength", m.bond_normal_strength)?;
+        cx.positive("material.bond_shear_strength", m.bond_shear_strength)?;
+        let [a0, a1] = m.bond_radius_multiplier;
+        cx.range("material.bond_radius_multiplier[0]", a0, 0.0, 10.0)?;
+        cx.range("material.bond_radius_multiplier[1]", a1, a0, 10.0)?;
+        cx.positive("material.bond_radius_multiplier[1]", a1)?;
+    }
+    if m.crushing {
+        cx.positive("material.crushing_strength", m.crushing_strength)?;
+        if let Some(w) = m.crushing_weibull_modulus {
+            cx.range("material.crushing_weibull_modulus", w, 0.1, 1e3)?;
+        }
+        cx.range("material.crushing_porosity_min", m.crushing_porosity_min, 0.0, 0.99)?;
+        cx.range("material.crushing_porosity_radius", m.crushing_porosity_radius, 0.5, 10.0)?;
+    }
+    Ok(m)
 }
 
 fn default_spb() -> u32 {
@@ -302,12 +376,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Resolved> {
 fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     let file = path.display().to_string();
     let cx = Ctx { file: &file };
-    let m = &sc.material;
-    cx.positive("material.contact_modulus", m.contact_modulus)?;
-    cx.positive("material.stiffness_ratio", m.stiffness_ratio)?;
-    cx.range("material.friction", m.friction, 0.0, 100.0)?;
-    cx.positive("material.density", m.density)?;
-    cx.range("material.damping", m.damping, 0.0, 1.0)?;
+    let material = resolve_material(&cx, &sc.material)?;
     if sc.steps == 0 {
         return Err(cx.err("steps", "must be at least 1"));
     }
@@ -403,7 +472,10 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     if particles.is_empty() {
         return Err(cx.err("particles", "no particles given"));
     }
-    let kp_max = particles.iter().map(|p| 4.0 * p.radius * m.contact_modulus).fold(0.0, f64::max);
+    let kp_max = particles
+        .iter()
+        .map(|p| 4.0 * p.radius * material.contact_modulus)
+        .fold(0.0, f64::max);
     // walls
     let mut walls = Vec::new();
     for (k, w) in sc.walls.iter().enumerate() {
@@ -558,13 +630,14 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     }
     let gravity = cx.finite3("gravity", sc.gravity)?;
     let config = SimConfig {
-        material: sc.material.clone(),
+        material,
         gravity,
         time_step,
         skin: sc.skin,
         steps_per_submit: sc.steps_per_submit,
         initial_entries_per_particle: 2.0,
         groups,
+        seed: sc.seed,
     };
     Ok(Resolved {
         scenario: sc,

@@ -10,6 +10,8 @@ const NBR: &str = include_str!("../shaders/nbr.wgsl");
 const CONTACT: &str = include_str!("../shaders/contact.wgsl");
 const INTEGRATE: &str = include_str!("../shaders/integrate.wgsl");
 const STEP: &str = include_str!("../shaders/step.wgsl");
+const BOND: &str = include_str!("../shaders/bond.wgsl");
+const CRUSH: &str = include_str!("../shaders/crush.wgsl");
 const SCAN: &str = include_str!("../shaders/scan.wgsl");
 
 /// A compiled-to-be module: its name and full WGSL text.
@@ -41,6 +43,9 @@ pub fn all() -> Vec<ShaderSource> {
         with_prelude("nbr", NBR),
         with_prelude("contact", &CONTACT.replace("{{WITH_SUMS}}", "false")),
         with_prelude("contact_sums", &CONTACT.replace("{{WITH_SUMS}}", "true")),
+        with_prelude("bond", BOND),
+        with_prelude("crush", &CRUSH.replace("{{WITH_SUMS}}", "false")),
+        with_prelude("crush_sums", &CRUSH.replace("{{WITH_SUMS}}", "true")),
         with_prelude("integrate", INTEGRATE),
         with_prelude("step", STEP),
         scan_instance(

@@ -29,6 +29,7 @@ fn head_on_collision_duration_and_restitution() {
             friction: 0.5,
             density: rho,
             damping: 0.0,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 1,
@@ -93,6 +94,7 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
             friction: 0.5,
             density: rho,
             damping: 0.0,
+            ..Material::default()
         },
         gravity: DVec3::new(0.0, 0.0, -g),
         time_step: TimeStep::Fixed(dt),

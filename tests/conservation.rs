@@ -27,6 +27,7 @@ fn elastic_gas_conserves_energy_and_momentum() {
             friction: 0.0,
             density: 2650.0,
             damping: 0.0,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(1.5e-8),
         steps_per_submit: 200,

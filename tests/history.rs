@@ -22,6 +22,7 @@ fn shear_force_survives_a_forced_rebuild_exactly() {
                 friction: 0.5,
                 density: 2650.0,
                 damping: 0.7,
+                ..Material::default()
             },
             time_step: TimeStep::Fixed(1e-7),
             steps_per_submit: 50,

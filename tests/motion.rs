@@ -49,6 +49,7 @@ fn automatic_time_step_is_safety_times_the_critical_step() {
             friction: 0.5,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Auto { safety, max: 1.0 },
         steps_per_submit: 1,

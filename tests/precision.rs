@@ -118,6 +118,7 @@ fn quasi_static_press_far_from_origin_matches_twin() {
             friction: 0.5,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 2000,

@@ -20,6 +20,7 @@ fn box_reaches_and_holds_three_different_stresses() {
             friction: 1.0,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Auto { safety: 0.8, max: 1e-4 },
         steps_per_submit: 20,

@@ -26,10 +26,12 @@ fn layout_matches_wgsl() {
             Some("NbrEntry") => std::mem::size_of::<NbrEntry>(),
             Some("Wall") => std::mem::size_of::<GpuWall>(),
             Some("Ctrl") => std::mem::size_of::<GpuCtrl>(),
+            Some("Bond") => std::mem::size_of::<GpuBond>(),
+            Some("Event") => std::mem::size_of::<GpuEvent>(),
             _ => continue,
         };
         seen += 1;
         assert_eq!(layouter[handle].size as usize, want, "size of {:?}", ty.name);
     }
-    assert_eq!(seen, 5, "all mirrored structs found");
+    assert_eq!(seen, 7, "all mirrored structs found");
 }

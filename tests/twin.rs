@@ -32,6 +32,7 @@ fn setup() -> Simulation {
             friction: 0.3,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(2e-8),
         steps_per_submit: 50,

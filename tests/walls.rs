@@ -29,6 +29,7 @@ fn shrinking_cylinder_presses_a_fixed_sphere_with_k_times_overlap() {
             friction: 0.5,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 500,
@@ -94,6 +95,7 @@ fn packing_in_a_cylinder_matches_the_twin() {
             friction: 0.4,
             density: 2650.0,
             damping: 0.7,
+            ..Material::default()
         },
         time_step: TimeStep::Fixed(2e-8),
         steps_per_submit: 25,

@@ -21,10 +21,25 @@ const ID_MASK: u32 = 0x3FFFFFFFu;    // particle index (or wall index) of an ent
 // particle flags (bits of Particle.flags)
 const FLAG_DRIVEN: u32 = 1u;    // velocity prescribed by its group (fixed = driven at zero)
 const FLAG_REMOVED: u32 = 2u;   // not part of the simulation any more
+const FLAG_CRUSHED: u32 = 4u;   // crushed once (SPEC §6): stiffness factor 0.5, recovering
 const GROUP_SHIFT: u32 = 8u;
 
 const HALT_OVERFLOW: u32 = 1u;   // the neighbour lists did not fit: the host grows them
 const HALT_REBUILD: u32 = 2u;    // neighbours must be rebuilt before the next step
+
+// Params.model_flags
+const MODEL_BOND_BREAKING: u32 = 1u;
+const MODEL_CRUSHING: u32 = 2u;
+
+// bond states and event kinds
+const BOND_INTACT: u32 = 0u;
+const BOND_TENSION: u32 = 1u;
+const BOND_SHEAR: u32 = 2u;
+const EVENT_CRUSH: u32 = 3u;
+const EVENT_KIND_SHIFT: u32 = 30u;
+const B_END_BIT: u32 = 0x80000000u;  // bond reference of the particle that is the bond's B end
+
+const PI: f32 = 3.14159265358979;
 
 const WALL_PLANE: u32 = 0u;
 const WALL_CYLINDER: u32 = 1u;
@@ -50,9 +65,14 @@ struct Params {
     n_blocks_cells: u32,      // scan blocks for the cell array
     n_blocks_nbr: u32,        // scan blocks for the neighbour-count array
     max_radius: f32,          // largest particle radius (neighbour prefilter)
+    n_bonds: u32,
+    model_flags: u32,         // MODEL_* bits
+    crush_radius: f32,        // radius of the local-porosity sphere, in diameters of the particle
+    crush_n_min: f32,         // porosity at which a crushed particle's stiffness has recovered fully
+    event_capacity: u32,      // entries of the event log (n_bonds + n_particles: it cannot overflow)
     _pad1: u32,
-    _pad2: u32,
     group_velocity: array<vec4<f32>, 16>,   // xyz: prescribed velocity of a driven group
+    group_spin: array<vec4<f32>, 16>,       // xyz: prescribed angular velocity of a driven group
 }
 
 struct Particle {
@@ -65,9 +85,40 @@ struct Particle {
     spin: vec3<f32>,
     stiffness_factor: f32,
     flags: u32,
-    _p0: u32,
-    _p1: u32,
-    _p2: u32,
+    crush_strength: f32,      // σ_crush [Pa] (SPEC §6)
+    crush_porosity: f32,      // local porosity n0 when it crushed
+    load: f32,                // largest normal contact force of the last step [N]
+}
+
+// A parallel bond (SPEC §5), stored once per pair (a < b, storage indices). Force and moments
+// are the bond's action on B; A gets the opposite (3.31).
+struct Bond {
+    a: u32,
+    b: u32,
+    state: u32,               // BOND_INTACT, BOND_TENSION, BOND_SHEAR
+    radius: f32,              // R̄ = α min(R_A, R_B)
+    rest_hi: i32,             // centre distance at installation (fixed point)
+    rest_lo: u32,
+    kn: f32,                  // k̄n [Pa/m]
+    ks: f32,                  // k̄s [Pa/m]
+    sn: f32,                  // S̄n [Pa]
+    ss: f32,                  // S̄s [Pa]
+    fnorm: f32,               // normal force, compression positive (thesis F̄n with the opposite sign)
+    mtwist: f32,              // twisting moment about n
+    fs: vec3<f32>,            // shear force vector
+    energy: f32,              // strain energy stored in the bond
+    ms: vec3<f32>,            // bending moment vector
+    step: u32,                // step at which it broke
+}
+
+// One entry of the event log: a bond break or a crushed particle.
+struct Event {
+    code: u32,                // kind << EVENT_KIND_SHIFT | bond index or particle (storage) index
+    step: u32,
+    value: f32,               // the stress that did it: σ_max, τ_max or σ_ch [Pa]
+    other: f32,               // bond: the other peak stress (τ_max or σ_max); crush: the strength
+    pos: vec3<f32>,           // location (bond: contact point; crush: particle centre)
+    time: f32,
 }
 
 struct NbrEntry {
@@ -100,7 +151,7 @@ struct Ctrl {
     rebuild: atomic<u32>,     // non-zero: some particle or wall moved more than half the skin
     overflow: atomic<u32>,    // non-zero: entries needed; set when the lists do not fit
     dt_min_bits: atomic<u32>, // bit pattern of the smallest critical step of the last sums step
-    _reserved: u32,
+    n_events: atomic<u32>,    // entries appended to the event log so far
     step: u32,
     rebuilds: u32,
     dt: f32,                  // time step of the next integration
@@ -131,6 +182,10 @@ struct Ctrl {
 @group(0) @binding(13) var<storage, read_write> old_start: array<u32>;
 @group(0) @binding(14) var<storage, read_write> old_nbr: array<NbrEntry>;
 @group(0) @binding(15) var<storage, read_write> scan_blocks: array<u32>;
+@group(0) @binding(16) var<storage, read_write> bonds: array<Bond>;
+@group(0) @binding(17) var<storage, read_write> bond_out: array<vec4<f32>>;  // 3 per bond: F on B (+kt), M on A (+kr), M on B (+kr)
+@group(0) @binding(18) var<storage, read_write> bond_refs: array<u32>;       // [0, n]: CSR start per particle; then bond index | B_END_BIT
+@group(0) @binding(19) var<storage, read_write> events: array<Event>;
 
 // Linear index of a particle in a 2-D dispatch of WG-wide workgroups.
 fn particle_index(wid: vec3<u32>, lid: u32) -> u32 {
@@ -313,6 +368,29 @@ fn gap_exact(dx: I64, dy: I64, dz: I64, c: I64, dist_approx: f32) -> f32 {
     let unit = POS_UNIT * exp2(f32(s));
     let cs = f32(vc) * unit;
     return num * unit * unit / (dist_approx + cs);
+}
+
+// A stored shear vector (contact shear force, bond shear force or bending moment) carried onto
+// the new contact plane keeping its magnitude (3.7), then rotated about the new normal by the
+// mean spin (3.8-3.9).
+fn rotate_shear(v: vec3<f32>, n: vec3<f32>, spin_n: vec3<f32>, dt: f32) -> vec3<f32> {
+    var fs = v;
+    let mag0 = length(fs);
+    fs = fs - dot(fs, n) * n;
+    let mag1 = length(fs);
+    if (mag1 > 0.0) { fs = fs * (mag0 / mag1); }
+    return fs + cross(spin_n, fs) * dt;
+}
+
+// Appends an event to the log. Its capacity covers every bond breaking and every particle
+// crushing once, so it cannot overflow; the order of concurrent appends varies, so the host
+// sorts what it drains.
+fn log_event(kind: u32, id: u32, value: f32, other: f32, pos: vec3<f32>) {
+    let slot = atomicAdd(&ctrl.n_events, 1u);
+    if (slot < params.event_capacity) {
+        let t = (f32(ctrl.time_hi) * TWO32 + f32(ctrl.time_lo)) / TIME_SCALE;
+        events[slot] = Event((kind << EVENT_KIND_SHIFT) | id, ctrl.step, value, other, pos, t);
+    }
 }
 
 // Series stiffness of two springs (3.24).

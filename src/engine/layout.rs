@@ -17,6 +17,15 @@ pub const WALL_BIT: u32 = 0x8000_0000;
 pub const HIST_BIT: u32 = 0x4000_0000;
 pub const FLAG_DRIVEN: u32 = 1;
 pub const FLAG_REMOVED: u32 = 2;
+pub const FLAG_CRUSHED: u32 = 4;
+pub const MODEL_BOND_BREAKING: u32 = 1;
+pub const MODEL_CRUSHING: u32 = 2;
+pub const BOND_INTACT: u32 = 0;
+pub const BOND_TENSION: u32 = 1;
+pub const BOND_SHEAR: u32 = 2;
+pub const EVENT_CRUSH: u32 = 3;
+pub const EVENT_KIND_SHIFT: u32 = 30;
+pub const B_END_BIT: u32 = 0x8000_0000;
 pub const GROUP_SHIFT: u32 = 8;
 pub const HALT_OVERFLOW: u32 = 1;
 pub const HALT_REBUILD: u32 = 2;
@@ -46,8 +55,14 @@ pub struct GpuParams {
     pub n_blocks_cells: u32,
     pub n_blocks_nbr: u32,
     pub max_radius: f32,
-    pub _pad: [u32; 2],
+    pub n_bonds: u32,
+    pub model_flags: u32,
+    pub crush_radius: f32,
+    pub crush_n_min: f32,
+    pub event_capacity: u32,
+    pub _pad1: u32,
     pub group_velocity: [[f32; 4]; MAX_GROUPS],
+    pub group_spin: [[f32; 4]; MAX_GROUPS],
 }
 
 #[repr(C)]
@@ -63,7 +78,45 @@ pub struct GpuParticle {
     pub spin: [f32; 3],
     pub stiffness_factor: f32,
     pub flags: u32,
-    pub _pad: [u32; 3],
+    /// σ_crush [Pa].
+    pub crush_strength: f32,
+    /// Local porosity when it crushed.
+    pub crush_porosity: f32,
+    /// Largest normal contact force of the last step [N] (written when crushing is on).
+    pub load: f32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuBond {
+    pub a: u32,
+    pub b: u32,
+    pub state: u32,
+    pub radius: f32,
+    pub rest_hi: i32,
+    pub rest_lo: u32,
+    pub kn: f32,
+    pub ks: f32,
+    pub sn: f32,
+    pub ss: f32,
+    /// Normal force, compression positive.
+    pub fnorm: f32,
+    pub mtwist: f32,
+    pub fs: [f32; 3],
+    pub energy: f32,
+    pub ms: [f32; 3],
+    pub step: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuEvent {
+    pub code: u32,
+    pub step: u32,
+    pub value: f32,
+    pub other: f32,
+    pub pos: [f32; 3],
+    pub time: f32,
 }
 
 #[repr(C)]
@@ -101,7 +154,7 @@ pub struct GpuCtrl {
     pub rebuild: u32,
     pub overflow: u32,
     pub dt_min_bits: u32,
-    pub _reserved: u32,
+    pub n_events: u32,
     pub step: u32,
     pub rebuilds: u32,
     pub dt: f32,

@@ -16,7 +16,7 @@ pub mod layout;
 
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
-use crate::model::{sphere_mass_inertia, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};
+use crate::model::{sphere_mass_inertia, BondInit, GroupMotion, ParticleInit, SimConfig, TimeStep, WallInit, WallShape};
 use glam::DVec3;
 use layout::*;
 use std::mem::size_of;
@@ -33,6 +33,9 @@ struct Pipelines {
     rebuild_finish: wgpu::ComputePipeline,
     contact_forces: wgpu::ComputePipeline,
     contact_sums: wgpu::ComputePipeline,
+    bond_forces: wgpu::ComputePipeline,
+    crush_update: wgpu::ComputePipeline,
+    crush_sums: wgpu::ComputePipeline,
     integrate: wgpu::ComputePipeline,
     step_end: wgpu::ComputePipeline,
     wall_reduce: wgpu::ComputePipeline,
@@ -65,7 +68,7 @@ impl Pipelines {
             },
             count: None,
         }];
-        entries.extend((1..=15).map(storage_entry));
+        entries.extend((1..=N_STORAGE).map(storage_entry));
         let layout0 = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("state"),
             entries: &entries,
@@ -130,6 +133,9 @@ impl Pipelines {
             rebuild_finish: make("nbr", "rebuild_finish", &pl0),
             contact_forces: make("contact", "contact_forces", &pl0),
             contact_sums: make("contact_sums", "contact_forces", &pl0),
+            bond_forces: make("bond", "bond_forces", &pl0),
+            crush_update: make("crush", "crush_update", &pl0),
+            crush_sums: make("crush_sums", "crush_update", &pl0),
             integrate: make("integrate", "integrate", &pl0),
             step_end: make("step", "step_end", &pl0),
             wall_reduce: make("step", "wall_reduce", &pl0),
@@ -156,6 +162,10 @@ struct Buffers {
     old_start: wgpu::Buffer,
     old_nbr: wgpu::Buffer,
     scan_blocks: wgpu::Buffer,
+    bonds: wgpu::Buffer,
+    bond_out: wgpu::Buffer,
+    bond_refs: wgpu::Buffer,
+    events: wgpu::Buffer,
 }
 
 impl Buffers {
@@ -177,6 +187,10 @@ impl Buffers {
             &self.old_start,
             &self.old_nbr,
             &self.scan_blocks,
+            &self.bonds,
+            &self.bond_out,
+            &self.bond_refs,
+            &self.events,
         ]
         .iter()
         .map(|b| b.size())
@@ -194,6 +208,57 @@ pub struct ParticleState {
     pub mass: f64,
     pub inertia: f64,
     pub group: u32,
+    /// Crushed (SPEC §6), and the current stiffness factor (1; 0.5 after crushing, recovering).
+    pub crushed: bool,
+    pub stiffness_factor: f64,
+}
+
+/// A parallel bond as read back (the caller's particle indices; force and moments act on `j`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondState {
+    pub i: u32,
+    pub j: u32,
+    /// `BOND_INTACT`, `BOND_TENSION` or `BOND_SHEAR`.
+    pub state: u32,
+    /// R̄ [m].
+    pub radius: f64,
+    /// Normal force [N], compression positive.
+    pub normal_force: f64,
+    pub shear_force: DVec3,
+    pub twisting_moment: f64,
+    pub bending_moment: DVec3,
+    pub energy: f64,
+    /// Step at which it broke (broken bonds only).
+    pub broke_at: u32,
+}
+
+/// What an event was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A bond broke in tension (σ_max ≥ S̄n).
+    Tension,
+    /// A bond broke in shear (τ_max ≥ S̄s).
+    Shear,
+    /// A particle crushed (σ_ch ≥ σ_crush).
+    Crush,
+}
+
+/// One entry of the break/crush log (caller's indices).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Event {
+    pub step: u32,
+    pub time: f64,
+    pub kind: EventKind,
+    /// Bond: index into `bonds()`; crush: the particle.
+    pub id: u32,
+    /// Bond: its two particles; crush: the particle twice.
+    pub particles: (u32, u32),
+    pub pos: DVec3,
+    /// The stress that did it [Pa] (σ_max, τ_max or σ_ch).
+    pub stress: f64,
+    /// Bond: the other peak stress; crush: the particle's strength [Pa].
+    pub other: f64,
 }
 
 /// Force and moment on a particle from the last step, with its strain-energy share and
@@ -252,7 +317,18 @@ pub struct Simulation {
     last_interval: u64,
     /// Number of list overflows recovered so far.
     pub overflows_recovered: u32,
+    n_bonds: u32,
+    bond_disp: (u32, u32),
+    /// Bonds in storage order -> the caller's bond index, and each bond's caller particle ids.
+    bond_user: Vec<u32>,
+    bond_pairs: Vec<(u32, u32)>,
+    /// Events drained from the GPU log so far (sorted by step, kind, id within each drain).
+    events_drained: u32,
+    events: Vec<Event>,
 }
+
+/// Storage bindings of the state bind group (1..=N_STORAGE; 0 is the uniform).
+const N_STORAGE: u32 = crate::gpu::STORAGE_BUFFERS_NEEDED;
 
 /// Stages of a neighbour rebuild, in order.
 pub const REBUILD_STAGES: [&str; 9] = [
@@ -384,10 +460,15 @@ impl Simulation {
             TimeStep::Auto { safety, max } => (0.0, safety, max),
         };
         let mut group_velocity = [[0f32; 4]; MAX_GROUPS];
+        let mut group_spin = [[0f32; 4]; MAX_GROUPS];
         for (g, m) in config.groups.iter().enumerate() {
-            if let GroupMotion::Driven(v) = m {
-                group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
-            }
+            let (v, w) = match m {
+                GroupMotion::Free => continue,
+                GroupMotion::Driven(v) => (*v, DVec3::ZERO),
+                GroupMotion::DrivenSpin(v, w) => (*v, *w),
+            };
+            group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
+            group_spin[g] = [w.x as f32, w.y as f32, w.z as f32, 1.0];
         }
         let nbr_capacity = ((config.initial_entries_per_particle * n as f64).ceil() as u32).max(64);
         let params = GpuParams {
@@ -411,8 +492,14 @@ impl Simulation {
             n_blocks_cells,
             n_blocks_nbr,
             max_radius: particles.iter().map(|p| p.radius as f32).fold(0.0, f32::max),
-            _pad: [0; 2],
+            n_bonds: 0,
+            model_flags: (if mat.bond_breaking { MODEL_BOND_BREAKING } else { 0 }) | (if mat.crushing { MODEL_CRUSHING } else { 0 }),
+            crush_radius: mat.crushing_porosity_radius as f32,
+            crush_n_min: mat.crushing_porosity_min as f32,
+            event_capacity: if mat.crushing { n } else { 0 },
+            _pad1: 0,
             group_velocity,
+            group_spin,
         };
 
         // particles are stored in the order of a Morton curve through the grid, so that the
@@ -422,14 +509,23 @@ impl Simulation {
         for (k, &u) in order.iter().enumerate() {
             user_to_gpu[u as usize] = k as u32;
         }
+        let radii: Vec<f64> = particles.iter().map(|p| p.radius).collect();
+        let strengths = if mat.crushing {
+            crate::rock::crushing_strengths(mat, &radii, config.seed)
+        } else {
+            vec![0.0; particles.len()]
+        };
         let gp: Vec<GpuParticle> = order
             .iter()
-            .map(|&u| &particles[u as usize])
-            .map(|p| {
+            .map(|&u| (&particles[u as usize], strengths[u as usize]))
+            .map(|(p, strength)| {
                 let (m, inertia) = sphere_mass_inertia(p.radius, mat.density);
                 let (pos_hi, pos_lo) = to_fixed3(p.pos);
                 let mut flags = (p.group & 0xFF) << GROUP_SHIFT;
-                if matches!(config.groups.get(p.group as usize), Some(GroupMotion::Driven(_))) {
+                if matches!(
+                    config.groups.get(p.group as usize),
+                    Some(GroupMotion::Driven(_) | GroupMotion::DrivenSpin(..))
+                ) {
                     flags |= FLAG_DRIVEN;
                 }
                 GpuParticle {
@@ -442,7 +538,9 @@ impl Simulation {
                     spin: [p.spin.x as f32, p.spin.y as f32, p.spin.z as f32],
                     stiffness_factor: 1.0,
                     flags,
-                    _pad: [0; 3],
+                    crush_strength: strength as f32,
+                    crush_porosity: 0.0,
+                    load: 0.0,
                 }
             })
             .collect();
@@ -516,6 +614,10 @@ impl Simulation {
             old_start: make("old neighbour start", (nb + 1) * 4)?,
             old_nbr: make("old neighbour entries", nbr_capacity as u64 * entry)?,
             scan_blocks: make("scan block sums", n_blocks_cells.max(n_blocks_nbr) as u64 * 4)?,
+            bonds: make("bonds", 16)?,
+            bond_out: make("bond forces", 16)?,
+            bond_refs: make("bond references", (nb + 1) * 4)?,
+            events: make("event log", params.event_capacity as u64 * size_of::<GpuEvent>() as u64)?,
         };
         let q = &gpu.queue;
         q.write_buffer(&bufs.params, 0, bytemuck::bytes_of(&params));
@@ -546,6 +648,12 @@ impl Simulation {
             recovering: false,
             last_interval: u64::MAX,
             overflows_recovered: 0,
+            n_bonds: 0,
+            bond_disp: (0, 0),
+            bond_user: Vec::new(),
+            bond_pairs: Vec::new(),
+            events_drained: 0,
+            events: Vec::new(),
         })
     }
 
@@ -567,6 +675,10 @@ impl Simulation {
             &b.old_start,
             &b.old_nbr,
             &b.scan_blocks,
+            &b.bonds,
+            &b.bond_out,
+            &b.bond_refs,
+            &b.events,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = list
             .iter()
@@ -620,8 +732,16 @@ impl Simulation {
     /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart).
     fn encode_step(&self, pass: &mut wgpu::ComputePass, sums: bool) {
         let p = &self.pipes;
+        if self.n_bonds > 0 {
+            pass.set_pipeline(&p.bond_forces);
+            pass.dispatch_workgroups(self.bond_disp.0, self.bond_disp.1, 1);
+        }
         pass.set_pipeline(if sums { &p.contact_sums } else { &p.contact_forces });
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+        if self.params.model_flags & MODEL_CRUSHING != 0 {
+            pass.set_pipeline(if sums { &p.crush_sums } else { &p.crush_update });
+            pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+        }
         pass.set_pipeline(&p.integrate);
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
         pass.set_pipeline(&p.step_end);
@@ -657,6 +777,7 @@ impl Simulation {
             }
             self.gpu.queue.submit([enc.finish()]);
             let c = self.ctrl()?;
+            self.drain_events(c.n_events)?;
             let done = c.step.wrapping_sub(before) as u64;
             self.gpu_step = c.step;
             self.steps += done;
@@ -860,6 +981,8 @@ impl Simulation {
                 mass: p.mass as f64,
                 inertia: p.inertia as f64,
                 group: (p.flags >> GROUP_SHIFT) & 0xFF,
+                crushed: p.flags & FLAG_CRUSHED != 0,
+                stiffness_factor: p.stiffness_factor as f64,
             })
             .collect())
     }
@@ -927,10 +1050,26 @@ impl Simulation {
 
     /// Sets the prescribed velocity of a driven group.
     pub fn set_group_velocity(&mut self, g: usize, v: DVec3) -> Result<()> {
+        self.set_group_motion(
+            g,
+            v,
+            DVec3::from_array(
+                self.params
+                    .group_spin
+                    .get(g)
+                    .map_or([0.0; 3], |w| [w[0], w[1], w[2]])
+                    .map(|x| x as f64),
+            ),
+        )
+    }
+
+    /// Sets the prescribed velocity and angular velocity of a driven group.
+    pub fn set_group_motion(&mut self, g: usize, v: DVec3, w: DVec3) -> Result<()> {
         if g >= MAX_GROUPS {
             return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
         }
         self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
+        self.params.group_spin[g] = [w.x as f32, w.y as f32, w.z as f32, 1.0];
         self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         Ok(())
     }
@@ -1030,9 +1169,11 @@ impl Simulation {
         Ok(out)
     }
 
-    /// Kinetic (translation + rotation) and strain energy [J].
+    /// Kinetic (translation + rotation) and strain energy [J] (contacts and bonds).
     pub fn energy(&self) -> Result<(f64, f64)> {
-        Ok(energy_of(&self.particles()?, &self.forces()?))
+        let (k, s) = energy_of(&self.particles()?, &self.forces()?);
+        let b: f64 = self.raw_bonds()?.iter().map(|b| b.energy as f64).sum();
+        Ok((k, s + b))
     }
 
     /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
@@ -1047,6 +1188,248 @@ impl Simulation {
             c.dt as f64,
             self.config.steps_per_submit,
         ))
+    }
+
+    /// Installs parallel bonds (SPEC §5) between pairs of particles (the caller's indices) at
+    /// their current positions, with the material's stiffnesses and strengths. The bond's rest
+    /// length is the current centre distance, so it starts free of force. Bonds are installed
+    /// once per simulation; afterwards they only break.
+    pub fn install_bonds(&mut self, bonds: &[BondInit]) -> Result<()> {
+        if self.n_bonds > 0 {
+            return Err(Error::Invalid("bonds are already installed in this simulation".into()));
+        }
+        if bonds.is_empty() {
+            return Ok(());
+        }
+        let mat = self.config.material.clone();
+        if !(mat.bond_modulus > 0.0)
+            || !(mat.bond_normal_strength > 0.0)
+            || !(mat.bond_shear_strength > 0.0)
+            || !(mat.bond_stiffness_ratio > 0.0)
+        {
+            return Err(Error::Invalid(
+                "bonds need material.bond_modulus, bond_stiffness_ratio, bond_normal_strength and bond_shear_strength > 0".into(),
+            ));
+        }
+        let raw = self.raw_particles()?;
+        let mut list: Vec<(u32, u32, usize, GpuBond)> = Vec::with_capacity(bonds.len());
+        for (k, b) in bonds.iter().enumerate() {
+            if b.i as usize >= self.n as usize || b.j as usize >= self.n as usize || b.i == b.j {
+                return Err(Error::Invalid(format!(
+                    "bond {k}: particles ({}, {}) must be two different indices below {}",
+                    b.i, b.j, self.n
+                )));
+            }
+            if !(b.alpha > 0.0) || !b.alpha.is_finite() {
+                return Err(Error::Invalid(format!("bond {k}: radius multiplier must be > 0 (got {})", b.alpha)));
+            }
+            let (mut a, mut c) = (self.user_to_gpu[b.i as usize], self.user_to_gpu[b.j as usize]);
+            if a > c {
+                std::mem::swap(&mut a, &mut c);
+            }
+            let (pa, pb) = (&raw[a as usize], &raw[c as usize]);
+            let d = (from_fixed3(pb.pos_hi, pb.pos_lo) - from_fixed3(pa.pos_hi, pa.pos_lo)).length();
+            let (rest_hi, rest_lo) = to_fixed(d);
+            let (ra, rb) = (pa.radius as f64, pb.radius as f64);
+            let kn = mat.bond_modulus / (ra + rb);
+            list.push((
+                a,
+                c,
+                k,
+                GpuBond {
+                    a,
+                    b: c,
+                    radius: (b.alpha * ra.min(rb)) as f32,
+                    rest_hi,
+                    rest_lo,
+                    kn: kn as f32,
+                    ks: (kn / mat.bond_stiffness_ratio) as f32,
+                    sn: mat.bond_normal_strength as f32,
+                    ss: mat.bond_shear_strength as f32,
+                    ..Default::default()
+                },
+            ));
+        }
+        // storage order of the bonds follows their first particle: neighbouring bonds read
+        // neighbouring particles
+        list.sort_by_key(|e| (e.0, e.1, e.2));
+        for w in list.windows(2) {
+            if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
+                return Err(Error::Invalid(format!(
+                    "particles {} and {} are bonded twice",
+                    self.order[w[0].0 as usize], self.order[w[0].1 as usize]
+                )));
+            }
+        }
+        let nb = list.len();
+        let n = self.n as usize;
+        let mut count = vec![0u32; n + 1];
+        for e in &list {
+            count[e.0 as usize] += 1;
+            count[e.1 as usize] += 1;
+        }
+        let mut refs = vec![0u32; n + 1 + 2 * nb];
+        let mut acc = 0;
+        for i in 0..n {
+            refs[i] = acc;
+            acc += count[i];
+        }
+        refs[n] = acc;
+        let mut fill: Vec<u32> = refs[..n].to_vec();
+        for (k, e) in list.iter().enumerate() {
+            refs[n + 1 + fill[e.0 as usize] as usize] = k as u32;
+            fill[e.0 as usize] += 1;
+            refs[n + 1 + fill[e.1 as usize] as usize] = k as u32 | B_END_BIT;
+            fill[e.1 as usize] += 1;
+        }
+        let gb: Vec<GpuBond> = list.iter().map(|e| e.3).collect();
+        let limit = self.gpu.limits.max_storage_buffer_binding_size;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let capacity = self.params.event_capacity + nb as u32;
+        let sizes = [
+            ("bonds", (nb * size_of::<GpuBond>()) as u64),
+            ("bond forces", (nb * 48) as u64),
+            ("bond references", (refs.len() * 4) as u64),
+            ("event log", capacity as u64 * size_of::<GpuEvent>() as u64),
+        ];
+        let mut made = Vec::new();
+        for (name, bytes) in sizes {
+            let bytes = bytes.max(16).next_multiple_of(16);
+            if bytes > limit {
+                return Err(Error::BufferTooLarge {
+                    name: name.into(),
+                    bytes,
+                    limit,
+                });
+            }
+            made.push(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(name),
+                size: bytes,
+                usage,
+                mapped_at_creation: false,
+            }));
+        }
+        let q = &self.gpu.queue;
+        q.write_buffer(&made[0], 0, bytemuck::cast_slice(&gb));
+        q.write_buffer(&made[2], 0, bytemuck::cast_slice(&refs));
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
+        enc.copy_buffer_to_buffer(&self.bufs.events, 0, &made[3], 0, self.bufs.events.size());
+        q.submit([enc.finish()]);
+        let mut it = made.into_iter();
+        self.bufs.bonds = it.next().unwrap();
+        self.bufs.bond_out = it.next().unwrap();
+        self.bufs.bond_refs = it.next().unwrap();
+        self.bufs.events = it.next().unwrap();
+        self.n_bonds = nb as u32;
+        self.bond_disp = dispatch_2d((nb as u32).div_ceil(WG));
+        self.bond_user = list.iter().map(|e| e.2 as u32).collect();
+        self.bond_pairs = list.iter().map(|e| (self.order[e.0 as usize], self.order[e.1 as usize])).collect();
+        self.params.n_bonds = nb as u32;
+        self.params.event_capacity = capacity;
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.bind0 = Self::bind_group(&self.gpu, &self.pipes, &self.bufs);
+        Ok(())
+    }
+
+    /// Number of installed bonds (intact or broken).
+    pub fn n_bonds(&self) -> usize {
+        self.n_bonds as usize
+    }
+
+    /// The GPU's bond array in storage order.
+    pub fn raw_bonds(&self) -> Result<Vec<GpuBond>> {
+        if self.n_bonds == 0 {
+            return Ok(Vec::new());
+        }
+        self.gpu.read_pod(&self.bufs.bonds, 0, self.n_bonds as usize)
+    }
+
+    /// Bond references per particle in storage order: (CSR start, bond index | B_END_BIT).
+    pub fn bond_refs(&self) -> Result<(Vec<u32>, Vec<u32>)> {
+        let n = self.n as usize;
+        let all: Vec<u32> = self.gpu.read_pod(&self.bufs.bond_refs, 0, n + 1 + 2 * self.n_bonds as usize)?;
+        Ok((all[..=n].to_vec(), all[n + 1..].to_vec()))
+    }
+
+    /// Bonds in the order they were installed (the caller's bond and particle indices).
+    pub fn bonds(&self) -> Result<Vec<BondState>> {
+        let raw = self.raw_bonds()?;
+        let mut out = vec![None; raw.len()];
+        for (k, b) in raw.iter().enumerate() {
+            let (i, j) = self.bond_pairs[k];
+            out[self.bond_user[k] as usize] = Some(BondState {
+                i,
+                j,
+                state: b.state,
+                radius: b.radius as f64,
+                normal_force: b.fnorm as f64,
+                shear_force: DVec3::from_array(b.fs.map(|v| v as f64)),
+                twisting_moment: b.mtwist as f64,
+                bending_moment: DVec3::from_array(b.ms.map(|v| v as f64)),
+                energy: b.energy as f64,
+                broke_at: b.step,
+            });
+        }
+        Ok(out.into_iter().map(|b| b.unwrap()).collect())
+    }
+
+    /// Copies the log entries the GPU appended since the last drain (the count comes with the
+    /// control block every submission, so nothing stalls when nothing happened).
+    fn drain_events(&mut self, n_events: u32) -> Result<()> {
+        let n_events = n_events.min(self.params.event_capacity);
+        if n_events <= self.events_drained {
+            return Ok(());
+        }
+        let size = size_of::<GpuEvent>() as u64;
+        let raw: Vec<GpuEvent> = self.gpu.read_pod(
+            &self.bufs.events,
+            self.events_drained as u64 * size,
+            (n_events - self.events_drained) as usize,
+        )?;
+        let mut batch: Vec<Event> = raw
+            .iter()
+            .map(|e| {
+                let kind_code = e.code >> EVENT_KIND_SHIFT;
+                let id = e.code & !(3 << EVENT_KIND_SHIFT);
+                let (kind, id, particles) = match kind_code {
+                    BOND_TENSION | BOND_SHEAR => {
+                        let kind = if kind_code == BOND_TENSION {
+                            EventKind::Tension
+                        } else {
+                            EventKind::Shear
+                        };
+                        (kind, self.bond_user[id as usize], self.bond_pairs[id as usize])
+                    }
+                    _ => {
+                        let u = self.order[id as usize];
+                        (EventKind::Crush, u, (u, u))
+                    }
+                };
+                Event {
+                    step: e.step,
+                    time: e.time as f64,
+                    kind,
+                    id,
+                    particles,
+                    pos: DVec3::from_array(e.pos.map(|v| v as f64)),
+                    stress: e.value as f64,
+                    other: e.other as f64,
+                }
+            })
+            .collect();
+        // concurrent appends land in any order: sort for a deterministic log
+        batch.sort_by(|a, b| (a.step, a.kind, a.id).cmp(&(b.step, b.kind, b.id)));
+        self.events.extend(batch);
+        self.events_drained = n_events;
+        Ok(())
+    }
+
+    /// Every bond break and crushing so far, sorted by step, kind and id.
+    pub fn events(&self) -> &[Event] {
+        &self.events
     }
 
     /// Grid dimensions and cell size (for reports).
