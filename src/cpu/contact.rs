@@ -1,6 +1,7 @@
 //! Twin of contact.wgsl in f64: linear law with slip, ball-wall contacts, gather in list order.
 
-use super::{CpuForce, CpuParticle, CpuWall, Lists};
+use super::bond::BondOut;
+use super::{BondRefs, CpuForce, CpuParticle, CpuWall, Lists};
 use crate::engine::layout::*;
 use glam::DVec3;
 
@@ -55,6 +56,7 @@ pub fn contact_forces(
     params: &GpuParams,
     lists: &mut Lists,
     dt: f64,
+    bonds: (&BondRefs, &[BondOut]),
 ) -> (Vec<CpuForce>, Vec<[f64; 4]>) {
     let e4 = 4.0 * params.contact_modulus as f64;
     let ratio = params.stiffness_ratio as f64;
@@ -71,6 +73,7 @@ pub fn contact_forces(
         let mut kr = 0.0;
         let mut scale = 0.0;
         let mut sliding = 0;
+        let mut load: f64 = 0.0;
         let (s, e) = (lists.start[i] as usize, lists.start[i + 1] as usize);
         if me.flags & FLAG_REMOVED == 0 {
             for k in s..e {
@@ -103,6 +106,7 @@ pub fn contact_forces(
                     energy += 0.5 * o.energy;
                     kt += kn + ks;
                     kr += ks * lever.dot(lever);
+                    load = load.max(kn * u);
                     scale += o.force.length();
                     sliding += o.slipped as u32;
                 } else {
@@ -139,6 +143,7 @@ pub fn contact_forces(
                     energy += o.energy;
                     kt += kn + ks;
                     kr += ks * lever.dot(lever);
+                    load = load.max(kn * u);
                     scale += o.force.length();
                     sliding += o.slipped as u32;
                     sums[w][0] += o.force.x;
@@ -146,6 +151,23 @@ pub fn contact_forces(
                     sums[w][2] += o.force.z;
                     sums[w][3] += kn;
                 }
+            }
+        }
+        let (refs, bout) = bonds;
+        if !bout.is_empty() {
+            for q in refs.start[i]..refs.start[i + 1] {
+                let r = refs.refs[q as usize];
+                let o = &bout[(r & !B_END_BIT) as usize];
+                if r & B_END_BIT != 0 {
+                    f += o.force;
+                    mom += o.moment_b;
+                    kr += o.kr_b;
+                } else {
+                    f -= o.force;
+                    mom += o.moment_a;
+                    kr += o.kr_a;
+                }
+                kt += o.kt;
             }
         }
         if kt == 0.0 {
@@ -167,6 +189,7 @@ pub fn contact_forces(
             critical_dt: crit,
             force_scale: scale,
             sliding,
+            load,
         };
     }
     (out, sums)

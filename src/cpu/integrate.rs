@@ -42,7 +42,8 @@ pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams
         if p.flags & FLAG_DRIVEN != 0 {
             let gv = params.group_velocity[((p.flags >> GROUP_SHIFT) & 0xFF) as usize];
             p.vel = DVec3::new(gv[0] as f64, gv[1] as f64, gv[2] as f64);
-            p.spin = DVec3::ZERO;
+            let gw = params.group_spin[((p.flags >> GROUP_SHIFT) & 0xFF) as usize];
+            p.spin = DVec3::new(gw[0] as f64, gw[1] as f64, gw[2] as f64);
         } else {
             let f = forces[i].force + p.mass * g;
             p.vel += damp(f, p.vel, alpha) / p.mass * dt;

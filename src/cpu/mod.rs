@@ -2,6 +2,7 @@
 //! the tests. Integer kernels (binning, neighbour lists) reproduce the GPU's f32 decisions exactly;
 //! force and motion kernels run in f64.
 
+pub mod bond;
 pub mod contact;
 pub mod grid;
 pub mod integrate;
@@ -20,6 +21,8 @@ pub struct CpuParticle {
     pub spin: DVec3,
     pub stiffness_factor: f64,
     pub flags: u32,
+    pub crush_strength: f64,
+    pub crush_porosity: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -54,6 +57,15 @@ pub struct CpuForce {
     pub force_scale: f64,
     /// Contacts that slipped this step.
     pub sliding: u32,
+    /// Largest normal contact force (crushing).
+    pub load: f64,
+}
+
+/// Bond references per particle (CSR, as on the GPU: bond index | B_END_BIT).
+#[derive(Clone, Debug, Default)]
+pub struct BondRefs {
+    pub start: Vec<u32>,
+    pub refs: Vec<u32>,
 }
 
 /// Whole-simulation twin: the same cycle as `Simulation::step` in f64.
@@ -75,6 +87,13 @@ pub struct CpuSim {
     pub time: f64,
     pub rebuild: bool,
     pub rebuilds: u32,
+    pub bonds: Vec<bond::CpuBond>,
+    pub bond_out: Vec<bond::BondOut>,
+    pub bond_refs: BondRefs,
+    /// Breaks and crushes so far: (step, kind, bond or particle index), in the GPU's storage order.
+    pub events: Vec<(u32, u32, usize)>,
+    /// GPU step counter at the start (events carry it).
+    pub gpu_step: u32,
 }
 
 fn v3(a: [f32; 3]) -> DVec3 {
@@ -95,6 +114,8 @@ impl CpuSim {
                 spin: v3(p.spin),
                 stiffness_factor: p.stiffness_factor as f64,
                 flags: p.flags,
+                crush_strength: p.crush_strength as f64,
+                crush_porosity: p.crush_porosity as f64,
             })
             .collect::<Vec<_>>();
         let walls = ws
@@ -131,7 +152,35 @@ impl CpuSim {
             time: 0.0,
             rebuild: true,
             rebuilds: 0,
+            bonds: Vec::new(),
+            bond_out: Vec::new(),
+            bond_refs: BondRefs {
+                start: vec![0; n + 1],
+                refs: Vec::new(),
+            },
+            events: Vec::new(),
+            gpu_step: 0,
         }
+    }
+
+    /// Adds the GPU's bonds, their current outputs and the per-particle references.
+    pub fn with_bonds(mut self, bonds: &[GpuBond], out: &[[f32; 4]], refs: BondRefs, gpu_step: u32) -> CpuSim {
+        self.bonds = bonds.iter().map(bond::CpuBond::from_gpu).collect();
+        let v = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        self.bond_out = out
+            .chunks(3)
+            .map(|c| bond::BondOut {
+                force: v(c[0]),
+                kt: c[0][3] as f64,
+                moment_a: v(c[1]),
+                kr_a: c[1][3] as f64,
+                moment_b: v(c[2]),
+                kr_b: c[2][3] as f64,
+            })
+            .collect();
+        self.bond_refs = refs;
+        self.gpu_step = gpu_step;
+        self
     }
 
     /// One step of SPEC §3 (the same order as the GPU).
@@ -148,9 +197,29 @@ impl CpuSim {
             }
             self.rebuilds += 1;
         }
-        let (forces, sums) = contact::contact_forces(&self.particles, &self.walls, &self.params, &mut self.lists, self.dt_prev);
+        let step = self.gpu_step.wrapping_add(self.steps as u32);
+        if !self.bonds.is_empty() {
+            let breaking = self.params.model_flags & MODEL_BOND_BREAKING != 0;
+            for (k, mode, _) in bond::bond_forces(&mut self.bonds, &mut self.bond_out, &self.particles, breaking, self.dt_prev, step) {
+                self.events.push((step, mode, k));
+            }
+        }
+        let (forces, sums) = contact::contact_forces(
+            &self.particles,
+            &self.walls,
+            &self.params,
+            &mut self.lists,
+            self.dt_prev,
+            (&self.bond_refs, &self.bond_out),
+        );
         self.forces = forces;
         self.wall_sums = sums;
+        if self.params.model_flags & MODEL_CRUSHING != 0 {
+            let sums_step = (self.steps + 1) % self.steps_per_submit as u64 == 0;
+            for i in bond::crush_update(&mut self.particles, &self.forces, &self.params, sums_step) {
+                self.events.push((step, EVENT_CRUSH, i));
+            }
+        }
         let dt = self.dt;
         let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
         self.dt_prev = dt;

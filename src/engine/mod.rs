@@ -1181,13 +1181,13 @@ impl Simulation {
         let ps = self.raw_particles()?;
         let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let c = self.ctrl()?;
-        Ok(crate::cpu::CpuSim::from_gpu(
-            &ps,
-            &ws,
-            &self.params,
-            c.dt as f64,
-            self.config.steps_per_submit,
-        ))
+        let twin = crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit);
+        if self.n_bonds == 0 {
+            return Ok(twin);
+        }
+        let out: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.bond_out, 0, 3 * self.n_bonds as usize)?;
+        let (start, refs) = self.bond_refs()?;
+        Ok(twin.with_bonds(&self.raw_bonds()?, &out, crate::cpu::BondRefs { start, refs }, c.step))
     }
 
     /// Installs parallel bonds (SPEC §5) between pairs of particles (the caller's indices) at
@@ -1331,6 +1331,20 @@ impl Simulation {
         self.params.event_capacity = capacity;
         self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
         self.bind0 = Self::bind_group(&self.gpu, &self.pipes, &self.bufs);
+        Ok(())
+    }
+
+    /// Sets the strengths S̄n, S̄s [Pa] of every bond (calibration, tests). Takes effect from the
+    /// next step; broken bonds stay broken.
+    pub fn set_bond_strengths(&mut self, normal: f64, shear: f64) -> Result<()> {
+        let mut raw = self.raw_bonds()?;
+        for b in raw.iter_mut() {
+            b.sn = normal as f32;
+            b.ss = shear as f32;
+        }
+        if !raw.is_empty() {
+            self.gpu.queue.write_buffer(&self.bufs.bonds, 0, bytemuck::cast_slice(&raw));
+        }
         Ok(())
     }
 

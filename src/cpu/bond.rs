@@ -1,0 +1,199 @@
+//! Twins of bond.wgsl and crush.wgsl in f64.
+
+use super::{CpuForce, CpuParticle};
+use crate::engine::layout::*;
+use glam::DVec3;
+use std::f64::consts::PI;
+
+#[derive(Clone, Debug)]
+pub struct CpuBond {
+    pub a: usize,
+    pub b: usize,
+    pub state: u32,
+    pub radius: f64,
+    pub rest: f64,
+    pub kn: f64,
+    pub ks: f64,
+    pub sn: f64,
+    pub ss: f64,
+    pub fnorm: f64,
+    pub mtwist: f64,
+    pub fs: DVec3,
+    pub ms: DVec3,
+    pub energy: f64,
+    pub step: u32,
+}
+
+impl CpuBond {
+    pub fn from_gpu(b: &GpuBond) -> CpuBond {
+        let v = |a: [f32; 3]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        CpuBond {
+            a: b.a as usize,
+            b: b.b as usize,
+            state: b.state,
+            radius: b.radius as f64,
+            rest: from_fixed(b.rest_hi, b.rest_lo),
+            kn: b.kn as f64,
+            ks: b.ks as f64,
+            sn: b.sn as f64,
+            ss: b.ss as f64,
+            fnorm: b.fnorm as f64,
+            mtwist: b.mtwist as f64,
+            fs: v(b.fs),
+            ms: v(b.ms),
+            energy: b.energy as f64,
+            step: b.step,
+        }
+    }
+}
+
+/// A bond's action: force on B (and the translational stiffness), moments on A and on B (with
+/// their rotational stiffnesses). Zero for broken bonds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BondOut {
+    pub force: DVec3,
+    pub kt: f64,
+    pub moment_a: DVec3,
+    pub kr_a: f64,
+    pub moment_b: DVec3,
+    pub kr_b: f64,
+}
+
+fn rotate_shear(v: DVec3, n: DVec3, spin_n: DVec3, dt: f64) -> DVec3 {
+    let mag0 = v.length();
+    let mut fs = v - v.dot(n) * n;
+    let mag1 = fs.length();
+    if mag1 > 0.0 {
+        fs *= mag0 / mag1;
+    }
+    fs + spin_n.cross(fs) * dt
+}
+
+/// bond_forces: updates every intact bond; returns the new breaks as (bond, kind, value).
+pub fn bond_forces(
+    bonds: &mut [CpuBond],
+    out: &mut [BondOut],
+    ps: &[CpuParticle],
+    breaking: bool,
+    dt: f64,
+    step: u32,
+) -> Vec<(usize, u32, f64)> {
+    let mut broke = Vec::new();
+    for (k, b) in bonds.iter_mut().enumerate() {
+        if b.state != BOND_INTACT {
+            continue;
+        }
+        let (pa, pb) = (&ps[b.a], &ps[b.b]);
+        let d = pb.pos - pa.pos;
+        let dist = d.length().max(1e-30);
+        let n = d / dist;
+        let r = b.radius;
+        let area = PI * r * r;
+        let inertia = 0.25 * PI * r.powi(4);
+        let polar = 2.0 * inertia;
+        let (kna, ksa) = (b.kn * area, b.ks * area);
+        let fnorm = -kna * (dist - b.rest);
+        let gap = dist - pa.radius - pb.radius;
+        let ra = (pa.radius + 0.5 * gap) * n;
+        let rb = ra - dist * n;
+        let dv = pb.vel - pa.vel;
+        let dm = d - 0.5 * dt * dv;
+        let nm = dm / dm.length().max(1e-30);
+        let ram = (pa.radius + 0.5 * gap) * nm;
+        let rbm = ram - dm.length() * nm;
+        let v_rel = dv + pb.spin.cross(rbm) - pa.spin.cross(ram);
+        let spin_n = 0.5 * (pa.spin + pb.spin).dot(n) * n;
+        let vs = v_rel - v_rel.dot(n) * n;
+        let fs = rotate_shear(b.fs, n, spin_n, dt) - ksa * vs * dt;
+        let dth = (pb.spin - pa.spin) * dt;
+        let tw = dth.dot(n);
+        let mtwist = b.mtwist - b.ks * polar * tw;
+        let ms = rotate_shear(b.ms, n, spin_n, dt) - b.kn * inertia * (dth - tw * n);
+        let sigma = -fnorm / area + ms.length() * r / inertia;
+        let tau = fs.length() / area + mtwist.abs() * r / polar;
+        b.fnorm = fnorm;
+        b.fs = fs;
+        b.mtwist = mtwist;
+        b.ms = ms;
+        if breaking && (sigma >= b.sn || tau >= b.ss) {
+            let (mode, value) = if sigma >= b.sn { (BOND_TENSION, sigma) } else { (BOND_SHEAR, tau) };
+            b.state = mode;
+            b.step = step;
+            b.energy = 0.0;
+            out[k] = BondOut::default();
+            broke.push((k, mode, value));
+            continue;
+        }
+        b.energy = 0.5 * (fnorm * fnorm / kna + fs.dot(fs) / ksa + mtwist * mtwist / (b.ks * polar) + ms.dot(ms) / (b.kn * inertia));
+        let force = fnorm * n + fs;
+        let mb = mtwist * n + ms;
+        let rot = b.ks * polar + b.kn * inertia;
+        out[k] = BondOut {
+            force,
+            kt: kna + ksa,
+            moment_a: ra.cross(-force) - mb,
+            kr_a: rot + ksa * ra.dot(ra),
+            moment_b: rb.cross(force) + mb,
+            kr_b: rot + ksa * rb.dot(rb),
+        };
+    }
+    broke
+}
+
+/// Volume of a sphere (radius r, centre at distance d) inside a sphere of radius big.
+pub fn volume_inside(big: f64, r: f64, d: f64) -> f64 {
+    if d >= big + r {
+        return 0.0;
+    }
+    let small = big.min(r);
+    if d <= (big - r).abs() {
+        return 4.0 / 3.0 * PI * small.powi(3);
+    }
+    let t = big + r - d;
+    PI * t * t * (d * d + 2.0 * d * r - 3.0 * r * r + 2.0 * d * big + 6.0 * r * big - 3.0 * big * big) / (12.0 * d)
+}
+
+/// Local porosity of a sphere of `crush_radius` diameters around particle i (brute force).
+pub fn local_porosity(ps: &[CpuParticle], i: usize, params: &GpuParams) -> f64 {
+    let rs = params.crush_radius as f64 * 2.0 * ps[i].radius;
+    let solid: f64 = ps
+        .iter()
+        .filter(|p| p.flags & FLAG_REMOVED == 0)
+        .map(|p| volume_inside(rs, p.radius, (p.pos - ps[i].pos).length()))
+        .sum();
+    1.0 - solid / (4.0 / 3.0 * PI * rs.powi(3))
+}
+
+/// crush_update: returns the particles that crushed this step.
+pub fn crush_update(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams, sums: bool) -> Vec<usize> {
+    let mut crushed = Vec::new();
+    for i in 0..ps.len() {
+        let p = &ps[i];
+        if p.flags & FLAG_REMOVED != 0 {
+            continue;
+        }
+        if p.flags & FLAG_CRUSHED == 0 {
+            let sigma = forces[i].load / (4.0 * p.radius * p.radius);
+            if sigma >= p.crush_strength {
+                crushed.push(i);
+            }
+        } else if sums {
+            let span = p.crush_porosity - params.crush_n_min as f64;
+            let gain = if span > 0.0 {
+                ((p.crush_porosity - local_porosity(ps, i, params)) / span).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            ps[i].stiffness_factor = 0.5 + 0.5 * gain;
+        }
+    }
+    // the GPU measures n0 of a new crush at positions no thread changes in that kernel: the same
+    for &i in &crushed {
+        let n0 = local_porosity(ps, i, params);
+        let p = &mut ps[i];
+        p.flags |= FLAG_CRUSHED;
+        p.stiffness_factor = 0.5;
+        p.crush_porosity = n0;
+    }
+    crushed
+}
