@@ -74,6 +74,7 @@ pub fn contact_forces(
         let mut scale = 0.0;
         let mut sliding = 0;
         let mut load: f64 = 0.0;
+        let mut mscale = 0.0;
         let (s, e) = (lists.start[i] as usize, lists.start[i + 1] as usize);
         if me.flags & FLAG_REMOVED == 0 {
             for k in s..e {
@@ -103,6 +104,7 @@ pub fn contact_forces(
                     let (lever, fi) = if i == a { (ra, -o.force) } else { (rb, o.force) };
                     f += fi;
                     mom += lever.cross(fi);
+                    mscale += lever.length() * fi.length();
                     energy += 0.5 * o.energy;
                     kt += kn + ks;
                     kr += ks * lever.dot(lever);
@@ -140,6 +142,7 @@ pub fn contact_forces(
                     let fi = -o.force;
                     f += fi;
                     mom += lever.cross(fi);
+                    mscale += lever.length() * fi.length();
                     energy += o.energy;
                     kt += kn + ks;
                     kr += ks * lever.dot(lever);
@@ -162,11 +165,14 @@ pub fn contact_forces(
                     f += o.force;
                     mom += o.moment_b;
                     kr += o.kr_b;
+                    mscale += o.moment_b.length();
                 } else {
                     f -= o.force;
                     mom += o.moment_a;
                     kr += o.kr_a;
+                    mscale += o.moment_a.length();
                 }
+                scale += o.force.length();
                 kt += o.kt;
             }
         }
@@ -190,6 +196,7 @@ pub fn contact_forces(
             force_scale: scale,
             sliding,
             load,
+            moment_scale: mscale,
         };
     }
     (out, sums)

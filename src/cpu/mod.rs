@@ -59,6 +59,8 @@ pub struct CpuForce {
     pub sliding: u32,
     /// Largest normal contact force (crushing).
     pub load: f64,
+    /// Sum of |moment| contributions: the scale for moment comparisons.
+    pub moment_scale: f64,
 }
 
 /// Bond references per particle (CSR, as on the GPU: bond index | B_END_BIT).
@@ -183,8 +185,14 @@ impl CpuSim {
         self
     }
 
-    /// One step of SPEC §3 (the same order as the GPU).
+    /// One step of SPEC §3 (the same order as the GPU); every `steps_per_submit`-th step is a
+    /// sums step, as on the GPU when no rebuild cuts a submission short.
     pub fn step(&mut self) {
+        self.step_with((self.steps + 1) % self.steps_per_submit as u64 == 0);
+    }
+
+    /// One step; `sums`: the last step of a GPU submission (critical Δt, crush recovery).
+    pub fn step_with(&mut self, sums_step: bool) {
         if self.rebuild {
             self.rebuild = false;
             let new = grid::build_lists(&self.particles, &self.walls, &self.params, &self.lists);
@@ -215,7 +223,6 @@ impl CpuSim {
         self.forces = forces;
         self.wall_sums = sums;
         if self.params.model_flags & MODEL_CRUSHING != 0 {
-            let sums_step = (self.steps + 1) % self.steps_per_submit as u64 == 0;
             for i in bond::crush_update(&mut self.particles, &self.forces, &self.params, sums_step) {
                 self.events.push((step, EVENT_CRUSH, i));
             }
@@ -224,7 +231,7 @@ impl CpuSim {
         let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
         self.dt_prev = dt;
         self.steps += 1;
-        if self.steps % self.steps_per_submit as u64 == 0 {
+        if sums_step {
             if let Some(next) = integrate::next_dt(&self.params, &self.forces) {
                 self.dt = next;
             }

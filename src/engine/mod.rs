@@ -1181,7 +1181,24 @@ impl Simulation {
         let ps = self.raw_particles()?;
         let ws: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, self.n_walls as usize)?;
         let c = self.ctrl()?;
-        let twin = crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit);
+        let mut twin = crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit);
+        twin.dt_prev = c.dt_prev as f64;
+        if !self.need_rebuild {
+            // mid-run: the twin continues from the GPU's lists, shear histories and build positions
+            let (start, entries) = self.neighbor_lists()?;
+            twin.lists = crate::cpu::Lists {
+                start,
+                id: entries.iter().map(|e| e.id).collect(),
+                shear: entries.iter().map(|e| DVec3::from_array(e.shear.map(|v| v as f64))).collect(),
+            };
+            let rp: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.refpos, 0, self.n as usize)?;
+            twin.refpos = rp.iter().map(|r| DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).collect();
+            twin.wall_ref = ws
+                .iter()
+                .map(|w| (DVec3::from_array(w.ref_p.map(|v| v as f64)), w.ref_radius as f64))
+                .collect();
+            twin.rebuild = false;
+        }
         if self.n_bonds == 0 {
             return Ok(twin);
         }

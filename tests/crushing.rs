@@ -1,0 +1,149 @@
+//! Grain crushing (SPEC §6): a particle squeezed between two walls crushes when F/D² reaches its
+//! strength, its stiffness halves, it is logged once; Weibull strengths have the asked mean and
+//! modulus.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use spall::engine::EventKind;
+use spall::model::*;
+use spall::rock::{crushing_strengths, weibull_fit};
+use spall::Simulation;
+
+const R: f64 = 1e-3;
+const E_C: f64 = 7e9;
+const KW: f64 = 1e12;
+const STRENGTH: f64 = 60e6;
+const V: f64 = 0.1; // each wall moves in at 0.1 m/s: 1e-8 m per step
+const DT: f64 = 1e-7;
+
+fn squeeze(crushing: bool) -> Simulation {
+    let x = DVec3::new(0.1, 0.2, 0.3);
+    let mut p = ParticleInit::new(x, R);
+    p.group = 1;
+    let mut lo = WallInit::plane(x - R * DVec3::X, -DVec3::X, KW);
+    lo.velocity = V * DVec3::X;
+    let mut hi = WallInit::plane(x + R * DVec3::X, DVec3::X, KW);
+    hi.velocity = -V * DVec3::X;
+    let cfg = SimConfig {
+        material: Material {
+            contact_modulus: E_C,
+            crushing,
+            crushing_strength: STRENGTH,
+            ..Material::default()
+        },
+        time_step: TimeStep::Fixed(DT),
+        steps_per_submit: 50,
+        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
+        ..Default::default()
+    };
+    Simulation::new(gpu(), &[p], &[lo, hi], cfg).unwrap()
+}
+
+fn series(a: f64, b: f64) -> f64 {
+    a * b / (a + b)
+}
+
+/// Force on the low wall after `sim` reaches `step`, and the slope dF/dU over the next 200 steps.
+fn slope_at(sim: &mut Simulation, step: u64) -> f64 {
+    sim.step(step - sim.steps_done()).unwrap();
+    let f1 = sim.walls().unwrap()[0].force.x.abs();
+    sim.step(200).unwrap();
+    let f2 = sim.walls().unwrap()[0].force.x.abs();
+    (f2 - f1) / ((V as f32 as f64) * (DT as f32 as f64) * 200.0)
+}
+
+#[test]
+fn squeezed_particle_crushes_at_its_strength_once_and_its_stiffness_halves() {
+    let kp = 4.0 * (R as f32 as f64) * E_C;
+    let k = series(kp, KW);
+    let k_crushed = series(0.5 * kp, KW);
+    let d2 = 4.0 * R * R;
+    let crush_step = STRENGTH * d2 / k / 1e-8; // ~857
+    let mut sim = squeeze(true);
+    let before = slope_at(&mut sim, 300);
+    assert!(sim.events().is_empty(), "not yet crushed");
+    // run past the crush
+    sim.step(crush_step as u64 + 50 - sim.steps_done()).unwrap();
+    let ev = sim.events().to_vec();
+    assert_eq!(ev.len(), 1, "{ev:?}");
+    assert_eq!(ev[0].kind, EventKind::Crush);
+    let increment = k * 1e-8 / d2;
+    eprintln!(
+        "crush at step {} (expected ~{crush_step:.1}): σ_ch {:.6e} vs strength {:.6e} (one step adds {increment:.3e})",
+        ev[0].step, ev[0].stress, ev[0].other
+    );
+    assert!(ev[0].stress >= STRENGTH * (1.0 - 1e-6));
+    assert!(
+        ev[0].stress - STRENGTH <= 1.01 * increment,
+        "crushed when it first reached the strength"
+    );
+    assert!(rel(ev[0].other, STRENGTH) < 1e-6);
+    let p = &sim.particles().unwrap()[0];
+    assert!(p.crushed && p.stiffness_factor == 0.5, "{p:?}");
+    let at = sim.steps_done() + 50;
+    let after = slope_at(&mut sim, at);
+    eprintln!(
+        "stiffness: before {before:.6e} (K {k:.6e}), after {after:.6e} (K/2 in series {k_crushed:.6e}); ratio {:.5}",
+        after / before
+    );
+    assert!(rel(before, k) < 1e-3);
+    assert!(rel(after, k_crushed) < 1e-3);
+    // a particle crushes once: far beyond its strength now, still one event, factor stays 0.5
+    sim.step(2000).unwrap();
+    assert_eq!(sim.events().len(), 1);
+    assert_eq!(sim.particles().unwrap()[0].stiffness_factor, 0.5);
+}
+
+#[test]
+fn crushing_can_be_switched_off() {
+    let mut sim = squeeze(false);
+    sim.step(2000).unwrap();
+    assert!(sim.events().is_empty());
+    assert!(!sim.particles().unwrap()[0].crushed);
+}
+
+#[test]
+fn weibull_strengths_have_the_asked_mean_and_modulus() {
+    let m = 3.0;
+    let mat = Material {
+        crushing: true,
+        crushing_strength: STRENGTH,
+        crushing_weibull_modulus: Some(m),
+        ..Material::default()
+    };
+    let n = 100_000;
+    let s = crushing_strengths(&mat, &vec![R; n], 42);
+    let mean = s.iter().sum::<f64>() / n as f64;
+    let (m_fit, _) = weibull_fit(&s);
+    eprintln!("Weibull: mean {mean:.5e} vs {STRENGTH:.5e}, modulus {m_fit:.4} vs {m}");
+    assert!(rel(mean, STRENGTH) < 0.02);
+    assert!(rel(m_fit, m) < 0.02);
+    // the same seed gives the same draws, another seed others
+    assert_eq!(s, crushing_strengths(&mat, &vec![R; n], 42));
+    assert_ne!(s[..10], crushing_strengths(&mat, &vec![R; n], 43)[..10]);
+    // size effect: σ ∝ D^(-3/m); half of the particles twice the size of the other half
+    let mat = Material {
+        crushing_size_effect: true,
+        ..mat
+    };
+    let radii: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { R } else { 2.0 * R }).collect();
+    let s = crushing_strengths(&mat, &radii, 7);
+    let small = s.iter().step_by(2).sum::<f64>() / (n / 2) as f64;
+    let large = s.iter().skip(1).step_by(2).sum::<f64>() / (n / 2) as f64;
+    eprintln!(
+        "size effect: large/small {:.4} vs 2^(-3/m) {:.4}",
+        large / small,
+        2f64.powf(-3.0 / m)
+    );
+    assert!(rel(large / small, 2f64.powf(-3.0 / m)) < 0.02);
+}
+
+#[test]
+fn gamma_function_is_right() {
+    use spall::rock::gamma;
+    assert!(rel(gamma(1.0), 1.0) < 1e-12);
+    assert!(rel(gamma(5.0), 24.0) < 1e-12);
+    assert!(rel(gamma(0.5), std::f64::consts::PI.sqrt()) < 1e-12);
+    assert!(rel(gamma(1.0 + 1.0 / 3.0), 0.892_979_511_569_249_2) < 1e-12);
+}
