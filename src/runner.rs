@@ -40,6 +40,18 @@ pub struct RunSummary {
     pub gpu_bytes_per_particle: f64,
     pub kinetic_energy_final_j: f64,
     pub strain_energy_final_j: f64,
+    pub bonds_installed: usize,
+    pub bonds_broken_tension: usize,
+    pub bonds_broken_shear: usize,
+    pub particles_crushed: usize,
+}
+
+/// Counts of the log so far: (broken in tension, broken in shear, crushed).
+fn damage(sim: &Simulation) -> (usize, usize, usize) {
+    use crate::engine::EventKind;
+    let ev = sim.events();
+    let count = |k: EventKind| ev.iter().filter(|e| e.kind == k).count();
+    (count(EventKind::Tension), count(EventKind::Shear), count(EventKind::Crush))
 }
 
 fn f3(v: DVec3) -> String {
@@ -54,6 +66,14 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let sc = &res.scenario;
     let mut sim = Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?;
     let dt0 = sim.ctrl()?.dt as f64;
+    // parallel bonds on λ of the contacts of the initial packing (SPEC §9.5)
+    let mat = &res.config.material;
+    if mat.bonded_fraction > 0.0 {
+        let pos: Vec<DVec3> = res.particles.iter().map(|p| p.pos).collect();
+        let rad: Vec<f64> = res.particles.iter().map(|p| p.radius).collect();
+        let bonds = crate::rock::bonds_for(mat, &pos, &rad, res.config.seed);
+        sim.install_bonds(&bonds)?;
+    }
 
     let groups_tracked: Vec<(String, u32)> = sc
         .output
@@ -64,6 +84,11 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let group_of: Vec<u32> = res.particles.iter().map(|p| p.group).collect();
     let mut hist = out.create("history.csv")?;
     let mut header = vec!["step".to_string(), "time".into(), "kinetic_energy".into(), "strain_energy".into()];
+    if sim.n_bonds() > 0 || mat.crushing {
+        for c in ["bonds_intact", "broken_tension", "broken_shear", "crushed"] {
+            header.push(c.into());
+        }
+    }
     for w in 0..sim.n_walls() {
         for c in ["x", "y", "z", "radius", "fx", "fy", "fz", "stiffness"] {
             header.push(format!("wall{w}_{c}"));
@@ -101,7 +126,12 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         let ps = sim.particles()?;
         let fs = sim.forces()?;
         let (ke, se) = crate::engine::energy_of(&ps, &fs);
-        let mut row = format!("{step},{:.9e},{ke:.9e},{se:.9e}", sim.time()?);
+        let bond_energy: f64 = sim.raw_bonds()?.iter().map(|b| b.energy as f64).sum();
+        let mut row = format!("{step},{:.9e},{ke:.9e},{:.9e}", sim.time()?, se + bond_energy);
+        if sim.n_bonds() > 0 || mat.crushing {
+            let (t, sh, c) = damage(sim);
+            row += &format!(",{},{t},{sh},{c}", sim.n_bonds() - t - sh);
+        }
         for w in sim.walls()? {
             row += &format!(",{},{:.9e},{},{:.9e}", f3(w.point), w.radius, f3(w.force), w.stiffness);
         }
@@ -159,19 +189,65 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     if sc.output.particles {
         let ps = sim.particles()?;
         let mut f = out.create("particles.csv")?;
-        f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group")?;
+        f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group,crushed,stiffness_factor")?;
         for (i, p) in ps.iter().enumerate() {
             f.line(&format!(
-                "{i},{},{:.9e},{},{},{}",
+                "{i},{},{:.9e},{},{},{},{},{}",
                 f3(p.pos),
                 p.radius,
                 f3(p.vel),
                 f3(p.spin),
-                res.group_names[p.group as usize]
+                res.group_names[p.group as usize],
+                p.crushed as u8,
+                p.stiffness_factor
             ))?;
         }
         f.finish()?;
     }
+    if sim.n_bonds() > 0 || mat.crushing {
+        // every bond break and crushing, in step order (SPEC §12's damage)
+        let mut f = out.create("events.csv")?;
+        f.line("step,time,kind,id,i,j,x,y,z,stress,other")?;
+        for e in sim.events() {
+            let kind = match e.kind {
+                crate::engine::EventKind::Tension => "tension",
+                crate::engine::EventKind::Shear => "shear",
+                crate::engine::EventKind::Crush => "crush",
+            };
+            f.line(&format!(
+                "{},{:.9e},{kind},{},{},{},{},{:.6e},{:.6e}",
+                e.step,
+                e.time,
+                e.id,
+                e.particles.0,
+                e.particles.1,
+                f3(e.pos),
+                e.stress,
+                e.other
+            ))?;
+        }
+        f.finish()?;
+        if sim.n_bonds() > 0 {
+            let mut f = out.create("bonds.csv")?;
+            f.line("bond,i,j,state,radius,normal_force,sx,sy,sz,twisting_moment,mx,my,mz,broke_at")?;
+            for (k, b) in sim.bonds()?.iter().enumerate() {
+                let state = ["intact", "tension", "shear"][b.state.min(2) as usize];
+                f.line(&format!(
+                    "{k},{},{},{state},{:.6e},{:.6e},{},{:.6e},{},{}",
+                    b.i,
+                    b.j,
+                    b.radius,
+                    b.normal_force,
+                    f3(b.shear_force),
+                    b.twisting_moment,
+                    f3(b.bending_moment),
+                    if b.state == 0 { String::new() } else { b.broke_at.to_string() }
+                ))?;
+            }
+            f.finish()?;
+        }
+    }
+    let (broken_t, broken_s, crushed) = damage(&sim);
     let n = sim.n_particles();
     let summary = RunSummary {
         scenario: res.file.display().to_string(),
@@ -193,10 +269,15 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
         kinetic_energy_final_j: ke,
         strain_energy_final_j: se,
+        bonds_installed: sim.n_bonds(),
+        bonds_broken_tension: broken_t,
+        bonds_broken_shear: broken_s,
+        particles_crushed: crushed,
     };
     let doc = serde_json::json!({
         "spall_version": env!("CARGO_PKG_VERSION"),
         "inputs": sc,
+        "material": res.config.material,
         "results": summary,
     });
     out.write("summary.json", serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;

@@ -216,15 +216,32 @@ pub struct WallSpec {
     pub velocity: [f64; 3],
     #[serde(default)]
     pub radial_velocity: f64,
-    /// Box only: the six walls move inward at this strain rate [1/s] (each at rate × half-size).
+    /// Box only: the walls move inward at this strain rate [1/s] (each at rate × half-size); one
+    /// number for every axis or one per axis, `[x, y, z]`.
     #[serde(default)]
-    pub strain_rate: f64,
+    pub strain_rate: StrainRate,
+    /// Box only: the axes whose pair of walls is made, e.g. "z" for two platens (default "xyz").
+    #[serde(default)]
+    pub faces: Option<String>,
     #[serde(default)]
     pub stiffness: Option<f64>,
     #[serde(default)]
     pub shear_stiffness: Option<f64>,
     #[serde(default)]
     pub friction: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StrainRate {
+    Same(f64),
+    PerAxis([f64; 3]),
+}
+
+impl Default for StrainRate {
+    fn default() -> Self {
+        StrainRate::Same(0.0)
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -538,15 +555,26 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                     _ => unreachable!(),
                 };
                 cx.box3(&format!("{f}.box"), lo, hi)?;
-                if !w.strain_rate.is_finite() {
+                let rate = match w.strain_rate {
+                    StrainRate::Same(r) => DVec3::splat(r),
+                    StrainRate::PerAxis(r) => DVec3::from_array(r),
+                };
+                if !rate.is_finite() {
                     return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
+                }
+                let faces = w.faces.clone().unwrap_or_else(|| "xyz".into());
+                if faces.is_empty() || faces.chars().any(|c| !"xyz".contains(c)) {
+                    return Err(cx.err(&format!("{f}.faces"), format!("must list axes from \"xyz\" (got \"{faces}\")")));
                 }
                 let half = (hi - lo) * 0.5;
                 for (j, mut b) in box_walls(lo, hi, kn).into_iter().enumerate() {
                     let axis = j / 2;
+                    if !faces.contains(["x", "y", "z"][axis]) {
+                        continue;
+                    }
                     let inward = if j % 2 == 0 { 1.0 } else { -1.0 };
                     let mut v = DVec3::ZERO;
-                    v[axis] = inward * w.strain_rate * half[axis];
+                    v[axis] = inward * rate[axis] * half[axis];
                     b.velocity = v + vel;
                     b.shear_stiffness = ks;
                     b.friction = w.friction;

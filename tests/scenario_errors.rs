@@ -159,3 +159,49 @@ fn bad_region() {
     ));
     assert!(e.contains("output.regions[0].name"), "{e}");
 }
+
+#[test]
+fn named_material_and_overrides_resolve() {
+    let r = parse(&with(r#", "material": "castlegate""#), Path::new("x.json")).unwrap();
+    assert_eq!(r.config.material, spall::Material::castlegate());
+    let r = parse(&with(r#", "material": { "base": "sws", "friction": 0.8 }"#), Path::new("x.json")).unwrap();
+    assert_eq!(r.config.material.friction, 0.8);
+    assert_eq!(r.config.material.bond_normal_strength, 60e6);
+}
+
+#[test]
+fn unknown_material_name_lists_the_built_in_ones() {
+    let e = err(&with(r#", "material": "granite""#));
+    assert!(
+        e.contains("material: unknown material 'granite' (built-in: castlegate, sws)"),
+        "{e}"
+    );
+    let e = err(&with(r#", "material": { "base": "basalt" }"#));
+    assert!(e.contains("material.base: unknown material 'basalt'"), "{e}");
+}
+
+#[test]
+fn misspelt_material_field_is_refused() {
+    let e = err(&with(r#", "material": { "base": "castlegate", "bond_modulsu": 1e9 }"#));
+    assert!(e.contains("material: unknown field `bond_modulsu`"), "{e}");
+}
+
+#[test]
+fn bonded_material_needs_bond_properties() {
+    let e = err(&with(r#", "material": { "bonded_fraction": 0.3 }"#));
+    assert!(e.contains("material.bond_modulus: must be a finite number > 0 (got 0)"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "bonded_fraction": 1.5 }"#));
+    assert!(e.contains("material.bonded_fraction: must be in [0, 1] (got 1.5)"), "{e}");
+    let e = err(&with(
+        r#", "material": { "base": "castlegate", "bond_radius_multiplier": [0.8, 0.5] }"#,
+    ));
+    assert!(e.contains("material.bond_radius_multiplier[1]: must be in [0.8, 10]"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "crushing_weibull_modulus": -2 }"#));
+    assert!(e.contains("material.crushing_weibull_modulus: must be in [0.1, 1000]"), "{e}");
+}
+
+#[test]
+fn bad_box_faces_are_refused() {
+    let e = err(&with(r#", "walls": [ { "box_fit": { "margin": 0 }, "faces": "zw" } ]"#));
+    assert!(e.contains("walls[0].faces: must list axes from \"xyz\" (got \"zw\")"), "{e}");
+}

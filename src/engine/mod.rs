@@ -1100,10 +1100,27 @@ impl Simulation {
 
     /// Ball-ball contact forces of the current state, recomputed on the host in f64 from the
     /// read-back geometry and shear histories (caller's indices): for averaged stresses and the
-    /// unbalanced-force ratio. Ball-wall contacts are in `walls()`.
+    /// unbalanced-force ratio. An intact bond adds its force to its pair's contact, or counts as
+    /// a contact of its own where the surfaces do not touch. Ball-wall contacts are in `walls()`.
     pub fn pair_contacts(&self) -> Result<Vec<crate::measure::PairContact>> {
         let (start, entries) = self.neighbor_lists()?;
         let raw = self.raw_particles()?;
+        // intact bonds by storage pair: (contact point, force on the second particle)
+        let mut bonded = std::collections::BTreeMap::new();
+        for b in self.raw_bonds()? {
+            if b.state != BOND_INTACT {
+                continue;
+            }
+            let (pa, pb) = (&raw[b.a as usize], &raw[b.b as usize]);
+            let (xa, xb) = (from_fixed3(pa.pos_hi, pa.pos_lo), from_fixed3(pb.pos_hi, pb.pos_lo));
+            let d = xb - xa;
+            let dist = d.length().max(1e-300);
+            let n = d / dist;
+            let gap = dist - pa.radius as f64 - pb.radius as f64;
+            let point = xa + (pa.radius as f64 + 0.5 * gap) * n;
+            let force = b.fnorm as f64 * n + DVec3::from_array(b.fs.map(|v| v as f64));
+            bonded.insert((b.a as usize, b.b as usize), (point, force));
+        }
         let e4 = 4.0 * self.params.contact_modulus as f64;
         let mut out = Vec::new();
         for i in 0..self.n as usize {
@@ -1125,13 +1142,22 @@ impl Simulation {
                 let (ka, kb) = (e4 * ra * a.stiffness_factor as f64, e4 * rb * b.stiffness_factor as f64);
                 let kn = ka * kb / (ka + kb);
                 let shear = DVec3::from_array(e.shear.map(|v| v as f64));
+                let bond = bonded.remove(&(i, j)).map_or(DVec3::ZERO, |b| b.1);
                 out.push(crate::measure::PairContact {
                     i: self.order[i] as usize,
                     j: self.order[j] as usize,
                     point: xa + (ra - 0.5 * u) * n,
-                    force_on_j: kn * u * n + shear,
+                    force_on_j: kn * u * n + shear + bond,
                 });
             }
+        }
+        for ((a, b), (point, force)) in bonded {
+            out.push(crate::measure::PairContact {
+                i: self.order[a] as usize,
+                j: self.order[b] as usize,
+                point,
+                force_on_j: force,
+            });
         }
         Ok(out)
     }
