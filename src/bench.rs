@@ -22,6 +22,8 @@ pub struct BenchOptions {
     pub steps_per_submit: u32,
     /// Also time each kernel stage alone.
     pub profile: bool,
+    /// Fraction of the contacts after the warm-up that get Castlegate parallel bonds.
+    pub bonded_fraction: f64,
 }
 
 impl Default for BenchOptions {
@@ -34,6 +36,7 @@ impl Default for BenchOptions {
             seed: 1,
             steps_per_submit: 200,
             profile: false,
+            bonded_fraction: 0.0,
         }
     }
 }
@@ -56,6 +59,9 @@ pub struct BenchResult {
     pub packing_seconds: f64,
     /// Seconds per dispatch of each stage (with --profile).
     pub stage_seconds: Vec<(String, f64)>,
+    /// Bonds installed after the warm-up, and how many broke in the timed steps.
+    pub bonds: usize,
+    pub bonds_broken: usize,
 }
 
 /// LIGGGHTS peer time step (shared/peers/in.bench).
@@ -97,14 +103,20 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let ext = hi - lo;
     let l = ext.max_element();
     let rate = 20.0;
+    let castlegate = Material::castlegate();
     let mat = Material {
         contact_modulus: 7e9,
         stiffness_ratio: 1.0,
         friction: 0.5,
         density: 2650.0,
         damping: 0.7,
+        bond_modulus: castlegate.bond_modulus,
+        bond_stiffness_ratio: castlegate.bond_stiffness_ratio,
+        bond_normal_strength: castlegate.bond_normal_strength,
+        bond_shear_strength: castlegate.bond_shear_strength,
         ..Material::default()
     };
+    let bonded = opt.bonded_fraction > 0.0;
     let kw = 4.0 * 1.3e-3 * mat.contact_modulus;
     let mut walls = box_walls(DVec3::ZERO, ext, kw);
     for (k, w) in walls.iter_mut().enumerate() {
@@ -113,7 +125,12 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     }
     let cfg = SimConfig {
         material: mat,
-        time_step: TimeStep::Fixed(PEER_DT),
+        // bonds are stiffer than the peer's contacts: the critical step decides then
+        time_step: if bonded {
+            TimeStep::Auto { safety: 0.8, max: PEER_DT }
+        } else {
+            TimeStep::Fixed(PEER_DT)
+        },
         steps_per_submit: opt.steps_per_submit,
         ..Default::default()
     };
@@ -123,6 +140,18 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     // warm-up (not timed): first neighbour build, pipeline caches
     sim.step(20)?;
     let contacts_start = ball_contacts(&sim)?;
+    if bonded {
+        let pairs: Vec<(u32, u32)> = sim
+            .contacts()?
+            .iter()
+            .filter(|c| c.j & WALL_BIT == 0)
+            .map(|c| (c.i.min(c.j), c.i.max(c.j)))
+            .collect();
+        let mut rng = crate::rock::stream(opt.seed, crate::rock::STREAM_BONDS);
+        let bonds = crate::rock::choose_bonds(&pairs, opt.bonded_fraction, castlegate.bond_radius_multiplier, &mut rng);
+        sim.install_bonds(&bonds)?;
+        sim.step(20)?;
+    }
     let rb0 = sim.ctrl()?.rebuilds;
     let t = Instant::now();
     sim.step(opt.steps)?;
@@ -130,6 +159,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let n = sim.n_particles();
     let contacts_end = ball_contacts(&sim)?;
     let rebuilds = sim.ctrl()?.rebuilds - rb0;
+    let bonds_broken = sim.events().len();
     let stage_seconds = if opt.profile { sim.profile(10)? } else { Vec::new() };
     Ok(BenchResult {
         adapter,
@@ -140,12 +170,14 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
         seconds,
         particle_updates_per_s: n as f64 * opt.steps as f64 / seconds,
         steps_per_s: opt.steps as f64 / seconds,
-        time_step_s: PEER_DT,
+        time_step_s: sim.ctrl()?.dt_prev as f64,
         neighbour_rebuilds: rebuilds,
         gpu_bytes: sim.gpu_bytes(),
         gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
         packing: label,
         packing_seconds,
         stage_seconds,
+        bonds: sim.n_bonds(),
+        bonds_broken,
     })
 }

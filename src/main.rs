@@ -46,6 +46,9 @@ enum Cmd {
         /// Also time each kernel stage alone
         #[arg(long)]
         profile: bool,
+        /// Bond this fraction of the contacts (Castlegate parallel bonds) after the warm-up
+        #[arg(long, default_value_t = 0.0)]
+        bonded_fraction: f64,
     },
     /// List every adapter with its backend, type, and the features and limits spall needs
     Adapters {
@@ -112,7 +115,13 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             steps_per_submit,
             json,
             profile,
+            bonded_fraction,
         } => {
+            if !(0.0..=1.0).contains(&bonded_fraction) {
+                return Err(spall::Error::Invalid(format!(
+                    "--bonded-fraction must be in [0, 1] (got {bonded_fraction})"
+                )));
+            }
             let r = spall::bench::run(&spall::bench::BenchOptions {
                 particles,
                 steps,
@@ -120,6 +129,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 adapter: cli.adapter,
                 steps_per_submit,
                 profile,
+                bonded_fraction,
                 ..Default::default()
             })?;
             if json {
@@ -129,6 +139,9 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 println!("packing            {} ({:.1} s)", r.packing, r.packing_seconds);
                 println!("particles          {}", r.particles);
                 println!("contacts           {} at start, {} at end", r.contacts_start, r.contacts_end);
+                if r.bonds > 0 {
+                    println!("bonds              {} ({} broke during the run)", r.bonds, r.bonds_broken);
+                }
                 println!(
                     "steps              {} (dt {:.4e} s, {} neighbour rebuilds)",
                     r.steps, r.time_step_s, r.neighbour_rebuilds

@@ -881,16 +881,24 @@ impl Simulation {
         };
         let mut out = Vec::new();
         let d = self.disp;
-        for (name, pipe) in [
-            ("contact_forces", &self.pipes.contact_forces),
-            ("contact_sums", &self.pipes.contact_sums),
-            ("integrate", &self.pipes.integrate),
-        ] {
+        let mut stages = vec![
+            ("contact_forces", &self.pipes.contact_forces, d),
+            ("contact_sums", &self.pipes.contact_sums, d),
+            ("integrate", &self.pipes.integrate, d),
+        ];
+        if self.n_bonds > 0 {
+            stages.push(("bond_forces", &self.pipes.bond_forces, self.bond_disp));
+        }
+        if self.params.model_flags & MODEL_CRUSHING != 0 {
+            stages.push(("crush_update", &self.pipes.crush_update, d));
+            stages.push(("crush_sums", &self.pipes.crush_sums, d));
+        }
+        for (name, pipe, dd) in stages {
             out.push((
                 name.to_string(),
                 time(self, &|pass| {
                     pass.set_pipeline(pipe);
-                    pass.dispatch_workgroups(d.0, d.1, 1);
+                    pass.dispatch_workgroups(dd.0, dd.1, 1);
                 })?,
             ));
         }
