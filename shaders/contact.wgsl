@@ -206,7 +206,11 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     load = max(load, kn * u);
                     if (WITH_SUMS) {
                         let slot = lid * MAX_WALLS + w;
-                        wsum[slot] = wsum[slot] + vec4<f32>(out.force, kn);
+                        // a cylinder's vector sum cancels around it: its slot holds the radial
+                        // (outward) and axial force sums instead
+                        var add = vec4<f32>(out.force, kn);
+                        if (wall.kind == WALL_CYLINDER) { add = vec4<f32>(dot(out.force, n), dot(out.force, wall.n), 0.0, kn); }
+                        wsum[slot] = wsum[slot] + add;
                     }
                 }
             }

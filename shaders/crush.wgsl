@@ -35,7 +35,10 @@ fn local_porosity(i: u32) -> f32 {
     let top = vec3<f32>(params.grid_dims) - vec3<f32>(1.0);
     let lo = vec3<i32>(clamp(floor((x - reach - params.grid_origin) / params.cell_size), vec3<f32>(0.0), top));
     let hi = vec3<i32>(clamp(floor((x + reach - params.grid_origin) / params.cell_size), vec3<f32>(0.0), top));
-    var solid = 0.0;
+    // volumes summed as integers (units of 2^-24 of the sphere's volume): the cell lists hold
+    // their particles in an order set by atomics, and an integer sum does not depend on it
+    let vs = 4.0 / 3.0 * PI * rs * rs * rs;
+    var solid = 0u;
     for (var cz = lo.z; cz <= hi.z; cz++) {
         for (var cy = lo.y; cy <= hi.y; cy++) {
             for (var cx = lo.x; cx <= hi.x; cx++) {
@@ -46,12 +49,12 @@ fn local_porosity(i: u32) -> f32 {
                     let j = bitcast<u32>(sorted[k].w);
                     // only position and radius: other threads write their own flags and factor
                     let fd = fixed_diff(particles[j].pos_hi, particles[j].pos_lo, me_hi, me_lo);
-                    solid += volume_inside(rs, particles[j].radius, length(fd.approx));
+                    solid += u32(round(volume_inside(rs, particles[j].radius, length(fd.approx)) / vs * 16777216.0));
                 }
             }
         }
     }
-    return 1.0 - solid / (4.0 / 3.0 * PI * rs * rs * rs);
+    return 1.0 - f32(solid) / 16777216.0;
 }
 
 @compute @workgroup_size(64)

@@ -16,6 +16,7 @@ pub mod runner;
 pub mod scenario;
 pub mod servo;
 pub mod shaders;
+pub mod state;
 
 pub use engine::Simulation;
 pub use error::{Error, Result};

@@ -134,7 +134,7 @@ impl Material {
 
 /// A parallel bond to install between particles `i` and `j` (the caller's indices) with radius
 /// multiplier `alpha`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BondInit {
     pub i: u32,
     pub j: u32,
@@ -165,7 +165,7 @@ impl ParticleInit {
 }
 
 /// How a group's particles move.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum GroupMotion {
     /// Newton's laws (the default).
     Free,
@@ -239,7 +239,7 @@ pub fn box_walls(lo: DVec3, hi: DVec3, stiffness: f64) -> Vec<WallInit> {
     ]
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum TimeStep {
     /// A fixed Δt [s].
     Fixed(f64),
@@ -248,7 +248,7 @@ pub enum TimeStep {
 }
 
 /// Everything besides particles and walls.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SimConfig {
     pub material: Material,
     pub gravity: DVec3,

@@ -46,23 +46,20 @@ fn shrinking_cylinder_presses_a_fixed_sphere_with_k_times_overlap() {
     let u = (v as f32 as f64) * (dt as f32 as f64) * (steps - 1) as f64 + ((r as f32) as f64 - r);
     let expect = k * u;
     eprintln!(
-        "cylinder: force {:?} (|F| {:.9}, K U {:.9}), stiffness {} vs {}",
-        w.force,
-        w.force.length(),
-        expect,
-        w.stiffness,
-        k
+        "cylinder: axial force {:?}, radial {:.9} vs K U {:.9}, stiffness {} vs {}",
+        w.force, w.normal_force, expect, w.stiffness, k
     );
     // exact to the integer gap's resolution, 2^-31 of the distance from the axis (9e-12 m here;
     // f32 geometry would be off by ~1e-9 m, 0.5% of this overlap)
     let resolution = rc0 * 2f64.powi(-30);
     assert!(
-        (w.force.x - expect).abs() < k * resolution,
+        (w.normal_force - expect).abs() < k * resolution,
         "radial force {} vs {}",
-        w.force.x,
+        w.normal_force,
         expect
     );
-    assert!(w.force.y.abs() < 1e-6 * expect && w.force.z.abs() < 1e-6 * expect);
+    // frictionless: no axial force
+    assert!(w.force.length() < 1e-6 * expect);
     assert!(rel(w.stiffness, k) < 1e-6);
     assert!(rel(w.radius, rc0 - v * dt * steps as f64) < 1e-9, "wall radius {}", w.radius);
 }
@@ -109,10 +106,26 @@ fn packing_in_a_cylinder_matches_the_twin() {
     }
     let walls = sim.walls().unwrap();
     for (k, (g, t)) in walls.iter().zip(&twin.wall_sums).enumerate() {
-        let tf = DVec3::new(t[0], t[1], t[2]);
+        // a cylinder's sums are (radial, axial, 0); the GPU reading puts the axial part on the axis
+        let tf = if k == 0 {
+            DVec3::new(0.0, 0.0, t[1])
+        } else {
+            DVec3::new(t[0], t[1], t[2])
+        };
+        if k == 0 {
+            assert!(
+                rel(g.normal_force, t[0]) < 1e-4,
+                "cylinder radial force {} vs {}",
+                g.normal_force,
+                t[0]
+            );
+        }
         eprintln!("wall {k}: gpu {:?} k {:.4e}; twin {tf:?} k {:.4e}", g.force, g.stiffness, t[3]);
         assert!(t[3] > 0.0, "wall {k} is touched");
-        assert!((g.force - tf).length() < 1e-3 * tf.length(), "wall {k} force");
+        assert!(
+            (g.force - tf).length() < 1e-3 * tf.length().max(1e-3 * g.normal_force.abs()),
+            "wall {k} force"
+        );
         assert!(rel(g.stiffness, t[3]) < 1e-4, "wall {k} stiffness");
     }
     let f = sim.forces_storage().unwrap();

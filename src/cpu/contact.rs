@@ -149,9 +149,14 @@ pub fn contact_forces(
                     load = load.max(kn * u);
                     scale += o.force.length();
                     sliding += o.slipped as u32;
-                    sums[w][0] += o.force.x;
-                    sums[w][1] += o.force.y;
-                    sums[w][2] += o.force.z;
+                    if wall.kind == WALL_CYLINDER {
+                        sums[w][0] += o.force.dot(n);
+                        sums[w][1] += o.force.dot(wall.n);
+                    } else {
+                        sums[w][0] += o.force.x;
+                        sums[w][1] += o.force.y;
+                        sums[w][2] += o.force.z;
+                    }
                     sums[w][3] += kn;
                 }
             }

@@ -233,7 +233,7 @@ pub struct BondState {
 }
 
 /// What an event was.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {
     /// A bond broke in tension (σ_max ≥ S̄n).
@@ -245,7 +245,7 @@ pub enum EventKind {
 }
 
 /// One entry of the break/crush log (caller's indices).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Event {
     pub step: u32,
     pub time: f64,
@@ -276,8 +276,12 @@ pub struct ParticleForce {
 pub struct WallState {
     pub point: DVec3,
     pub radius: f64,
-    /// Total force the particles exert on the wall [N].
+    /// Total force the particles exert on the wall [N] (a cylinder: its axial part only; the
+    /// radial forces cancel around it).
     pub force: DVec3,
+    /// Sum of the normal forces the particles exert on the wall [N]: along the outward normal of
+    /// a plane, radially outward on a cylinder. Compression positive.
+    pub normal_force: f64,
     /// Sum of the normal stiffnesses of its contacts [N/m].
     pub stiffness: f64,
 }
@@ -325,6 +329,52 @@ pub struct Simulation {
     /// Events drained from the GPU log so far (sorted by step, kind, id within each drain).
     events_drained: u32,
     events: Vec<Event>,
+}
+
+/// The host side of a simulation's state, as saved in state files.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct HostState {
+    config: SimConfig,
+    n: u32,
+    n_walls: u32,
+    nbr_capacity: u32,
+    disp: (u32, u32),
+    cell_disp: (u32, u32),
+    steps: u64,
+    gpu_step: u32,
+    need_rebuild: bool,
+    recovering: bool,
+    last_interval: u64,
+    overflows_recovered: u32,
+    n_bonds: u32,
+    bond_disp: (u32, u32),
+    events_drained: u32,
+}
+
+/// GPU buffers saved in a state file, by name (all but the scan scratch).
+const SAVED_BUFFERS: [&str; 18] = [
+    "particles",
+    "fm",
+    "refpos",
+    "ctrl",
+    "walls",
+    "wall_sums",
+    "cell_of",
+    "cell_start",
+    "cell_cursor",
+    "sorted",
+    "nbr_start",
+    "nbr",
+    "old_start",
+    "old_nbr",
+    "bonds",
+    "bond_out",
+    "bond_refs",
+    "events",
+];
+
+fn u32s(bytes: &[u8]) -> Vec<u32> {
+    bytemuck::pod_collect_to_vec(bytes)
 }
 
 /// Storage bindings of the state bind group (1..=N_STORAGE; 0 is the uniform).
@@ -1020,11 +1070,21 @@ impl Simulation {
         let w: Vec<GpuWall> = self.gpu.read_pod(&self.bufs.walls, 0, nw)?;
         let s: Vec<[f32; 4]> = self.gpu.read_pod(&self.bufs.wall_sums, 0, nw)?;
         Ok((0..nw)
-            .map(|k| WallState {
-                point: from_fixed3(w[k].p_hi, w[k].p_lo),
-                radius: from_fixed(w[k].radius_hi, w[k].radius_lo),
-                force: DVec3::new(s[k][0] as f64, s[k][1] as f64, s[k][2] as f64),
-                stiffness: s[k][3] as f64,
+            .map(|k| {
+                let n = DVec3::from_array(w[k].n.map(|v| v as f64));
+                let (force, normal_force) = if w[k].kind == WALL_CYLINDER {
+                    (n * s[k][1] as f64, s[k][0] as f64)
+                } else {
+                    let f = DVec3::new(s[k][0] as f64, s[k][1] as f64, s[k][2] as f64);
+                    (f, f.dot(n))
+                };
+                WallState {
+                    point: from_fixed3(w[k].p_hi, w[k].p_lo),
+                    radius: from_fixed(w[k].radius_hi, w[k].radius_lo),
+                    force,
+                    normal_force,
+                    stiffness: s[k][3] as f64,
+                }
             })
             .collect())
     }
@@ -1495,6 +1555,211 @@ impl Simulation {
     /// Every bond break and crushing so far, sorted by step, kind and id.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+
+    fn buffer_named(&self, name: &str) -> &wgpu::Buffer {
+        let b = &self.bufs;
+        match name {
+            "particles" => &b.particles,
+            "fm" => &b.fm,
+            "refpos" => &b.refpos,
+            "ctrl" => &b.ctrl,
+            "walls" => &b.walls,
+            "wall_sums" => &b.wall_sums,
+            "cell_of" => &b.cell_of,
+            "cell_start" => &b.cell_start,
+            "cell_cursor" => &b.cell_cursor,
+            "sorted" => &b.sorted,
+            "nbr_start" => &b.nbr_start,
+            "nbr" => &b.nbr,
+            "old_start" => &b.old_start,
+            "old_nbr" => &b.old_nbr,
+            "bonds" => &b.bonds,
+            "bond_out" => &b.bond_out,
+            "bond_refs" => &b.bond_refs,
+            "events" => &b.events,
+            _ => unreachable!("unknown buffer {name}"),
+        }
+    }
+
+    /// Everything needed to continue this simulation bitwise as if never interrupted: every
+    /// GPU buffer (lists with their shear histories, bonds, logs, control block) and the host
+    /// state (storage order, rebuild and submission-size state, drained events). Take it
+    /// between `step` calls.
+    pub fn snapshot(&self, kind: &str, info: serde_json::Value) -> Result<crate::state::State> {
+        let host = HostState {
+            config: self.config.clone(),
+            n: self.n,
+            n_walls: self.n_walls,
+            nbr_capacity: self.nbr_capacity,
+            disp: self.disp,
+            cell_disp: self.cell_disp,
+            steps: self.steps,
+            gpu_step: self.gpu_step,
+            need_rebuild: self.need_rebuild,
+            recovering: self.recovering,
+            last_interval: self.last_interval,
+            overflows_recovered: self.overflows_recovered,
+            n_bonds: self.n_bonds,
+            bond_disp: self.bond_disp,
+            events_drained: self.events_drained,
+        };
+        let mut sections = vec![
+            ("params".to_string(), bytemuck::bytes_of(&self.params).to_vec()),
+            ("order".to_string(), bytemuck::cast_slice(&self.order).to_vec()),
+            ("bond_user".to_string(), bytemuck::cast_slice(&self.bond_user).to_vec()),
+            (
+                "bond_pairs".to_string(),
+                bytemuck::cast_slice(&self.bond_pairs.iter().flat_map(|p| [p.0, p.1]).collect::<Vec<u32>>()).to_vec(),
+            ),
+            (
+                "event_log".to_string(),
+                serde_json::to_vec(&self.events).map_err(|e| Error::Invalid(e.to_string()))?,
+            ),
+        ];
+        for name in SAVED_BUFFERS {
+            let buf = self.buffer_named(name);
+            sections.push((name.to_string(), self.gpu.read_bytes(buf, 0, buf.size())?));
+        }
+        let (names, data): (Vec<String>, Vec<Vec<u8>>) = sections.into_iter().unzip();
+        Ok(crate::state::State {
+            header: crate::state::Header {
+                kind: kind.into(),
+                format_version: crate::state::FORMAT_VERSION,
+                spall_version: env!("CARGO_PKG_VERSION").into(),
+                material: self.config.material.clone(),
+                seed: self.config.seed,
+                particles: self.n as usize,
+                bonds: self.n_bonds as usize,
+                walls: self.n_walls as usize,
+                steps: self.steps,
+                sim: serde_json::to_value(&host).map_err(|e| Error::Invalid(e.to_string()))?,
+                info,
+                sections: names.into_iter().zip(data.iter().map(|d| d.len() as u64)).collect(),
+            },
+            data,
+        })
+    }
+
+    /// A simulation continued from a state file's contents (see `snapshot`).
+    pub fn restore(gpu: Gpu, state: &crate::state::State) -> Result<Simulation> {
+        let bad = |m: String| Error::Invalid(format!("state file: {m}"));
+        let host: HostState =
+            serde_json::from_value(state.header.sim.clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
+        let pb = state.section("params")?;
+        if pb.len() != size_of::<GpuParams>() {
+            return Err(bad(format!(
+                "params are {} bytes, this build expects {}",
+                pb.len(),
+                size_of::<GpuParams>()
+            )));
+        }
+        let params: GpuParams = bytemuck::pod_read_unaligned(pb);
+        let order = u32s(state.section("order")?);
+        if order.len() != host.n as usize {
+            return Err(bad(format!("{} particles in the order map, {} in the state", order.len(), host.n)));
+        }
+        let mut user_to_gpu = vec![0u32; order.len()];
+        for (k, &u) in order.iter().enumerate() {
+            *user_to_gpu
+                .get_mut(u as usize)
+                .ok_or_else(|| bad(format!("order map entry {u} out of range")))? = k as u32;
+        }
+        let bond_user = u32s(state.section("bond_user")?);
+        let bp = u32s(state.section("bond_pairs")?);
+        let bond_pairs: Vec<(u32, u32)> = bp.chunks(2).map(|c| (c[0], c[1])).collect();
+        let events: Vec<Event> =
+            serde_json::from_slice(state.section("event_log")?).map_err(|e| bad(format!("unreadable event log: {e}")))?;
+        let limit = gpu.limits.max_storage_buffer_binding_size;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let make = |name: &str| -> Result<wgpu::Buffer> {
+            let bytes = state.section(name)?;
+            let size = (bytes.len() as u64).max(16).next_multiple_of(16);
+            if size > limit {
+                return Err(Error::BufferTooLarge {
+                    name: name.into(),
+                    bytes: size,
+                    limit,
+                });
+            }
+            let b = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(name),
+                size,
+                usage,
+                mapped_at_creation: false,
+            });
+            gpu.queue.write_buffer(&b, 0, bytes);
+            Ok(b)
+        };
+        let n = host.n as u64;
+        let n_blocks = params.n_blocks_cells.max(params.n_blocks_nbr) as u64;
+        let scan_blocks = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("scan block sums"),
+            size: (n_blocks * 4).max(16).next_multiple_of(16),
+            usage,
+            mapped_at_creation: false,
+        });
+        let uniform = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: size_of::<GpuParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        gpu.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+        let bufs = Buffers {
+            params: uniform,
+            particles: make("particles")?,
+            fm: make("fm")?,
+            refpos: make("refpos")?,
+            ctrl: make("ctrl")?,
+            walls: make("walls")?,
+            wall_sums: make("wall_sums")?,
+            cell_of: make("cell_of")?,
+            cell_start: make("cell_start")?,
+            cell_cursor: make("cell_cursor")?,
+            sorted: make("sorted")?,
+            nbr_start: make("nbr_start")?,
+            nbr: make("nbr")?,
+            old_start: make("old_start")?,
+            old_nbr: make("old_nbr")?,
+            scan_blocks,
+            bonds: make("bonds")?,
+            bond_out: make("bond_out")?,
+            bond_refs: make("bond_refs")?,
+            events: make("events")?,
+        };
+        if bufs.particles.size() < n * size_of::<GpuParticle>() as u64 {
+            return Err(bad("the particle array is shorter than the particle count".into()));
+        }
+        let pipes = Pipelines::new(&gpu)?;
+        let bind0 = Self::bind_group(&gpu, &pipes, &bufs);
+        Ok(Simulation {
+            gpu,
+            pipes,
+            bufs,
+            bind0,
+            params,
+            config: host.config,
+            n: host.n,
+            n_walls: host.n_walls,
+            nbr_capacity: host.nbr_capacity,
+            disp: host.disp,
+            cell_disp: host.cell_disp,
+            steps: host.steps,
+            gpu_step: host.gpu_step,
+            order,
+            user_to_gpu,
+            need_rebuild: host.need_rebuild,
+            recovering: host.recovering,
+            last_interval: host.last_interval,
+            overflows_recovered: host.overflows_recovered,
+            n_bonds: host.n_bonds,
+            bond_disp: host.bond_disp,
+            bond_user,
+            bond_pairs,
+            events_drained: host.events_drained,
+            events,
+        })
     }
 
     /// Grid dimensions and cell size (for reports).

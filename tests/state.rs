@@ -1,0 +1,135 @@
+//! State files (specimens, checkpoints): a run resumed from a checkpoint is bitwise identical
+//! to one never interrupted; damaged files are refused with an error that says what is wrong.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use spall::model::*;
+use spall::pack::{dense_cube, Pcg32};
+use spall::state::State;
+use spall::Simulation;
+
+fn bonded_block() -> Simulation {
+    let (mut ps, side) = dense_cube(1000, 0.4e-3, 1.3e-3, 0.58, 21);
+    let mut rng = Pcg32::new(22);
+    for p in ps.iter_mut() {
+        p.radius *= 1.003;
+        p.pos += DVec3::splat(0.05);
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.05;
+    }
+    let lo = DVec3::splat(0.05);
+    let mut walls = box_walls(lo, lo + DVec3::splat(side), 3e7);
+    for (k, w) in walls.iter_mut().enumerate() {
+        let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
+        w.velocity = axis * if k % 2 == 0 { 0.2 } else { -0.2 };
+    }
+    let mat = Material {
+        bond_gap: 5e-5,
+        bond_normal_strength: 2e6,
+        bond_shear_strength: 4e6,
+        crushing_strength: 3e7,
+        crushing_weibull_modulus: Some(3.0),
+        ..Material::castlegate()
+    };
+    let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();
+    let bonds = spall::rock::bonds_for(&mat, &pos, &rad, 9);
+    let cfg = SimConfig {
+        material: mat,
+        time_step: TimeStep::Auto { safety: 0.8, max: 1e-6 },
+        steps_per_submit: 40,
+        seed: 9,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &walls, cfg).unwrap();
+    sim.install_bonds(&bonds).unwrap();
+    sim
+}
+
+fn fingerprint(sim: &Simulation) -> (Vec<u8>, Vec<u8>, String, u64, f64) {
+    let ps = sim.raw_particles().unwrap();
+    let bs = sim.raw_bonds().unwrap();
+    (
+        bytemuck::cast_slice(&ps).to_vec(),
+        bytemuck::cast_slice(&bs).to_vec(),
+        format!("{:?}", sim.events()),
+        sim.steps_done(),
+        sim.time().unwrap(),
+    )
+}
+
+#[test]
+fn resumed_run_is_bitwise_identical() {
+    // the same step calls as the interrupted run: a submission ends where the checkpoint is
+    // taken, and sums steps (Δt refresh, crush recovery) fall at submission ends
+    let mut a = bonded_block();
+    a.step(350).unwrap();
+    a.step(350).unwrap();
+    let straight = fingerprint(&a);
+
+    let mut b = bonded_block();
+    b.step(350).unwrap();
+    let bytes = b.snapshot("checkpoint", serde_json::json!({ "note": "test" })).unwrap().to_bytes();
+    drop(b);
+    let state = State::from_bytes(&bytes, "mem").unwrap();
+    assert_eq!(state.header.kind, "checkpoint");
+    assert_eq!(state.header.info["note"], "test");
+    let mut c = Simulation::restore(gpu(), &state).unwrap();
+    c.step(350).unwrap();
+    let resumed = fingerprint(&c);
+    let (t, s, cr) = {
+        use spall::engine::EventKind::*;
+        let ev = c.events();
+        (
+            ev.iter().filter(|e| e.kind == Tension).count(),
+            ev.iter().filter(|e| e.kind == Shear).count(),
+            ev.iter().filter(|e| e.kind == Crush).count(),
+        )
+    };
+    eprintln!(
+        "700 steps: {t} tension + {s} shear breaks, {cr} crushed; {} bytes of state",
+        bytes.len()
+    );
+    assert!(t + s > 10 && cr > 10, "damage happened on both sides of the checkpoint");
+    assert!(straight.0 == resumed.0, "particles differ");
+    assert!(straight.1 == resumed.1, "bonds differ");
+    if straight.2 != resumed.2 {
+        let (x, y) = (a.events(), c.events());
+        let k = x.iter().zip(y).position(|(p, q)| p != q).unwrap_or(x.len().min(y.len()));
+        panic!(
+            "event logs differ: {} vs {} events, first difference at {k}: {:?} vs {:?}",
+            x.len(),
+            y.len(),
+            x.get(k),
+            y.get(k)
+        );
+    }
+    assert_eq!((straight.3, straight.4), (resumed.3, resumed.4));
+}
+
+#[test]
+fn damaged_state_files_are_refused() {
+    let mut sim = bonded_block();
+    sim.step(10).unwrap();
+    let bytes = sim.snapshot("specimen", serde_json::Value::Null).unwrap().to_bytes();
+    assert!(State::from_bytes(&bytes, "ok.spall").is_ok());
+    let err = |b: &[u8]| State::from_bytes(b, "f.spall").unwrap_err().to_string();
+    let e = err(&bytes[..bytes.len() - 100]);
+    assert!(e.contains("f.spall: truncated"), "{e}");
+    let mut flipped = bytes.clone();
+    let k = bytes.len() / 2;
+    flipped[k] ^= 0x10;
+    let e = err(&flipped);
+    assert!(e.contains("corrupted: the checksum"), "{e}");
+    let mut v2 = bytes.clone();
+    v2[8] = 2;
+    let e = err(&v2);
+    assert!(e.contains("format version 2; this spall reads version 1"), "{e}");
+    let e = err(b"x,y,z,radius\n0,0,0,1\n");
+    assert!(e.contains("not a spall specimen or checkpoint file"), "{e}");
+    // on disk: a missing file names its path
+    let e = State::load(std::path::Path::new("/nonexistent/specimen.spall"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/specimen.spall"), "{e}");
+}
