@@ -22,6 +22,7 @@ pub struct AdapterReport {
     pub usable: bool,
 }
 
+#[derive(Clone)]
 pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod cpu;
 pub mod engine;
 pub mod error;
+pub mod generate;
 pub mod gpu;
 pub mod measure;
 pub mod model;

@@ -28,6 +28,9 @@ enum Cmd {
         /// No progress output
         #[arg(long)]
         quiet: bool,
+        /// Continue from a checkpoint the same scenario wrote (OUT/checkpoint.spall)
+        #[arg(long)]
+        resume: Option<PathBuf>,
     },
     /// Throughput benchmark: a dense packing compressed between six walls
     Bench {
@@ -83,20 +86,41 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             out,
             force,
             quiet,
+            resume,
         } => {
-            let res = spall::scenario::load(&scenario)?;
+            let job = spall::scenario::load_job(&scenario)?;
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
             });
-            let s = spall::runner::run(
-                &res,
-                &spall::runner::RunOptions {
-                    out: &out,
-                    force,
-                    adapter: cli.adapter.as_deref(),
-                    quiet,
-                },
-            )?;
+            let opt = spall::runner::RunOptions {
+                out: &out,
+                force,
+                adapter: cli.adapter.as_deref(),
+                quiet,
+                resume: resume.as_deref(),
+            };
+            let res = match job {
+                spall::scenario::Job::Run(res) => res,
+                spall::scenario::Job::Generate(g) => {
+                    let r = spall::runner::run_generate(&g, &opt)?;
+                    println!(
+                        "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
+                        scenario.display(),
+                        r.particles,
+                        r.floaters_removed,
+                        r.bonds,
+                        r.bonded_fraction,
+                        r.porosity,
+                        r.coordination,
+                        r.unbalanced_ratio,
+                        r.steps,
+                        r.seconds,
+                        out.join("specimen.spall").display()
+                    );
+                    return Ok(());
+                }
+            };
+            let s = spall::runner::run(&res, &opt)?;
             println!(
                 "{}: {} particles, {} steps in {:.2} s on {} ({:.3e} particle-updates/s); results in {}",
                 scenario.display(),
@@ -186,14 +210,16 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         }
         Cmd::Check { scenarios } => {
             for s in scenarios {
-                let r = spall::scenario::load(&s)?;
-                println!(
-                    "{}: ok ({} particles, {} walls, {} steps)",
-                    s.display(),
-                    r.particles.len(),
-                    r.walls.len(),
-                    r.scenario.steps
-                );
+                match spall::scenario::load_job(&s)? {
+                    spall::scenario::Job::Run(r) => println!(
+                        "{}: ok ({} particles, {} walls, {} steps)",
+                        s.display(),
+                        r.particles.len(),
+                        r.walls.len(),
+                        r.scenario.steps
+                    ),
+                    spall::scenario::Job::Generate(g) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.1.shape),
+                }
             }
         }
     }

@@ -8,8 +8,43 @@ use std::f64::consts::PI;
 /// A measurement region.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Region {
-    Sphere { center: DVec3, radius: f64 },
-    Box { min: DVec3, max: DVec3 },
+    Sphere {
+        center: DVec3,
+        radius: f64,
+    },
+    Box {
+        min: DVec3,
+        max: DVec3,
+    },
+    /// Annular sector around an axis along z through `center` (its z is ignored):
+    /// r_in <= r <= r_out, theta[0] <= θ <= theta[1] (radians from +x, the σH azimuth),
+    /// z[0] <= z <= z[1]. A full cylinder is r_in = 0 and a θ range of 2π.
+    Annulus {
+        center: DVec3,
+        r_in: f64,
+        r_out: f64,
+        theta: [f64; 2],
+        z: [f64; 2],
+    },
+}
+
+/// Length of the overlap of the angular intervals [a0, a1] and [b0, b1] (radians, each at most
+/// 2π long), on the circle.
+fn arc_overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
+    let tau = 2.0 * PI;
+    if a1 - a0 >= tau - 1e-15 {
+        return (b1 - b0).min(tau);
+    }
+    if b1 - b0 >= tau - 1e-15 {
+        return a1 - a0;
+    }
+    let mut total = 0.0;
+    for k in -1..=1 {
+        let s = b0 + k as f64 * tau;
+        let e = b1 + k as f64 * tau;
+        total += (a1.min(e) - a0.max(s)).max(0.0);
+    }
+    total.min(a1 - a0)
 }
 
 /// Volume of the lens shared by spheres of radii `a`, `b` with centres `d` apart (0 if apart).
@@ -92,8 +127,22 @@ fn disc_rect_area(rho: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
 }
 
 impl Region {
+    /// A full cylinder along z: base centre, radius, height.
+    pub fn cylinder(base: DVec3, radius: f64, height: f64) -> Region {
+        Region::Annulus {
+            center: base,
+            r_in: 0.0,
+            r_out: radius,
+            theta: [-PI, PI],
+            z: [base.z, base.z + height],
+        }
+    }
+
     pub fn volume(&self) -> f64 {
         match *self {
+            Region::Annulus { r_in, r_out, theta, z, .. } => {
+                0.5 * (theta[1] - theta[0]).min(2.0 * PI) * (r_out * r_out - r_in * r_in) * (z[1] - z[0])
+            }
             Region::Sphere { radius, .. } => 4.0 / 3.0 * PI * radius.powi(3),
             Region::Box { min, max } => {
                 let e = max - min;
@@ -106,7 +155,68 @@ impl Region {
         match *self {
             Region::Sphere { center, radius } => (p - center).length_squared() <= radius * radius,
             Region::Box { min, max } => p.cmpge(min).all() && p.cmple(max).all(),
+            Region::Annulus {
+                center,
+                r_in,
+                r_out,
+                theta,
+                z,
+            } => {
+                let q = p - center;
+                let r = (q.x * q.x + q.y * q.y).sqrt();
+                let t = q.y.atan2(q.x);
+                r >= r_in && r <= r_out && p.z >= z[0] && p.z <= z[1] && {
+                    // θ inside the range, modulo 2π
+                    let tau = 2.0 * PI;
+                    theta[1] - theta[0] >= tau
+                        || (-1..=1).any(|k| {
+                            let tt = t + k as f64 * tau;
+                            tt >= theta[0] && tt <= theta[1]
+                        })
+                }
+            }
         }
+    }
+
+    /// Area of the disc (centre `c` in the plane, radius rho) inside the annular sector: the
+    /// integral over the radius s about the axis of s × the disc's arc within the θ range
+    /// (Gauss-Legendre, split where the circle of radius s starts or stops cutting the disc).
+    fn disc_annulus_area(c: glam::DVec2, rho: f64, r_in: f64, r_out: f64, theta: [f64; 2]) -> f64 {
+        let d = c.length();
+        let tc = c.y.atan2(c.x);
+        let lo = r_in.max(d - rho).max(0.0);
+        let hi = r_out.min(d + rho);
+        if hi <= lo {
+            return 0.0;
+        }
+        let arc = |s: f64| -> f64 {
+            if s <= 0.0 {
+                return 0.0;
+            }
+            if s + d <= rho {
+                // the whole circle of radius s is inside the disc
+                return s * arc_overlap(-PI, PI, theta[0], theta[1]);
+            }
+            let cosphi = ((s * s + d * d - rho * rho) / (2.0 * s * d)).clamp(-1.0, 1.0);
+            let phi = cosphi.acos();
+            s * arc_overlap(tc - phi, tc + phi, theta[0], theta[1])
+        };
+        let mut pts = vec![lo, hi];
+        for x in [(rho - d).abs(), d + rho, d - rho] {
+            if x > lo && x < hi {
+                pts.push(x);
+            }
+        }
+        pts.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+        let gl = gauss_legendre(32);
+        let mut area = 0.0;
+        for w in pts.windows(2) {
+            let h = 0.5 * (w[1] - w[0]);
+            for &(x, wt) in &gl {
+                area += wt * h * arc(w[0] + h * (x + 1.0));
+            }
+        }
+        area
     }
 
     /// Volume of the sphere (c, r) inside the region: exact for sphere regions (a lens); for
@@ -114,6 +224,31 @@ impl Region {
     /// (relative error below 1e-6 for a sphere cut by faces, edges or corners).
     pub fn sphere_volume_inside(&self, c: DVec3, r: f64) -> f64 {
         match *self {
+            Region::Annulus {
+                center,
+                r_in,
+                r_out,
+                theta,
+                z,
+            } => {
+                let z0 = (c.z - r).max(z[0]);
+                let z1 = (c.z + r).min(z[1]);
+                if z1 <= z0 {
+                    return 0.0;
+                }
+                let q = (c - center).truncate();
+                let gl = gauss_legendre(24);
+                let h = 0.5 * (z1 - z0);
+                let mut v = 0.0;
+                for &(x, wt) in &gl {
+                    let zz = z0 + h * (x + 1.0);
+                    let rho2 = r * r - (zz - c.z).powi(2);
+                    if rho2 > 0.0 {
+                        v += wt * h * Self::disc_annulus_area(q, rho2.sqrt(), r_in, r_out, theta);
+                    }
+                }
+                v.min(4.0 / 3.0 * PI * r.powi(3))
+            }
             Region::Sphere { center, radius } => lens_volume(radius, r, (c - center).length()),
             Region::Box { min, max } => {
                 let full = 4.0 / 3.0 * PI * r.powi(3);

@@ -58,22 +58,30 @@ pub fn cube_side(n: usize, r_min: f64, r_max: f64, phi: f64) -> f64 {
 /// largest remaining overlap below `tol` × r_min. Returns the particles and L.
 pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec<ParticleInit>, f64) {
     let side = cube_side(n, r_min, r_max, phi);
+    (dense_box(n, r_min, r_max, DVec3::splat(side), seed), side)
+}
+
+/// A dense random packing of `n` spheres in the box [0, size] (radii U(r_min, r_max)), with the
+/// largest remaining overlap below 5e-3 r_min: random placement, the radii grown from 0.6 to
+/// full size over 100 Gauss-Seidel sweeps that separate every overlap, then sweeps until the
+/// overlaps are gone.
+pub fn dense_box(n: usize, r_min: f64, r_max: f64, size: DVec3, seed: u64) -> Vec<ParticleInit> {
     let mut rng = Pcg32::new(seed);
     let radii: Vec<f64> = (0..n).map(|_| rng.range(r_min, r_max)).collect();
     let mut pos: Vec<DVec3> = (0..n)
         .map(|i| {
             let r = radii[i];
-            DVec3::new(rng.range(r, side - r), rng.range(r, side - r), rng.range(r, side - r))
+            DVec3::new(rng.range(r, size.x - r), rng.range(r, size.y - r), rng.range(r, size.z - r))
         })
         .collect();
     let cell = 2.0 * r_max;
-    let dims = ((side / cell).floor() as usize).max(1);
-    let cell = side / dims as f64;
-    let mut heads = vec![usize::MAX; dims * dims * dims];
+    let dims = [0, 1, 2].map(|k| ((size[k] / cell).floor() as usize).max(1));
+    let cells = [0, 1, 2].map(|k| size[k] / dims[k] as f64);
+    let mut heads = vec![usize::MAX; dims[0] * dims[1] * dims[2]];
     let mut next = vec![usize::MAX; n];
     let idx = |p: DVec3| -> (usize, usize, usize) {
-        let f = |v: f64| ((v / cell).floor().max(0.0) as usize).min(dims - 1);
-        (f(p.x), f(p.y), f(p.z))
+        let f = |v: f64, k: usize| ((v / cells[k]).floor().max(0.0) as usize).min(dims[k] - 1);
+        (f(p.x, 0), f(p.y, 1), f(p.z, 2))
     };
     let grow_sweeps = 100;
     let max_sweeps = 2000;
@@ -87,7 +95,7 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
         heads.iter_mut().for_each(|h| *h = usize::MAX);
         for i in 0..n {
             let (x, y, z) = idx(pos[i]);
-            let c = (z * dims + y) * dims + x;
+            let c = (z * dims[1] + y) * dims[0] + x;
             next[i] = heads[c];
             heads[c] = i;
         }
@@ -96,10 +104,10 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
         for i in 0..n {
             let (x, y, z) = idx(pos[i]);
             let ri = radii[i] * scale;
-            for cz in z.saturating_sub(1)..=(z + 1).min(dims - 1) {
-                for cy in y.saturating_sub(1)..=(y + 1).min(dims - 1) {
-                    for cx in x.saturating_sub(1)..=(x + 1).min(dims - 1) {
-                        let mut j = heads[(cz * dims + cy) * dims + cx];
+            for cz in z.saturating_sub(1)..=(z + 1).min(dims[2] - 1) {
+                for cy in y.saturating_sub(1)..=(y + 1).min(dims[1] - 1) {
+                    for cx in x.saturating_sub(1)..=(x + 1).min(dims[0] - 1) {
+                        let mut j = heads[(cz * dims[1] + cy) * dims[0] + cx];
                         while j != usize::MAX {
                             if j != i {
                                 let d = pos[j] - pos[i];
@@ -128,7 +136,7 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
                     worst = worst.max(lo);
                     pos[i][k] += lo;
                 }
-                let hi = pos[i][k] + ri - side;
+                let hi = pos[i][k] + ri - size[k];
                 if hi > 0.0 {
                     worst = worst.max(hi);
                     pos[i][k] -= hi;
@@ -139,8 +147,7 @@ pub fn dense_cube(n: usize, r_min: f64, r_max: f64, phi: f64, seed: u64) -> (Vec
             break;
         }
     }
-    let parts = (0..n).map(|i| ParticleInit::new(pos[i], radii[i])).collect();
-    (parts, side)
+    (0..n).map(|i| ParticleInit::new(pos[i], radii[i])).collect()
 }
 
 /// A dense packing of about `n` spheres for large n: m^3 copies of one `dense_cube` tile of at

@@ -16,6 +16,50 @@ pub struct RunOptions<'a> {
     pub force: bool,
     pub adapter: Option<&'a str>,
     pub quiet: bool,
+    /// Continue from this checkpoint (written by an earlier run of the same scenario).
+    pub resume: Option<&'a Path>,
+}
+
+/// FNV-1a of a file's bytes: ties a checkpoint to the scenario text that wrote it.
+fn file_hash(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100_0000_01b3);
+    }
+    Ok(format!("{h:016x}"))
+}
+
+/// The walls' servo of a scenario.
+enum Servo {
+    Box(crate::servo::BoxServo),
+    Cylinder(crate::servo::CylinderServo),
+}
+
+impl Servo {
+    fn of(spec: &crate::scenario::ServoSpec) -> Result<Servo> {
+        use crate::scenario::ServoKind;
+        Ok(match &spec.kind {
+            ServoKind::Box { first_wall, stress } => Servo::Box(crate::servo::BoxServo::new(*first_wall, *stress, spec.settings)?),
+            ServoKind::Cylinder {
+                wall,
+                platens,
+                pressure,
+                axial,
+            } => Servo::Cylinder(crate::servo::CylinderServo::new(*wall, *platens, *pressure, *axial, spec.settings)?),
+        })
+    }
+    /// Runs k steps under servo; returns the stresses it controls [Pa].
+    fn run(&self, sim: &mut Simulation, k: u64) -> Result<[f64; 3]> {
+        Ok(match self {
+            Servo::Box(b) => b.run(sim, k)?.stress,
+            Servo::Cylinder(c) => {
+                let r = c.run(sim, k)?;
+                [r.radial_stress, r.axial_stress, r.height]
+            }
+        })
+    }
 }
 
 /// What a run measured (also in summary.json).
@@ -60,20 +104,55 @@ fn f3(v: DVec3) -> String {
 
 /// Runs `res` and writes its outputs; returns the summary.
 pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
-    let out = OutDir::open(opt.out, opt.force)?;
+    // a checkpoint is read before anything in the output folder changes
+    let resume = match opt.resume {
+        None => None,
+        Some(p) => {
+            let st = crate::state::State::load(p)?;
+            if st.header.kind != "checkpoint" {
+                return Err(crate::Error::Invalid(format!(
+                    "{}: a {} file, not a checkpoint",
+                    p.display(),
+                    st.header.kind
+                )));
+            }
+            let hash = file_hash(&res.file)?;
+            if st.header.info["scenario_hash"].as_str() != Some(hash.as_str()) {
+                return Err(crate::Error::Invalid(format!(
+                    "{}: written by another scenario, or {} changed since",
+                    p.display(),
+                    res.file.display()
+                )));
+            }
+            Some(st)
+        }
+    };
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let gpu = Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
     let sc = &res.scenario;
-    let mut sim = Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?;
+    let mut start_step = 0u64;
+    let mut sim = if let Some(st) = &resume {
+        start_step = st.header.info["done"].as_u64().unwrap_or(0);
+        Simulation::restore(gpu, st)?
+    } else if let Some(st) = &res.specimen {
+        let mut sim = Simulation::restore(gpu, st)?;
+        sim.set_steps_per_submit(sc.steps_per_submit);
+        sim
+    } else {
+        Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?
+    };
     let dt0 = sim.ctrl()?.dt as f64;
+    let mat = sim.config().material.clone();
     // parallel bonds on λ of the contacts of the initial packing (SPEC §9.5)
-    let mat = &res.config.material;
-    if mat.bonded_fraction > 0.0 {
+    if resume.is_none() && res.specimen.is_none() && mat.bonded_fraction > 0.0 {
         let pos: Vec<DVec3> = res.particles.iter().map(|p| p.pos).collect();
         let rad: Vec<f64> = res.particles.iter().map(|p| p.radius).collect();
-        let bonds = crate::rock::bonds_for(mat, &pos, &rad, res.config.seed);
+        let bonds = crate::rock::bonds_for(&mat, &pos, &rad, res.config.seed);
         sim.install_bonds(&bonds)?;
     }
+    let servo = sc.servo.as_ref().map(Servo::of).transpose()?;
+    let scenario_hash = file_hash(&res.file)?;
 
     let groups_tracked: Vec<(String, u32)> = sc
         .output
@@ -121,8 +200,36 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             header.push(format!("{name}_{c}"));
         }
     }
-    hist.line(&header.join(","))?;
-    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64| -> Result<()> {
+    if servo.is_some() {
+        for c in ["servo_s1", "servo_s2", "servo_s3"] {
+            header.push(c.into());
+        }
+    }
+    let header_line = header.join(",");
+    hist.line(&header_line)?;
+    if resume.is_some() {
+        // the rows up to the checkpoint, from the history the interrupted run left
+        let old = [".history.csv.tmp", "history.csv"]
+            .iter()
+            .map(|f| out.path.join(f))
+            .find(|p| p.exists())
+            .ok_or_else(|| crate::Error::Invalid(format!("{}: no history.csv to continue", out.path.display())))?;
+        let text = std::fs::read_to_string(&old).map_err(|e| crate::Error::io(&old, e))?;
+        let mut lines = text.lines();
+        if lines.next() != Some(header_line.as_str()) {
+            return Err(crate::Error::Invalid(format!(
+                "{}: its columns are not this scenario's",
+                old.display()
+            )));
+        }
+        for l in lines {
+            match l.split(',').next().and_then(|v| v.parse::<u64>().ok()) {
+                Some(step) if step <= start_step => hist.line(l)?,
+                _ => break,
+            }
+        }
+    }
+    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64, servo_reading: Option<[f64; 3]>| -> Result<()> {
         let ps = sim.particles()?;
         let fs = sim.forces()?;
         let (ke, se) = crate::engine::energy_of(&ps, &fs);
@@ -165,19 +272,42 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
                 );
             }
         }
+        if let Some(r) = servo_reading {
+            row += &format!(",{:.6e},{:.6e},{:.6e}", r[0], r[1], r[2]);
+        } else if servo.is_some() {
+            row += ",,,";
+        }
         hist.line(&row)
     };
-    write_row(&mut hist, &sim, 0)?;
+    if resume.is_none() {
+        write_row(&mut hist, &sim, 0, None)?;
+    }
 
     let mut progress = Progress::new(if sc.name.is_empty() { "run" } else { &sc.name }, sc.steps, opt.quiet);
     let start = Instant::now();
-    let mut done = 0u64;
+    let mut done = start_step;
     while done < sc.steps {
         let k = (sc.steps - done).min(sc.output.history_every);
-        sim.step(k)?;
+        let reading = match &servo {
+            Some(s) => Some(s.run(&mut sim, k)?),
+            None => {
+                sim.step(k)?;
+                None
+            }
+        };
         done += k;
-        write_row(&mut hist, &sim, done)?;
+        write_row(&mut hist, &sim, done, reading)?;
         hist.flush()?;
+        if let Some(every) = sc.checkpoint_every {
+            if done % every == 0 && done < sc.steps {
+                let info = serde_json::json!({
+                    "scenario": res.file.display().to_string(),
+                    "scenario_hash": scenario_hash,
+                    "done": done,
+                });
+                sim.snapshot("checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
+            }
+        }
         progress.update(done);
     }
     let wall = start.elapsed().as_secs_f64();
@@ -231,7 +361,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             let mut f = out.create("bonds.csv")?;
             f.line("bond,i,j,state,radius,normal_force,sx,sy,sz,twisting_moment,mx,my,mz,broke_at")?;
             for (k, b) in sim.bonds()?.iter().enumerate() {
-                let state = ["intact", "tension", "shear"][b.state.min(2) as usize];
+                let state = ["intact", "tension", "shear", "removed"][b.state.min(3) as usize];
                 f.line(&format!(
                     "{k},{},{},{state},{:.6e},{:.6e},{},{:.6e},{},{}",
                     b.i,
@@ -260,8 +390,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         time_step_final_s: ctrl.dt_prev as f64,
         critical_time_step_s: ctrl.dt_crit as f64,
         wall_clock_s: wall,
-        steps_per_s: sc.steps as f64 / wall,
-        particle_updates_per_s: n as f64 * sc.steps as f64 / wall,
+        steps_per_s: (sc.steps - start_step) as f64 / wall,
+        particle_updates_per_s: n as f64 * (sc.steps - start_step) as f64 / wall,
         contacts_final: contacts.iter().filter(|c| c.j & WALL_BIT == 0).count(),
         neighbour_rebuilds: ctrl.rebuilds,
         list_overflows_recovered: sim.overflows_recovered,
@@ -277,9 +407,67 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let doc = serde_json::json!({
         "spall_version": env!("CARGO_PKG_VERSION"),
         "inputs": sc,
-        "material": res.config.material,
+        "material": mat,
+        "resumed_from_step": start_step,
         "results": summary,
     });
     out.write("summary.json", serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;
     Ok(summary)
+}
+
+/// Runs a `generate` scenario: makes the specimen and writes specimen.spall (the state file
+/// later scenarios load with `"particles": { "specimen": ... }`), summary.json with the
+/// generation report, particles.csv and bonds.csv.
+pub fn run_generate(
+    job: &(crate::scenario::GenerateScenario, crate::generate::GenerateSpec, std::path::PathBuf),
+    opt: &RunOptions,
+) -> Result<crate::generate::GenerateReport> {
+    let (sc, spec, file) = job;
+    if opt.resume.is_some() {
+        return Err(crate::Error::Invalid("--resume is for runs; a generation starts over".into()));
+    }
+    let out = OutDir::open(opt.out, opt.force)?;
+    let gpu = Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let name = if sc.name.is_empty() {
+        "generate".to_string()
+    } else {
+        sc.name.clone()
+    };
+    let mut progress = Progress::new(&name, spec.max_steps, opt.quiet);
+    let mut phase = String::new();
+    let quiet = opt.quiet;
+    let mut report_phase = |p: &str, steps: u64| {
+        if p != phase && !quiet {
+            eprintln!("{name}: {p} (from step {steps})");
+            phase = p.to_string();
+        }
+        progress.update(steps.min(spec.max_steps));
+    };
+    let (sim, report) = crate::generate::generate(&gpu, spec, &mut report_phase)?;
+    let info = serde_json::json!({ "scenario": file.display().to_string(), "generation": report, "inputs": sc });
+    sim.snapshot("specimen", info)?.save(&out.path.join("specimen.spall"))?;
+    let ps = sim.particles()?;
+    let mut f = out.create("particles.csv")?;
+    f.line("id,x,y,z,radius")?;
+    for (i, p) in ps.iter().enumerate() {
+        f.line(&format!("{i},{},{:.9e}", f3(p.pos), p.radius))?;
+    }
+    f.finish()?;
+    let mut f = out.create("bonds.csv")?;
+    f.line("bond,i,j,radius")?;
+    for (k, b) in sim.bonds()?.iter().enumerate() {
+        f.line(&format!("{k},{},{},{:.6e}", b.i, b.j, b.radius))?;
+    }
+    f.finish()?;
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "inputs": sc,
+        "material": spec.material,
+        "adapter": adapter,
+        "specimen": out.path.join("specimen.spall").display().to_string(),
+        "results": report,
+    });
+    out.write("summary.json", serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;
+    Ok(report)
 }

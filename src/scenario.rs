@@ -58,6 +58,12 @@ pub struct Scenario {
     pub steps_per_submit: u32,
     #[serde(default)]
     pub output: OutputSpec,
+    /// Host servo control of the walls (SPEC §8).
+    #[serde(default)]
+    pub servo: Option<ServoSpec>,
+    /// Write a checkpoint every this many steps (a multiple of output.history_every).
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
 }
 
 /// `"material": "castlegate"`, or an object of `Material` fields, optionally with
@@ -134,6 +140,144 @@ fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material> {
     Ok(m)
 }
 
+/// Servo control in a scenario.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    #[serde(flatten)]
+    pub kind: ServoKind,
+    #[serde(default)]
+    pub settings: crate::servo::ServoSettings,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ServoKind {
+    /// Six box walls from `first_wall` (order x-, x+, y-, y+, z-, z+), stresses σx, σy, σz [Pa].
+    Box {
+        #[serde(default)]
+        first_wall: usize,
+        stress: [f64; 3],
+    },
+    /// A cylinder wall at a confining pressure and two platens.
+    Cylinder {
+        wall: usize,
+        platens: [usize; 2],
+        pressure: f64,
+        axial: crate::servo::AxialControl,
+    },
+}
+
+/// A `generate` scenario (SPEC §9): makes a specimen file instead of running a test.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateScenario {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    pub generate: GenerateSection,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateSection {
+    pub shape: crate::generate::Shape,
+    /// σ0 [Pa].
+    pub isotropic_stress: f64,
+    #[serde(default)]
+    pub porosity: Option<f64>,
+    #[serde(default)]
+    pub equilibrium_ratio: Option<f64>,
+    #[serde(default)]
+    pub max_steps: Option<u64>,
+    #[serde(default)]
+    pub servo: Option<crate::servo::ServoSettings>,
+    #[serde(default)]
+    pub wall_stiffness: Option<f64>,
+}
+
+/// What a scenario file asks for.
+pub enum Job {
+    Run(Box<Resolved>),
+    Generate(Box<(GenerateScenario, crate::generate::GenerateSpec, PathBuf)>),
+}
+
+/// Reads a scenario file of either kind.
+pub fn load_job(path: &Path) -> Result<Job> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let file = path.display().to_string();
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::scenario(&file, "(syntax)", format!("{e} (line {}, column {})", e.line(), e.column())))?;
+    if value.get("generate").is_none() {
+        return Ok(Job::Run(Box::new(parse(&text, path)?)));
+    }
+    let g: GenerateScenario = serde_json::from_value(value).map_err(|e| Error::scenario(&file, "(schema)", e.to_string()))?;
+    let cx = Ctx { file: &file };
+    let material = resolve_material(&cx, &g.material)?;
+    let sec = &g.generate;
+    cx.positive("generate.isotropic_stress", sec.isotropic_stress)?;
+    match sec.shape {
+        crate::generate::Shape::Box { size } => {
+            for (k, v) in size.iter().enumerate() {
+                cx.positive(&format!("generate.shape.box.size[{k}]"), *v)?;
+            }
+        }
+        crate::generate::Shape::Cylinder { radius, height } => {
+            cx.positive("generate.shape.cylinder.radius", radius)?;
+            cx.positive("generate.shape.cylinder.height", height)?;
+        }
+    }
+    let mut spec = crate::generate::GenerateSpec::new(material, sec.shape, sec.isotropic_stress, g.seed);
+    if let Some(p) = sec.porosity {
+        cx.range("generate.porosity", p, 0.3, 0.8)?;
+        spec.porosity = p;
+    }
+    if let Some(r) = sec.equilibrium_ratio {
+        cx.range("generate.equilibrium_ratio", r, 1e-4, 0.5)?;
+        spec.equilibrium_ratio = r;
+    }
+    if let Some(m) = sec.max_steps {
+        if m == 0 {
+            return Err(cx.err("generate.max_steps", "must be at least 1"));
+        }
+        spec.max_steps = m;
+    }
+    if let Some(sv) = sec.servo {
+        crate::servo::BoxServo::new(0, [1.0; 3], sv).map_err(|e| cx.err("generate.servo", e.to_string()))?;
+        spec.servo = sv;
+    }
+    if let Some(k) = sec.wall_stiffness {
+        cx.positive("generate.wall_stiffness", k)?;
+        spec.wall_stiffness = Some(k);
+    }
+    Ok(Job::Generate(Box::new((g, spec, path.to_path_buf()))))
+}
+
+/// Particles of a state file in the caller's order (positions, radii, velocities, groups).
+pub fn state_particles(state: &crate::state::State) -> Result<Vec<ParticleInit>> {
+    use crate::engine::layout::*;
+    let raw: Vec<GpuParticle> = bytemuck::pod_collect_to_vec(state.section("particles")?);
+    let order: Vec<u32> = bytemuck::pod_collect_to_vec(state.section("order")?);
+    let n = state.header.particles;
+    if order.len() != n || raw.len() < n {
+        return Err(Error::Invalid("state file: particle arrays do not match the header's count".into()));
+    }
+    let mut out = vec![ParticleInit::new(DVec3::ZERO, 1.0); n];
+    for (k, &u) in order.iter().enumerate() {
+        let p = &raw[k];
+        let mut pi = ParticleInit::new(from_fixed3(p.pos_hi, p.pos_lo), p.radius as f64);
+        pi.vel = DVec3::from_array(p.vel.map(|v| v as f64));
+        pi.spin = DVec3::from_array(p.spin.map(|v| v as f64));
+        pi.group = (p.flags >> GROUP_SHIFT) & 0xFF;
+        *out.get_mut(u as usize)
+            .ok_or_else(|| Error::Invalid("state file: bad order map".into()))? = pi;
+    }
+    Ok(out)
+}
+
 fn default_spb() -> u32 {
     100
 }
@@ -141,6 +285,8 @@ fn default_spb() -> u32 {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum ParticleSource {
+    /// A specimen (or checkpoint) file: particles, bonds and walls as they were saved.
+    Specimen(PathBuf),
     Csv(PathBuf),
     List(Vec<ParticleSpec>),
     DenseBox(DenseBoxSpec),
@@ -316,6 +462,8 @@ pub struct Resolved {
     pub group_names: Vec<String>,
     /// Measurement regions of the history, by name.
     pub regions: Vec<(String, crate::measure::Region)>,
+    /// The specimen the particles come from (its state is restored instead of a new start).
+    pub specimen: Option<crate::state::State>,
 }
 
 struct Ctx<'a> {
@@ -442,7 +590,24 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     };
     // particles
     let base = path.parent().unwrap_or(Path::new("."));
+    let mut specimen = None;
     let particles: Vec<ParticleInit> = match &sc.particles {
+        ParticleSource::Specimen(p) => {
+            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
+            let st = crate::state::State::load(&full)?;
+            if !sc.walls.is_empty() {
+                return Err(cx.err("walls", "a specimen brings its own walls: leave \"walls\" out"));
+            }
+            if !matches!(&sc.material, MaterialSpec::Fields(m) if m.is_empty()) {
+                return Err(cx.err("material", "a specimen brings its own material: leave \"material\" out"));
+            }
+            if !sc.groups.is_empty() {
+                return Err(cx.err("groups", "a specimen brings its own groups: leave \"groups\" out"));
+            }
+            let ps = state_particles(&st)?;
+            specimen = Some(st);
+            ps
+        }
         ParticleSource::Csv(p) => {
             let full = if p.is_absolute() { p.clone() } else { base.join(p) };
             let rows = read_particle_csv(&full)?;
@@ -667,6 +832,44 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         groups,
         seed: sc.seed,
     };
+    let n_walls = specimen.as_ref().map_or(walls.len(), |s| s.header.walls);
+    if let Some(sv) = &sc.servo {
+        crate::servo::BoxServo::new(0, [1.0; 3], sv.settings).map_err(|e| cx.err("servo.settings", e.to_string()))?;
+        match &sv.kind {
+            ServoKind::Box { first_wall, stress } => {
+                if first_wall + 6 > n_walls {
+                    return Err(cx.err(
+                        "servo.box.first_wall",
+                        format!("needs walls {first_wall}..{} ({n_walls} walls)", first_wall + 6),
+                    ));
+                }
+                for (k, v) in stress.iter().enumerate() {
+                    cx.range(&format!("servo.box.stress[{k}]"), *v, 0.0, 1e10)?;
+                }
+            }
+            ServoKind::Cylinder {
+                wall, platens, pressure, ..
+            } => {
+                for w in [*wall, platens[0], platens[1]] {
+                    if w >= n_walls {
+                        return Err(cx.err("servo.cylinder", format!("wall {w} does not exist ({n_walls} walls)")));
+                    }
+                }
+                cx.range("servo.cylinder.pressure", *pressure, 0.0, 1e10)?;
+            }
+        }
+    }
+    if let Some(c) = sc.checkpoint_every {
+        if c == 0 || c % sc.output.history_every != 0 {
+            return Err(cx.err(
+                "checkpoint_every",
+                format!(
+                    "must be a positive multiple of output.history_every = {} (got {c})",
+                    sc.output.history_every
+                ),
+            ));
+        }
+    }
     Ok(Resolved {
         scenario: sc,
         file: path.to_path_buf(),
@@ -675,6 +878,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         config,
         group_names,
         regions,
+        specimen,
     })
 }
 

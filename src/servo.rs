@@ -9,7 +9,8 @@ use crate::Simulation;
 use glam::DVec3;
 
 /// Servo settings common to all walls.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ServoSettings {
     /// Relaxation factor of the gain (0.5 in the thesis).
     pub relax: f64,
@@ -125,5 +126,128 @@ impl BoxServo {
             sim.set_wall_velocity(self.first_wall + k, NORMALS[k] * speed)?;
         }
         Ok(())
+    }
+}
+
+/// How the platens of a cylinder are driven.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AxialControl {
+    /// Servoed to this axial stress [Pa] (compression positive).
+    Stress(f64),
+    /// Approaching each other at this axial strain rate [1/s] (each at rate × height / 2).
+    StrainRate(f64),
+}
+
+/// A cylinder wall held at a confining pressure and its two platens, driven at a strain rate or
+/// servoed to their own stress (a triaxial cell).
+#[derive(Clone, Debug)]
+pub struct CylinderServo {
+    pub cylinder: usize,
+    /// The two plane walls capping the cylinder.
+    pub platens: [usize; 2],
+    /// Confining pressure [Pa].
+    pub pressure: f64,
+    pub axial: AxialControl,
+    pub settings: ServoSettings,
+}
+
+/// A cylinder cell's state from the walls' last sums.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CylinderReading {
+    /// Radial stress on the cylinder wall [Pa], compression positive.
+    pub radial_stress: f64,
+    /// Stress on each platen and their mean [Pa].
+    pub platen_stress: [f64; 2],
+    pub axial_stress: f64,
+    pub radius: f64,
+    /// Distance between the platens [m].
+    pub height: f64,
+}
+
+impl CylinderServo {
+    pub fn new(cylinder: usize, platens: [usize; 2], pressure: f64, axial: AxialControl, settings: ServoSettings) -> Result<CylinderServo> {
+        BoxServo::new(0, [pressure; 3], settings)?;
+        if let AxialControl::Stress(s) = axial {
+            if !s.is_finite() || s < 0.0 {
+                return Err(Error::Invalid(format!("axial target stress must be finite and >= 0 (got {s})")));
+            }
+        }
+        Ok(CylinderServo {
+            cylinder,
+            platens,
+            pressure,
+            axial,
+            settings,
+        })
+    }
+
+    pub fn read(&self, walls: &[WallState]) -> Result<CylinderReading> {
+        let get = |k: usize| {
+            walls
+                .get(k)
+                .ok_or_else(|| Error::Invalid(format!("the cylinder servo needs wall {k} ({} walls)", walls.len())))
+        };
+        let c = get(self.cylinder)?;
+        let (a, b) = (get(self.platens[0])?, get(self.platens[1])?);
+        if !c.is_cylinder || a.is_cylinder || b.is_cylinder {
+            return Err(Error::Invalid(format!(
+                "the cylinder servo needs a cylinder (wall {}) and two planes (walls {:?})",
+                self.cylinder, self.platens
+            )));
+        }
+        let height = (b.point - a.point).dot(b.normal).abs();
+        let radius = c.radius;
+        let radial_stress = c.normal_force / (2.0 * std::f64::consts::PI * radius * height);
+        let cap = std::f64::consts::PI * radius * radius;
+        let platen_stress = [a.normal_force / cap, b.normal_force / cap];
+        Ok(CylinderReading {
+            radial_stress,
+            platen_stress,
+            axial_stress: 0.5 * (platen_stress[0] + platen_stress[1]),
+            radius,
+            height,
+        })
+    }
+
+    /// One servo update from the walls' last sums.
+    pub fn update(&self, sim: &mut Simulation, walls: &[WallState]) -> Result<()> {
+        let r = self.read(walls)?;
+        let dt = sim.ctrl()?.dt as f64;
+        let s = &self.settings;
+        let speed = |stiffness: f64, area: f64, err: f64| {
+            if stiffness > 0.0 {
+                (s.relax * area / (stiffness * dt * s.interval as f64) * err).clamp(-s.max_speed, s.max_speed)
+            } else {
+                -s.max_speed
+            }
+        };
+        let c = &walls[self.cylinder];
+        let side = 2.0 * std::f64::consts::PI * r.radius * r.height;
+        sim.set_wall_radial_velocity(self.cylinder, speed(c.stiffness, side, r.radial_stress - self.pressure))?;
+        let cap = std::f64::consts::PI * r.radius * r.radius;
+        for (k, &w) in self.platens.iter().enumerate() {
+            let n = walls[w].normal;
+            let v = match self.axial {
+                AxialControl::Stress(target) => speed(walls[w].stiffness, cap, r.platen_stress[k] - target),
+                AxialControl::StrainRate(rate) => -rate * 0.5 * r.height,
+            };
+            sim.set_wall_velocity(w, n * v)?;
+        }
+        Ok(())
+    }
+
+    /// Runs `steps` steps, updating every `interval` steps; returns the last reading.
+    pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<CylinderReading> {
+        let mut done = 0;
+        let mut walls = sim.walls()?;
+        while done < steps {
+            self.update(sim, &walls)?;
+            let k = (steps - done).min(self.settings.interval as u64);
+            sim.step(k)?;
+            done += k;
+            walls = sim.walls()?;
+        }
+        self.read(&walls)
     }
 }

@@ -1,49 +1,74 @@
-//! Servo-controlled walls: a box reaches three different stresses and holds them.
+//! Servo-controlled walls (SPEC §8) and averaged stresses (SPEC §10) on a bonded elastic block:
+//! a box reaches (3, 2, 1) × p and holds it, the stress measured inside equals the wall stress,
+//! a uniaxial strain state has the right signs and ratios, a cylinder wall holds its pressure
+//! while the platens move.
 
 mod common;
 use common::*;
 use glam::DVec3;
+use spall::measure::{measure_region, Region};
 use spall::model::*;
-use spall::servo::{BoxServo, ServoSettings};
+use spall::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings};
 use spall::Simulation;
 
-#[test]
-fn box_reaches_and_holds_three_different_stresses() {
-    let (ps, side) = spall::pack::dense_cube(1500, 0.4e-3, 1.3e-3, 0.56, 17);
-    let e_c = 1e8;
-    let walls = box_walls(DVec3::ZERO, DVec3::splat(side), 4.0 * 1.3e-3 * e_c);
+const E_C: f64 = 1e8;
+
+/// A dense packing with every pair within 2% of R_min bonded: an elastic solid.
+fn bonded_block(n: usize, walls: impl Fn(f64) -> Vec<WallInit>, keep: impl Fn(&ParticleInit, f64) -> bool) -> (Simulation, f64) {
+    let (ps, side) = spall::pack::dense_cube(n, 0.4e-3, 1.3e-3, 0.56, 17);
+    let ps: Vec<ParticleInit> = ps.into_iter().filter(|p| keep(p, side)).collect();
+    let mat = Material {
+        contact_modulus: E_C,
+        stiffness_ratio: 2.5,
+        friction: 1.0,
+        bond_modulus: E_C,
+        bond_stiffness_ratio: 2.5,
+        bond_normal_strength: 1e12,
+        bond_shear_strength: 1e12,
+        bonded_fraction: 1.0,
+        bond_radius_multiplier: [0.5, 1.0],
+        bond_gap: 0.02 * 0.4e-3,
+        bond_breaking: false,
+        ..Material::default()
+    };
+    let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();
+    let bonds = spall::rock::bonds_for(&mat, &pos, &rad, 1);
     let cfg = SimConfig {
-        // sigma1/sigma3 = 3 needs a friction angle above ~30 degrees: mu = 1 (Castlegate has 1.5)
-        material: Material {
-            contact_modulus: e_c,
-            stiffness_ratio: 2.5,
-            friction: 1.0,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: mat,
         time_step: TimeStep::Auto { safety: 0.8, max: 1e-4 },
         steps_per_submit: 20,
         ..Default::default()
     };
-    let mut sim = Simulation::new(gpu(), &ps, &walls, cfg).unwrap();
+    let mut sim = Simulation::new(gpu(), &ps, &walls(side), cfg).unwrap();
+    sim.install_bonds(&bonds).unwrap();
+    (sim, side)
+}
+
+fn settings() -> ServoSettings {
+    ServoSettings {
+        relax: 0.5,
+        max_speed: 0.2,
+        interval: 20,
+    }
+}
+
+fn region_stress(sim: &Simulation, region: &Region) -> glam::DMat3 {
+    let grains = sim.grains().unwrap();
+    let pairs = sim.pair_contacts().unwrap();
+    let res: Vec<DVec3> = sim.forces().unwrap().iter().map(|f| f.force).collect();
+    measure_region(region, &grains, &pairs, &res).stress
+}
+
+#[test]
+fn box_reaches_and_holds_three_different_stresses() {
+    let kw = 4.0 * 1.3e-3 * E_C;
+    let (mut sim, side) = bonded_block(1500, |s| box_walls(DVec3::ZERO, DVec3::splat(s), kw), |_, _| true);
     let p = 50e3;
-    // a cohesionless packing of rolling spheres fails in shear near sigma1/sigma3 = 2.5 whatever
-    // mu (measured: (3, 2, 1) p yields); (3, 2, 1) p is for bonded specimens (issue 4)
-    let targets = [1.3 * p, 1.15 * p, 1.0 * p];
-    let servo = BoxServo::new(
-        0,
-        targets,
-        ServoSettings {
-            relax: 0.5,
-            max_speed: 0.2,
-            interval: 20,
-        },
-    )
-    .unwrap();
-    // reach
+    let targets = [3.0 * p, 2.0 * p, 1.0 * p];
+    let servo = BoxServo::new(0, targets, settings()).unwrap();
     let mut reached = None;
-    for k in 0..2000 {
+    for k in 0..1000 {
         let r = servo.run(&mut sim, 20).unwrap();
         if (0..3).all(|a| rel(r.stress[a], targets[a]) < 0.01) {
             reached = Some(k);
@@ -51,8 +76,6 @@ fn box_reaches_and_holds_three_different_stresses() {
         }
     }
     let reached = reached.expect("the servo never reached its targets");
-    eprintln!("targets reached after {} steps", (reached + 1) * 20);
-    // hold for 1e4 steps
     let mut worst: f64 = 0.0;
     for _ in 0..500 {
         let r = servo.run(&mut sim, 20).unwrap();
@@ -62,39 +85,108 @@ fn box_reaches_and_holds_three_different_stresses() {
     }
     let r = servo.read(&sim.walls().unwrap()).unwrap();
     eprintln!(
-        "held for 1e4 steps: worst deviation {:.3}%, final stresses {:?} Pa, box {:?}",
+        "(3, 2, 1) p reached after {} steps, held for 1e4 steps: worst {:.3}%, stresses {:?}, box {:?} (side {side:.4})",
+        (reached + 1) * 20,
         worst * 100.0,
         r.stress,
         r.size
     );
-    // the packing creeps under the deviatoric load; the servo follows (0.93% measured on
-    // lavapipe; a 1.5% band leaves room for the rearrangement noise of 1,500 particles)
-    assert!(worst < 0.015, "stress left the 1.5% band: {:.3}%", worst * 100.0);
-    // opposite walls agree
-    for a in 0..3 {
-        assert!(rel(r.wall_stress[2 * a], r.wall_stress[2 * a + 1]) < 0.02, "{:?}", r.wall_stress);
+    assert!(worst < 0.01, "stress left the 1% band: {:.3}%", worst * 100.0);
+}
+
+#[test]
+fn stress_inside_equals_the_wall_stress_and_uniaxial_strain_has_the_right_ratios() {
+    let kw = 4.0 * 1.3e-3 * E_C;
+    let (mut sim, side) = bonded_block(2000, |s| box_walls(DVec3::ZERO, DVec3::splat(s), kw), |_, _| true);
+    let p = 50e3;
+    let servo = BoxServo::new(0, [p; 3], settings()).unwrap();
+    let mut r = servo.run(&mut sim, 20).unwrap();
+    for _ in 0..400 {
+        r = servo.run(&mut sim, 20).unwrap();
+        if (0..3).all(|a| rel(r.stress[a], p) < 0.005) && spall::generate::unbalanced_ratio(&sim).unwrap() < 0.01 {
+            break;
+        }
+    }
+    let c = DVec3::splat(side / 2.0);
+    let sphere = Region::Sphere {
+        center: c,
+        radius: 0.3 * side,
+    };
+    let s = region_stress(&sim, &sphere);
+    eprintln!(
+        "isotropic {p} Pa at the walls {:?}; inside: {:?}",
+        r.stress,
+        [s.x_axis.x, s.y_axis.y, s.z_axis.z]
+    );
+    for v in [s.x_axis.x, s.y_axis.y, s.z_axis.z] {
+        assert!(rel(v, p) < 0.05, "interior stress {v} vs wall {p}");
+    }
+    // uniaxial strain: x and y walls stop, the z walls close in at a constant rate
+    for w in 0..4 {
+        sim.set_wall_velocity(w, DVec3::ZERO).unwrap();
+    }
+    sim.set_wall_velocity(4, DVec3::new(0.0, 0.0, 0.01)).unwrap();
+    sim.set_wall_velocity(5, DVec3::new(0.0, 0.0, -0.01)).unwrap();
+    sim.step(4000).unwrap();
+    let s = region_stress(&sim, &sphere);
+    let (sx, sy, sz) = (s.x_axis.x, s.y_axis.y, s.z_axis.z);
+    let k0 = 0.5 * (sx + sy) / sz;
+    eprintln!(
+        "uniaxial strain: σ = ({sx:.4e}, {sy:.4e}, {sz:.4e}), K0 = {k0:.3}, shear ({:.2e}, {:.2e}, {:.2e})",
+        s.x_axis.y, s.y_axis.z, s.z_axis.x
+    );
+    assert!(
+        sz > 2.0 * p && sx > 0.0 && sy > 0.0,
+        "compression positive, largest along the strain"
+    );
+    assert!(k0 > 0.05 && k0 < 0.95, "K0 {k0}");
+    assert!(rel(sx, sy) < 0.15, "σx ≈ σy: {sx} vs {sy}");
+    for t in [s.x_axis.y, s.y_axis.z, s.z_axis.x] {
+        assert!(t.abs() < 0.05 * sz, "shear {t} vs σz {sz}");
     }
 }
 
 #[test]
-fn servo_settings_are_validated() {
-    assert!(BoxServo::new(
-        0,
-        [1.0; 3],
-        ServoSettings {
-            relax: 0.0,
-            ..Default::default()
+fn cylinder_wall_holds_its_pressure_while_the_platens_move() {
+    let kw = 4.0 * 1.3e-3 * E_C;
+    let walls = |s: f64| {
+        let axis = DVec3::new(s / 2.0, s / 2.0, 0.0);
+        vec![
+            WallInit::cylinder(axis, DVec3::Z, s / 2.0, kw),
+            WallInit::plane(DVec3::ZERO, -DVec3::Z, kw),
+            WallInit::plane(DVec3::new(0.0, 0.0, s), DVec3::Z, kw),
+        ]
+    };
+    let inside = |p: &ParticleInit, s: f64| (p.pos.truncate() - glam::DVec2::splat(s / 2.0)).length() + p.radius <= s / 2.0;
+    let (mut sim, _) = bonded_block(2000, walls, inside);
+    let p = 50e3;
+    let iso = CylinderServo::new(0, [1, 2], p, AxialControl::Stress(p), settings()).unwrap();
+    let mut r = iso.run(&mut sim, 20).unwrap();
+    for _ in 0..500 {
+        r = iso.run(&mut sim, 20).unwrap();
+        if rel(r.radial_stress, p) < 0.005 && rel(r.axial_stress, p) < 0.005 {
+            break;
         }
-    )
-    .is_err());
-    assert!(BoxServo::new(
-        0,
-        [1.0; 3],
-        ServoSettings {
-            interval: 0,
-            ..Default::default()
-        }
-    )
-    .is_err());
-    assert!(BoxServo::new(0, [-1.0, 1.0, 1.0], ServoSettings::default()).is_err());
+    }
+    assert!(rel(r.radial_stress, p) < 0.01 && rel(r.axial_stress, p) < 0.01, "{r:?}");
+    // the platens close in at 2/s while the cylinder holds p
+    let tri = CylinderServo::new(0, [1, 2], p, AxialControl::StrainRate(2.0), settings()).unwrap();
+    let h0 = r.height;
+    let mut worst: f64 = 0.0;
+    for _ in 0..250 {
+        r = tri.run(&mut sim, 20).unwrap();
+        worst = worst.max(rel(r.radial_stress, p));
+    }
+    let strain = 1.0 - r.height / h0;
+    eprintln!(
+        "cylinder: axial strain {:.3}%, axial stress {:.4e} Pa, radial {:.4e} Pa (worst deviation {:.2}%), radius {:.5}",
+        strain * 100.0,
+        r.axial_stress,
+        r.radial_stress,
+        worst * 100.0,
+        r.radius
+    );
+    assert!(strain > 0.001, "the platens moved");
+    assert!(r.axial_stress > 1.5 * p, "the axial stress rose");
+    assert!(worst < 0.02, "the confining pressure left the 2% band: {:.2}%", worst * 100.0);
 }

@@ -23,6 +23,8 @@ pub const MODEL_CRUSHING: u32 = 2;
 pub const BOND_INTACT: u32 = 0;
 pub const BOND_TENSION: u32 = 1;
 pub const BOND_SHEAR: u32 = 2;
+/// A bond whose particle was removed (carries nothing; not a break).
+pub const BOND_REMOVED: u32 = 3;
 pub const EVENT_CRUSH: u32 = 3;
 pub const EVENT_KIND_SHIFT: u32 = 30;
 pub const B_END_BIT: u32 = 0x8000_0000;

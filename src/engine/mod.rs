@@ -211,6 +211,8 @@ pub struct ParticleState {
     /// Crushed (SPEC §6), and the current stiffness factor (1; 0.5 after crushing, recovering).
     pub crushed: bool,
     pub stiffness_factor: f64,
+    /// Removed from the simulation (e.g. a floater taken out during generation).
+    pub removed: bool,
 }
 
 /// A parallel bond as read back (the caller's particle indices; force and moments act on `j`).
@@ -284,6 +286,9 @@ pub struct WallState {
     pub normal_force: f64,
     /// Sum of the normal stiffnesses of its contacts [N/m].
     pub stiffness: f64,
+    /// A plane's outward normal, a cylinder's axis.
+    pub normal: DVec3,
+    pub is_cylinder: bool,
 }
 
 /// One live contact (overlap > 0) as read back.
@@ -1041,6 +1046,7 @@ impl Simulation {
                 group: (p.flags >> GROUP_SHIFT) & 0xFF,
                 crushed: p.flags & FLAG_CRUSHED != 0,
                 stiffness_factor: p.stiffness_factor as f64,
+                removed: p.flags & FLAG_REMOVED != 0,
             })
             .collect())
     }
@@ -1084,6 +1090,8 @@ impl Simulation {
                     force,
                     normal_force,
                     stiffness: s[k][3] as f64,
+                    normal: n,
+                    is_cylinder: w[k].kind == WALL_CYLINDER,
                 }
             })
             .collect())
@@ -1456,6 +1464,83 @@ impl Simulation {
         if !raw.is_empty() {
             self.gpu.queue.write_buffer(&self.bufs.bonds, 0, bytemuck::cast_slice(&raw));
         }
+        Ok(())
+    }
+
+    /// Sets every particle's radius (the caller's order), with mass and moment of inertia from
+    /// the material's density: radius expansion during specimen generation. Radii may not exceed
+    /// the largest radius the simulation was created with (its grid is sized for that).
+    pub fn set_radii(&mut self, radii: &[f64]) -> Result<()> {
+        if radii.len() != self.n as usize {
+            return Err(Error::Invalid(format!("{} radii given for {} particles", radii.len(), self.n)));
+        }
+        let cap = self.params.max_radius as f64 * (1.0 + 1e-6);
+        if let Some(r) = radii.iter().find(|r| !(**r > 0.0 && **r <= cap)) {
+            return Err(Error::Invalid(format!(
+                "radius {r} out of range: radii must be > 0 and at most the creation maximum {cap}"
+            )));
+        }
+        let mut raw = self.raw_particles()?;
+        for (k, p) in raw.iter_mut().enumerate() {
+            let r = radii[self.order[k] as usize];
+            let (m, i) = sphere_mass_inertia(r, self.config.material.density);
+            p.radius = r as f32;
+            p.mass = m as f32;
+            p.inertia = i as f32;
+        }
+        self.gpu.queue.write_buffer(&self.bufs.particles, 0, bytemuck::cast_slice(&raw));
+        self.need_rebuild = true;
+        Ok(())
+    }
+
+    /// Steps recorded per GPU submission from now on.
+    pub fn set_steps_per_submit(&mut self, n: u32) {
+        self.config.steps_per_submit = n.max(1);
+    }
+
+    /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
+    pub fn set_friction(&mut self, mu: f64) -> Result<()> {
+        if !(mu >= 0.0 && mu.is_finite()) {
+            return Err(Error::Invalid(format!("friction must be finite and >= 0 (got {mu})")));
+        }
+        self.params.friction = mu as f32;
+        self.config.material.friction = mu;
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        Ok(())
+    }
+
+    /// Takes particles (the caller's indices) out of the simulation: they stop moving and
+    /// interacting from the next step on.
+    pub fn remove_particles(&mut self, ids: &[u32]) -> Result<()> {
+        if ids.is_empty() {
+            return Ok(());
+        }
+        let mut raw = self.raw_particles()?;
+        for &u in ids {
+            let k = *self
+                .user_to_gpu
+                .get(u as usize)
+                .ok_or_else(|| Error::Invalid(format!("particle {u} does not exist ({} particles)", self.n)))?;
+            let p = &mut raw[k as usize];
+            p.flags |= FLAG_REMOVED;
+            p.vel = [0.0; 3];
+            p.spin = [0.0; 3];
+        }
+        self.gpu.queue.write_buffer(&self.bufs.particles, 0, bytemuck::cast_slice(&raw));
+        // their bonds go with them (state BOND_REMOVED, no event)
+        if self.n_bonds > 0 {
+            let mut bonds = self.raw_bonds()?;
+            let zero = [0u8; 48];
+            for (k, b) in bonds.iter_mut().enumerate() {
+                let gone = raw[b.a as usize].flags & FLAG_REMOVED != 0 || raw[b.b as usize].flags & FLAG_REMOVED != 0;
+                if gone && b.state == BOND_INTACT {
+                    b.state = BOND_REMOVED;
+                    self.gpu.queue.write_buffer(&self.bufs.bond_out, 48 * k as u64, &zero);
+                }
+            }
+            self.gpu.queue.write_buffer(&self.bufs.bonds, 0, bytemuck::cast_slice(&bonds));
+        }
+        self.need_rebuild = true;
         Ok(())
     }
 

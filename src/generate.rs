@@ -1,0 +1,451 @@
+//! Specimen generation (SPEC §9, thesis 4.2.1 and B.1), on the GPU engine:
+//! 1-2. N particles at random in a box, radii uniform in [R_min, R_max] (N from the box volume
+//!    and a target porosity), placed at reduced size and grown to full size frictionlessly. The
+//!    growth is done by the host's collective-rearrangement packer (`pack::dense_box`): radii
+//!    grow from 0.6 to 1 while Gauss-Seidel sweeps separate every overlap, the inertia-free limit
+//!    of a radius expansion. Measured on the GPU instead, a Castlegate expansion fast enough to
+//!    fit a test (4,000 steps) jammed at 12-200 MPa and then needed 5-7e4 steps of servo to
+//!    come down to 0.2 MPa; the geometric growth ends nearly jammed and free of force, and the
+//!    servo reaches σ0 in a few thousand steps.
+//! 3. Servo of the six walls to a low isotropic stress σ0.
+//! 4. Cylinders: the particles inside the cylinder are kept, and the box walls are replaced by a
+//!    cylinder and two platens (servoed to σ0 as well).
+//! 5. Floaters (fewer than 3 contacts, walls and bonds included) removed, repeatedly, cycling in
+//!    between. The material's μ is set before this step, not after the bonds as in SPEC §9
+//!    (see `generate` for the measurements that made us change that).
+//! 6. Parallel bonds on exactly λ of the ball-ball contacts, α drawn per bond.
+//! 7. Cycling under servo until equilibrium: unbalanced-force ratio ≤ the limit (0.01, the
+//!    thesis' criterion) and every wall stress within 1% of σ0.
+//! Every random choice comes from the seed. The result is a `Simulation` in that state, ready to
+//! save as a specimen file.
+
+use crate::error::{Error, Result};
+use crate::gpu::Gpu;
+use crate::measure;
+use crate::model::*;
+use crate::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings};
+use crate::Simulation;
+use glam::DVec3;
+use std::time::Instant;
+
+/// The specimen's shape.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// A box with its minimum corner at the origin [m].
+    Box { size: [f64; 3] },
+    /// A cylinder along z with its base centre at the origin [m], cut from a box around it.
+    Cylinder { radius: f64, height: f64 },
+}
+
+/// What to generate.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct GenerateSpec {
+    pub material: Material,
+    pub shape: Shape,
+    /// Porosity the particles would have at full size in the initial box: sets N.
+    pub porosity: f64,
+    /// σ0 [Pa]: the isotropic stress the specimen is brought to (0.2 MPa for Castlegate,
+    /// 20 kPa for SWS in the thesis).
+    pub isotropic_stress: f64,
+    pub seed: u64,
+    /// Equilibrium: unbalanced-force ratio at most this (0.01).
+    pub equilibrium_ratio: f64,
+    /// Give up (with an error) after this many steps in all.
+    pub max_steps: u64,
+    pub servo: ServoSettings,
+    /// Wall normal stiffness [N/m]; none: the stiffest particle's (4 R_max E_c).
+    pub wall_stiffness: Option<f64>,
+}
+
+impl GenerateSpec {
+    pub fn new(material: Material, shape: Shape, isotropic_stress: f64, seed: u64) -> GenerateSpec {
+        GenerateSpec {
+            material,
+            shape,
+            porosity: 0.42,
+            isotropic_stress,
+            seed,
+            equilibrium_ratio: 0.01,
+            max_steps: 200_000,
+            servo: ServoSettings {
+                relax: 0.5,
+                max_speed: 1.0,
+                interval: 20,
+            },
+            wall_stiffness: None,
+        }
+    }
+}
+
+/// What generation produced (the closing numbers of the run).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct GenerateReport {
+    pub particles_placed: usize,
+    pub particles: usize,
+    pub floaters_removed: usize,
+    pub contacts: usize,
+    pub bonds: usize,
+    pub bonded_fraction: f64,
+    /// Porosity of the specimen (its box or cylinder, overlaps subtracted).
+    pub porosity: f64,
+    pub coordination: f64,
+    pub mechanical_coordination: f64,
+    /// Wall stresses at the end [Pa]: box σx, σy, σz; cylinder radial, axial, axial.
+    pub stress: [f64; 3],
+    pub unbalanced_ratio: f64,
+    pub steps: u64,
+    pub seconds: f64,
+    /// Steps spent in each phase.
+    pub phases: Vec<(String, u64)>,
+    /// Specimen dimensions at the end: box size, or cylinder (radius, height, 0) [m].
+    pub dimensions: [f64; 3],
+}
+
+/// Generation's progress callback: phase name and steps so far.
+pub type ProgressFn<'a> = &'a mut dyn FnMut(&str, u64);
+
+struct Run<'a> {
+    spec: &'a GenerateSpec,
+    steps: u64,
+    phases: Vec<(String, u64)>,
+    progress: ProgressFn<'a>,
+}
+
+impl Run<'_> {
+    fn spend(&mut self, phase: &str, k: u64) -> Result<()> {
+        self.steps += k;
+        match self.phases.last_mut() {
+            Some((p, n)) if p == phase => *n += k,
+            _ => self.phases.push((phase.to_string(), k)),
+        }
+        (self.progress)(phase, self.steps);
+        if self.steps > self.spec.max_steps {
+            return Err(Error::Invalid(format!(
+                "generation did not reach equilibrium within max_steps = {} (phase '{phase}'); raise max_steps or the servo speed",
+                self.spec.max_steps
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Walls' servo in either shape.
+enum Control {
+    Box(BoxServo),
+    Cylinder(CylinderServo),
+}
+
+impl Control {
+    /// Runs k steps under servo; returns the stresses (box: x, y, z; cylinder: radial, platens).
+    fn run(&self, sim: &mut Simulation, k: u64) -> Result<[f64; 3]> {
+        Ok(match self {
+            Control::Box(s) => s.run(sim, k)?.stress,
+            Control::Cylinder(s) => {
+                let r = s.run(sim, k)?;
+                [r.radial_stress, r.platen_stress[0], r.platen_stress[1]]
+            }
+        })
+    }
+}
+
+/// Mean |resultant| over mean |contact force| of the live particles (SPEC §10).
+pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
+    let ps = sim.particles()?;
+    let fs = sim.forces()?;
+    let res: Vec<DVec3> = fs.iter().zip(&ps).filter(|(_, p)| !p.removed).map(|(f, _)| f.force).collect();
+    let forces: Vec<DVec3> = sim.pair_contacts()?.iter().map(|c| c.force_on_j).collect();
+    Ok(measure::unbalanced_force_ratio(&res, &forces))
+}
+
+/// Contacts per particle (ball-ball and ball-wall), caller's order.
+fn contact_counts(sim: &Simulation) -> Result<Vec<usize>> {
+    let mut count = vec![0usize; sim.n_particles()];
+    for c in sim.contacts()? {
+        count[c.i as usize] += 1;
+        if c.j & crate::engine::layout::WALL_BIT == 0 {
+            count[c.j as usize] += 1;
+        }
+    }
+    Ok(count)
+}
+
+/// Live particles with fewer than 3 contacts (ball-ball, ball-wall and intact bonds).
+pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
+    let mut count = contact_counts(sim)?;
+    let ps = sim.particles()?;
+    let bonded: std::collections::BTreeSet<(u32, u32)> = sim
+        .contacts()?
+        .iter()
+        .filter(|c| c.j & crate::engine::layout::WALL_BIT == 0)
+        .map(|c| (c.i.min(c.j), c.i.max(c.j)))
+        .collect();
+    for b in sim.bonds()? {
+        // a bond where the surfaces do not touch is a connection of its own
+        if b.state == crate::engine::layout::BOND_INTACT && !bonded.contains(&(b.i.min(b.j), b.i.max(b.j))) {
+            count[b.i as usize] += 1;
+            count[b.j as usize] += 1;
+        }
+    }
+    Ok((0..count.len())
+        .filter(|&i| !ps[i].removed && count[i] < 3)
+        .map(|i| i as u32)
+        .collect())
+}
+
+fn remove_floaters(sim: &mut Simulation, ctl: &Control, run: &mut Run) -> Result<usize> {
+    let mut removed = 0;
+    // each round comes to rest before the count: removing from a packing in motion cascades
+    // (measured: all of 5,000 particles gone in 20 rounds of 500 steps)
+    for _round in 0..10 {
+        settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, 0.02, 0.05)?;
+        let f = floaters(sim)?;
+        if f.is_empty() {
+            break;
+        }
+        removed += f.len();
+        sim.remove_particles(&f)?;
+    }
+    Ok(removed)
+}
+
+/// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals).
+fn settle(sim: &mut Simulation, ctl: &Control, run: &mut Run, phase: &str, target: f64, ratio: f64, band: f64) -> Result<([f64; 3], f64)> {
+    let chunk = 10 * run.spec.servo.interval as u64;
+    loop {
+        let s = ctl.run(sim, chunk)?;
+        run.spend(phase, chunk)?;
+        let r = unbalanced_ratio(sim)?;
+        if std::env::var_os("SPALL_DEBUG").is_some() {
+            eprintln!("{phase} {}: stress {s:?} ratio {r:.4} dt {:.3e}", run.steps, sim.ctrl()?.dt);
+        }
+        if r <= ratio && s.iter().all(|v| (v - target).abs() <= band * target) {
+            return Ok((s, r));
+        }
+    }
+}
+
+fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, kw: f64) -> Vec<WallInit> {
+    match shape {
+        Shape::Box { .. } => box_walls(lo, hi, kw),
+        Shape::Cylinder { radius, .. } => {
+            let c = DVec3::new(0.0, 0.0, 0.0);
+            vec![
+                WallInit::cylinder(c, DVec3::Z, *radius, kw),
+                WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, kw),
+                WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, kw),
+            ]
+        }
+    }
+}
+
+/// Generates a specimen; `gpu` is cloned for each stage's simulation.
+pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<(Simulation, GenerateReport)> {
+    let t0 = Instant::now();
+    let mat = &spec.material;
+    let [r0, r1] = mat.radius;
+    if !(r0 > 0.0 && r1 >= r0) {
+        return Err(Error::Invalid(format!(
+            "material.radius must satisfy 0 < R_min <= R_max (got {:?})",
+            mat.radius
+        )));
+    }
+    if !(spec.porosity > 0.0 && spec.porosity < 0.9) {
+        return Err(Error::Invalid(format!("porosity must be in (0, 0.9) (got {})", spec.porosity)));
+    }
+    if !(spec.isotropic_stress > 0.0) {
+        return Err(Error::Invalid(format!(
+            "isotropic_stress must be > 0 (got {})",
+            spec.isotropic_stress
+        )));
+    }
+    // the initial box: the specimen's own, or a square prism just around the cylinder
+    let (lo, hi) = match spec.shape {
+        Shape::Box { size } => (DVec3::ZERO, DVec3::from_array(size)),
+        Shape::Cylinder { radius, height } => {
+            let half = radius + 2.0 * r1;
+            (DVec3::new(-half, -half, 0.0), DVec3::new(half, half, height))
+        }
+    };
+    let ext = hi - lo;
+    if ext.min_element() < 4.0 * r1 {
+        return Err(Error::Invalid(format!(
+            "the specimen ({:?} m) must be at least 4 R_max = {} m across",
+            ext.to_array(),
+            4.0 * r1
+        )));
+    }
+    // N for the target porosity: E[r^3] of the uniform radius distribution
+    let mean_r3 = if r1 > r0 {
+        (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
+    } else {
+        r0.powi(3)
+    };
+    let vol = ext.x * ext.y * ext.z;
+    let n = ((1.0 - spec.porosity) * vol / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
+    let mut particles = crate::pack::dense_box(n, r0, r1, ext, spec.seed ^ 0x6E0E_5A7E);
+    for p in particles.iter_mut() {
+        p.pos += lo;
+        // the packer leaves overlaps below 5e-3 R_min; stiff contacts would turn them into
+        // ~100 MPa: every radius gives that much back, so the packing starts free of force
+        p.radius -= 5e-3 * r0;
+    }
+    let kw = spec.wall_stiffness.unwrap_or(4.0 * r1 * mat.contact_modulus);
+    // frictionless until σ0 is reached; the friction then goes on before the floaters are
+    // counted (SPEC §9 sets it after the bonds): a frictionless packing at σ0 keeps creeping
+    // (measured on 1,000 Castlegate particles: unbalanced ratio 0.05-0.1 after 3e4 steps, and
+    // 46% of them below 3 contacts at one instant, so that floater removal cascaded)
+    let frictionless = Material {
+        friction: 0.0,
+        bonded_fraction: 0.0,
+        crushing: false,
+        ..mat.clone()
+    };
+    let cfg = SimConfig {
+        material: frictionless.clone(),
+        time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
+        steps_per_submit: spec.servo.interval,
+        seed: spec.seed,
+        ..Default::default()
+    };
+    let mut run = Run {
+        spec,
+        steps: 0,
+        phases: Vec::new(),
+        progress,
+    };
+    let settings = spec.servo;
+    let sigma0 = spec.isotropic_stress;
+
+    let mut sim = Simulation::new(gpu.clone(), &particles, &box_walls(lo, hi, kw), cfg.clone())?;
+    run.spend("growth", 0)?;
+    // 3: the box walls servo to σ0
+    let ctl = Control::Box(BoxServo::new(0, [sigma0; 3], settings)?);
+    settle(&mut sim, &ctl, &mut run, "isotropic servo", sigma0, 0.05, 0.05)?;
+    sim.set_friction(mat.friction)?;
+    // near the target: a tenth of the speed, so the servo does not stir the packing
+    let settings = ServoSettings {
+        max_speed: 0.1 * settings.max_speed,
+        ..settings
+    };
+    let ctl = Control::Box(BoxServo::new(0, [sigma0; 3], settings)?);
+
+    // 4: a cylinder is cut from the block and gets its own walls
+    let (mut sim, ctl) = match spec.shape {
+        Shape::Box { .. } => (sim, ctl),
+        Shape::Cylinder { radius, .. } => {
+            let ws = sim.walls()?;
+            let (zlo, zhi) = (ws[4].point.z, ws[5].point.z);
+            let kept: Vec<ParticleInit> = sim
+                .particles()?
+                .iter()
+                .filter(|p| !p.removed && p.pos.truncate().length() + p.radius <= radius)
+                .map(|p| ParticleInit::new(p.pos, p.radius))
+                .collect();
+            let walls = walls_for(&spec.shape, DVec3::new(0.0, 0.0, zlo), DVec3::new(0.0, 0.0, zhi), kw);
+            let sim = Simulation::new(gpu.clone(), &kept, &walls, cfg.clone())?;
+            let ctl = Control::Cylinder(CylinderServo::new(0, [1, 2], sigma0, AxialControl::Stress(sigma0), settings)?);
+            (sim, ctl)
+        }
+    };
+    // 5: floaters out, repeatedly
+    let mut removed = remove_floaters(&mut sim, &ctl, &mut run)?;
+    // a compact simulation of the kept particles at their positions, walls where they are
+    let ws = sim.walls()?;
+    let kept: Vec<ParticleInit> = sim
+        .particles()?
+        .iter()
+        .filter(|p| !p.removed)
+        .map(|p| ParticleInit::new(p.pos, p.radius))
+        .collect();
+    let mut walls = match spec.shape {
+        Shape::Box { .. } => box_walls(
+            DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
+            DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
+            kw,
+        ),
+        Shape::Cylinder { .. } => walls_for(
+            &spec.shape,
+            DVec3::new(0.0, 0.0, ws[1].point.z),
+            DVec3::new(0.0, 0.0, ws[2].point.z),
+            kw,
+        ),
+    };
+    if let (Shape::Cylinder { .. }, WallShape::Cylinder { radius, .. }) = (spec.shape, &mut walls[0].shape) {
+        *radius = ws[0].radius;
+    }
+    let final_cfg = SimConfig {
+        material: mat.clone(),
+        ..cfg.clone()
+    };
+    let mut sim = Simulation::new(gpu.clone(), &kept, &walls, final_cfg)?;
+    // 6: bonds on λ of the contacts, then the friction
+    let pairs: Vec<(u32, u32)> = {
+        let pos: Vec<DVec3> = kept.iter().map(|p| p.pos).collect();
+        let rad: Vec<f64> = kept.iter().map(|p| p.radius).collect();
+        crate::rock::contact_pairs(&pos, &rad, mat.bond_gap)
+    };
+    let bonds = if mat.bonded_fraction > 0.0 {
+        let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
+        crate::rock::choose_bonds(&pairs, mat.bonded_fraction, mat.bond_radius_multiplier, &mut brng)
+    } else {
+        Vec::new()
+    };
+    sim.install_bonds(&bonds)?;
+    sim.set_friction(mat.friction)?;
+    // 7: equilibrium at σ0
+    let (mut stress, mut ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
+    // stiffening and friction rearrange a few grains: any new floater goes too
+    for _ in 0..5 {
+        let late = floaters(&sim)?;
+        if late.is_empty() {
+            break;
+        }
+        removed += late.len();
+        sim.remove_particles(&late)?;
+        (stress, ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
+    }
+
+    // the report
+    let ws = sim.walls()?;
+    let (region, dimensions) = match spec.shape {
+        Shape::Box { .. } => {
+            let (a, b) = (
+                DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
+                DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
+            );
+            (measure::Region::Box { min: a, max: b }, (b - a).to_array())
+        }
+        Shape::Cylinder { .. } => {
+            let (rc, zl, zh) = (ws[0].radius, ws[1].point.z, ws[2].point.z);
+            (measure::Region::cylinder(DVec3::new(0.0, 0.0, zl), rc, zh - zl), [rc, zh - zl, 0.0])
+        }
+    };
+    let grains = sim.grains()?;
+    let contacts = sim.pair_contacts()?;
+    let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
+    let porosity = measure::porosity(&region, &grains, &cp);
+    let (coordination, mech) = measure::coordination(grains.len(), &cp);
+    let report = GenerateReport {
+        particles_placed: n,
+        particles: sim.n_particles(),
+        floaters_removed: removed,
+        contacts: cp.len(),
+        bonds: sim.n_bonds(),
+        bonded_fraction: if pairs.is_empty() {
+            0.0
+        } else {
+            sim.n_bonds() as f64 / pairs.len() as f64
+        },
+        porosity,
+        coordination,
+        mechanical_coordination: mech,
+        stress,
+        unbalanced_ratio: ratio,
+        steps: run.steps,
+        seconds: t0.elapsed().as_secs_f64(),
+        phases: run.phases,
+        dimensions,
+    };
+    Ok((sim, report))
+}
