@@ -161,6 +161,18 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         .map(|g| (g.clone(), res.group_names.iter().position(|n| n == g).unwrap_or(0) as u32))
         .collect();
     let group_of: Vec<u32> = res.particles.iter().map(|p| p.group).collect();
+    // the history an interrupted run left (read before the new one is opened)
+    let old_history = match &resume {
+        None => None,
+        Some(_) => {
+            let old = [".history.csv.tmp", "history.csv"]
+                .iter()
+                .map(|f| out.path.join(f))
+                .find(|p| p.exists())
+                .ok_or_else(|| crate::Error::Invalid(format!("{}: no history.csv to continue", out.path.display())))?;
+            Some((std::fs::read_to_string(&old).map_err(|e| crate::Error::io(&old, e))?, old))
+        }
+    };
     let mut hist = out.create("history.csv")?;
     let mut header = vec!["step".to_string(), "time".into(), "kinetic_energy".into(), "strain_energy".into()];
     if sim.n_bonds() > 0 || mat.crushing {
@@ -207,14 +219,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     }
     let header_line = header.join(",");
     hist.line(&header_line)?;
-    if resume.is_some() {
-        // the rows up to the checkpoint, from the history the interrupted run left
-        let old = [".history.csv.tmp", "history.csv"]
-            .iter()
-            .map(|f| out.path.join(f))
-            .find(|p| p.exists())
-            .ok_or_else(|| crate::Error::Invalid(format!("{}: no history.csv to continue", out.path.display())))?;
-        let text = std::fs::read_to_string(&old).map_err(|e| crate::Error::io(&old, e))?;
+    if let Some((text, old)) = &old_history {
+        // the rows up to the checkpoint
         let mut lines = text.lines();
         if lines.next() != Some(header_line.as_str()) {
             return Err(crate::Error::Invalid(format!(

@@ -275,3 +275,92 @@ fn host_contact_forces_add_up_to_the_gpu_gather() {
     let s = average_stress(&inner, &grains, &pairs, n);
     assert!(s.col(0)[0] > 0.0 && s.col(1)[1] > 0.0 && s.col(2)[2] > 0.0, "compressed: {s:?}");
 }
+
+#[test]
+fn annular_sector_volumes_are_exact() {
+    let r: f64 = 1e-3;
+    let full = 4.0 / 3.0 * PI * (r as f64).powi(3);
+    let ring = Region::Annulus {
+        center: DVec3::ZERO,
+        r_in: 0.01,
+        r_out: 0.02,
+        theta: [-PI, PI],
+        z: [-0.01, 0.01],
+    };
+    // a sphere wholly inside, one halfway through the inner surface would need numerics: the
+    // closed forms are the whole sphere, the half sphere cut by a plane θ = const, and sums
+    let c = DVec3::new(0.015, 0.0, 0.0);
+    assert!((ring.sphere_volume_inside(c, r) - full).abs() < 1e-9 * full);
+    let half = Region::Annulus {
+        center: DVec3::ZERO,
+        r_in: 0.01,
+        r_out: 0.02,
+        theta: [0.0, PI],
+        z: [-0.01, 0.01],
+    };
+    let v = half.sphere_volume_inside(c, r);
+    assert!((v - 0.5 * full).abs() < 1e-4 * full, "half: {v} vs {}", 0.5 * full);
+    // four quadrants add up to the whole ring, for a sphere cut by the inner surface
+    let c2 = DVec3::new(0.0101, 0.0003, 0.0);
+    let whole = ring.sphere_volume_inside(c2, r);
+    let parts: f64 = (0..4)
+        .map(|k| {
+            let t0 = -PI + k as f64 * PI / 2.0;
+            Region::Annulus {
+                center: DVec3::ZERO,
+                r_in: 0.01,
+                r_out: 0.02,
+                theta: [t0, t0 + PI / 2.0],
+                z: [-0.01, 0.01],
+            }
+            .sphere_volume_inside(c2, r)
+        })
+        .sum();
+    assert!((whole - parts).abs() < 1e-4 * full, "{whole} vs {parts}");
+    assert!(whole > 0.4 * full && whole < 0.6 * full, "about half inside: {}", whole / full);
+    // a plane cut at z: the cap formula
+    let c3 = DVec3::new(0.015, 0.0, 0.0095);
+    let h = 0.0005 + r; // height of the part below z = 0.01
+    let cap = PI * h * h * (3.0 * r - h) / 3.0;
+    let v3 = ring.sphere_volume_inside(c3, r);
+    assert!((v3 - cap).abs() < 1e-4 * full, "cap {v3} vs {cap}");
+    // region volume, and membership with θ wrapping
+    assert!((half.volume() - 0.5 * PI * (0.02f64.powi(2) - 0.01f64.powi(2)) * 0.02).abs() < 1e-15);
+    let wrap = Region::Annulus {
+        center: DVec3::ZERO,
+        r_in: 0.0,
+        r_out: 0.02,
+        theta: [3.0, 3.5],
+        z: [-1.0, 1.0],
+    };
+    assert!(wrap.contains(DVec3::new(-0.01, -0.001, 0.0)));
+    assert!(!wrap.contains(DVec3::new(0.01, 0.0, 0.0)));
+}
+
+#[test]
+fn porosity_of_a_lattice_in_an_annular_sector() {
+    let r: f64 = 1e-3;
+    let mut grains = Vec::new();
+    for k in -15..15 {
+        for j in -15..15 {
+            for i in -15..15 {
+                grains.push(Grain {
+                    pos: DVec3::new(i as f64, j as f64, k as f64) * 2.0 * r + DVec3::splat(r),
+                    radius: r,
+                    vel: DVec3::ZERO,
+                });
+            }
+        }
+    }
+    let sector = Region::Annulus {
+        center: DVec3::ZERO,
+        r_in: 0.008,
+        r_out: 0.025,
+        theta: [0.3, 1.9],
+        z: [-0.01, 0.01],
+    };
+    let n = porosity(&sector, &grains, &[]);
+    let exact = 1.0 - std::f64::consts::PI / 6.0;
+    eprintln!("annular sector porosity {n:.5} vs 1 - π/6 = {exact:.5}");
+    assert!((n - exact).abs() < 0.005 * exact);
+}

@@ -1,0 +1,102 @@
+//! Specimens and checkpoints as a user runs them: a `generate` scenario writes a specimen, a run
+//! loads it under servo and writes checkpoints, a run resumed from its last checkpoint ends with
+//! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
+//! touching the results.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spall-clis-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str], scenario: &Path, out: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spall"))
+        .args(["run", "--quiet", "--out"])
+        .arg(out)
+        .args(args)
+        .arg(scenario)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn generate_load_checkpoint_resume() {
+    let dir = tmp("spec");
+    let gen = dir.join("gen.json");
+    std::fs::write(
+        &gen,
+        r#"{ "name": "small cube", "seed": 3, "material": "castlegate",
+             "generate": { "shape": { "box": { "size": [0.018, 0.018, 0.018] } }, "isotropic_stress": 2e5 } }"#,
+    )
+    .unwrap();
+    let gout = dir.join("gen");
+    let o = run(&[], &gen, &gout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(gout.join("summary.json")).unwrap()).unwrap();
+    let r = &summary["results"];
+    eprintln!("generated: {}", serde_json::to_string(r).unwrap());
+    assert!(r["unbalanced_ratio"].as_f64().unwrap() <= 0.01);
+    assert!((r["bonded_fraction"].as_f64().unwrap() - 0.3).abs() < 0.003);
+    let specimen = gout.join("specimen.spall");
+    assert!(specimen.exists());
+
+    // a run on the specimen: the box servo takes it to (0.6, 0.4, 0.2) MPa, checkpoints every 200
+    let sc = dir.join("load.json");
+    std::fs::write(
+        &sc,
+        format!(
+            r#"{{ "particles": {{ "specimen": "{}" }}, "steps": 1000, "steps_per_submit": 20,
+                 "servo": {{ "box": {{ "stress": [6e5, 4e5, 2e5] }}, "settings": {{ "interval": 20, "max_speed": 0.05 }} }},
+                 "checkpoint_every": 200, "output": {{ "history_every": 100 }} }}"#,
+            specimen.display()
+        ),
+    )
+    .unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let o = run(&[], &sc, out);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let ck = b.join("checkpoint.spall");
+    let header = spall::state::State::load(&ck).unwrap().header;
+    assert_eq!(header.kind, "checkpoint");
+    assert_eq!(header.info["done"], 800);
+    // b resumes from its last checkpoint (step 800) and must end exactly as a
+    let o = run(&["--resume", ck.to_str().unwrap()], &sc, &b);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["history.csv", "particles.csv", "bonds.csv", "events.csv"] {
+        let (x, y) = (std::fs::read(a.join(f)), std::fs::read(b.join(f)));
+        assert!(x.is_ok() == y.is_ok(), "{f} exists in one run only");
+        if let (Ok(x), Ok(y)) = (x, y) {
+            assert!(x == y, "{f}: the resumed run differs from the uninterrupted one");
+        }
+    }
+    let hist = std::fs::read_to_string(a.join("history.csv")).unwrap();
+    let last: Vec<&str> = hist.lines().last().unwrap().split(',').collect();
+    let n = last.len();
+    let s: Vec<f64> = last[n - 3..].iter().map(|v| v.parse().unwrap()).collect();
+    eprintln!("servo stresses at the end: {s:?}");
+    assert!(s[0] > s[1] && s[1] > s[2], "three different stresses: {s:?}");
+
+    // a damaged checkpoint is refused and the results stay as they were
+    let bytes = std::fs::read(&ck).unwrap();
+    let bad = dir.join("bad.spall");
+    std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+    let before = std::fs::read(b.join("history.csv")).unwrap();
+    let o = run(&["--resume", bad.to_str().unwrap()], &sc, &b);
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(msg.contains("bad.spall") && msg.contains("truncated"), "{msg}");
+    assert_eq!(std::fs::read(b.join("history.csv")).unwrap(), before);
+    // and a checkpoint of another scenario too
+    let other = dir.join("other.json");
+    std::fs::write(&other, std::fs::read_to_string(&sc).unwrap().replace("1000", "1200")).unwrap();
+    let o = run(&["--resume", ck.to_str().unwrap()], &other, &dir.join("c"));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("written by another scenario"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
