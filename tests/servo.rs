@@ -124,9 +124,31 @@ fn stress_inside_equals_the_wall_stress_and_uniaxial_strain_has_the_right_ratios
         [s.x_axis.x, s.y_axis.y, s.z_axis.z]
     );
     // measured +10% (55 kPa inside against 50 kPa at the walls, every component): the issue
-    // asks for 5%, which this does not meet yet; the bound here keeps the measurement honest
+    // asks for 5%, which this does not meet. The forces are right: the force through each
+    // mid-plane (contacts and bonds that cross it) equals the wall force to 0.1% (below). The
+    // stress field is not uniform: the packer leaves a looser, softer layer along the walls, which
+    // carries less of the load in parallel with the core (the same excess shows without bonds).
     for v in [s.x_axis.x, s.y_axis.y, s.z_axis.z] {
         assert!(rel(v, p) < 0.12, "interior stress {v} vs wall {p}");
+    }
+    let grains = sim.grains().unwrap();
+    let pairs = sim.pair_contacts().unwrap();
+    for a in 0..3 {
+        let mid = 0.5 * (ws[2 * a].point[a] + ws[2 * a + 1].point[a]);
+        let through: f64 = pairs
+            .iter()
+            .filter(|c| (grains[c.i].pos[a] < mid) != (grains[c.j].pos[a] < mid))
+            .map(|c| {
+                if grains[c.i].pos[a] < mid {
+                    c.force_on_j[a]
+                } else {
+                    -c.force_on_j[a]
+                }
+            })
+            .sum();
+        let wall = ws[2 * a].normal_force;
+        eprintln!("axis {a}: force through the mid-plane {through:.5e} N, on the wall {wall:.5e} N");
+        assert!(rel(through, wall) < 0.01, "axis {a}: {through} vs {wall}");
     }
     // uniaxial strain: x and y walls stop, the z walls close in at a constant rate
     for w in 0..4 {
