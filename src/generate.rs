@@ -23,7 +23,7 @@ use crate::error::{Error, Result};
 use crate::gpu::Gpu;
 use crate::measure;
 use crate::model::*;
-use crate::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings};
+use crate::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings, WallServo};
 use crate::Simulation;
 use glam::DVec3;
 use std::time::Instant;
@@ -130,25 +130,6 @@ impl Run<'_> {
     }
 }
 
-/// Walls' servo in either shape.
-enum Control {
-    Box(BoxServo),
-    Cylinder(CylinderServo),
-}
-
-impl Control {
-    /// Runs k steps under servo; returns the stresses (box: x, y, z; cylinder: radial, platens).
-    fn run(&self, sim: &mut Simulation, k: u64) -> Result<[f64; 3]> {
-        Ok(match self {
-            Control::Box(s) => s.run(sim, k)?.stress,
-            Control::Cylinder(s) => {
-                let r = s.run(sim, k)?;
-                [r.radial_stress, r.platen_stress[0], r.platen_stress[1]]
-            }
-        })
-    }
-}
-
 /// Mean |resultant| over mean |contact force| of the live particles (SPEC §10).
 pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
     let ps = sim.particles()?;
@@ -193,7 +174,7 @@ pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
         .collect())
 }
 
-fn remove_floaters(sim: &mut Simulation, ctl: &Control, run: &mut Run) -> Result<usize> {
+fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Result<usize> {
     let mut removed = 0;
     // each round comes to rest before the count: removing from a packing in motion cascades
     // (measured: all of 5,000 particles gone in 20 rounds of 500 steps)
@@ -210,7 +191,15 @@ fn remove_floaters(sim: &mut Simulation, ctl: &Control, run: &mut Run) -> Result
 }
 
 /// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals).
-fn settle(sim: &mut Simulation, ctl: &Control, run: &mut Run, phase: &str, target: f64, ratio: f64, band: f64) -> Result<([f64; 3], f64)> {
+fn settle(
+    sim: &mut Simulation,
+    ctl: &WallServo,
+    run: &mut Run,
+    phase: &str,
+    target: f64,
+    ratio: f64,
+    band: f64,
+) -> Result<([f64; 3], f64)> {
     let chunk = 10 * run.spec.servo.interval as u64;
     loop {
         let s = ctl.run(sim, chunk)?;
@@ -320,7 +309,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let mut sim = Simulation::new(gpu.clone(), &particles, &box_walls(lo, hi, kw), cfg.clone())?;
     run.spend("growth", 0)?;
     // 3: the box walls servo to σ0
-    let ctl = Control::Box(BoxServo::new(0, [sigma0; 3], settings)?);
+    let ctl = WallServo::Box(BoxServo::new(0, [sigma0; 3], settings)?);
     settle(&mut sim, &ctl, &mut run, "isotropic servo", sigma0, 0.05, 0.05)?;
     sim.set_friction(mat.friction)?;
     // near the target: a tenth of the speed, so the servo does not stir the packing
@@ -328,7 +317,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         max_speed: 0.1 * settings.max_speed,
         ..settings
     };
-    let ctl = Control::Box(BoxServo::new(0, [sigma0; 3], settings)?);
+    let ctl = WallServo::Box(BoxServo::new(0, [sigma0; 3], settings)?);
 
     // 4: a cylinder is cut from the block and gets its own walls
     let (mut sim, ctl) = match spec.shape {
@@ -344,7 +333,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
                 .collect();
             let walls = walls_for(&spec.shape, DVec3::new(0.0, 0.0, zlo), DVec3::new(0.0, 0.0, zhi), kw);
             let sim = Simulation::new(gpu.clone(), &kept, &walls, cfg.clone())?;
-            let ctl = Control::Cylinder(CylinderServo::new(0, [1, 2], sigma0, AxialControl::Stress(sigma0), settings)?);
+            let ctl = WallServo::Cylinder(CylinderServo::new(0, [1, 2], sigma0, AxialControl::Stress(sigma0), settings)?);
             (sim, ctl)
         }
     };

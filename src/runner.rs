@@ -31,35 +31,19 @@ fn file_hash(path: &Path) -> Result<String> {
     Ok(format!("{h:016x}"))
 }
 
-/// The walls' servo of a scenario.
-enum Servo {
-    Box(crate::servo::BoxServo),
-    Cylinder(crate::servo::CylinderServo),
-}
-
-impl Servo {
-    fn of(spec: &crate::scenario::ServoSpec) -> Result<Servo> {
-        use crate::scenario::ServoKind;
-        Ok(match &spec.kind {
-            ServoKind::Box { first_wall, stress } => Servo::Box(crate::servo::BoxServo::new(*first_wall, *stress, spec.settings)?),
-            ServoKind::Cylinder {
-                wall,
-                platens,
-                pressure,
-                axial,
-            } => Servo::Cylinder(crate::servo::CylinderServo::new(*wall, *platens, *pressure, *axial, spec.settings)?),
-        })
-    }
-    /// Runs k steps under servo; returns the stresses it controls [Pa].
-    fn run(&self, sim: &mut Simulation, k: u64) -> Result<[f64; 3]> {
-        Ok(match self {
-            Servo::Box(b) => b.run(sim, k)?.stress,
-            Servo::Cylinder(c) => {
-                let r = c.run(sim, k)?;
-                [r.radial_stress, r.axial_stress, r.height]
-            }
-        })
-    }
+/// The walls' servo a scenario asks for.
+fn servo_of(spec: &crate::scenario::ServoSpec) -> Result<crate::servo::WallServo> {
+    use crate::scenario::ServoKind;
+    use crate::servo::{BoxServo, CylinderServo, WallServo};
+    Ok(match &spec.kind {
+        ServoKind::Box { first_wall, stress } => WallServo::Box(BoxServo::new(*first_wall, *stress, spec.settings)?),
+        ServoKind::Cylinder {
+            wall,
+            platens,
+            pressure,
+            axial,
+        } => WallServo::Cylinder(CylinderServo::new(*wall, *platens, *pressure, *axial, spec.settings)?),
+    })
 }
 
 /// What a run measured (also in summary.json).
@@ -151,7 +135,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         let bonds = crate::rock::bonds_for(&mat, &pos, &rad, res.config.seed);
         sim.install_bonds(&bonds)?;
     }
-    let servo = sc.servo.as_ref().map(Servo::of).transpose()?;
+    let servo = sc.servo.as_ref().map(servo_of).transpose()?;
     let scenario_hash = file_hash(&res.file)?;
 
     let groups_tracked: Vec<(String, u32)> = sc

@@ -30,6 +30,26 @@ impl Default for ServoSettings {
     }
 }
 
+/// Runs `steps` steps with `update` called from the walls' last sums every `interval` steps
+/// (one readback each); returns the walls after the last step.
+fn run_updates(
+    sim: &mut Simulation,
+    steps: u64,
+    interval: u32,
+    update: impl Fn(&mut Simulation, &[WallState]) -> Result<()>,
+) -> Result<Vec<WallState>> {
+    let mut done = 0;
+    let mut walls = sim.walls()?;
+    while done < steps {
+        update(sim, &walls)?;
+        let k = (steps - done).min(interval as u64);
+        sim.step(k)?;
+        done += k;
+        walls = sim.walls()?;
+    }
+    Ok(walls)
+}
+
 /// Six plane walls of a box, in the order of `model::box_walls` (x-, x+, y-, y+, z-, z+), each
 /// opposite pair held at its own stress: σx, σy, σz can all differ.
 #[derive(Clone, Debug)]
@@ -95,15 +115,7 @@ impl BoxServo {
 
     /// Runs `steps` steps, updating the wall speeds every `interval` steps; returns the last reading.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<BoxReading> {
-        let mut done = 0;
-        let mut walls = sim.walls()?;
-        while done < steps {
-            self.update(sim, &walls)?;
-            let k = (steps - done).min(self.settings.interval as u64);
-            sim.step(k)?;
-            done += k;
-            walls = sim.walls()?;
-        }
+        let walls = run_updates(sim, steps, self.settings.interval, |sim, w| self.update(sim, w))?;
         self.read(&walls)
     }
 
@@ -239,15 +251,27 @@ impl CylinderServo {
 
     /// Runs `steps` steps, updating every `interval` steps; returns the last reading.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<CylinderReading> {
-        let mut done = 0;
-        let mut walls = sim.walls()?;
-        while done < steps {
-            self.update(sim, &walls)?;
-            let k = (steps - done).min(self.settings.interval as u64);
-            sim.step(k)?;
-            done += k;
-            walls = sim.walls()?;
-        }
+        let walls = run_updates(sim, steps, self.settings.interval, |sim, w| self.update(sim, w))?;
         self.read(&walls)
+    }
+}
+
+/// Either servo: what scenarios and specimen generation drive the walls with.
+pub enum WallServo {
+    Box(BoxServo),
+    Cylinder(CylinderServo),
+}
+
+impl WallServo {
+    /// Runs `steps` steps under servo; returns the controlled stresses [Pa]: a box's σx, σy, σz,
+    /// or a cylinder's radial stress and the stress on each platen.
+    pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<[f64; 3]> {
+        Ok(match self {
+            WallServo::Box(s) => s.run(sim, steps)?.stress,
+            WallServo::Cylinder(s) => {
+                let r = s.run(sim, steps)?;
+                [r.radial_stress, r.platen_stress[0], r.platen_stress[1]]
+            }
+        })
     }
 }
