@@ -139,35 +139,26 @@ pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
     Ok(measure::unbalanced_force_ratio(&res, &forces))
 }
 
-/// Contacts per particle (ball-ball and ball-wall), caller's order.
-fn contact_counts(sim: &Simulation) -> Result<Vec<usize>> {
+/// Live particles with fewer than 3 contacts (ball-ball, ball-wall and intact bonds; a bond
+/// where the surfaces do not touch is a connection of its own).
+pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
+    use crate::engine::layout::{BOND_INTACT, WALL_BIT};
     let mut count = vec![0usize; sim.n_particles()];
+    let mut touching = std::collections::BTreeSet::new();
     for c in sim.contacts()? {
         count[c.i as usize] += 1;
-        if c.j & crate::engine::layout::WALL_BIT == 0 {
+        if c.j & WALL_BIT == 0 {
             count[c.j as usize] += 1;
+            touching.insert((c.i.min(c.j), c.i.max(c.j)));
         }
     }
-    Ok(count)
-}
-
-/// Live particles with fewer than 3 contacts (ball-ball, ball-wall and intact bonds).
-pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
-    let mut count = contact_counts(sim)?;
-    let ps = sim.particles()?;
-    let bonded: std::collections::BTreeSet<(u32, u32)> = sim
-        .contacts()?
-        .iter()
-        .filter(|c| c.j & crate::engine::layout::WALL_BIT == 0)
-        .map(|c| (c.i.min(c.j), c.i.max(c.j)))
-        .collect();
     for b in sim.bonds()? {
-        // a bond where the surfaces do not touch is a connection of its own
-        if b.state == crate::engine::layout::BOND_INTACT && !bonded.contains(&(b.i.min(b.j), b.i.max(b.j))) {
+        if b.state == BOND_INTACT && !touching.contains(&(b.i.min(b.j), b.i.max(b.j))) {
             count[b.i as usize] += 1;
             count[b.j as usize] += 1;
         }
     }
+    let ps = sim.particles()?;
     Ok((0..count.len())
         .filter(|&i| !ps[i].removed && count[i] < 3)
         .map(|i| i as u32)
@@ -214,17 +205,15 @@ fn settle(
     }
 }
 
-fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, kw: f64) -> Vec<WallInit> {
+/// The walls of a specimen: a box [lo, hi], or a cylinder of `radius` along z from lo.z to hi.z.
+fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<WallInit> {
     match shape {
         Shape::Box { .. } => box_walls(lo, hi, kw),
-        Shape::Cylinder { radius, .. } => {
-            let c = DVec3::new(0.0, 0.0, 0.0);
-            vec![
-                WallInit::cylinder(c, DVec3::Z, *radius, kw),
-                WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, kw),
-                WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, kw),
-            ]
-        }
+        Shape::Cylinder { .. } => vec![
+            WallInit::cylinder(DVec3::ZERO, DVec3::Z, radius, kw),
+            WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, kw),
+            WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, kw),
+        ],
     }
 }
 
@@ -331,7 +320,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
                 .filter(|p| !p.removed && p.pos.truncate().length() + p.radius <= radius)
                 .map(|p| ParticleInit::new(p.pos, p.radius))
                 .collect();
-            let walls = walls_for(&spec.shape, DVec3::new(0.0, 0.0, zlo), DVec3::new(0.0, 0.0, zhi), kw);
+            let walls = walls_for(&spec.shape, DVec3::new(0.0, 0.0, zlo), DVec3::new(0.0, 0.0, zhi), radius, kw);
             let sim = Simulation::new(gpu.clone(), &kept, &walls, cfg.clone())?;
             let ctl = WallServo::Cylinder(CylinderServo::new(0, [1, 2], sigma0, AxialControl::Stress(sigma0), settings)?);
             (sim, ctl)
@@ -347,22 +336,19 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         .filter(|p| !p.removed)
         .map(|p| ParticleInit::new(p.pos, p.radius))
         .collect();
-    let mut walls = match spec.shape {
-        Shape::Box { .. } => box_walls(
+    let (lo, hi, radius) = match spec.shape {
+        Shape::Box { .. } => (
             DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
             DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
-            kw,
+            0.0,
         ),
-        Shape::Cylinder { .. } => walls_for(
-            &spec.shape,
+        Shape::Cylinder { .. } => (
             DVec3::new(0.0, 0.0, ws[1].point.z),
             DVec3::new(0.0, 0.0, ws[2].point.z),
-            kw,
+            ws[0].radius,
         ),
     };
-    if let (Shape::Cylinder { .. }, WallShape::Cylinder { radius, .. }) = (spec.shape, &mut walls[0].shape) {
-        *radius = ws[0].radius;
-    }
+    let walls = walls_for(&spec.shape, lo, hi, radius, kw);
     let final_cfg = SimConfig {
         material: mat.clone(),
         ..cfg.clone()

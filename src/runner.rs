@@ -223,8 +223,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         let ps = sim.particles()?;
         let fs = sim.forces()?;
         let (ke, se) = crate::engine::energy_of(&ps, &fs);
-        let bond_energy: f64 = sim.raw_bonds()?.iter().map(|b| b.energy as f64).sum();
-        let mut row = format!("{step},{:.9e},{ke:.9e},{:.9e}", sim.time()?, se + bond_energy);
+        let mut row = format!("{step},{:.9e},{ke:.9e},{:.9e}", sim.time()?, se + sim.bond_energy()?);
         if sim.n_bonds() > 0 || mat.crushing {
             let (t, sh, c) = damage(sim);
             row += &format!(",{},{t},{sh},{c}", sim.n_bonds() - t - sh);

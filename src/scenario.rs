@@ -246,7 +246,7 @@ pub fn load_job(path: &Path) -> Result<Job> {
         spec.max_steps = m;
     }
     if let Some(sv) = sec.servo {
-        crate::servo::BoxServo::new(0, [1.0; 3], sv).map_err(|e| cx.err("generate.servo", e.to_string()))?;
+        sv.validate().map_err(|e| cx.err("generate.servo", e.to_string()))?;
         spec.servo = sv;
     }
     if let Some(k) = sec.wall_stiffness {
@@ -834,7 +834,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     };
     let n_walls = specimen.as_ref().map_or(walls.len(), |s| s.header.walls);
     if let Some(sv) = &sc.servo {
-        crate::servo::BoxServo::new(0, [1.0; 3], sv.settings).map_err(|e| cx.err("servo.settings", e.to_string()))?;
+        sv.settings.validate().map_err(|e| cx.err("servo.settings", e.to_string()))?;
         match &sv.kind {
             ServoKind::Box { first_wall, stress } => {
                 if first_wall + 6 > n_walls {

@@ -20,6 +20,17 @@ pub struct ServoSettings {
     pub interval: u32,
 }
 
+impl ServoSettings {
+    pub fn validate(&self) -> Result<()> {
+        if self.interval == 0 || !(self.relax > 0.0 && self.relax <= 1.0) || !(self.max_speed > 0.0) {
+            return Err(Error::Invalid(format!(
+                "servo settings out of range: interval >= 1, relax in (0, 1], max_speed > 0 (got {self:?})"
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for ServoSettings {
     fn default() -> Self {
         ServoSettings {
@@ -76,11 +87,7 @@ const NORMALS: [DVec3; 6] = [DVec3::NEG_X, DVec3::X, DVec3::NEG_Y, DVec3::Y, DVe
 
 impl BoxServo {
     pub fn new(first_wall: usize, targets: [f64; 3], settings: ServoSettings) -> Result<BoxServo> {
-        if settings.interval == 0 || !(settings.relax > 0.0 && settings.relax <= 1.0) || !(settings.max_speed > 0.0) {
-            return Err(Error::Invalid(format!(
-                "servo settings out of range: interval >= 1, relax in (0, 1], max_speed > 0 (got {settings:?})"
-            )));
-        }
+        settings.validate()?;
         if targets.iter().any(|t| !t.is_finite() || *t < 0.0) {
             return Err(Error::Invalid(format!(
                 "servo target stresses must be finite and >= 0 (got {targets:?})"
@@ -122,7 +129,7 @@ impl BoxServo {
     /// One servo update from the walls' last sums (`sim.walls()`, read once by the caller).
     pub fn update(&self, sim: &mut Simulation, walls: &[WallState]) -> Result<()> {
         let r = self.read(walls)?;
-        let dt = sim.ctrl()?.dt as f64;
+        let dt = sim.next_dt();
         let area = [r.size.y * r.size.z, r.size.x * r.size.z, r.size.x * r.size.y];
         let s = &self.settings;
         for k in 0..6 {
@@ -179,7 +186,12 @@ pub struct CylinderReading {
 
 impl CylinderServo {
     pub fn new(cylinder: usize, platens: [usize; 2], pressure: f64, axial: AxialControl, settings: ServoSettings) -> Result<CylinderServo> {
-        BoxServo::new(0, [pressure; 3], settings)?;
+        settings.validate()?;
+        if !pressure.is_finite() || pressure < 0.0 {
+            return Err(Error::Invalid(format!(
+                "confining pressure must be finite and >= 0 (got {pressure})"
+            )));
+        }
         if let AxialControl::Stress(s) = axial {
             if !s.is_finite() || s < 0.0 {
                 return Err(Error::Invalid(format!("axial target stress must be finite and >= 0 (got {s})")));
@@ -225,7 +237,7 @@ impl CylinderServo {
     /// One servo update from the walls' last sums.
     pub fn update(&self, sim: &mut Simulation, walls: &[WallState]) -> Result<()> {
         let r = self.read(walls)?;
-        let dt = sim.ctrl()?.dt as f64;
+        let dt = sim.next_dt();
         let s = &self.settings;
         let speed = |stiffness: f64, area: f64, err: f64| {
             if stiffness > 0.0 {

@@ -26,7 +26,6 @@ pub struct CpuBond {
 
 impl CpuBond {
     pub fn from_gpu(b: &GpuBond) -> CpuBond {
-        let v = |a: [f32; 3]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
         CpuBond {
             a: b.a as usize,
             b: b.b as usize,
@@ -39,8 +38,8 @@ impl CpuBond {
             ss: b.ss as f64,
             fnorm: b.fnorm as f64,
             mtwist: b.mtwist as f64,
-            fs: v(b.fs),
-            ms: v(b.ms),
+            fs: super::v3(b.fs),
+            ms: super::v3(b.ms),
             energy: b.energy as f64,
             step: b.step,
         }

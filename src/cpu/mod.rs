@@ -98,7 +98,7 @@ pub struct CpuSim {
     pub gpu_step: u32,
 }
 
-fn v3(a: [f32; 3]) -> DVec3 {
+pub(crate) fn v3(a: [f32; 3]) -> DVec3 {
     DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64)
 }
 
@@ -168,7 +168,7 @@ impl CpuSim {
     /// Adds the GPU's bonds, their current outputs and the per-particle references.
     pub fn with_bonds(mut self, bonds: &[GpuBond], out: &[[f32; 4]], refs: BondRefs, gpu_step: u32) -> CpuSim {
         self.bonds = bonds.iter().map(bond::CpuBond::from_gpu).collect();
-        let v = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let v = |a: [f32; 4]| v3([a[0], a[1], a[2]]);
         self.bond_out = out
             .chunks(3)
             .map(|c| bond::BondOut {

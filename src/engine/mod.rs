@@ -334,6 +334,8 @@ pub struct Simulation {
     /// Events drained from the GPU log so far (sorted by step, kind, id within each drain).
     events_drained: u32,
     events: Vec<Event>,
+    /// Δt of the next step, as the last control-block readback gave it.
+    next_dt: f64,
 }
 
 /// The host side of a simulation's state, as saved in state files.
@@ -463,6 +465,26 @@ fn morton_order(particles: &[ParticleInit], grid: &Grid) -> Vec<u32> {
         .collect();
     keys.sort_unstable();
     keys.into_iter().map(|(_, i)| i).collect()
+}
+
+/// A storage buffer of at least `bytes` (rounded up to 16), refused when it would exceed the
+/// adapter's binding limit.
+fn storage_buffer(gpu: &Gpu, name: &str, bytes: u64) -> Result<wgpu::Buffer> {
+    let bytes = bytes.max(16).next_multiple_of(16);
+    let limit = gpu.limits.max_storage_buffer_binding_size;
+    if bytes > limit {
+        return Err(Error::BufferTooLarge {
+            name: name.into(),
+            bytes,
+            limit,
+        });
+    }
+    Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(name),
+        size: bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    }))
 }
 
 fn dispatch_2d(groups: u32) -> (u32, u32) {
@@ -621,30 +643,8 @@ impl Simulation {
             ..Default::default()
         };
 
-        let limit = gpu.limits.max_storage_buffer_binding_size;
         let dev = &gpu.device;
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let check = |name: &str, bytes: u64| -> Result<()> {
-            if bytes > limit {
-                Err(Error::BufferTooLarge {
-                    name: name.into(),
-                    bytes,
-                    limit,
-                })
-            } else {
-                Ok(())
-            }
-        };
-        let make = |name: &str, bytes: u64| -> Result<wgpu::Buffer> {
-            let bytes = bytes.max(16).next_multiple_of(16);
-            check(name, bytes)?;
-            Ok(dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(name),
-                size: bytes,
-                usage: storage,
-                mapped_at_creation: false,
-            }))
-        };
+        let make = |name: &str, bytes: u64| storage_buffer(&gpu, name, bytes);
         let nb = n as u64;
         let entry = size_of::<NbrEntry>() as u64;
         let bufs = Buffers {
@@ -709,6 +709,7 @@ impl Simulation {
             bond_pairs: Vec::new(),
             events_drained: 0,
             events: Vec::new(),
+            next_dt: dt0 as f64,
         })
     }
 
@@ -832,6 +833,7 @@ impl Simulation {
             }
             self.gpu.queue.submit([enc.finish()]);
             let c = self.ctrl()?;
+            self.next_dt = c.dt as f64;
             self.drain_events(c.n_events)?;
             let done = c.step.wrapping_sub(before) as u64;
             self.gpu_step = c.step;
@@ -873,30 +875,10 @@ impl Simulation {
             needed as u64
         };
         let new_cap = (needed + needed / 8 + 1024).min(u32::MAX as u64 / 2) as u32;
-        let entry = size_of::<NbrEntry>() as u64;
-        let bytes = new_cap as u64 * entry;
-        let limit = self.gpu.limits.max_storage_buffer_binding_size;
-        if bytes > limit {
-            return Err(Error::BufferTooLarge {
-                name: "neighbour entries".into(),
-                bytes,
-                limit,
-            });
-        }
+        let bytes = new_cap as u64 * size_of::<NbrEntry>() as u64;
+        let nbr = storage_buffer(&self.gpu, "neighbour entries", bytes)?;
+        let old = storage_buffer(&self.gpu, "old neighbour entries", bytes)?;
         let dev = &self.gpu.device;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let nbr = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("neighbour entries"),
-            size: bytes,
-            usage,
-            mapped_at_creation: false,
-        });
-        let old = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("old neighbour entries"),
-            size: bytes,
-            usage,
-            mapped_at_creation: false,
-        });
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("grow lists") });
         enc.copy_buffer_to_buffer(&self.bufs.old_nbr, 0, &old, 0, self.bufs.old_nbr.size());
         self.gpu.queue.submit([enc.finish()]);
@@ -970,6 +952,11 @@ impl Simulation {
     /// Asks for a neighbour rebuild before the next step.
     pub fn force_rebuild(&mut self) {
         self.need_rebuild = true;
+    }
+
+    /// Δt of the next step (no readback: the last `step` brought it back).
+    pub fn next_dt(&self) -> f64 {
+        self.next_dt
     }
 
     pub fn ctrl(&self) -> Result<GpuCtrl> {
@@ -1274,8 +1261,12 @@ impl Simulation {
     /// Kinetic (translation + rotation) and strain energy [J] (contacts and bonds).
     pub fn energy(&self) -> Result<(f64, f64)> {
         let (k, s) = energy_of(&self.particles()?, &self.forces()?);
-        let b: f64 = self.raw_bonds()?.iter().map(|b| b.energy as f64).sum();
-        Ok((k, s + b))
+        Ok((k, s + self.bond_energy()?))
+    }
+
+    /// Strain energy stored in the intact bonds [J].
+    pub fn bond_energy(&self) -> Result<f64> {
+        Ok(self.raw_bonds()?.iter().map(|b| b.energy as f64).sum())
     }
 
     /// The GPU's current input arrays and parameters, to start a CPU twin from the same numbers.
@@ -1402,46 +1393,24 @@ impl Simulation {
             fill[e.1 as usize] += 1;
         }
         let gb: Vec<GpuBond> = list.iter().map(|e| e.3).collect();
-        let limit = self.gpu.limits.max_storage_buffer_binding_size;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let capacity = self.params.event_capacity + nb as u32;
-        let sizes = [
-            ("bonds", (nb * size_of::<GpuBond>()) as u64),
-            ("bond forces", (nb * 48) as u64),
-            ("bond references", (refs.len() * 4) as u64),
-            ("event log", capacity as u64 * size_of::<GpuEvent>() as u64),
-        ];
-        let mut made = Vec::new();
-        for (name, bytes) in sizes {
-            let bytes = bytes.max(16).next_multiple_of(16);
-            if bytes > limit {
-                return Err(Error::BufferTooLarge {
-                    name: name.into(),
-                    bytes,
-                    limit,
-                });
-            }
-            made.push(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(name),
-                size: bytes,
-                usage,
-                mapped_at_creation: false,
-            }));
-        }
+        let bonds = storage_buffer(&self.gpu, "bonds", (nb * size_of::<GpuBond>()) as u64)?;
+        let bond_out = storage_buffer(&self.gpu, "bond forces", (nb * 48) as u64)?;
+        let bond_refs = storage_buffer(&self.gpu, "bond references", (refs.len() * 4) as u64)?;
+        let events = storage_buffer(&self.gpu, "event log", capacity as u64 * size_of::<GpuEvent>() as u64)?;
         let q = &self.gpu.queue;
-        q.write_buffer(&made[0], 0, bytemuck::cast_slice(&gb));
-        q.write_buffer(&made[2], 0, bytemuck::cast_slice(&refs));
+        q.write_buffer(&bonds, 0, bytemuck::cast_slice(&gb));
+        q.write_buffer(&bond_refs, 0, bytemuck::cast_slice(&refs));
         let mut enc = self
             .gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
-        enc.copy_buffer_to_buffer(&self.bufs.events, 0, &made[3], 0, self.bufs.events.size());
+        enc.copy_buffer_to_buffer(&self.bufs.events, 0, &events, 0, self.bufs.events.size());
         q.submit([enc.finish()]);
-        let mut it = made.into_iter();
-        self.bufs.bonds = it.next().unwrap();
-        self.bufs.bond_out = it.next().unwrap();
-        self.bufs.bond_refs = it.next().unwrap();
-        self.bufs.events = it.next().unwrap();
+        self.bufs.bonds = bonds;
+        self.bufs.bond_out = bond_out;
+        self.bufs.bond_refs = bond_refs;
+        self.bufs.events = events;
         self.n_bonds = nb as u32;
         self.bond_disp = dispatch_2d((nb as u32).div_ceil(WG));
         self.bond_user = list.iter().map(|e| e.2 as u32).collect();
@@ -1755,35 +1724,20 @@ impl Simulation {
         let bond_pairs: Vec<(u32, u32)> = bp.chunks(2).map(|c| (c[0], c[1])).collect();
         let events: Vec<Event> =
             serde_json::from_slice(state.section("event_log")?).map_err(|e| bad(format!("unreadable event log: {e}")))?;
-        let limit = gpu.limits.max_storage_buffer_binding_size;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let cb = state.section("ctrl")?;
+        if cb.len() < size_of::<GpuCtrl>() {
+            return Err(bad("the control block is truncated".into()));
+        }
+        let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
         let make = |name: &str| -> Result<wgpu::Buffer> {
             let bytes = state.section(name)?;
-            let size = (bytes.len() as u64).max(16).next_multiple_of(16);
-            if size > limit {
-                return Err(Error::BufferTooLarge {
-                    name: name.into(),
-                    bytes: size,
-                    limit,
-                });
-            }
-            let b = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(name),
-                size,
-                usage,
-                mapped_at_creation: false,
-            });
+            let b = storage_buffer(&gpu, name, bytes.len() as u64)?;
             gpu.queue.write_buffer(&b, 0, bytes);
             Ok(b)
         };
         let n = host.n as u64;
         let n_blocks = params.n_blocks_cells.max(params.n_blocks_nbr) as u64;
-        let scan_blocks = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("scan block sums"),
-            size: (n_blocks * 4).max(16).next_multiple_of(16),
-            usage,
-            mapped_at_creation: false,
-        });
+        let scan_blocks = storage_buffer(&gpu, "scan block sums", n_blocks * 4)?;
         let uniform = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
             size: size_of::<GpuParams>() as u64,
@@ -1844,6 +1798,7 @@ impl Simulation {
             bond_pairs,
             events_drained: host.events_drained,
             events,
+            next_dt,
         })
     }
 
