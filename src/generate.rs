@@ -28,6 +28,20 @@ use crate::Simulation;
 use glam::DVec3;
 use std::time::Instant;
 
+/// Largest radius scale the growth may reach: the porosity asked for may be a little below the
+/// one at which the packing jams.
+const SCALE_MAX: f64 = 1.1;
+/// Growth: largest change of ln(radius) per update.
+const GROWTH_MAX: f64 = 0.01;
+/// Growth: a packing whose walls carry less than this fraction of σ0 is loose.
+const LOOSE: f64 = 0.05;
+/// Growth: a packing is at rest at this unbalanced-force ratio...
+const REST: f64 = 0.05;
+/// ...or after this many chunks of 10 servo intervals.
+const REST_CHUNKS: u32 = 20;
+/// Generation's servo: integral gain per check (see `settle`).
+const INTEGRAL: f64 = 0.3;
+
 /// The specimen's shape.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -63,7 +77,7 @@ impl GenerateSpec {
         GenerateSpec {
             material,
             shape,
-            porosity: 0.42,
+            porosity: 0.35,
             isotropic_stress,
             seed,
             equilibrium_ratio: 0.01,
@@ -100,6 +114,9 @@ pub struct GenerateReport {
     pub phases: Vec<(String, u64)>,
     /// Specimen dimensions at the end: box size, or cylinder (radius, height, 0) [m].
     pub dimensions: [f64; 3],
+    /// The grown radii over the drawn ones (U(R_min, R_max)): the growth stops at σ0, which
+    /// the porosity asked for only estimates.
+    pub radius_scale: f64,
 }
 
 /// Generation's progress callback: phase name and steps so far.
@@ -182,6 +199,9 @@ fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Resu
 }
 
 /// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals).
+/// The servo's targets carry an integral term, `INTEGRAL` × the error per check, at most half of
+/// σ0: a packing this close to jamming creeps, and the proportional servo alone then holds it
+/// short of σ0 for good (measured on 6,700 Castlegate particles: at 0.75-0.8 σ0 for 7e4 steps).
 fn settle(
     sim: &mut Simulation,
     ctl: &WallServo,
@@ -192,15 +212,19 @@ fn settle(
     band: f64,
 ) -> Result<([f64; 3], f64)> {
     let chunk = 10 * run.spec.servo.interval as u64;
+    let mut offset = [0.0; 3];
     loop {
-        let s = ctl.run(sim, chunk)?;
+        let s = ctl.with_targets([0, 1, 2].map(|a| target + offset[a]))?.run(sim, chunk)?;
         run.spend(phase, chunk)?;
         let r = unbalanced_ratio(sim)?;
         if std::env::var_os("SPALL_DEBUG").is_some() {
-            eprintln!("{phase} {}: stress {s:?} ratio {r:.4} dt {:.3e}", run.steps, sim.ctrl()?.dt);
+            eprintln!("{phase} {}: stress {s:?} ratio {r:.4} offset {offset:?}", run.steps);
         }
         if r <= ratio && s.iter().all(|v| (v - target).abs() <= band * target) {
             return Ok((s, r));
+        }
+        for a in 0..3 {
+            offset[a] = (offset[a] + INTEGRAL * (target - s[a])).clamp(-0.5 * target, 0.5 * target);
         }
     }
 }
@@ -214,6 +238,96 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
             WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, kw),
             WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, kw),
         ],
+    }
+}
+
+/// Phase 2: the radii grow together, frictionless, inside the fixed walls until every wall
+/// stress (`ctl`'s reading) is σ0 (the radius expansion of Potyondy & Cundall 2004: SPEC §9 steps 2-3 at once). Every
+/// contact is loaded at once wherever it is, so the packing densifies evenly instead of from
+/// the walls inward (the host packer this replaces left the core denser: an interior sphere
+/// read 8-16% above the wall stress). The scale s multiplies the full radii. Each change of s
+/// stops every particle, so the growth pumps no kinetic energy in (measured: a steady growth
+/// without the stops held 0.9 σ0 in a granular gas at solid fraction 0.54), and the packing then
+/// cycles until it carries no load or comes to rest (unbalanced ratio ≤ `REST`, or
+/// `REST_CHUNKS` chunks) before the stress is read. The change is a Newton step on that stress,
+/// Δln s = relax (σ0 − p) / M, M the secant stiffness of the last two loaded readings kept
+/// within [M_a/50, M_a] of the affine stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball
+/// contacts, at most `GROWTH_MAX`, and inside the bracket of the largest s read below σ0 and the
+/// smallest read above. Returns s.
+fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallServo) -> Result<f64> {
+    let spec = run.spec;
+    let sigma0 = spec.isotropic_stress;
+    let e4 = 4.0 * spec.material.contact_modulus;
+    let chunk = 10 * spec.servo.interval as u64;
+    let debug = std::env::var_os("SPALL_DEBUG").is_some();
+    let mut s = 0.5;
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    let mut last: Option<(f64, f64)> = None;
+    loop {
+        let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
+        sim.set_radii(&radii, true)?;
+        let (mut ratio, mut sig, mut k) = (f64::INFINITY, [0.0; 3], 0);
+        while k < REST_CHUNKS {
+            sim.step(chunk)?;
+            run.spend("growth", chunk)?;
+            k += 1;
+            sig = ctl.read(&sim.walls()?)?;
+            if sig.iter().sum::<f64>() < 3.0 * LOOSE * sigma0 {
+                break;
+            }
+            ratio = unbalanced_ratio(sim)?;
+            if ratio <= REST {
+                break;
+            }
+        }
+        let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+        if ratio <= REST && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0) {
+            return Ok(s);
+        }
+        if p < sigma0 {
+            lo = lo.max(s);
+        } else {
+            hi = hi.min(s);
+        }
+        let mut m = 0.0;
+        for c in sim.contacts()? {
+            if c.j & crate::engine::layout::WALL_BIT == 0 {
+                let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
+                m += e4 * ra * rb * (ra + rb);
+            }
+        }
+        m /= 3.0 * vol;
+        let loaded = p >= LOOSE * sigma0;
+        let m_est = match last {
+            Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
+            _ => m,
+        };
+        last = if loaded { Some((s, p)) } else { None };
+        // loose: the contacts are passing collisions, their stiffness says nothing
+        let dl = if !loaded || m == 0.0 {
+            GROWTH_MAX
+        } else {
+            (spec.servo.relax * (sigma0 - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
+        };
+        let mut next = (s * dl.exp()).min(SCALE_MAX);
+        if next >= hi || next <= lo {
+            next = (lo * hi).sqrt();
+        }
+        if debug {
+            eprintln!(
+                "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} dl {dl:.2e} ({k} chunks) [{lo:.6}, {hi:.6}]",
+                run.steps, sig[0], sig[1], sig[2]
+            );
+        }
+        if s >= SCALE_MAX && next >= s {
+            // the largest size reached below σ0: the wall servo does the rest
+            return Ok(s);
+        }
+        if hi / lo - 1.0 < 1e-7 {
+            // the packing rearranged under the bracket (it creeps): start it again from here
+            (lo, hi) = (0.0, f64::INFINITY);
+        }
+        s = next;
     }
 }
 
@@ -237,13 +351,10 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
             spec.isotropic_stress
         )));
     }
-    // the initial box: the specimen's own, or a square prism just around the cylinder
+    // placement: in the box, or in the square prism around the cylinder
     let (lo, hi) = match spec.shape {
         Shape::Box { size } => (DVec3::ZERO, DVec3::from_array(size)),
-        Shape::Cylinder { radius, height } => {
-            let half = radius + 2.0 * r1;
-            (DVec3::new(-half, -half, 0.0), DVec3::new(half, half, height))
-        }
+        Shape::Cylinder { radius, height } => (DVec3::new(-radius, -radius, 0.0), DVec3::new(radius, radius, height)),
     };
     let ext = hi - lo;
     if ext.min_element() < 4.0 * r1 {
@@ -259,16 +370,44 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     } else {
         r0.powi(3)
     };
-    let vol = ext.x * ext.y * ext.z;
-    let n = ((1.0 - spec.porosity) * vol / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
-    let mut particles = crate::pack::dense_box(n, r0, r1, ext, spec.seed ^ 0x6E0E_5A7E);
-    for p in particles.iter_mut() {
-        p.pos += lo;
-        // the packer leaves overlaps below 5e-3 R_min; stiff contacts would turn them into
-        // ~100 MPa: every radius gives that much back, so the packing starts free of force
-        p.radius -= 5e-3 * r0;
-    }
+    let prism = ext.x * ext.y * ext.z;
+    let n = ((1.0 - spec.porosity) * prism / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
+    // 1: random placement at half size (the packer only separates the few overlaps); a cylinder
+    // keeps those inside it, and grows in its own walls, so it is never cut from a loaded block
+    // (measured: cutting a 1,000-particle block left the cylinder wall without load, and 1e5
+    // steps of servo did not bring the packing back to rest)
+    let half = crate::pack::dense_box(n, 0.5 * r0, 0.5 * r1, ext, spec.seed ^ 0x6E0E_5A7E);
+    let half: Vec<ParticleInit> = half
+        .into_iter()
+        .map(|p| ParticleInit::new(p.pos + lo, p.radius))
+        .filter(|p| match spec.shape {
+            Shape::Box { .. } => true,
+            Shape::Cylinder { radius, .. } => p.pos.truncate().length() + p.radius <= radius,
+        })
+        .collect();
+    let full: Vec<f64> = half.iter().map(|p| 2.0 * p.radius).collect();
+    // created at the largest size the growth may reach, so that the grid fits it
+    let particles: Vec<ParticleInit> = half.iter().map(|p| ParticleInit::new(p.pos, p.radius * 2.0 * SCALE_MAX)).collect();
     let kw = spec.wall_stiffness.unwrap_or(4.0 * r1 * mat.contact_modulus);
+    let (walls, vol) = match spec.shape {
+        Shape::Box { .. } => (box_walls(lo, hi, kw), prism),
+        Shape::Cylinder { radius, height } => (
+            walls_for(&spec.shape, DVec3::ZERO, DVec3::new(0.0, 0.0, height), radius, kw),
+            std::f64::consts::PI * radius * radius * height,
+        ),
+    };
+    let servo_for = |settings: ServoSettings| -> Result<WallServo> {
+        Ok(match spec.shape {
+            Shape::Box { .. } => WallServo::Box(BoxServo::new(0, [spec.isotropic_stress; 3], settings)?),
+            Shape::Cylinder { .. } => WallServo::Cylinder(CylinderServo::new(
+                0,
+                [1, 2],
+                spec.isotropic_stress,
+                AxialControl::Stress(spec.isotropic_stress),
+                settings,
+            )?),
+        })
+    };
     // frictionless until σ0 is reached; the friction then goes on before the floaters are
     // counted (SPEC §9 sets it after the bonds): a frictionless packing at σ0 keeps creeping
     // (measured on 1,000 Castlegate particles: unbalanced ratio 0.05-0.1 after 3e4 steps, and
@@ -295,37 +434,18 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let settings = spec.servo;
     let sigma0 = spec.isotropic_stress;
 
-    let mut sim = Simulation::new(gpu.clone(), &particles, &box_walls(lo, hi, kw), cfg.clone())?;
-    run.spend("growth", 0)?;
-    // 3: the box walls servo to σ0
-    let ctl = WallServo::Box(BoxServo::new(0, [sigma0; 3], settings)?);
+    let mut sim = Simulation::new(gpu.clone(), &particles, &walls, cfg.clone())?;
+    // 2: growth to σ0 in the fixed walls
+    let ctl = servo_for(settings)?;
+    let scale = grow(&mut sim, &full, &mut run, vol, &ctl)?;
+    // 3: the walls servo to σ0 (at once there when the growth got there)
     settle(&mut sim, &ctl, &mut run, "isotropic servo", sigma0, 0.05, 0.05)?;
     sim.set_friction(mat.friction)?;
     // near the target: a tenth of the speed, so the servo does not stir the packing
-    let settings = ServoSettings {
+    let ctl = servo_for(ServoSettings {
         max_speed: 0.1 * settings.max_speed,
         ..settings
-    };
-    let ctl = WallServo::Box(BoxServo::new(0, [sigma0; 3], settings)?);
-
-    // 4: a cylinder is cut from the block and gets its own walls
-    let (mut sim, ctl) = match spec.shape {
-        Shape::Box { .. } => (sim, ctl),
-        Shape::Cylinder { radius, .. } => {
-            let ws = sim.walls()?;
-            let (zlo, zhi) = (ws[4].point.z, ws[5].point.z);
-            let kept: Vec<ParticleInit> = sim
-                .particles()?
-                .iter()
-                .filter(|p| !p.removed && p.pos.truncate().length() + p.radius <= radius)
-                .map(|p| ParticleInit::new(p.pos, p.radius))
-                .collect();
-            let walls = walls_for(&spec.shape, DVec3::new(0.0, 0.0, zlo), DVec3::new(0.0, 0.0, zhi), radius, kw);
-            let sim = Simulation::new(gpu.clone(), &kept, &walls, cfg.clone())?;
-            let ctl = WallServo::Cylinder(CylinderServo::new(0, [1, 2], sigma0, AxialControl::Stress(sigma0), settings)?);
-            (sim, ctl)
-        }
-    };
+    })?;
     // 5: floaters out, repeatedly
     let mut removed = remove_floaters(&mut sim, &ctl, &mut run)?;
     // a compact simulation of the kept particles at their positions, walls where they are
@@ -402,7 +522,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let porosity = measure::porosity(&region, &grains, &cp);
     let (coordination, mech) = measure::coordination(grains.len(), &cp);
     let report = GenerateReport {
-        particles_placed: n,
+        particles_placed: full.len(),
         particles: sim.n_particles(),
         floaters_removed: removed,
         contacts: cp.len(),
@@ -421,6 +541,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         seconds: t0.elapsed().as_secs_f64(),
         phases: run.phases,
         dimensions,
+        radius_scale: scale,
     };
     Ok((sim, report))
 }

@@ -275,6 +275,33 @@ pub enum WallServo {
 }
 
 impl WallServo {
+    /// The controlled stresses from the walls' last sums, in the order `run` returns them.
+    pub fn read(&self, walls: &[WallState]) -> Result<[f64; 3]> {
+        Ok(match self {
+            WallServo::Box(s) => s.read(walls)?.stress,
+            WallServo::Cylinder(s) => {
+                let r = s.read(walls)?;
+                [r.radial_stress, r.platen_stress[0], r.platen_stress[1]]
+            }
+        })
+    }
+
+    /// The same servo with other targets, in the order `run` returns the stresses: a box's σx,
+    /// σy, σz; a cylinder's pressure and its platens' stress (their mean; a strain-rate drive
+    /// stays as it is).
+    pub fn with_targets(&self, t: [f64; 3]) -> Result<WallServo> {
+        Ok(match self {
+            WallServo::Box(s) => WallServo::Box(BoxServo::new(s.first_wall, t, s.settings)?),
+            WallServo::Cylinder(s) => {
+                let axial = match s.axial {
+                    AxialControl::Stress(_) => AxialControl::Stress(0.5 * (t[1] + t[2])),
+                    a => a,
+                };
+                WallServo::Cylinder(CylinderServo::new(s.cylinder, s.platens, t[0], axial, s.settings)?)
+            }
+        })
+    }
+
     /// Runs `steps` steps under servo; returns the controlled stresses [Pa]: a box's σx, σy, σz,
     /// or a cylinder's radial stress and the stress on each platen.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<[f64; 3]> {

@@ -1439,7 +1439,8 @@ impl Simulation {
     /// Sets every particle's radius (the caller's order), with mass and moment of inertia from
     /// the material's density: radius expansion during specimen generation. Radii may not exceed
     /// the largest radius the simulation was created with (its grid is sized for that).
-    pub fn set_radii(&mut self, radii: &[f64]) -> Result<()> {
+    /// With `stop`, every velocity and spin is zeroed as well (quasi-static growth).
+    pub fn set_radii(&mut self, radii: &[f64], stop: bool) -> Result<()> {
         if radii.len() != self.n as usize {
             return Err(Error::Invalid(format!("{} radii given for {} particles", radii.len(), self.n)));
         }
@@ -1456,6 +1457,10 @@ impl Simulation {
             p.radius = r as f32;
             p.mass = m as f32;
             p.inertia = i as f32;
+            if stop {
+                p.vel = [0.0; 3];
+                p.spin = [0.0; 3];
+            }
         }
         self.gpu.queue.write_buffer(&self.bufs.particles, 0, bytemuck::cast_slice(&raw));
         self.need_rebuild = true;
