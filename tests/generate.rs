@@ -12,6 +12,24 @@ fn side() -> f64 {
     std::env::var("SPALL_GEN_SIDE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.018)
 }
 
+/// At least `min` particles, in equilibrium (ratio ≤ 0.01) at σ0 = 0.2 MPa within 1%, bonded
+/// fraction 0.3 within 1%, and no floaters (every particle has at least 3 contacts; walls and
+/// bonds count).
+fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport, min: usize) {
+    assert!(r.particles >= min, "{} particles", r.particles);
+    assert!(r.unbalanced_ratio <= 0.01, "unbalanced ratio {}", r.unbalanced_ratio);
+    for v in r.stress {
+        assert!(rel(v, 0.2e6) <= 0.01, "stress {:?}", r.stress);
+    }
+    assert!(
+        (r.bonded_fraction - 0.3).abs() < 0.01 * 0.3,
+        "bonded fraction {}",
+        r.bonded_fraction
+    );
+    let floaters = spall::generate::floaters(sim).unwrap().len();
+    assert_eq!(floaters, 0, "{floaters} floaters");
+}
+
 #[test]
 fn bonded_cube_reaches_its_stress_in_equilibrium() {
     let g = gpu();
@@ -29,19 +47,7 @@ fn bonded_cube_reaches_its_stress_in_equilibrium() {
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // ~1,000 placed in an 18 mm cube (the 5,000 in 30 mm do not settle within 2e5
     // steps with this pipeline: see the closing note)
-    assert!(r.particles >= 600, "{} particles", r.particles);
-    assert!(r.unbalanced_ratio <= 0.01);
-    for v in r.stress {
-        assert!(rel(v, 0.2e6) <= 0.01, "stress {:?}", r.stress);
-    }
-    assert!(
-        (r.bonded_fraction - 0.3).abs() < 0.01 * 0.3,
-        "bonded fraction {}",
-        r.bonded_fraction
-    );
-    // no floaters: every particle has at least 3 contacts (walls and bonds count)
-    let floaters = spall::generate::floaters(&sim).unwrap().len();
-    assert_eq!(floaters, 0, "{floaters} floaters");
+    assert_specimen(&sim, &r, 600);
     // the stress inside equals the wall stress: a sphere at the centre and a box inset by R_max
     let ws = sim.walls().unwrap();
     let lo = glam::DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z);
@@ -110,18 +116,8 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     );
     let (sim, r) = generate(&g, &spec, &mut |_: &str, _: u64| {}).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
-    assert!(r.particles >= 300, "{} particles", r.particles);
-    assert!(r.unbalanced_ratio <= 0.01);
-    // radial stress and both platens
-    for v in r.stress {
-        assert!(rel(v, 0.2e6) <= 0.01, "stress {:?}", r.stress);
-    }
-    assert!(
-        (r.bonded_fraction - 0.3).abs() < 0.01 * 0.3,
-        "bonded fraction {}",
-        r.bonded_fraction
-    );
-    assert_eq!(spall::generate::floaters(&sim).unwrap().len(), 0);
+    // stresses: radial and both platens
+    assert_specimen(&sim, &r, 300);
     // every particle inside the cylinder wall and between the platens
     let ws = sim.walls().unwrap();
     assert!(ws[0].is_cylinder);
