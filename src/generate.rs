@@ -1,15 +1,11 @@
 //! Specimen generation (SPEC §9, thesis 4.2.1 and B.1), on the GPU engine:
-//! 1-2. N particles at random in a box, radii uniform in [R_min, R_max] (N from the box volume
-//!    and a target porosity), placed at reduced size and grown to full size frictionlessly. The
-//!    growth is done by the host's collective-rearrangement packer (`pack::dense_box`): radii
-//!    grow from 0.6 to 1 while Gauss-Seidel sweeps separate every overlap, the inertia-free limit
-//!    of a radius expansion. Measured on the GPU instead, a Castlegate expansion fast enough to
-//!    fit a test (4,000 steps) jammed at 12-200 MPa and then needed 5-7e4 steps of servo to
-//!    come down to 0.2 MPa; the geometric growth ends nearly jammed and free of force, and the
-//!    servo reaches σ0 in a few thousand steps.
-//! 3. Servo of the six walls to a low isotropic stress σ0.
-//! 4. Cylinders: the particles inside the cylinder are kept, and the box walls are replaced by a
-//!    cylinder and two platens (servoed to σ0 as well).
+//! 1. N particles at random, at half their radius (radii uniform in [R_min, R_max]; N from the
+//!    box, or the square prism around a cylinder, and a target porosity). A cylinder keeps those
+//!    inside it and gets its cylinder wall and two platens now: it grows in them instead of being
+//!    cut from a loaded block (SPEC §9 step 6; see `generate` for why).
+//! 2. The radii grow together, frictionless, in the fixed walls until the walls carry σ0
+//!    (`grow`), so the packing densifies evenly rather than from the walls inward.
+//! 3-4. The walls servo to σ0 (at once there when the growth got there); the material's μ is set.
 //! 5. Floaters (fewer than 3 contacts, walls and bonds included) removed, repeatedly, cycling in
 //!    between. The material's μ is set before this step, not after the bonds as in SPEC §9
 //!    (see `generate` for the measurements that made us change that).
@@ -242,8 +238,8 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 }
 
 /// Phase 2: the radii grow together, frictionless, inside the fixed walls until every wall
-/// stress (`ctl`'s reading) is σ0 (the radius expansion of Potyondy & Cundall 2004: SPEC §9 steps 2-3 at once). Every
-/// contact is loaded at once wherever it is, so the packing densifies evenly instead of from
+/// stress (`ctl`'s reading) is σ0 (the radius expansion of Potyondy & Cundall 2004: SPEC §9
+/// steps 2-3 at once). Every contact is loaded at once wherever it is, so the packing densifies evenly instead of from
 /// the walls inward (the host packer this replaces left the core denser: an interior sphere
 /// read 8-16% above the wall stress). The scale s multiplies the full radii. Each change of s
 /// stops every particle, so the growth pumps no kinetic energy in (measured: a steady growth
@@ -272,7 +268,7 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
             run.spend("growth", chunk)?;
             k += 1;
             sig = ctl.read(&sim.walls()?)?;
-            if sig.iter().sum::<f64>() < 3.0 * LOOSE * sigma0 {
+            if (sig[0] + sig[1] + sig[2]) / 3.0 < LOOSE * sigma0 {
                 break;
             }
             ratio = unbalanced_ratio(sim)?;
@@ -389,13 +385,11 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     // created at the largest size the growth may reach, so that the grid fits it
     let particles: Vec<ParticleInit> = half.iter().map(|p| ParticleInit::new(p.pos, p.radius * 2.0 * SCALE_MAX)).collect();
     let kw = spec.wall_stiffness.unwrap_or(4.0 * r1 * mat.contact_modulus);
-    let (walls, vol) = match spec.shape {
-        Shape::Box { .. } => (box_walls(lo, hi, kw), prism),
-        Shape::Cylinder { radius, height } => (
-            walls_for(&spec.shape, DVec3::ZERO, DVec3::new(0.0, 0.0, height), radius, kw),
-            std::f64::consts::PI * radius * radius * height,
-        ),
+    let (radius, vol) = match spec.shape {
+        Shape::Box { .. } => (0.0, prism),
+        Shape::Cylinder { radius, height } => (radius, std::f64::consts::PI * radius * radius * height),
     };
+    let walls = walls_for(&spec.shape, lo, hi, radius, kw);
     let servo_for = |settings: ServoSettings| -> Result<WallServo> {
         Ok(match spec.shape {
             Shape::Box { .. } => WallServo::Box(BoxServo::new(0, [spec.isotropic_stress; 3], settings)?),

@@ -305,12 +305,10 @@ impl WallServo {
     /// Runs `steps` steps under servo; returns the controlled stresses [Pa]: a box's σx, σy, σz,
     /// or a cylinder's radial stress and the stress on each platen.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<[f64; 3]> {
-        Ok(match self {
-            WallServo::Box(s) => s.run(sim, steps)?.stress,
-            WallServo::Cylinder(s) => {
-                let r = s.run(sim, steps)?;
-                [r.radial_stress, r.platen_stress[0], r.platen_stress[1]]
-            }
-        })
+        let walls = match self {
+            WallServo::Box(s) => run_updates(sim, steps, s.settings.interval, |sim, w| s.update(sim, w))?,
+            WallServo::Cylinder(s) => run_updates(sim, steps, s.settings.interval, |sim, w| s.update(sim, w))?,
+        };
+        self.read(&walls)
     }
 }
