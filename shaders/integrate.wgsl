@@ -15,9 +15,21 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     var p = particles[i];
     if ((p.flags & FLAG_REMOVED) != 0u) { return; }
     let dt = ctrl.dt;
+    var back = vec3<f32>(0.0);
     if ((p.flags & FLAG_DRIVEN) != 0u) {
         p.vel = params.group_velocity[group_of(p.flags)].xyz;
         p.spin = params.group_spin[group_of(p.flags)].xyz;
+    } else if (params.minimise != 0u) {
+        // FIRE (fire.wgsl): undamped, v mixed towards the force; uphill: half a step back, stop
+        let f = fm[2u * i].xyz + p.mass * params.gravity;
+        let m = fm[2u * i + 1u].xyz;
+        if (ctrl.fire_count == 0u) {
+            back = -0.5 * dt * p.vel;
+            p.vel = vec3<f32>(0.0);
+        }
+        let a = ctrl.fire_alpha;
+        p.vel = (1.0 - a) * (p.vel + f / p.mass * dt) + a * ctrl.fire_mix * f;
+        p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
     } else {
         let f = fm[2u * i].xyz + p.mass * params.gravity;
         let m = fm[2u * i + 1u].xyz;
@@ -25,7 +37,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
     }
     // x += v dt in fixed point
-    let np = advance(p.pos_hi, p.pos_lo, p.vel * dt);
+    let np = advance(p.pos_hi, p.pos_lo, p.vel * dt + back);
     p.pos_hi = np.hi;
     p.pos_lo = np.lo;
     // only what changed: the radius, mass, inertia and flags stay

@@ -35,6 +35,10 @@ const LOOSE: f64 = 0.05;
 const REST: f64 = 0.05;
 /// ...or after this many chunks of 10 servo intervals.
 const REST_CHUNKS: u32 = 20;
+/// Growth: the radii first grow until the relaxed walls carry this many times σ0 (see `grow`).
+const COMPRESS: f64 = 20.0;
+/// Growth: a stress that changed by at most this fraction over a chunk is steady.
+const STEADY: f64 = 0.01;
 /// Generation's servo: integral gain per check (see `settle`).
 const INTEGRAL: f64 = 0.3;
 
@@ -185,6 +189,9 @@ fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Resu
     for _round in 0..10 {
         settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, 0.02, 0.05)?;
         let f = floaters(sim)?;
+        if std::env::var_os("SPALL_DEBUG").is_some() {
+            eprintln!("floaters: {} of {} live", f.len(), sim.particles()?.iter().filter(|p| !p.removed).count());
+        }
         if f.is_empty() {
             break;
         }
@@ -237,19 +244,25 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
     }
 }
 
-/// Phase 2: the radii grow together, frictionless, inside the fixed walls until every wall
-/// stress (`ctl`'s reading) is σ0 (the radius expansion of Potyondy & Cundall 2004: SPEC §9
-/// steps 2-3 at once). Every contact is loaded at once wherever it is, so the packing densifies evenly instead of from
-/// the walls inward (the host packer this replaces left the core denser: an interior sphere
-/// read 8-16% above the wall stress). The scale s multiplies the full radii. Each change of s
-/// stops every particle, so the growth pumps no kinetic energy in (measured: a steady growth
-/// without the stops held 0.9 σ0 in a granular gas at solid fraction 0.54), and the packing then
-/// cycles until it carries no load or comes to rest (unbalanced ratio ≤ `REST`, or
-/// `REST_CHUNKS` chunks) before the stress is read. The change is a Newton step on that stress,
-/// Δln s = relax (σ0 − p) / M, M the secant stiffness of the last two loaded readings kept
-/// within [M_a/50, M_a] of the affine stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball
-/// contacts, at most `GROWTH_MAX`, and inside the bracket of the largest s read below σ0 and the
-/// smallest read above. Returns s.
+/// Phase 2: the radii grow together, frictionless, inside the fixed walls, with the packing
+/// relaxed to its energy minimum by FIRE at every size (the radius expansion of Potyondy &
+/// Cundall 2004, as a compress-and-minimise jamming protocol). The radii first grow past
+/// jamming, until the relaxed walls carry at least `COMPRESS` × σ0, then shrink until they carry
+/// σ0. Growing straight to σ0 does not work: a frictionless packing that close to jamming keeps
+/// rearranging into denser ones and its stress keeps decaying (measured: 1,151 Castlegate
+/// particles under FIRE, the stress falling from 3.4e5 to 1.8e5 Pa at a fixed size, over and over
+/// for 1.7e5 steps, at porosity 0.46 instead of the thesis' 0.34), while a packing decompressed
+/// from well above jamming keeps its contact network, and its stress is close to linear in the
+/// radius scale s, p ≈ M ln(s / s_J).
+///
+/// Each change of s stops every particle; the packing then cycles until it carries no load or
+/// comes to rest (unbalanced ratio ≤ `REST`, or `REST_CHUNKS` chunks; near σ0: the spec's
+/// equilibrium ratio, or 5 × `REST_CHUNKS`) before the stress is read. The change is a Newton
+/// step towards the stage's target, Δln s = (target − p) / M (a half step while compressing), M
+/// the secant stiffness of the last two loaded readings kept within [M_a/50, M_a] of the affine
+/// stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`, and
+/// inside the bracket of the largest s read below the target and the smallest read above.
+/// Returns s.
 fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallServo) -> Result<f64> {
     let spec = run.spec;
     let sigma0 = spec.isotropic_stress;
@@ -257,74 +270,102 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
     let chunk = 10 * spec.servo.interval as u64;
     let debug = std::env::var_os("SPALL_DEBUG").is_some();
     let mut s = 0.5;
-    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-    let mut last: Option<(f64, f64)> = None;
-    loop {
-        let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
-        sim.set_radii(&radii, true)?;
-        let (mut ratio, mut sig, mut k) = (f64::INFINITY, [0.0; 3], 0);
-        while k < REST_CHUNKS {
-            sim.step(chunk)?;
-            run.spend("growth", chunk)?;
-            k += 1;
-            sig = ctl.read(&sim.walls()?)?;
-            if (sig[0] + sig[1] + sig[2]) / 3.0 < LOOSE * sigma0 {
-                break;
+    for (stage, target) in [COMPRESS * sigma0, sigma0].into_iter().enumerate() {
+        let decompress = stage == 1;
+        let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+        let mut last: Option<(f64, f64)> = None;
+        let near = |sig: &[f64; 3]| decompress && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0);
+        loop {
+            let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
+            sim.set_radii(&radii, true)?;
+            let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
+            let mut sig;
+            let mut p_last = f64::NAN;
+            loop {
+                sim.step(chunk)?;
+                run.spend("growth", chunk)?;
+                k += 1;
+                sig = ctl.read(&sim.walls()?)?;
+                let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+                if p < LOOSE * sigma0 {
+                    break;
+                }
+                ratio = unbalanced_ratio(sim)?;
+                // at rest, and the stress no longer drifting (a packing below jamming relaxes
+                // with a small unbalanced force while its stress decays steadily)
+                steady = (p - p_last).abs() <= STEADY * p_last;
+                p_last = p;
+                if near(&sig) {
+                    if (ratio <= spec.equilibrium_ratio && steady) || k >= 5 * REST_CHUNKS {
+                        break;
+                    }
+                } else if (ratio <= REST && steady) || k >= REST_CHUNKS {
+                    break;
+                }
             }
-            ratio = unbalanced_ratio(sim)?;
-            if ratio <= REST {
-                break;
+            let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+            if debug {
+                eprintln!(
+                    "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} ({k} chunks) [{lo:.6}, {hi:.6}]",
+                    run.steps, sig[0], sig[1], sig[2]
+                );
             }
-        }
-        let p = (sig[0] + sig[1] + sig[2]) / 3.0;
-        if ratio <= REST && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0) {
-            return Ok(s);
-        }
-        if p < sigma0 {
-            lo = lo.max(s);
-        } else {
-            hi = hi.min(s);
-        }
-        let mut m = 0.0;
-        for c in sim.contacts()? {
-            if c.j & crate::engine::layout::WALL_BIT == 0 {
-                let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
-                m += e4 * ra * rb * (ra + rb);
+            if decompress && ratio <= spec.equilibrium_ratio && steady && near(&sig) {
+                return Ok(s);
             }
+            if !decompress {
+                if steady && ratio <= REST && p >= target {
+                    // jammed well above σ0: now down to it
+                    break;
+                }
+                if p >= target {
+                    // above the target but still relaxing: relax on at this size
+                    continue;
+                }
+            }
+            if p < target {
+                lo = lo.max(s);
+            } else {
+                hi = hi.min(s);
+            }
+            let mut m = 0.0;
+            for c in sim.contacts()? {
+                if c.j & crate::engine::layout::WALL_BIT == 0 {
+                    let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
+                    m += e4 * ra * rb * (ra + rb);
+                }
+            }
+            m /= 3.0 * vol;
+            let loaded = p >= LOOSE * sigma0;
+            let m_est = match last {
+                Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
+                _ => m,
+            };
+            last = if loaded { Some((s, p)) } else { None };
+            // loose: the contacts are passing collisions, their stiffness says nothing
+            let dl = if !loaded || m == 0.0 {
+                GROWTH_MAX
+            } else {
+                let gain = if decompress { 1.0 } else { 0.5 };
+                (gain * (target - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
+            };
+            let mut next = (s * dl.exp()).min(SCALE_MAX);
+            if decompress && (next >= hi || next <= lo) {
+                next = (lo * hi).sqrt();
+            }
+            if s >= SCALE_MAX && next >= s {
+                return Err(Error::Invalid(format!(
+                    "generation: the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under {target:.4e}; lower the porosity"
+                )));
+            }
+            if hi / lo - 1.0 < 1e-7 {
+                // the packing rearranged under the bracket: start it again from here
+                (lo, hi) = (0.0, f64::INFINITY);
+            }
+            s = next;
         }
-        m /= 3.0 * vol;
-        let loaded = p >= LOOSE * sigma0;
-        let m_est = match last {
-            Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
-            _ => m,
-        };
-        last = if loaded { Some((s, p)) } else { None };
-        // loose: the contacts are passing collisions, their stiffness says nothing
-        let dl = if !loaded || m == 0.0 {
-            GROWTH_MAX
-        } else {
-            (spec.servo.relax * (sigma0 - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
-        };
-        let mut next = (s * dl.exp()).min(SCALE_MAX);
-        if next >= hi || next <= lo {
-            next = (lo * hi).sqrt();
-        }
-        if debug {
-            eprintln!(
-                "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} dl {dl:.2e} ({k} chunks) [{lo:.6}, {hi:.6}]",
-                run.steps, sig[0], sig[1], sig[2]
-            );
-        }
-        if s >= SCALE_MAX && next >= s {
-            // the largest size reached below σ0: the wall servo does the rest
-            return Ok(s);
-        }
-        if hi / lo - 1.0 < 1e-7 {
-            // the packing rearranged under the bracket (it creeps): start it again from here
-            (lo, hi) = (0.0, f64::INFINITY);
-        }
-        s = next;
     }
+    unreachable!("the decompression stage returns")
 }
 
 /// Generates a specimen; `gpu` is cloned for each stage's simulation.
@@ -429,11 +470,18 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let sigma0 = spec.isotropic_stress;
 
     let mut sim = Simulation::new(gpu.clone(), &particles, &walls, cfg.clone())?;
+    sim.set_minimiser(true)?;
     // 2: growth to σ0 in the fixed walls
     let ctl = servo_for(settings)?;
     let scale = grow(&mut sim, &full, &mut run, vol, &ctl)?;
-    // 3: the walls servo to σ0 (at once there when the growth got there)
-    settle(&mut sim, &ctl, &mut run, "isotropic servo", sigma0, 0.05, 0.05)?;
+    // 4: the floaters of the frictionless packing at rest: rattlers, carrying nothing
+    let rattlers = floaters(&sim)?;
+    sim.remove_particles(&rattlers)?;
+    // then the friction (SPEC §9 sets it after the bonds): a frictionless packing this close to
+    // jamming does not stay jammed once its rattlers are gone (measured on 1,151 Castlegate
+    // particles: 207 rattlers out at ratio 0.009, then the wall stress decayed 1% per 200 steps
+    // while the packing flowed, the ratio rising to 0.2-0.6); friction holds the contact network
+    sim.set_minimiser(false)?;
     sim.set_friction(mat.friction)?;
     // near the target: a tenth of the speed, so the servo does not stir the packing
     let ctl = servo_for(ServoSettings {
@@ -441,7 +489,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         ..settings
     })?;
     // 5: floaters out, repeatedly
-    let mut removed = remove_floaters(&mut sim, &ctl, &mut run)?;
+    let mut removed = rattlers.len() + remove_floaters(&mut sim, &ctl, &mut run)?;
     // a compact simulation of the kept particles at their positions, walls where they are
     let ws = sim.walls()?;
     let kept: Vec<ParticleInit> = sim

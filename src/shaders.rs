@@ -12,6 +12,7 @@ const INTEGRATE: &str = include_str!("../shaders/integrate.wgsl");
 const STEP: &str = include_str!("../shaders/step.wgsl");
 const BOND: &str = include_str!("../shaders/bond.wgsl");
 const CRUSH: &str = include_str!("../shaders/crush.wgsl");
+const FIRE: &str = include_str!("../shaders/fire.wgsl");
 const SCAN: &str = include_str!("../shaders/scan.wgsl");
 
 /// A compiled-to-be module: its name and full WGSL text.
@@ -48,6 +49,7 @@ pub fn all() -> Vec<ShaderSource> {
         with_prelude("crush_sums", &CRUSH.replace("{{WITH_SUMS}}", "true")),
         with_prelude("integrate", INTEGRATE),
         with_prelude("step", STEP),
+        with_prelude("fire", FIRE),
         scan_instance(
             "scan_cells",
             "atomicLoad(&cell_start[i])",

@@ -70,7 +70,7 @@ struct Params {
     crush_radius: f32,        // radius of the local-porosity sphere, in diameters of the particle
     crush_n_min: f32,         // porosity at which a crushed particle's stiffness has recovered fully
     event_capacity: u32,      // entries of the event log (n_bonds + n_particles: it cannot overflow)
-    _pad1: u32,
+    minimise: u32,            // non-zero: FIRE minimisation instead of local damping (fire.wgsl)
     group_velocity: array<vec4<f32>, 16>,   // xyz: prescribed velocity of a driven group
     group_spin: array<vec4<f32>, 16>,       // xyz: prescribed angular velocity of a driven group
 }
@@ -161,9 +161,9 @@ struct Ctrl {
     nbr_total: u32,
     halt: u32,                // non-zero: every kernel returns at once until the host acts (HALT_*)
     dt_crit: f32,             // critical time step estimate (before safety) of the last sums step
-    _c0: u32,
-    _c1: u32,
-    _c2: u32,
+    fire_alpha: f32,          // FIRE (fire.wgsl): mixing parameter α
+    fire_count: u32,          // FIRE: steps downhill in a row; 0: this step went uphill
+    fire_mix: f32,            // FIRE: |v| / |F| over the free particles
 }
 
 @group(0) @binding(0) var<uniform> params: Params;

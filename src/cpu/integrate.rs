@@ -29,8 +29,53 @@ fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
     f - alpha * DVec3::new(f.x.abs() * s(v.x), f.y.abs() * s(v.y), f.z.abs() * s(v.z))
 }
 
+/// The FIRE state of fire.wgsl (`GpuCtrl::fire_*`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Fire {
+    pub alpha: f64,
+    /// Steps downhill in a row; 0: the last step went uphill.
+    pub count: u32,
+    /// |v| / |F| over the free particles.
+    pub mix: f64,
+}
+
+/// fire_power and fire_ctrl: the FIRE state for this step's forces.
+pub fn fire_update(ps: &[CpuParticle], forces: &[CpuForce], params: &GpuParams, fire: &mut Fire) {
+    let g = DVec3::new(params.gravity[0] as f64, params.gravity[1] as f64, params.gravity[2] as f64);
+    let (mut p, mut ff, mut vv) = (0.0, 0.0, 0.0);
+    for (q, f) in ps.iter().zip(forces) {
+        if q.flags & (FLAG_REMOVED | FLAG_DRIVEN) == 0 {
+            let f = f.force + q.mass * g;
+            p += f.dot(q.vel);
+            ff += f.dot(f);
+            vv += q.vel.dot(q.vel);
+        }
+    }
+    if p > 0.0 {
+        fire.count += 1;
+        if fire.count > 5 {
+            fire.alpha *= 0.99;
+        }
+        fire.mix = if ff > 0.0 { (vv / ff).sqrt() } else { 0.0 };
+    } else {
+        *fire = Fire {
+            alpha: 0.1,
+            count: 0,
+            mix: 0.0,
+        };
+    }
+}
+
 /// integrate: returns whether some particle moved more than half the skin since the last build.
-pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams, refpos: &[DVec3], dt: f64) -> bool {
+/// With `fire` (params.minimise), the free particles take FIRE's step instead of the damped one.
+pub fn integrate(
+    ps: &mut [CpuParticle],
+    forces: &[CpuForce],
+    params: &GpuParams,
+    refpos: &[DVec3],
+    dt: f64,
+    fire: Option<&Fire>,
+) -> bool {
     let g = DVec3::new(params.gravity[0] as f64, params.gravity[1] as f64, params.gravity[2] as f64);
     let alpha = params.damping as f64;
     let half = 0.5 * params.skin as f64;
@@ -44,6 +89,14 @@ pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams
             p.vel = DVec3::new(gv[0] as f64, gv[1] as f64, gv[2] as f64);
             let gw = params.group_spin[((p.flags >> GROUP_SHIFT) & 0xFF) as usize];
             p.spin = DVec3::new(gw[0] as f64, gw[1] as f64, gw[2] as f64);
+        } else if let Some(fire) = fire {
+            let f = forces[i].force + p.mass * g;
+            if fire.count == 0 {
+                p.pos -= 0.5 * dt * p.vel;
+                p.vel = DVec3::ZERO;
+            }
+            p.vel = (1.0 - fire.alpha) * (p.vel + f / p.mass * dt) + fire.alpha * fire.mix * f;
+            p.spin += damp(forces[i].moment, p.spin, alpha) / p.inertia * dt;
         } else {
             let f = forces[i].force + p.mass * g;
             p.vel += damp(f, p.vel, alpha) / p.mass * dt;

@@ -96,6 +96,8 @@ pub struct CpuSim {
     pub events: Vec<(u32, u32, usize)>,
     /// GPU step counter at the start (events carry it).
     pub gpu_step: u32,
+    /// FIRE state (used when params.minimise is set).
+    pub fire: integrate::Fire,
 }
 
 pub(crate) fn v3(a: [f32; 3]) -> DVec3 {
@@ -162,6 +164,7 @@ impl CpuSim {
             },
             events: Vec::new(),
             gpu_step: 0,
+            fire: integrate::Fire::default(),
         }
     }
 
@@ -228,7 +231,13 @@ impl CpuSim {
             }
         }
         let dt = self.dt;
-        let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt);
+        let fire = if self.params.minimise != 0 {
+            integrate::fire_update(&self.particles, &self.forces, &self.params, &mut self.fire);
+            Some(&self.fire)
+        } else {
+            None
+        };
+        let moved = integrate::integrate(&mut self.particles, &self.forces, &self.params, &self.refpos, dt, fire);
         self.dt_prev = dt;
         self.steps += 1;
         if sums_step {

@@ -62,7 +62,8 @@ pub struct GpuParams {
     pub crush_radius: f32,
     pub crush_n_min: f32,
     pub event_capacity: u32,
-    pub _pad1: u32,
+    /// Non-zero: FIRE minimisation instead of local damping (`fire.wgsl`).
+    pub minimise: u32,
     pub group_velocity: [[f32; 4]; MAX_GROUPS],
     pub group_spin: [[f32; 4]; MAX_GROUPS],
 }
@@ -166,7 +167,10 @@ pub struct GpuCtrl {
     pub nbr_total: u32,
     pub halt: u32,
     pub dt_crit: f32,
-    pub _pad: [u32; 3],
+    /// FIRE state (`fire.wgsl`): α, steps downhill in a row (0: uphill this step), |v|/|F|.
+    pub fire_alpha: f32,
+    pub fire_count: u32,
+    pub fire_mix: f32,
 }
 
 /// Fixed-point units per metre of positions (2^52).

@@ -38,6 +38,8 @@ struct Pipelines {
     crush_sums: wgpu::ComputePipeline,
     integrate: wgpu::ComputePipeline,
     step_end: wgpu::ComputePipeline,
+    fire_power: wgpu::ComputePipeline,
+    fire_ctrl: wgpu::ComputePipeline,
     wall_reduce: wgpu::ComputePipeline,
     layout0: wgpu::BindGroupLayout,
 }
@@ -138,6 +140,8 @@ impl Pipelines {
             crush_sums: make("crush_sums", "crush_update", &pl0),
             integrate: make("integrate", "integrate", &pl0),
             step_end: make("step", "step_end", &pl0),
+            fire_power: make("fire", "fire_power", &pl0),
+            fire_ctrl: make("fire", "fire_ctrl", &pl0),
             wall_reduce: make("step", "wall_reduce", &pl0),
             layout0,
         })
@@ -574,7 +578,7 @@ impl Simulation {
             crush_radius: mat.crushing_porosity_radius as f32,
             crush_n_min: mat.crushing_porosity_min as f32,
             event_capacity: if mat.crushing { n } else { 0 },
-            _pad1: 0,
+            minimise: 0,
             group_velocity,
             group_spin,
         };
@@ -659,7 +663,8 @@ impl Simulation {
             refpos: make("reference positions", nb * 16)?,
             ctrl: make("ctrl", size_of::<GpuCtrl>() as u64)?,
             walls: make("walls", (MAX_WALLS * size_of::<GpuWall>()) as u64)?,
-            wall_sums: make("wall sums", (MAX_WALLS as u64) * 16 * (1 + force_groups as u64))?,
+            // wall totals, per-workgroup wall partials, then per-workgroup FIRE partials
+            wall_sums: make("wall sums", 16 * ((MAX_WALLS as u64) * (1 + force_groups as u64) + force_groups as u64))?,
             cell_of: make("cell of particle", nb * 4)?,
             cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
             cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
@@ -797,6 +802,12 @@ impl Simulation {
         if self.params.model_flags & MODEL_CRUSHING != 0 {
             pass.set_pipeline(if sums { &p.crush_sums } else { &p.crush_update });
             pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+        }
+        if self.params.minimise != 0 {
+            pass.set_pipeline(&p.fire_power);
+            pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
+            pass.set_pipeline(&p.fire_ctrl);
+            pass.dispatch_workgroups(1, 1, 1);
         }
         pass.set_pipeline(&p.integrate);
         pass.dispatch_workgroups(self.disp.0, self.disp.1, 1);
@@ -1276,6 +1287,11 @@ impl Simulation {
         let c = self.ctrl()?;
         let mut twin = crate::cpu::CpuSim::from_gpu(&ps, &ws, &self.params, c.dt as f64, self.config.steps_per_submit);
         twin.dt_prev = c.dt_prev as f64;
+        twin.fire = crate::cpu::integrate::Fire {
+            alpha: c.fire_alpha as f64,
+            count: c.fire_count,
+            mix: c.fire_mix as f64,
+        };
         if !self.need_rebuild {
             // mid-run: the twin continues from the GPU's lists, shear histories and build positions
             let (start, entries) = self.neighbor_lists()?;
@@ -1470,6 +1486,26 @@ impl Simulation {
     /// Steps recorded per GPU submission from now on.
     pub fn set_steps_per_submit(&mut self, n: u32) {
         self.config.steps_per_submit = n.max(1);
+    }
+
+    /// FIRE minimisation (`shaders/fire.wgsl`; Bitzek et al. 2006) instead of local damping, from
+    /// the next step on: the free particles move undamped, their velocities are mixed towards the
+    /// force, and every one stops (half a step back) the moment the total power F·v turns
+    /// negative. Meant for relaxing a packing to its energy minimum (specimen generation), not
+    /// for dynamics. Switching it on starts the FIRE state afresh.
+    pub fn set_minimiser(&mut self, on: bool) -> Result<()> {
+        let groups = (self.disp.0 * self.disp.1) as u64;
+        let need = 16 * (MAX_WALLS as u64 * (1 + groups) + groups);
+        if on && self.bufs.wall_sums.size() < need {
+            return Err(Error::Invalid(
+                "this simulation was restored from a state file older than the FIRE minimiser; it cannot minimise".into(),
+            ));
+        }
+        self.params.minimise = on as u32;
+        self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        // fire_alpha, fire_count, fire_mix (byte offsets 52, 56, 60 of GpuCtrl)
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 52, bytemuck::cast_slice(&[0u32; 3]));
+        Ok(())
     }
 
     /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
