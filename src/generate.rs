@@ -3,14 +3,17 @@
 //!    box, or the square prism around a cylinder, and a target porosity). A cylinder keeps those
 //!    inside it and gets its cylinder wall and two platens now: it grows in them instead of being
 //!    cut from a loaded block (SPEC §9 step 6; see `generate` for why).
-//! 2. The radii grow together, frictionless, in the fixed walls until the walls carry σ0
-//!    (`grow`), so the packing densifies evenly rather than from the walls inward.
-//! 3-4. The walls servo to σ0 (at once there when the growth got there); the material's μ is set.
-//! 5. Floaters (fewer than 3 contacts, walls and bonds included) removed, repeatedly, cycling in
-//!    between. The material's μ is set before this step, not after the bonds as in SPEC §9
-//!    (see `generate` for the measurements that made us change that).
-//! 6. Parallel bonds on exactly λ of the ball-ball contacts, α drawn per bond.
-//! 7. Cycling under servo until equilibrium: unbalanced-force ratio ≤ the limit (0.01, the
+//! 2-3. The radii grow together, frictionless, in the fixed walls, with the packing brought to
+//!    its energy minimum by FIRE (`Simulation::set_minimiser`) at every size: first well past
+//!    jamming (20 σ0), then back down until the walls carry σ0 (`grow`). The packing densifies
+//!    evenly rather than from the walls inward, and what reaches σ0 is a jammed contact network
+//!    rather than one that creeps.
+//! 4. The floaters of that frictionless packing at rest (fewer than 3 contacts, walls included)
+//!    are its rattlers: removed at once. The material's μ is set now, not after the bonds as in
+//!    SPEC §9 (see `generate` for the measurements that made us change that), and any further
+//!    floaters are removed, repeatedly, under a slow servo.
+//! 5. Parallel bonds on exactly λ of the ball-ball contacts, α drawn per bond.
+//! 6. Cycling under servo until equilibrium: unbalanced-force ratio ≤ the limit (0.01, the
 //!    thesis' criterion) and every wall stress within 1% of σ0.
 //! Every random choice comes from the seed. The result is a `Simulation` in that state, ready to
 //! save as a specimen file.
@@ -443,10 +446,8 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
             )?),
         })
     };
-    // frictionless until σ0 is reached; the friction then goes on before the floaters are
-    // counted (SPEC §9 sets it after the bonds): a frictionless packing at σ0 keeps creeping
-    // (measured on 1,000 Castlegate particles: unbalanced ratio 0.05-0.1 after 3e4 steps, and
-    // 46% of them below 3 contacts at one instant, so that floater removal cascaded)
+    // frictionless until σ0 is reached and the rattlers are out (the friction then goes on:
+    // see below)
     let frictionless = Material {
         friction: 0.0,
         bonded_fraction: 0.0,
@@ -562,10 +563,10 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let contacts = sim.pair_contacts()?;
     let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let porosity = measure::porosity(&region, &grains, &cp);
-    let (coordination, mech) = measure::coordination(grains.len(), &cp);
+    let (coordination, mech) = measure::coordination_of(&grains, &cp);
     let report = GenerateReport {
         particles_placed: full.len(),
-        particles: sim.n_particles(),
+        particles: grains.iter().filter(|g| !g.removed).count(),
         floaters_removed: removed,
         contacts: cp.len(),
         bonds: sim.n_bonds(),

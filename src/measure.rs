@@ -299,6 +299,14 @@ pub struct Grain {
     pub pos: DVec3,
     pub radius: f64,
     pub vel: DVec3,
+    /// Taken out of the simulation (a floater, or drilled out): no region holds it.
+    pub removed: bool,
+}
+
+impl Grain {
+    fn in_region(&self, region: &Region) -> bool {
+        !self.removed && region.contains(self.pos)
+    }
 }
 
 /// A ball-ball contact: the particles, and the force on `j` (the force on `i` is its negative).
@@ -327,10 +335,29 @@ pub fn coordination(n_particles: usize, contacts: &[(usize, usize)]) -> (f64, f6
     (all, mech)
 }
 
+/// `coordination` over the live grains (removed ones are not particles of the specimen).
+pub fn coordination_of(grains: &[Grain], contacts: &[(usize, usize)]) -> (f64, f64) {
+    let live: Vec<usize> = (0..grains.len()).filter(|&k| !grains[k].removed).collect();
+    let mut index = vec![usize::MAX; grains.len()];
+    for (n, &k) in live.iter().enumerate() {
+        index[k] = n;
+    }
+    let pairs: Vec<(usize, usize)> = contacts
+        .iter()
+        .filter(|(i, j)| index[*i] != usize::MAX && index[*j] != usize::MAX)
+        .map(|&(i, j)| (index[i], index[j]))
+        .collect();
+    coordination(live.len(), &pairs)
+}
+
 /// Porosity n = 1 - V_mat / V_region (3.34-3.36): particle volume inside the region minus the
 /// overlap lenses of contacting pairs (counted by the midpoint of their centres).
 pub fn porosity(region: &Region, grains: &[Grain], pairs: &[(usize, usize)]) -> f64 {
-    let mut solid: f64 = grains.iter().map(|g| region.sphere_volume_inside(g.pos, g.radius)).sum();
+    let mut solid: f64 = grains
+        .iter()
+        .filter(|g| !g.removed)
+        .map(|g| region.sphere_volume_inside(g.pos, g.radius))
+        .sum();
     for &(i, j) in pairs {
         let (a, b) = (&grains[i], &grains[j]);
         if region.contains(0.5 * (a.pos + b.pos)) {
@@ -346,7 +373,7 @@ pub fn porosity(region: &Region, grains: &[Grain], pairs: &[(usize, usize)]) -> 
 pub fn average_stress(region: &Region, grains: &[Grain], contacts: &[PairContact], porosity: f64) -> DMat3 {
     let mut sum = DMat3::ZERO;
     let mut vol = 0.0;
-    let inside: Vec<bool> = grains.iter().map(|g| region.contains(g.pos)).collect();
+    let inside: Vec<bool> = grains.iter().map(|g| g.in_region(region)).collect();
     for (g, _) in grains.iter().zip(&inside).filter(|(_, &k)| k) {
         vol += 4.0 / 3.0 * PI * g.radius.powi(3);
     }
@@ -368,7 +395,7 @@ pub fn average_stress(region: &Region, grains: &[Grain], contacts: &[PairContact
 /// gradient L minimising Σ |v_p - v̄ - L (x_p - x̄)|², symmetrised. None if the particles do
 /// not span three dimensions.
 pub fn strain_rate(region: &Region, grains: &[Grain]) -> Option<DMat3> {
-    let sel: Vec<&Grain> = grains.iter().filter(|g| region.contains(g.pos)).collect();
+    let sel: Vec<&Grain> = grains.iter().filter(|g| g.in_region(region)).collect();
     if sel.len() < 4 {
         return None;
     }
@@ -421,7 +448,7 @@ pub struct RegionMeasure {
 /// Porosity, coordination, average stress and unbalanced-force ratio over a region, from the
 /// grains, their ball-ball contacts and the resultant force on each grain.
 pub fn measure_region(region: &Region, grains: &[Grain], contacts: &[PairContact], resultants: &[DVec3]) -> RegionMeasure {
-    let inside: Vec<bool> = grains.iter().map(|g| region.contains(g.pos)).collect();
+    let inside: Vec<bool> = grains.iter().map(|g| g.in_region(region)).collect();
     let pairs: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let n = porosity(region, grains, &pairs);
     let mut count = vec![0usize; grains.len()];

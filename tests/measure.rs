@@ -16,6 +16,7 @@ fn lattice(points: &[DVec3], a: f64, n: i32, r: f64) -> Vec<Grain> {
                         pos,
                         radius: r,
                         vel: DVec3::ZERO,
+                        removed: false,
                     });
                 }
             }
@@ -69,6 +70,41 @@ fn porosity_of_simple_cubic_and_fcc_packings() {
 }
 
 #[test]
+fn removed_grains_are_not_measured() {
+    // a simple cubic lattice with extra grains taken out of the simulation where they lay: the
+    // porosity, stress and coordination are the lattice's
+    let r: f64 = 1e-3;
+    let mut grains = lattice(&[DVec3::ZERO], 2.0 * r, 6, r);
+    let n_live = grains.len();
+    for k in 0..20 {
+        grains.push(Grain {
+            pos: DVec3::new(r, r, r) + DVec3::splat(2.0 * r * (k as f64 - 10.0) / 10.0),
+            radius: 0.5 * r,
+            vel: DVec3::ZERO,
+            removed: true,
+        });
+    }
+    let cube = Region::Box {
+        min: DVec3::splat(-4.0 * r),
+        max: DVec3::splat(4.0 * r),
+    };
+    let n = porosity(&cube, &grains, &[]);
+    assert!((n - (1.0 - PI / 6.0)).abs() < 1e-9, "porosity {n}");
+    // every live grain touches its +x neighbour; a removed one "touching" two live ones
+    let mut pairs = Vec::new();
+    for i in 0..n_live {
+        if let Some(j) = (0..n_live).find(|&j| (grains[j].pos - grains[i].pos - DVec3::X * 2.0 * r).length() < 1e-9) {
+            pairs.push((i, j));
+        }
+    }
+    let live = coordination(n_live, &pairs);
+    pairs.push((n_live, 0));
+    pairs.push((n_live, 1));
+    assert_eq!(coordination_of(&grains, &pairs), live);
+    assert!(live.0 > 1.5, "coordination {live:?}");
+}
+
+#[test]
 fn partial_volumes_at_faces_edges_and_corners() {
     let r: f64 = 1e-3;
     let v = 4.0 / 3.0 * PI * r.powi(3);
@@ -106,11 +142,13 @@ fn overlap_volume_is_subtracted_exactly() {
             pos: DVec3::new(0.005, 0.005, 0.005),
             radius: r,
             vel: DVec3::ZERO,
+            removed: false,
         },
         Grain {
             pos: DVec3::new(0.005 + d, 0.005, 0.005),
             radius: r,
             vel: DVec3::ZERO,
+            removed: false,
         },
     ];
     let b = Region::Box {
@@ -184,6 +222,7 @@ fn strain_rate_of_an_affine_field_is_recovered_exactly() {
                 pos,
                 radius: 1e-3,
                 vel: v0 + l * pos,
+                removed: false,
             }
         })
         .collect();
@@ -348,6 +387,7 @@ fn porosity_of_a_lattice_in_an_annular_sector() {
                     pos: DVec3::new(i as f64, j as f64, k as f64) * 2.0 * r + DVec3::splat(r),
                     radius: r,
                     vel: DVec3::ZERO,
+                    removed: false,
                 });
             }
         }

@@ -1168,6 +1168,7 @@ impl Simulation {
                 pos: p.pos,
                 radius: p.radius,
                 vel: p.vel,
+                removed: p.removed,
             })
             .collect())
     }
