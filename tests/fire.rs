@@ -20,14 +20,7 @@ fn setup(n: usize, seed: u64, overlap: f64) -> Simulation {
     let lo = DVec3::splat(0.1);
     let walls = box_walls(lo, lo + DVec3::splat(side), 1e7);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 2.5,
-            friction: 0.0,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: quartz(0.0),
         time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
         steps_per_submit: 50,
         ..Default::default()

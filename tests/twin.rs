@@ -26,14 +26,7 @@ fn setup() -> Simulation {
     let lo = DVec3::splat(0.1);
     let walls = box_walls(lo, lo + DVec3::splat(side), 1e7);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 2.5,
-            friction: 0.3,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: quartz(0.3),
         time_step: TimeStep::Fixed(2e-8),
         steps_per_submit: 50,
         ..Default::default()

@@ -11,6 +11,18 @@ pub fn gpu() -> Gpu {
     Gpu::new(None).expect("a GPU adapter (install mesa-vulkan-drivers for lavapipe)")
 }
 
+/// A quartz-like material for kernel tests: E_c 7 GPa, kn/ks 2.5, ρ 2650, local damping 0.7.
+pub fn quartz(friction: f64) -> spall::model::Material {
+    spall::model::Material {
+        contact_modulus: 7e9,
+        stiffness_ratio: 2.5,
+        friction,
+        density: 2650.0,
+        damping: 0.7,
+        ..spall::model::Material::default()
+    }
+}
+
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
