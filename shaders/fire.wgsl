@@ -6,10 +6,12 @@
 //
 // fire_power: per-workgroup partial sums of (F·v, F·F, v·v) over the free particles, after the
 // force kernel; fire_ctrl: one thread, the total and the FIRE state in ctrl (fire_count,
-// fire_alpha, fire_mix = |v|/|F|). integrate reads that state when params.minimise is set.
+// fire_alpha, fire_mix = |v|/|F|). integrate reads that state when params.minimise is set. The
+// mixing uses |v| from before the step's velocity update (Guénolé et al. take it after), so
+// that one reduction per step serves both the power test and the mixing.
 
 const FIRE_DELAY: u32 = 5u;        // N_min: steps downhill before α starts to shrink
-const FIRE_ALPHA0: f32 = 0.1;      // α_start
+const FIRE_ALPHA0: f32 = 0.1;      // α_start (src/cpu/integrate.rs FIRE_ALPHA0)
 const FIRE_F_ALPHA: f32 = 0.99;    // f_α
 
 var<workgroup> psum: array<vec4<f32>, 64>;

@@ -263,8 +263,10 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 /// equilibrium ratio, or 5 × `REST_CHUNKS`) before the stress is read. The change is a Newton
 /// step towards the stage's target, Δln s = (target − p) / M (a half step while compressing), M
 /// the secant stiffness of the last two loaded readings kept within [M_a/50, M_a] of the affine
-/// stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`, and
-/// inside the bracket of the largest s read below the target and the smallest read above.
+/// stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`;
+/// while decompressing, also inside the bracket of the largest s read below σ0 and the smallest
+/// read above. While compressing, a packing above the target that is still relaxing relaxes on
+/// at the same size.
 /// Returns s.
 fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallServo) -> Result<f64> {
     let spec = run.spec;
@@ -278,9 +280,13 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
         let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
         let mut last: Option<(f64, f64)> = None;
         let near = |sig: &[f64; 3]| decompress && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0);
+        let mut applied = f64::NAN;
         loop {
             let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
-            sim.set_radii(&radii, true)?;
+            if s != applied {
+                sim.set_radii(&radii, true)?;
+                applied = s;
+            }
             let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
             let mut sig;
             let mut p_last = f64::NAN;
@@ -353,12 +359,13 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
                 (gain * (target - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
             };
             let mut next = (s * dl.exp()).min(SCALE_MAX);
-            if decompress && (next >= hi || next <= lo) {
+            if decompress && (next >= hi || next <= lo) && lo > 0.0 && hi.is_finite() {
                 next = (lo * hi).sqrt();
             }
             if s >= SCALE_MAX && next >= s {
+                let stage = if decompress { "σ0" } else { "the compression past jamming (20 σ0)" };
                 return Err(Error::Invalid(format!(
-                    "generation: the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under {target:.4e}; lower the porosity"
+                    "generation: the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under the {target:.4e} Pa of {stage}; lower the porosity (more particles)"
                 )));
             }
             if hi / lo - 1.0 < 1e-7 {
@@ -489,7 +496,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         max_speed: 0.1 * settings.max_speed,
         ..settings
     })?;
-    // 5: floaters out, repeatedly
+    // 4 (cont.): floaters out, repeatedly
     let mut removed = rattlers.len() + remove_floaters(&mut sim, &ctl, &mut run)?;
     // a compact simulation of the kept particles at their positions, walls where they are
     let ws = sim.walls()?;
@@ -517,7 +524,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         ..cfg.clone()
     };
     let mut sim = Simulation::new(gpu.clone(), &kept, &walls, final_cfg)?;
-    // 6: bonds on λ of the contacts, then the friction
+    // 5: bonds on λ of the contacts (the friction is already on)
     let pairs: Vec<(u32, u32)> = {
         let pos: Vec<DVec3> = kept.iter().map(|p| p.pos).collect();
         let rad: Vec<f64> = kept.iter().map(|p| p.radius).collect();
@@ -531,7 +538,7 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     };
     sim.install_bonds(&bonds)?;
     sim.set_friction(mat.friction)?;
-    // 7: equilibrium at σ0
+    // 6: equilibrium at σ0
     let (mut stress, mut ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
     // stiffening and friction rearrange a few grains: any new floater goes too
     for _ in 0..5 {

@@ -360,7 +360,7 @@ pub fn porosity(region: &Region, grains: &[Grain], pairs: &[(usize, usize)]) -> 
         .sum();
     for &(i, j) in pairs {
         let (a, b) = (&grains[i], &grains[j]);
-        if region.contains(0.5 * (a.pos + b.pos)) {
+        if !a.removed && !b.removed && region.contains(0.5 * (a.pos + b.pos)) {
             solid -= lens_volume(a.radius, b.radius, (a.pos - b.pos).length());
         }
     }
@@ -453,7 +453,7 @@ pub fn measure_region(region: &Region, grains: &[Grain], contacts: &[PairContact
     let n = porosity(region, grains, &pairs);
     let mut count = vec![0usize; grains.len()];
     let mut forces = Vec::new();
-    for c in contacts {
+    for c in contacts.iter().filter(|c| !grains[c.i].removed && !grains[c.j].removed) {
         count[c.i] += 1;
         count[c.j] += 1;
         if inside[c.i] || inside[c.j] {

@@ -55,11 +55,13 @@ fn fire_matches_its_cpu_twin() {
     let mut twin = sim.twin().unwrap();
     let start: Vec<DVec3> = twin.particles.iter().map(|p| p.pos).collect();
     assert_eq!(twin.params.minimise, 1);
-    // step 1 starts afresh (count 0: the velocities are stopped); then downhill and uphill steps
+    // from a fresh start (α = α_start) through downhill steps and the first uphill reset
     let mut uphill = 0;
     let mut downhill = 0;
     let mut worst_v: f64 = 0.0;
     let mut worst_x: f64 = 0.0;
+    let c0 = sim.ctrl().unwrap();
+    assert_eq!((c0.fire_alpha, c0.fire_count), (0.1, 0), "a fresh FIRE start");
     for step in 0..first_uphill + 30 {
         sim.step(1).unwrap();
         // one step per submission: each is a sums step on the GPU (Δt follows the contacts)

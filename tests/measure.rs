@@ -88,7 +88,11 @@ fn removed_grains_are_not_measured() {
         min: DVec3::splat(-4.0 * r),
         max: DVec3::splat(4.0 * r),
     };
-    let n = porosity(&cube, &grains, &[]);
+    // a removed grain overlapping a live one: their lens is not subtracted either
+    let origin = grains.iter().position(|g| g.pos.length() < 1e-12).unwrap();
+    let over = n_live + 8; // at (0.6, 0.6, 0.6) r: 1.04 r from the origin's grain, radii r and r/2
+    assert!((grains[over].pos - grains[origin].pos).length() < 1.5 * r);
+    let n = porosity(&cube, &grains, &[(origin, over)]);
     assert!((n - (1.0 - PI / 6.0)).abs() < 1e-9, "porosity {n}");
     // every live grain touches its +x neighbour; a removed one "touching" two live ones
     let mut pairs = Vec::new();

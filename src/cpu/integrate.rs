@@ -29,14 +29,27 @@ fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
     f - alpha * DVec3::new(f.x.abs() * s(v.x), f.y.abs() * s(v.y), f.z.abs() * s(v.z))
 }
 
-/// The FIRE state of fire.wgsl (`GpuCtrl::fire_*`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// FIRE's α_start (`FIRE_ALPHA0` in fire.wgsl).
+pub const FIRE_ALPHA0: f64 = 0.1;
+
+/// The FIRE state of fire.wgsl (`GpuCtrl::fire_*`); the default is a fresh start.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fire {
     pub alpha: f64,
     /// Steps downhill in a row; 0: the last step went uphill.
     pub count: u32,
     /// |v| / |F| over the free particles.
     pub mix: f64,
+}
+
+impl Default for Fire {
+    fn default() -> Fire {
+        Fire {
+            alpha: FIRE_ALPHA0,
+            count: 0,
+            mix: 0.0,
+        }
+    }
 }
 
 /// fire_power and fire_ctrl: the FIRE state for this step's forces.
@@ -58,11 +71,7 @@ pub fn fire_update(ps: &[CpuParticle], forces: &[CpuForce], params: &GpuParams, 
         }
         fire.mix = if ff > 0.0 { (vv / ff).sqrt() } else { 0.0 };
     } else {
-        *fire = Fire {
-            alpha: 0.1,
-            count: 0,
-            mix: 0.0,
-        };
+        *fire = Fire::default();
     }
 }
 

@@ -1504,8 +1504,9 @@ impl Simulation {
         }
         self.params.minimise = on as u32;
         self.gpu.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
-        // fire_alpha, fire_count, fire_mix (byte offsets 52, 56, 60 of GpuCtrl)
-        self.gpu.queue.write_buffer(&self.bufs.ctrl, 52, bytemuck::cast_slice(&[0u32; 3]));
+        // fire_alpha = α_start, fire_count, fire_mix (byte offsets 52, 56, 60 of GpuCtrl)
+        let fresh = [crate::cpu::integrate::FIRE_ALPHA0 as f32, 0.0, 0.0];
+        self.gpu.queue.write_buffer(&self.bufs.ctrl, 52, bytemuck::cast_slice(&fresh));
         Ok(())
     }
 
@@ -1771,6 +1772,13 @@ impl Simulation {
             return Err(bad("the control block is truncated".into()));
         }
         let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
+        if params.minimise != 0 {
+            let (dx, dy) = dispatch_2d(host.n.div_ceil(WG));
+            let groups = (dx * dy) as u64;
+            if (state.section("wall_sums")?.len() as u64) < 16 * (MAX_WALLS as u64 * (1 + groups) + groups) {
+                return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
+            }
+        }
         let make = |name: &str| -> Result<wgpu::Buffer> {
             let bytes = state.section(name)?;
             let b = storage_buffer(&gpu, name, bytes.len() as u64)?;
