@@ -46,8 +46,8 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     };
     let (sim, r) = generate(&g, &spec, &mut progress).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
-    // measured (32 mm, lavapipe): seed 3, 5,265 kept, porosity 0.411, coordination 5.38, 118,400
-    // steps, 381 s; seed 5, 5,135 kept, porosity 0.415, coordination 5.29, 119,600 steps
+    // measured (32 mm, lavapipe): seed 3, 5,172 kept, porosity 0.414, coordination 5.34, 132,200
+    // steps, 452 s (beside the cylinder test); seed 5 (one revision earlier), 5,135 kept
     let min = if s >= 0.032 { 5000 } else { 300 };
     assert_specimen(&sim, &r, min);
 
@@ -61,7 +61,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     let normal = |m: &spall::measure::RegionMeasure| [m.stress.x_axis.x, m.stress.y_axis.y, m.stress.z_axis.z];
 
     // statics: a slab across the whole specimen, away from the walls normal to it, carries the
-    // wall's stress normal to it exactly, whatever the fabric (measured: 0.02%, 0.07%, 0.08%; seed 5: 0.13%, 0.5%, 0.09%)
+    // wall's stress normal to it exactly, whatever the fabric (measured: 0.2%, 0.4%, 0.6%; seed 5: 0.13%, 0.5%, 0.09%)
     for a in 0..3 {
         let (mut min, mut max) = (lo, hi);
         min[a] = lo[a] + 0.25 * (hi[a] - lo[a]);
@@ -92,9 +92,9 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
             m.porosity
         );
     }
-    // measured (32 mm): seed 3, sphere +3.8%, +2.0%, +9.3% (mean +5.0%), porosity 0.370, inset box
-    // +4.4%, +2.4%, +5.3%; seed 5, sphere -1.5%, +5.8%, -1.0% (mean +1.1%), inset box +4.1..+5.0%. The core carries more than the walls: the grains along a flat wall
-    // pack looser (porosity 0.41 overall, 0.37 inside) and carry less of the load in parallel
+    // measured (32 mm): seed 3, sphere +2.3%, +0.2%, +6.6% (mean +3.0%), porosity 0.375, inset box
+    // +3.8%, +3.4%, +4.6%; seed 5, sphere -1.5%, +5.8%, -1.0% (mean +1.1%), inset box +4.1..+5.0%. The core carries more than the walls: the grains along a flat wall
+    // pack looser (porosity 0.41 overall, 0.375 inside) and carry less of the load in parallel
     // with it, and the mid slabs above show the total is exactly the walls'. So the 5%
     // per component is NOT met here; the excess should shrink with the wall layer's share of the
     // specimen (a layer R_max thick at each wall: 0.37 of an 18 mm cube, 0.22 of 32 mm, 0.09 of
