@@ -193,7 +193,11 @@ fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Resu
         settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, 0.02, 0.05)?;
         let f = floaters(sim)?;
         if std::env::var_os("SPALL_DEBUG").is_some() {
-            eprintln!("floaters: {} of {} live", f.len(), sim.particles()?.iter().filter(|p| !p.removed).count());
+            eprintln!(
+                "floaters: {} of {} live",
+                f.len(),
+                sim.particles()?.iter().filter(|p| !p.removed).count()
+            );
         }
         if f.is_empty() {
             break;
@@ -337,15 +341,18 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
             } else {
                 hi = hi.min(s);
             }
-            let mut m = 0.0;
-            for c in sim.contacts()? {
-                if c.j & crate::engine::layout::WALL_BIT == 0 {
-                    let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
-                    m += e4 * ra * rb * (ra + rb);
-                }
-            }
-            m /= 3.0 * vol;
             let loaded = p >= LOOSE * sigma0;
+            // the affine stiffness, when the contacts carry load (no readback while loose)
+            let mut m = 0.0;
+            if loaded {
+                for c in sim.contacts()? {
+                    if c.j & crate::engine::layout::WALL_BIT == 0 {
+                        let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
+                        m += e4 * ra * rb * (ra + rb);
+                    }
+                }
+                m /= 3.0 * vol;
+            }
             let m_est = match last {
                 Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
                 _ => m,
@@ -363,7 +370,11 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
                 next = (lo * hi).sqrt();
             }
             if s >= SCALE_MAX && next >= s {
-                let stage = if decompress { "σ0" } else { "the compression past jamming (20 σ0)" };
+                let stage = if decompress {
+                    "σ0"
+                } else {
+                    "the compression past jamming (20 σ0)"
+                };
                 return Err(Error::Invalid(format!(
                     "generation: the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under the {target:.4e} Pa of {stage}; lower the porosity (more particles)"
                 )));
@@ -537,7 +548,6 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
         Vec::new()
     };
     sim.install_bonds(&bonds)?;
-    sim.set_friction(mat.friction)?;
     // 6: equilibrium at σ0
     let (mut stress, mut ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
     // stiffening and friction rearrange a few grains: any new floater goes too

@@ -68,12 +68,22 @@ fn fire_matches_its_cpu_twin() {
         twin.step_with(true);
         let c = sim.ctrl().unwrap();
         assert_eq!(c.fire_count, twin.fire.count, "step {step}: FIRE count");
-        assert!(rel(c.fire_alpha as f64, twin.fire.alpha) < 1e-5, "step {step}: α {} vs {}", c.fire_alpha, twin.fire.alpha);
+        assert!(
+            rel(c.fire_alpha as f64, twin.fire.alpha) < 1e-5,
+            "step {step}: α {} vs {}",
+            c.fire_alpha,
+            twin.fire.alpha
+        );
         if twin.fire.count == 0 {
             uphill += 1;
         } else {
             downhill += 1;
-            assert!(rel(c.fire_mix as f64, twin.fire.mix) < 1e-4, "step {step}: |v|/|F| {} vs {}", c.fire_mix, twin.fire.mix);
+            assert!(
+                rel(c.fire_mix as f64, twin.fire.mix) < 1e-4,
+                "step {step}: |v|/|F| {} vs {}",
+                c.fire_mix,
+                twin.fire.mix
+            );
         }
         let ps = storage_particles(&sim);
         let vmax = twin.particles.iter().map(|p| p.vel.length()).fold(0.0, f64::max);
@@ -82,11 +92,19 @@ fn fire_matches_its_cpu_twin() {
             worst_x = worst_x.max((g.pos - t.pos).length());
         }
     }
-    let moved = twin.particles.iter().zip(&start).map(|(p, s)| (p.pos - s).length()).fold(0.0, f64::max);
+    let moved = twin
+        .particles
+        .iter()
+        .zip(&start)
+        .map(|(p, s)| (p.pos - s).length())
+        .fold(0.0, f64::max);
     eprintln!(
         "FIRE twin: {downhill} steps downhill, {uphill} uphill (first at step {first_uphill}); |dv|/vmax {worst_v:e}, |dx| {worst_x:e} m of {moved:e} m moved"
     );
-    assert!(uphill >= 2 && downhill >= 50, "both branches exercised: {downhill} down, {uphill} up");
+    assert!(
+        uphill >= 2 && downhill >= 50,
+        "both branches exercised: {downhill} down, {uphill} up"
+    );
     assert!(worst_v < 1e-3, "velocities differ by {worst_v:e} of the largest");
     // f32 forces against f64 over ~300 steps of large motion (measured: 5e-9 m of 1.5e-3 m moved)
     assert!(worst_x < 2e-5 * moved, "positions differ by {worst_x:e} m of {moved:e} m moved");

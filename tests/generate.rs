@@ -69,7 +69,11 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         let m = measure_region(&Region::Box { min, max }, &grains, &pairs, &res);
         let v = normal(&m)[a];
         eprintln!("mid slab {a}: σ normal {v:.5e} against {:.5e} at the walls", r.stress[a]);
-        assert!(rel(v, r.stress[a]) <= 0.01, "mid slab normal to axis {a}: {v} against {}", r.stress[a]);
+        assert!(
+            rel(v, r.stress[a]) <= 0.01,
+            "mid slab normal to axis {a}: {v} against {}",
+            r.stress[a]
+        );
     }
 
     // a sphere at the centre (r = 0.3 side, ~500 grains) and a box inset by R_max
@@ -83,7 +87,15 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         &res,
     );
     let inset = glam::DVec3::splat(1.3e-3);
-    let core = measure_region(&Region::Box { min: lo + inset, max: hi - inset }, &grains, &pairs, &res);
+    let core = measure_region(
+        &Region::Box {
+            min: lo + inset,
+            max: hi - inset,
+        },
+        &grains,
+        &pairs,
+        &res,
+    );
     for (name, m) in [("sphere", &sphere), ("inset box", &core)] {
         eprintln!(
             "{name}: stress {:?} against {:?} at the walls; porosity {:.4}",

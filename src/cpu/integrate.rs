@@ -29,8 +29,10 @@ fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
     f - alpha * DVec3::new(f.x.abs() * s(v.x), f.y.abs() * s(v.y), f.z.abs() * s(v.z))
 }
 
-/// FIRE's α_start (`FIRE_ALPHA0` in fire.wgsl).
+/// FIRE's α_start, N_min and f_α (`FIRE_ALPHA0`, `FIRE_DELAY`, `FIRE_F_ALPHA` in fire.wgsl).
 pub const FIRE_ALPHA0: f64 = 0.1;
+const FIRE_DELAY: u32 = 5;
+const FIRE_F_ALPHA: f64 = 0.99;
 
 /// The FIRE state of fire.wgsl (`GpuCtrl::fire_*`); the default is a fresh start.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,8 +68,8 @@ pub fn fire_update(ps: &[CpuParticle], forces: &[CpuForce], params: &GpuParams, 
     }
     if p > 0.0 {
         fire.count += 1;
-        if fire.count > 5 {
-            fire.alpha *= 0.99;
+        if fire.count > FIRE_DELAY {
+            fire.alpha *= FIRE_F_ALPHA;
         }
         fire.mix = if ff > 0.0 { (vv / ff).sqrt() } else { 0.0 };
     } else {
@@ -77,14 +79,7 @@ pub fn fire_update(ps: &[CpuParticle], forces: &[CpuForce], params: &GpuParams, 
 
 /// integrate: returns whether some particle moved more than half the skin since the last build.
 /// With `fire` (params.minimise), the free particles take FIRE's step instead of the damped one.
-pub fn integrate(
-    ps: &mut [CpuParticle],
-    forces: &[CpuForce],
-    params: &GpuParams,
-    refpos: &[DVec3],
-    dt: f64,
-    fire: Option<&Fire>,
-) -> bool {
+pub fn integrate(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuParams, refpos: &[DVec3], dt: f64, fire: Option<&Fire>) -> bool {
     let g = DVec3::new(params.gravity[0] as f64, params.gravity[1] as f64, params.gravity[2] as f64);
     let alpha = params.damping as f64;
     let half = 0.5 * params.skin as f64;

@@ -491,6 +491,12 @@ fn storage_buffer(gpu: &Gpu, name: &str, bytes: u64) -> Result<wgpu::Buffer> {
     }))
 }
 
+/// Bytes of the wall-sum buffer for `groups` workgroups of the particle dispatch: the wall
+/// totals, each workgroup's wall partials, then each workgroup's FIRE partials (fire.wgsl).
+fn wall_sums_bytes(groups: u32) -> u64 {
+    16 * (MAX_WALLS as u64 * (1 + groups as u64) + groups as u64)
+}
+
 fn dispatch_2d(groups: u32) -> (u32, u32) {
     if groups <= 65535 {
         (groups.max(1), 1)
@@ -663,8 +669,7 @@ impl Simulation {
             refpos: make("reference positions", nb * 16)?,
             ctrl: make("ctrl", size_of::<GpuCtrl>() as u64)?,
             walls: make("walls", (MAX_WALLS * size_of::<GpuWall>()) as u64)?,
-            // wall totals, per-workgroup wall partials, then per-workgroup FIRE partials
-            wall_sums: make("wall sums", 16 * ((MAX_WALLS as u64) * (1 + force_groups as u64) + force_groups as u64))?,
+            wall_sums: make("wall sums", wall_sums_bytes(force_groups))?,
             cell_of: make("cell of particle", nb * 4)?,
             cell_start: make("cell start", (n_cells as u64 + 1) * 4)?,
             cell_cursor: make("cell cursor", n_cells as u64 * 4)?,
@@ -1495,9 +1500,7 @@ impl Simulation {
     /// negative. Meant for relaxing a packing to its energy minimum (specimen generation), not
     /// for dynamics. Switching it on starts the FIRE state afresh.
     pub fn set_minimiser(&mut self, on: bool) -> Result<()> {
-        let groups = (self.disp.0 * self.disp.1) as u64;
-        let need = 16 * (MAX_WALLS as u64 * (1 + groups) + groups);
-        if on && self.bufs.wall_sums.size() < need {
+        if on && self.bufs.wall_sums.size() < wall_sums_bytes(self.disp.0 * self.disp.1) {
             return Err(Error::Invalid(
                 "this simulation was restored from a state file older than the FIRE minimiser; it cannot minimise".into(),
             ));
@@ -1774,8 +1777,7 @@ impl Simulation {
         let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
         if params.minimise != 0 {
             let (dx, dy) = dispatch_2d(host.n.div_ceil(WG));
-            let groups = (dx * dy) as u64;
-            if (state.section("wall_sums")?.len() as u64) < 16 * (MAX_WALLS as u64 * (1 + groups) + groups) {
+            if (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(dx * dy) {
                 return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
             }
         }
