@@ -125,11 +125,99 @@ pub struct GenerateReport {
 /// Generation's progress callback: phase name and steps so far.
 pub type ProgressFn<'a> = &'a mut dyn FnMut(&str, u64);
 
+/// Checkpoints of a generation in progress: one is handed to `write` at the first resume point
+/// after `every_steps` steps or `every_seconds` of wall clock since the last (either; none:
+/// never). `generate_from` continues from any of them bitwise as if never interrupted.
+pub struct Checkpoints<'a> {
+    pub every_steps: Option<u64>,
+    pub every_seconds: Option<f64>,
+    /// Receives each checkpoint: a state file of kind "checkpoint" whose info holds the
+    /// generation's own state under "generation" (the CLI adds its own keys and saves it).
+    pub write: &'a mut dyn FnMut(crate::state::State) -> Result<()>,
+}
+
+/// Where a generation stands, at one of its resume points (the loop heads of the growth and of
+/// each servo phase). Floats are finite, so JSON (with serde_json's float_roundtrip) keeps them
+/// bitwise.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", tag = "phase")]
+pub enum At {
+    /// Growth stage 0 (past jamming) or 1 (down to σ0), about to apply and relax scale `s`.
+    Growth(GrowState),
+    /// The floater rounds under the slow servo (rattlers out, friction on), in `round` with the
+    /// servo's integral offsets; `removed` so far, rattlers included.
+    Floaters {
+        scale: f64,
+        removed: usize,
+        round: u32,
+        offset: [f64; 3],
+    },
+    /// The bonded specimen's equilibrium, after `late` rounds of late floaters; `pairs` contacts
+    /// the bonds were drawn from.
+    Equilibrium {
+        scale: f64,
+        removed: usize,
+        pairs: usize,
+        late: u32,
+        offset: [f64; 3],
+    },
+}
+
+/// The growth's state at the head of its loop (see `grow`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GrowState {
+    pub stage: usize,
+    pub s: f64,
+    /// The bracket: largest s read below the stage's target, smallest read above (f64::MAX:
+    /// none yet).
+    pub lo: f64,
+    pub hi: f64,
+    /// The last loaded reading (s, p), for the secant stiffness.
+    pub last: Option<(f64, f64)>,
+    /// The scale the radii have now (none: not applied in this stage yet).
+    pub applied: Option<f64>,
+}
+
+impl GrowState {
+    fn stage(stage: usize, s: f64) -> GrowState {
+        GrowState {
+            stage,
+            s,
+            lo: 0.0,
+            hi: f64::MAX,
+            last: None,
+            applied: None,
+        }
+    }
+}
+
+/// What a generation checkpoint holds besides the simulation (its info's "generation").
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct Resume {
+    spec: GenerateSpec,
+    steps: u64,
+    phases: Vec<(String, u64)>,
+    seconds: f64,
+    at: At,
+}
+
+/// The section holding the drawn full-size radii.
+const RADII_SECTION: &str = "generation_radii";
+
 struct Run<'a> {
     spec: &'a GenerateSpec,
     steps: u64,
     phases: Vec<(String, u64)>,
     progress: ProgressFn<'a>,
+    ckpt: Option<Checkpoints<'a>>,
+    /// Steps and time at the last checkpoint (or the start).
+    ckpt_steps: u64,
+    ckpt_time: Instant,
+    /// Wall-clock seconds of the runs this one continues, and this run's start.
+    seconds_before: f64,
+    t0: Instant,
+    /// The drawn radii at full size (saved with each checkpoint).
+    full: Vec<f64>,
 }
 
 impl Run<'_> {
@@ -146,6 +234,38 @@ impl Run<'_> {
                 self.spec.max_steps
             )));
         }
+        Ok(())
+    }
+
+    fn seconds(&self) -> f64 {
+        self.seconds_before + self.t0.elapsed().as_secs_f64()
+    }
+
+    /// At a resume point: hands a checkpoint to the writer when one is due.
+    fn checkpoint(&mut self, sim: &Simulation, at: At) -> Result<()> {
+        let seconds = self.seconds();
+        let Some(c) = self.ckpt.as_mut() else {
+            return Ok(());
+        };
+        let due = c.every_steps.is_some_and(|n| self.steps >= self.ckpt_steps + n)
+            || c.every_seconds.is_some_and(|t| self.ckpt_time.elapsed().as_secs_f64() >= t);
+        if !due {
+            return Ok(());
+        }
+        let resume = Resume {
+            spec: self.spec.clone(),
+            steps: self.steps,
+            phases: self.phases.clone(),
+            seconds,
+            at,
+        };
+        let info = serde_json::json!({ "generation": resume });
+        let mut st = sim.snapshot("checkpoint", info)?;
+        st.header.sections.push((RADII_SECTION.into(), 8 * self.full.len() as u64));
+        st.data.push(self.full.iter().flat_map(|r| r.to_le_bytes()).collect());
+        (c.write)(st)?;
+        self.ckpt_steps = self.steps;
+        self.ckpt_time = Instant::now();
         Ok(())
     }
 }
@@ -185,12 +305,28 @@ pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
         .collect())
 }
 
-fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Result<usize> {
-    let mut removed = 0;
+/// Floaters out, round after round, each after the packing has come to rest, from `round`
+/// (with the servo's `offset`, both 0 but on resume); `removed` counts those out so far.
+/// Returns the total removed.
+fn remove_floaters(
+    sim: &mut Simulation,
+    ctl: &WallServo,
+    run: &mut Run,
+    scale: f64,
+    mut removed: usize,
+    (round, mut offset): (u32, [f64; 3]),
+) -> Result<usize> {
     // each round comes to rest before the count: removing from a packing in motion cascades
     // (measured: all of 5,000 particles gone in 20 rounds of 500 steps)
-    for _round in 0..10 {
-        settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, 0.02, 0.05)?;
+    for round in round..10 {
+        let at = |offset: [f64; 3]| At::Floaters {
+            scale,
+            removed,
+            round,
+            offset,
+        };
+        settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, (0.02, 0.05), offset, &at)?;
+        offset = [0.0; 3];
         let f = floaters(sim)?;
         if std::env::var_os("SPALL_DEBUG").is_some() {
             eprintln!(
@@ -208,22 +344,26 @@ fn remove_floaters(sim: &mut Simulation, ctl: &WallServo, run: &mut Run) -> Resu
     Ok(removed)
 }
 
-/// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals).
-/// The servo's targets carry an integral term, `INTEGRAL` × the error per check, at most half of
-/// σ0: a packing this close to jamming creeps, and the proportional servo alone then holds it
-/// short of σ0 for good (measured on 6,700 Castlegate particles: at 0.75-0.8 σ0 for 7e4 steps).
+/// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals;
+/// `limits` = (ratio, band of σ0)). The servo's targets carry an integral term, `INTEGRAL` × the
+/// error per check, at most half of σ0, starting from `offset`: a packing this close to jamming
+/// creeps, and the proportional servo alone then holds it short of σ0 for good (measured on
+/// 6,700 Castlegate particles: at 0.75-0.8 σ0 for 7e4 steps). Each check is a resume point,
+/// described by `at(offset)`.
+#[allow(clippy::too_many_arguments)]
 fn settle(
     sim: &mut Simulation,
     ctl: &WallServo,
     run: &mut Run,
     phase: &str,
     target: f64,
-    ratio: f64,
-    band: f64,
+    (ratio, band): (f64, f64),
+    mut offset: [f64; 3],
+    at: &dyn Fn([f64; 3]) -> At,
 ) -> Result<([f64; 3], f64)> {
     let chunk = 10 * run.spec.servo.interval as u64;
-    let mut offset = [0.0; 3];
     loop {
+        run.checkpoint(sim, at(offset))?;
         let s = ctl.with_targets([0, 1, 2].map(|a| target + offset[a]))?.run(sim, chunk)?;
         run.spend(phase, chunk)?;
         let r = unbalanced_ratio(sim)?;
@@ -271,26 +411,38 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 /// while decompressing, also inside the bracket of the largest s read below σ0 and the smallest
 /// read above. While compressing, a packing above the target that is still relaxing relaxes on
 /// at the same size.
+/// The head of each pass of its loop is a resume point: `from` is where it starts (stage 0 at
+/// s = 0.5 but on resume).
 /// Returns s.
-fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallServo) -> Result<f64> {
+fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: GrowState) -> Result<f64> {
     let spec = run.spec;
     let sigma0 = spec.isotropic_stress;
     let e4 = 4.0 * spec.material.contact_modulus;
     let chunk = 10 * spec.servo.interval as u64;
     let debug = std::env::var_os("SPALL_DEBUG").is_some();
-    let mut s = 0.5;
-    for (stage, target) in [COMPRESS * sigma0, sigma0].into_iter().enumerate() {
+    let full = run.full.clone();
+    let mut g = from;
+    for (stage, target) in [COMPRESS * sigma0, sigma0].into_iter().enumerate().skip(from.stage) {
+        if stage != from.stage {
+            g = GrowState::stage(stage, g.s);
+        }
         let decompress = stage == 1;
-        let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-        let mut last: Option<(f64, f64)> = None;
         let near = |sig: &[f64; 3]| decompress && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0);
-        let mut applied = f64::NAN;
         loop {
+            run.checkpoint(sim, At::Growth(g))?;
+            let GrowState {
+                s,
+                mut lo,
+                mut hi,
+                mut last,
+                applied,
+                ..
+            } = g;
             let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
-            if s != applied {
+            if applied != Some(s) {
                 sim.set_radii(&radii, true)?;
-                applied = s;
             }
+            g.applied = Some(s);
             let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
             let mut sig;
             let mut p_last = f64::NAN;
@@ -366,7 +518,7 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
                 (gain * (target - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
             };
             let mut next = (s * dl.exp()).min(SCALE_MAX);
-            if decompress && (next >= hi || next <= lo) && lo > 0.0 && hi.is_finite() {
+            if decompress && (next >= hi || next <= lo) && lo > 0.0 && hi < f64::MAX {
                 next = (lo * hi).sqrt();
             }
             if s >= SCALE_MAX && next >= s {
@@ -381,9 +533,16 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
             }
             if hi / lo - 1.0 < 1e-7 {
                 // the packing rearranged under the bracket: start it again from here
-                (lo, hi) = (0.0, f64::INFINITY);
+                (lo, hi) = (0.0, f64::MAX);
             }
-            s = next;
+            g = GrowState {
+                stage,
+                s: next,
+                lo,
+                hi,
+                last,
+                applied: Some(s),
+            };
         }
     }
     unreachable!("the decompression stage returns")
@@ -391,7 +550,19 @@ fn grow(sim: &mut Simulation, full: &[f64], run: &mut Run, vol: f64, ctl: &WallS
 
 /// Generates a specimen; `gpu` is cloned for each stage's simulation.
 pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<(Simulation, GenerateReport)> {
-    let t0 = Instant::now();
+    generate_from(gpu, spec, progress, None, None)
+}
+
+/// `generate`, handing checkpoints to `checkpoints` as it goes, and continuing from `resume`
+/// (one of those checkpoints) when given: the result is then bitwise the one a run never
+/// interrupted gives. A checkpoint of another spec is refused.
+pub fn generate_from<'a>(
+    gpu: &Gpu,
+    spec: &'a GenerateSpec,
+    progress: ProgressFn<'a>,
+    checkpoints: Option<Checkpoints<'a>>,
+    resume: Option<&crate::state::State>,
+) -> Result<(Simulation, GenerateReport)> {
     let mat = &spec.material;
     let [r0, r1] = mat.radius;
     if !(r0 > 0.0 && r1 >= r0) {
@@ -422,36 +593,12 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
             4.0 * r1
         )));
     }
-    // N for the target porosity: E[r^3] of the uniform radius distribution
-    let mean_r3 = if r1 > r0 {
-        (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
-    } else {
-        r0.powi(3)
-    };
     let prism = ext.x * ext.y * ext.z;
-    let n = ((1.0 - spec.porosity) * prism / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
-    // 1: random placement at half size (the packer only separates the few overlaps); a cylinder
-    // keeps those inside it, and grows in its own walls, so it is never cut from a loaded block
-    // (measured: cutting a 1,000-particle block left the cylinder wall without load, and 1e5
-    // steps of servo did not bring the packing back to rest)
-    let half = crate::pack::dense_box(n, 0.5 * r0, 0.5 * r1, ext, spec.seed ^ 0x6E0E_5A7E);
-    let half: Vec<ParticleInit> = half
-        .into_iter()
-        .map(|p| ParticleInit::new(p.pos + lo, p.radius))
-        .filter(|p| match spec.shape {
-            Shape::Box { .. } => true,
-            Shape::Cylinder { radius, .. } => p.pos.truncate().length() + p.radius <= radius,
-        })
-        .collect();
-    let full: Vec<f64> = half.iter().map(|p| 2.0 * p.radius).collect();
-    // created at the largest size the growth may reach, so that the grid fits it
-    let particles: Vec<ParticleInit> = half.iter().map(|p| ParticleInit::new(p.pos, p.radius * 2.0 * SCALE_MAX)).collect();
     let kw = spec.wall_stiffness.unwrap_or(4.0 * r1 * mat.contact_modulus);
     let (radius, vol) = match spec.shape {
         Shape::Box { .. } => (0.0, prism),
         Shape::Cylinder { radius, height } => (radius, std::f64::consts::PI * radius * radius * height),
     };
-    let walls = walls_for(&spec.shape, lo, hi, radius, kw);
     let servo_for = |settings: ServoSettings| -> Result<WallServo> {
         Ok(match spec.shape {
             Shape::Box { .. } => WallServo::Box(BoxServo::new(0, [spec.isotropic_stress; 3], settings)?),
@@ -464,102 +611,208 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
             )?),
         })
     };
-    // frictionless until σ0 is reached and the rattlers are out (the friction then goes on:
-    // see below)
-    let frictionless = Material {
-        friction: 0.0,
-        bonded_fraction: 0.0,
-        crushing: false,
-        ..mat.clone()
-    };
-    let cfg = SimConfig {
-        material: frictionless.clone(),
-        time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
-        steps_per_submit: spec.servo.interval,
-        seed: spec.seed,
-        ..Default::default()
-    };
+    let settings = spec.servo;
+    let sigma0 = spec.isotropic_stress;
+    let now = Instant::now();
     let mut run = Run {
         spec,
         steps: 0,
         phases: Vec::new(),
         progress,
+        ckpt: checkpoints,
+        ckpt_steps: 0,
+        ckpt_time: now,
+        seconds_before: 0.0,
+        t0: now,
+        full: Vec::new(),
     };
-    let settings = spec.servo;
-    let sigma0 = spec.isotropic_stress;
 
-    let mut sim = Simulation::new(gpu.clone(), &particles, &walls, cfg.clone())?;
-    sim.set_minimiser(true)?;
-    // 2: growth to σ0 in the fixed walls
-    let ctl = servo_for(settings)?;
-    let scale = grow(&mut sim, &full, &mut run, vol, &ctl)?;
-    // 4: the floaters of the frictionless packing at rest: rattlers, carrying nothing
-    let rattlers = floaters(&sim)?;
-    sim.remove_particles(&rattlers)?;
-    // then the friction (SPEC §9 sets it after the bonds): a frictionless packing this close to
-    // jamming does not stay jammed once its rattlers are gone (measured on 1,151 Castlegate
-    // particles: 207 rattlers out at ratio 0.009, then the wall stress decayed 1% per 200 steps
-    // while the packing flowed, the ratio rising to 0.2-0.6); friction holds the contact network
-    sim.set_minimiser(false)?;
-    sim.set_friction(mat.friction)?;
+    let (mut sim, mut at) = match resume {
+        Some(st) => {
+            let bad = |m: String| Error::Invalid(format!("checkpoint: {m}"));
+            let r: Resume = serde_json::from_value(st.header.info["generation"].clone())
+                .map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
+            let same = serde_json::to_value(&r.spec).ok() == serde_json::to_value(spec).ok();
+            if !same {
+                return Err(bad(
+                    "written by a generation of another specimen (material, shape, stress, seed or settings differ)".into(),
+                ));
+            }
+            let radii = st.section(RADII_SECTION)?;
+            run.full = radii.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+            (run.steps, run.phases, run.seconds_before) = (r.steps, r.phases, r.seconds);
+            run.ckpt_steps = r.steps;
+            (Simulation::restore(gpu.clone(), st)?, r.at)
+        }
+        None => {
+            // N for the target porosity: E[r^3] of the uniform radius distribution
+            let mean_r3 = if r1 > r0 {
+                (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
+            } else {
+                r0.powi(3)
+            };
+            let n = ((1.0 - spec.porosity) * prism / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
+            // 1: random placement at half size (the packer only separates the few overlaps); a
+            // cylinder keeps those inside it, and grows in its own walls, so it is never cut from
+            // a loaded block (measured: cutting a 1,000-particle block left the cylinder wall
+            // without load, and 1e5 steps of servo did not bring the packing back to rest)
+            let half = crate::pack::dense_box(n, 0.5 * r0, 0.5 * r1, ext, spec.seed ^ 0x6E0E_5A7E);
+            let half: Vec<ParticleInit> = half
+                .into_iter()
+                .map(|p| ParticleInit::new(p.pos + lo, p.radius))
+                .filter(|p| match spec.shape {
+                    Shape::Box { .. } => true,
+                    Shape::Cylinder { radius, .. } => p.pos.truncate().length() + p.radius <= radius,
+                })
+                .collect();
+            run.full = half.iter().map(|p| 2.0 * p.radius).collect();
+            // created at the largest size the growth may reach, so that the grid fits it
+            let particles: Vec<ParticleInit> = half.iter().map(|p| ParticleInit::new(p.pos, p.radius * 2.0 * SCALE_MAX)).collect();
+            let walls = walls_for(&spec.shape, lo, hi, radius, kw);
+            // frictionless until σ0 is reached and the rattlers are out (the friction then goes
+            // on: see below)
+            let frictionless = Material {
+                friction: 0.0,
+                bonded_fraction: 0.0,
+                crushing: false,
+                ..mat.clone()
+            };
+            let cfg = SimConfig {
+                material: frictionless,
+                time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
+                steps_per_submit: spec.servo.interval,
+                seed: spec.seed,
+                ..Default::default()
+            };
+            let mut sim = Simulation::new(gpu.clone(), &particles, &walls, cfg)?;
+            sim.set_minimiser(true)?;
+            (sim, At::Growth(GrowState::stage(0, 0.5)))
+        }
+    };
     // near the target: a tenth of the speed, so the servo does not stir the packing
-    let ctl = servo_for(ServoSettings {
+    let slow = servo_for(ServoSettings {
         max_speed: 0.1 * settings.max_speed,
         ..settings
     })?;
-    // 4 (cont.): floaters out, repeatedly
-    let mut removed = rattlers.len() + remove_floaters(&mut sim, &ctl, &mut run)?;
-    // a compact simulation of the kept particles at their positions, walls where they are
-    let ws = sim.walls()?;
-    let kept: Vec<ParticleInit> = sim
-        .particles()?
-        .iter()
-        .filter(|p| !p.removed)
-        .map(|p| ParticleInit::new(p.pos, p.radius))
-        .collect();
-    let (lo, hi, radius) = match spec.shape {
-        Shape::Box { .. } => (
-            DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
-            DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
-            0.0,
-        ),
-        Shape::Cylinder { .. } => (
-            DVec3::new(0.0, 0.0, ws[1].point.z),
-            DVec3::new(0.0, 0.0, ws[2].point.z),
-            ws[0].radius,
-        ),
-    };
-    let walls = walls_for(&spec.shape, lo, hi, radius, kw);
-    let final_cfg = SimConfig {
-        material: mat.clone(),
-        ..cfg.clone()
-    };
-    let mut sim = Simulation::new(gpu.clone(), &kept, &walls, final_cfg)?;
-    // 5: bonds on λ of the contacts (the friction is already on)
-    let pairs: Vec<(u32, u32)> = {
-        let pos: Vec<DVec3> = kept.iter().map(|p| p.pos).collect();
-        let rad: Vec<f64> = kept.iter().map(|p| p.radius).collect();
-        crate::rock::contact_pairs(&pos, &rad, mat.bond_gap)
-    };
-    let bonds = if mat.bonded_fraction > 0.0 {
-        let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
-        crate::rock::choose_bonds(&pairs, mat.bonded_fraction, mat.bond_radius_multiplier, &mut brng)
-    } else {
-        Vec::new()
-    };
-    sim.install_bonds(&bonds)?;
-    // 6: equilibrium at σ0
-    let (mut stress, mut ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
-    // stiffening and friction rearrange a few grains: any new floater goes too
-    for _ in 0..5 {
-        let late = floaters(&sim)?;
-        if late.is_empty() {
-            break;
-        }
-        removed += late.len();
-        sim.remove_particles(&late)?;
-        (stress, ratio) = settle(&mut sim, &ctl, &mut run, "equilibrium", sigma0, spec.equilibrium_ratio, 0.01)?;
+
+    // 2: growth to σ0 in the fixed walls
+    if let At::Growth(g) = at {
+        let scale = grow(&mut sim, &mut run, vol, &servo_for(settings)?, g)?;
+        // 4: the floaters of the frictionless packing at rest: rattlers, carrying nothing
+        let rattlers = floaters(&sim)?;
+        sim.remove_particles(&rattlers)?;
+        // then the friction (SPEC §9 sets it after the bonds): a frictionless packing this close
+        // to jamming does not stay jammed once its rattlers are gone (measured on 1,151
+        // Castlegate particles: 207 rattlers out at ratio 0.009, then the wall stress decayed 1%
+        // per 200 steps while the packing flowed, the ratio rising to 0.2-0.6); friction holds
+        // the contact network
+        sim.set_minimiser(false)?;
+        sim.set_friction(mat.friction)?;
+        at = At::Floaters {
+            scale,
+            removed: rattlers.len(),
+            round: 0,
+            offset: [0.0; 3],
+        };
     }
+    // 4 (cont.): floaters out, repeatedly
+    if let At::Floaters {
+        scale,
+        removed,
+        round,
+        offset,
+    } = at
+    {
+        let removed = remove_floaters(&mut sim, &slow, &mut run, scale, removed, (round, offset))?;
+        // a compact simulation of the kept particles at their positions, walls where they are
+        let ws = sim.walls()?;
+        let kept: Vec<ParticleInit> = sim
+            .particles()?
+            .iter()
+            .filter(|p| !p.removed)
+            .map(|p| ParticleInit::new(p.pos, p.radius))
+            .collect();
+        let (lo, hi, radius) = match spec.shape {
+            Shape::Box { .. } => (
+                DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
+                DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
+                0.0,
+            ),
+            Shape::Cylinder { .. } => (
+                DVec3::new(0.0, 0.0, ws[1].point.z),
+                DVec3::new(0.0, 0.0, ws[2].point.z),
+                ws[0].radius,
+            ),
+        };
+        let walls = walls_for(&spec.shape, lo, hi, radius, kw);
+        let final_cfg = SimConfig {
+            material: mat.clone(),
+            ..sim.config().clone()
+        };
+        sim = Simulation::new(gpu.clone(), &kept, &walls, final_cfg)?;
+        // 5: bonds on λ of the contacts (the friction is already on)
+        let pairs: Vec<(u32, u32)> = {
+            let pos: Vec<DVec3> = kept.iter().map(|p| p.pos).collect();
+            let rad: Vec<f64> = kept.iter().map(|p| p.radius).collect();
+            crate::rock::contact_pairs(&pos, &rad, mat.bond_gap)
+        };
+        let bonds = if mat.bonded_fraction > 0.0 {
+            let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
+            crate::rock::choose_bonds(&pairs, mat.bonded_fraction, mat.bond_radius_multiplier, &mut brng)
+        } else {
+            Vec::new()
+        };
+        sim.install_bonds(&bonds)?;
+        at = At::Equilibrium {
+            scale,
+            removed,
+            pairs: pairs.len(),
+            late: 0,
+            offset: [0.0; 3],
+        };
+    }
+    let At::Equilibrium {
+        scale,
+        mut removed,
+        pairs,
+        mut late,
+        mut offset,
+    } = at
+    else {
+        unreachable!("the floater phase ends in the equilibrium phase")
+    };
+    // 6: equilibrium at σ0; stiffening and friction rearrange a few grains: any new floater goes
+    // too (up to 5 rounds)
+    let (stress, ratio) = loop {
+        let at = |offset: [f64; 3]| At::Equilibrium {
+            scale,
+            removed,
+            pairs,
+            late,
+            offset,
+        };
+        let (stress, ratio) = settle(
+            &mut sim,
+            &slow,
+            &mut run,
+            "equilibrium",
+            sigma0,
+            (spec.equilibrium_ratio, 0.01),
+            offset,
+            &at,
+        )?;
+        offset = [0.0; 3];
+        if late == 5 {
+            break (stress, ratio);
+        }
+        let f = floaters(&sim)?;
+        if f.is_empty() {
+            break (stress, ratio);
+        }
+        removed += f.len();
+        sim.remove_particles(&f)?;
+        late += 1;
+    };
 
     // the report
     let ws = sim.walls()?;
@@ -582,23 +835,19 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     let porosity = measure::porosity(&region, &grains, &cp);
     let (coordination, mech) = measure::coordination_of(&grains, &cp);
     let report = GenerateReport {
-        particles_placed: full.len(),
+        particles_placed: run.full.len(),
         particles: grains.iter().filter(|g| !g.removed).count(),
         floaters_removed: removed,
         contacts: cp.len(),
         bonds: sim.n_bonds(),
-        bonded_fraction: if pairs.is_empty() {
-            0.0
-        } else {
-            sim.n_bonds() as f64 / pairs.len() as f64
-        },
+        bonded_fraction: if pairs == 0 { 0.0 } else { sim.n_bonds() as f64 / pairs as f64 },
         porosity,
         coordination,
         mechanical_coordination: mech,
         stress,
         unbalanced_ratio: ratio,
         steps: run.steps,
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds: run.seconds(),
         phases: run.phases,
         dimensions,
         radius_scale: scale,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Files a run writes; an output folder holding any of them holds earlier results.
-pub const RESULT_FILES: &[&str] = &["summary.json", "history.csv", "particles.csv"];
+pub const RESULT_FILES: &[&str] = &["summary.json", "history.csv", "particles.csv", "specimen.spall"];
 
 /// An output folder opened for a run.
 pub struct OutDir {

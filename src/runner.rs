@@ -274,6 +274,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
 
     let mut progress = Progress::new(if sc.name.is_empty() { "run" } else { &sc.name }, sc.steps, opt.quiet);
     let start = Instant::now();
+    let mut last_checkpoint = start;
     let mut done = start_step;
     while done < sc.steps {
         let k = (sc.steps - done).min(sc.output.history_every);
@@ -287,15 +288,18 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         done += k;
         write_row(&mut hist, &sim, done, reading)?;
         hist.flush()?;
-        if let Some(every) = sc.checkpoint_every {
-            if done % every == 0 && done < sc.steps {
-                let info = serde_json::json!({
-                    "scenario": res.file.display().to_string(),
-                    "scenario_hash": scenario_hash,
-                    "done": done,
-                });
-                sim.snapshot("checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
-            }
+        let by_steps = sc.checkpoint_every.is_some_and(|every| done % every == 0);
+        let by_time = sc
+            .checkpoint_minutes
+            .is_some_and(|m| m > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m);
+        if (by_steps || by_time) && done < sc.steps {
+            last_checkpoint = Instant::now();
+            let info = serde_json::json!({
+                "scenario": res.file.display().to_string(),
+                "scenario_hash": scenario_hash,
+                "done": done,
+            });
+            sim.snapshot("checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
         }
         progress.update(done);
     }
@@ -412,10 +416,30 @@ pub fn run_generate(
     opt: &RunOptions,
 ) -> Result<crate::generate::GenerateReport> {
     let (sc, spec, file) = job;
-    if opt.resume.is_some() {
-        return Err(crate::Error::Invalid("--resume is for runs; a generation starts over".into()));
-    }
-    let out = OutDir::open(opt.out, opt.force)?;
+    let scenario_hash = file_hash(file)?;
+    // a checkpoint is read before anything in the output folder changes
+    let resume = match opt.resume {
+        None => None,
+        Some(p) => {
+            let st = crate::state::State::load(p)?;
+            if st.header.kind != "checkpoint" || st.header.info.get("generation").is_none() {
+                return Err(crate::Error::Invalid(format!(
+                    "{}: a {} file, not a generation's checkpoint",
+                    p.display(),
+                    st.header.kind
+                )));
+            }
+            if st.header.info["scenario_hash"].as_str() != Some(scenario_hash.as_str()) {
+                return Err(crate::Error::Invalid(format!(
+                    "{}: written by another scenario, or {} changed since",
+                    p.display(),
+                    file.display()
+                )));
+            }
+            Some(st)
+        }
+    };
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let gpu = Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
     let name = if sc.name.is_empty() {
@@ -433,7 +457,23 @@ pub fn run_generate(
         }
         progress.update(steps.min(spec.max_steps));
     };
-    let (sim, report) = crate::generate::generate(&gpu, spec, &mut report_phase)?;
+    // checkpoints: every 10 minutes unless the scenario says otherwise
+    let minutes = match (sc.checkpoint_every, sc.checkpoint_minutes) {
+        (None, None) => Some(10.0),
+        (_, m) => m.filter(|m| *m > 0.0),
+    };
+    let ck_path = out.path.join("checkpoint.spall");
+    let mut write = |mut st: crate::state::State| -> Result<()> {
+        st.header.info["scenario"] = file.display().to_string().into();
+        st.header.info["scenario_hash"] = scenario_hash.clone().into();
+        st.save(&ck_path)
+    };
+    let checkpoints = (sc.checkpoint_every.is_some() || minutes.is_some()).then(|| crate::generate::Checkpoints {
+        every_steps: sc.checkpoint_every,
+        every_seconds: minutes.map(|m| 60.0 * m),
+        write: &mut write,
+    });
+    let (sim, report) = crate::generate::generate_from(&gpu, spec, &mut report_phase, checkpoints, resume.as_ref())?;
     let info = serde_json::json!({ "scenario": file.display().to_string(), "generation": report, "inputs": sc });
     sim.snapshot("specimen", info)?.save(&out.path.join("specimen.spall"))?;
     let ps = sim.particles()?;

@@ -64,6 +64,9 @@ pub struct Scenario {
     /// Write a checkpoint every this many steps (a multiple of output.history_every).
     #[serde(default)]
     pub checkpoint_every: Option<u64>,
+    /// Write a checkpoint at the first history row after this many minutes since the last.
+    #[serde(default)]
+    pub checkpoint_minutes: Option<f64>,
 }
 
 /// `"material": "castlegate"`, or an object of `Material` fields, optionally with
@@ -179,6 +182,13 @@ pub struct GenerateScenario {
     #[serde(default)]
     pub material: MaterialSpec,
     pub generate: GenerateSection,
+    /// Write a checkpoint (OUT/checkpoint.spall) at the first resume point after this many
+    /// steps since the last...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...or this many minutes (default 10, when neither is given; 0: none).
+    #[serde(default)]
+    pub checkpoint_minutes: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -244,6 +254,12 @@ pub fn load_job(path: &Path) -> Result<Job> {
             return Err(cx.err("generate.max_steps", "must be at least 1"));
         }
         spec.max_steps = m;
+    }
+    if g.checkpoint_every == Some(0) {
+        return Err(cx.err("checkpoint_every", "must be at least 1"));
+    }
+    if let Some(m) = g.checkpoint_minutes {
+        cx.range("checkpoint_minutes", m, 0.0, 1e6)?;
     }
     if let Some(sv) = sec.servo {
         sv.validate().map_err(|e| cx.err("generate.servo", e.to_string()))?;
@@ -869,6 +885,9 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 ),
             ));
         }
+    }
+    if let Some(m) = sc.checkpoint_minutes {
+        cx.range("checkpoint_minutes", m, 0.0, 1e6)?;
     }
     Ok(Resolved {
         scenario: sc,

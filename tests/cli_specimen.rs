@@ -30,7 +30,8 @@ fn generate_load_checkpoint_resume() {
     std::fs::write(
         &gen,
         r#"{ "name": "small cube", "seed": 3, "material": "castlegate",
-             "generate": { "shape": { "box": { "size": [0.018, 0.018, 0.018] } }, "isotropic_stress": 2e5 } }"#,
+             "generate": { "shape": { "box": { "size": [0.018, 0.018, 0.018] } }, "isotropic_stress": 2e5 },
+             "checkpoint_every": 2000 }"#,
     )
     .unwrap();
     let gout = dir.join("gen");
@@ -43,6 +44,34 @@ fn generate_load_checkpoint_resume() {
     assert!((r["bonded_fraction"].as_f64().unwrap() - 0.3).abs() < 0.003);
     let specimen = gout.join("specimen.spall");
     assert!(specimen.exists());
+    // the generation resumed from its last checkpoint ends with the same specimen
+    // (all but the cell-sorted scratch copy of the positions: its order within a cell is set by
+    // atomics, and nothing depends on it)
+    let sections = |p: &Path| {
+        let st = spall::state::State::load(p).unwrap();
+        let names = st.header.sections.iter().map(|s| s.0.clone());
+        names.zip(st.data).filter(|(n, _)| n != "sorted").collect::<Vec<_>>()
+    };
+    let first = sections(&specimen);
+    let csvs: Vec<Vec<u8>> = ["particles.csv", "bonds.csv"]
+        .iter()
+        .map(|f| std::fs::read(gout.join(f)).unwrap())
+        .collect();
+    let gck = gout.join("checkpoint.spall");
+    let info = spall::state::State::load(&gck).unwrap().header.info;
+    eprintln!(
+        "resuming the generation at step {}: {}",
+        info["generation"]["steps"], info["generation"]["at"]
+    );
+    let o = run(&["--resume", gck.to_str().unwrap()], &gen, &gout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(sections(&specimen) == first, "the resumed generation's specimen differs");
+    for (f, want) in ["particles.csv", "bonds.csv"].iter().zip(&csvs) {
+        assert!(
+            &std::fs::read(gout.join(f)).unwrap() == want,
+            "{f} differs after the resumed generation"
+        );
+    }
 
     // a run on the specimen: the box servo takes it to (0.6, 0.4, 0.2) MPa, checkpoints every 200
     let sc = dir.join("load.json");
@@ -98,5 +127,9 @@ fn generate_load_checkpoint_resume() {
     let o = run(&["--resume", ck.to_str().unwrap()], &other, &dir.join("c"));
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("written by another scenario"));
+    // a run's checkpoint does not continue a generation
+    let o = run(&["--resume", ck.to_str().unwrap()], &gen, &dir.join("d"));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a generation's checkpoint"));
     let _ = std::fs::remove_dir_all(&dir);
 }

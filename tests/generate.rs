@@ -147,3 +147,87 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
         assert!(p.pos.z > ws[1].point.z && p.pos.z < ws[2].point.z);
     }
 }
+
+/// Every GPU buffer and the host state of a simulation: equal for two runs that are bitwise one.
+/// Not the cell-sorted scratch copy of the positions: its order within a cell is set by atomics
+/// and nothing depends on it (the neighbour lists are sorted by id).
+fn fingerprint(sim: &spall::Simulation) -> (String, Vec<Vec<u8>>) {
+    let st = sim.snapshot("specimen", serde_json::Value::Null).unwrap();
+    let data = st
+        .header
+        .sections
+        .iter()
+        .zip(st.data)
+        .filter(|((n, _), _)| n != "sorted")
+        .map(|(_, d)| d)
+        .collect();
+    (st.header.sim.to_string(), data)
+}
+
+#[test]
+fn generation_resumed_from_its_checkpoints_ends_bitwise_as_never_interrupted() {
+    use spall::generate::{generate_from, Checkpoints};
+    let g = gpu();
+    let spec = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [0.012; 3] }, 0.2e6, 7);
+    let (plain, r0) = generate(&g, &spec, &mut |_: &str, _: u64| {}).unwrap();
+    let mut cks = Vec::new();
+    let mut keep = |st: spall::state::State| {
+        cks.push(st);
+        Ok(())
+    };
+    let every = Checkpoints {
+        every_steps: Some(200),
+        every_seconds: None,
+        write: &mut keep,
+    };
+    let (sim, r1) = generate_from(&g, &spec, &mut |_: &str, _: u64| {}, Some(every), None).unwrap();
+    eprintln!("{}", serde_json::to_string(&r0).unwrap());
+    assert_specimen(&sim, &r1, 150);
+    // checkpointing changes nothing
+    assert!(
+        fingerprint(&plain) == fingerprint(&sim),
+        "a checkpointed generation differs from a plain one"
+    );
+    let same_report = |a: &spall::generate::GenerateReport, b: &spall::generate::GenerateReport| {
+        let strip = |r: &spall::generate::GenerateReport| {
+            let mut v = serde_json::to_value(r).unwrap();
+            v["seconds"] = serde_json::Value::Null;
+            v
+        };
+        strip(a) == strip(b)
+    };
+    assert!(same_report(&r0, &r1));
+
+    // the last checkpoint of each growth stage, of the floater rounds and of the equilibrium
+    let at = |st: &spall::state::State| st.header.info["generation"]["at"].clone();
+    let pick = |phase: &str, stage: Option<u64>| {
+        cks.iter()
+            .rposition(|st| at(st)["phase"] == phase && stage.is_none_or(|k| at(st)["stage"] == k))
+            .unwrap_or_else(|| panic!("no checkpoint in {phase} {stage:?} ({} in all)", cks.len()))
+    };
+    let chosen = [
+        pick("growth", Some(0)),
+        pick("growth", Some(1)),
+        pick("floaters", None),
+        pick("equilibrium", None),
+    ];
+    let want = fingerprint(&plain);
+    for k in chosen {
+        let st = spall::state::State::from_bytes(&cks[k].to_bytes(), "checkpoint").unwrap();
+        eprintln!("resuming from step {}: {}", st.header.info["generation"]["steps"], at(&st));
+        let (sim, r) = generate_from(&g, &spec, &mut |_: &str, _: u64| {}, None, Some(&st)).unwrap();
+        assert!(
+            fingerprint(&sim) == want,
+            "resumed from {} at step {}: the specimen differs from the uninterrupted one",
+            at(&st),
+            st.header.steps
+        );
+        assert!(same_report(&r, &r0), "resumed from {}: report {r:?} against {r0:?}", at(&st));
+    }
+    // a checkpoint of another specimen is refused
+    let other = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [0.012; 3] }, 0.2e6, 8);
+    let e = generate_from(&g, &other, &mut |_: &str, _: u64| {}, None, Some(&cks[chosen[2]]))
+        .err()
+        .expect("another spec's checkpoint");
+    assert!(e.to_string().contains("another specimen"), "{e}");
+}

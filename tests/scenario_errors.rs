@@ -205,3 +205,29 @@ fn bad_box_faces_are_refused() {
     let e = err(&with(r#", "walls": [ { "box_fit": { "margin": 0 }, "faces": "zw" } ]"#));
     assert!(e.contains("walls[0].faces: must list axes from \"xyz\" (got \"zw\")"), "{e}");
 }
+
+#[test]
+fn bad_checkpoint_intervals_are_refused() {
+    let e = err(&with(r#", "checkpoint_minutes": -1"#));
+    assert!(e.contains(": checkpoint_minutes: must be in [0, 1000000] (got -1)"), "{e}");
+    // a generation's too, through the reader of either kind
+    let dir = std::env::temp_dir().join(format!("spall-ckerr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("gen.json");
+    for (extra, want) in [
+        (r#""checkpoint_every": 0"#, "gen.json: checkpoint_every: must be at least 1"),
+        (
+            r#""checkpoint_minutes": -5"#,
+            "gen.json: checkpoint_minutes: must be in [0, 1000000] (got -5)",
+        ),
+    ] {
+        std::fs::write(
+            &f,
+            format!(r#"{{ "material": "castlegate", "generate": {{ "shape": {{ "box": {{ "size": [0.02, 0.02, 0.02] }} }}, "isotropic_stress": 2e5 }}, {extra} }}"#),
+        )
+        .unwrap();
+        let e = spall::scenario::load_job(&f).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains(want), "{extra}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
