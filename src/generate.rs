@@ -471,8 +471,12 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
             let p = (sig[0] + sig[1] + sig[2]) / 3.0;
             if debug {
                 eprintln!(
-                    "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} ({k} chunks) [{lo:.6}, {hi:.6}]",
-                    run.steps, sig[0], sig[1], sig[2]
+                    "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} ({k} chunks) [{lo:.6}, {}]",
+                    run.steps,
+                    sig[0],
+                    sig[1],
+                    sig[2],
+                    if hi < f64::MAX { format!("{hi:.6}") } else { "-".into() }
                 );
             }
             if decompress && ratio <= spec.equilibrium_ratio && steady && near(&sig) {

@@ -31,6 +31,34 @@ fn file_hash(path: &Path) -> Result<String> {
     Ok(format!("{h:016x}"))
 }
 
+/// A checkpoint to resume `scenario` (whose text hashes to `hash`) from: a run's, or with
+/// `generation` a generation's.
+fn load_checkpoint(p: &Path, scenario: &Path, hash: &str, generation: bool) -> Result<crate::state::State> {
+    let st = crate::state::State::load(p)?;
+    if st.header.kind != "checkpoint" {
+        return Err(crate::Error::Invalid(format!(
+            "{}: a {} file, not a checkpoint",
+            p.display(),
+            st.header.kind
+        )));
+    }
+    if st.header.info.get("generation").is_some() != generation {
+        let (is, not) = if generation { ("run", "generation") } else { ("generation", "run") };
+        return Err(crate::Error::Invalid(format!(
+            "{}: a {is}'s checkpoint, not a {not}'s checkpoint",
+            p.display()
+        )));
+    }
+    if st.header.info["scenario_hash"].as_str() != Some(hash) {
+        return Err(crate::Error::Invalid(format!(
+            "{}: written by another scenario, or {} changed since",
+            p.display(),
+            scenario.display()
+        )));
+    }
+    Ok(st)
+}
+
 /// The walls' servo a scenario asks for.
 fn servo_of(spec: &crate::scenario::ServoSpec) -> Result<crate::servo::WallServo> {
     use crate::scenario::ServoKind;
@@ -89,28 +117,11 @@ fn f3(v: DVec3) -> String {
 /// Runs `res` and writes its outputs; returns the summary.
 pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     // a checkpoint is read before anything in the output folder changes
-    let resume = match opt.resume {
-        None => None,
-        Some(p) => {
-            let st = crate::state::State::load(p)?;
-            if st.header.kind != "checkpoint" {
-                return Err(crate::Error::Invalid(format!(
-                    "{}: a {} file, not a checkpoint",
-                    p.display(),
-                    st.header.kind
-                )));
-            }
-            let hash = file_hash(&res.file)?;
-            if st.header.info["scenario_hash"].as_str() != Some(hash.as_str()) {
-                return Err(crate::Error::Invalid(format!(
-                    "{}: written by another scenario, or {} changed since",
-                    p.display(),
-                    res.file.display()
-                )));
-            }
-            Some(st)
-        }
-    };
+    let scenario_hash = file_hash(&res.file)?;
+    let resume = opt
+        .resume
+        .map(|p| load_checkpoint(p, &res.file, &scenario_hash, false))
+        .transpose()?;
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let gpu = Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
@@ -136,7 +147,6 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         sim.install_bonds(&bonds)?;
     }
     let servo = sc.servo.as_ref().map(servo_of).transpose()?;
-    let scenario_hash = file_hash(&res.file)?;
 
     let groups_tracked: Vec<(String, u32)> = sc
         .output
@@ -418,27 +428,7 @@ pub fn run_generate(
     let (sc, spec, file) = job;
     let scenario_hash = file_hash(file)?;
     // a checkpoint is read before anything in the output folder changes
-    let resume = match opt.resume {
-        None => None,
-        Some(p) => {
-            let st = crate::state::State::load(p)?;
-            if st.header.kind != "checkpoint" || st.header.info.get("generation").is_none() {
-                return Err(crate::Error::Invalid(format!(
-                    "{}: a {} file, not a generation's checkpoint",
-                    p.display(),
-                    st.header.kind
-                )));
-            }
-            if st.header.info["scenario_hash"].as_str() != Some(scenario_hash.as_str()) {
-                return Err(crate::Error::Invalid(format!(
-                    "{}: written by another scenario, or {} changed since",
-                    p.display(),
-                    file.display()
-                )));
-            }
-            Some(st)
-        }
-    };
+    let resume = opt.resume.map(|p| load_checkpoint(p, file, &scenario_hash, true)).transpose()?;
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let gpu = Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
