@@ -5,13 +5,13 @@
 //!    cut from a loaded block (SPEC §9 step 6; see `generate` for why).
 //! 2-3. The radii grow together, frictionless, in the fixed walls, with the packing brought to
 //!    its energy minimum by FIRE (`Simulation::set_minimiser`) at every size: first well past
-//!    jamming (20 σ0), then back down until the walls carry σ0 (`grow`). The packing densifies
-//!    evenly rather than from the walls inward, and what reaches σ0 is a jammed contact network
-//!    rather than one that creeps.
+//!    jamming (20 σ0), then back down until it rests with its walls within a factor 2 of σ0
+//!    (`grow`). The packing densifies evenly rather than from the walls inward, and what comes
+//!    back down is a jammed contact network rather than one that creeps.
 //! 4. The floaters of that frictionless packing at rest (fewer than 3 contacts, walls included)
 //!    are its rattlers: removed at once. The material's μ is set now, not after the bonds as in
-//!    SPEC §9 (see `generate` for the measurements that made us change that), and any further
-//!    floaters are removed, repeatedly, under a slow servo.
+//!    SPEC §9 (see `generate` for the measurements that made us change that), and a slow servo
+//!    takes the walls to σ0 while any further floaters are removed, round after round.
 //! 5. Parallel bonds on exactly λ of the ball-ball contacts, α drawn per bond.
 //! 6. Cycling under servo until equilibrium: unbalanced-force ratio ≤ the limit (0.01, the
 //!    thesis' criterion) and every wall stress within 1% of σ0.
@@ -42,6 +42,11 @@ const REST_CHUNKS: u32 = 20;
 const COMPRESS: f64 = 20.0;
 /// Growth: a stress that changed by at most this fraction over a chunk is steady.
 const STEADY: f64 = 0.01;
+/// Growth: the radii shrink until the packing rests with its walls within this factor of σ0;
+/// the servo then takes it to σ0, with friction (see `generate`).
+const HANDOVER: f64 = 2.0;
+/// Floater removal: at most this many rounds before the bonds, and as many after them.
+const ROUNDS: u32 = 50;
 /// Generation's servo: integral gain per check (see `settle`).
 const INTEGRAL: f64 = 0.3;
 
@@ -318,7 +323,7 @@ fn remove_floaters(
 ) -> Result<usize> {
     // each round comes to rest before the count: removing from a packing in motion cascades
     // (measured: all of 5,000 particles gone in 20 rounds of 500 steps)
-    for round in round..10 {
+    for round in round..ROUNDS {
         let at = |offset: [f64; 3]| At::Floaters {
             scale,
             removed,
@@ -394,23 +399,24 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 /// Phase 2: the radii grow together, frictionless, inside the fixed walls, with the packing
 /// relaxed to its energy minimum by FIRE at every size (the radius expansion of Potyondy &
 /// Cundall 2004, as a compress-and-minimise jamming protocol). The radii first grow past
-/// jamming, until the relaxed walls carry at least `COMPRESS` × σ0, then shrink until they carry
-/// σ0. Growing straight to σ0 does not work: a frictionless packing that close to jamming keeps
+/// jamming, until the relaxed walls carry at least `COMPRESS` × σ0, then shrink until the
+/// packing rests with its walls within a factor `HANDOVER` of σ0 (the servo takes over).
+/// Growing straight to σ0 does not work: a frictionless packing that close to jamming keeps
 /// rearranging into denser ones and its stress keeps decaying (measured: 1,151 Castlegate
-/// particles under FIRE, the stress falling from 3.4e5 to 1.8e5 Pa at a fixed size, over and over
-/// for 1.7e5 steps, at porosity 0.46 instead of the thesis' 0.34), while a packing decompressed
-/// from well above jamming keeps its contact network, and its stress is close to linear in the
-/// radius scale s, p ≈ M ln(s / s_J).
+/// particles under FIRE, the stress falling from 3.4e5 to 1.8e5 Pa at a fixed size, over and
+/// over for 1.7e5 steps, at porosity 0.46 instead of the thesis' 0.34), while a packing
+/// decompressed from well above jamming keeps its contact network, and its stress is close to
+/// linear in the radius scale s, p ≈ M ln(s / s_J), down to a few σ0.
 ///
 /// Each change of s stops every particle; the packing then cycles until it carries no load or
-/// comes to rest (unbalanced ratio ≤ `REST`, or `REST_CHUNKS` chunks; near σ0: the spec's
-/// equilibrium ratio, or 5 × `REST_CHUNKS`) before the stress is read. The change is a Newton
-/// step towards the stage's target, Δln s = (target − p) / M (a half step while compressing), M
-/// the secant stiffness of the last two loaded readings kept within [M_a/50, M_a] of the affine
-/// stiffness M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`;
-/// while decompressing, also inside the bracket of the largest s read below σ0 and the smallest
-/// read above. While compressing, a packing above the target that is still relaxing relaxes on
-/// at the same size.
+/// comes to rest (unbalanced ratio ≤ `REST` with a steady stress, or `REST_CHUNKS` chunks)
+/// before the stress is read. The change is a Newton step towards the stage's target (20 σ0,
+/// then σ0), Δln s = (target − p) / M (a half step while compressing), M the secant stiffness of
+/// the last two loaded readings kept within [M_a/50, M_a] of the affine stiffness
+/// M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`; while
+/// decompressing, also inside the bracket of the largest s read below σ0 and the smallest read
+/// above. While compressing, a packing above the target that is still relaxing relaxes on at
+/// the same size.
 /// The head of each pass of its loop is a resume point: `from` is where it starts (stage 0 at
 /// s = 0.5 but on resume).
 /// Returns s.
@@ -427,7 +433,6 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
             g = GrowState::stage(stage, g.s);
         }
         let decompress = stage == 1;
-        let near = |sig: &[f64; 3]| decompress && sig.iter().all(|v| (v - sigma0).abs() <= 0.05 * sigma0);
         loop {
             run.checkpoint(sim, At::Growth(g))?;
             let GrowState {
@@ -460,11 +465,7 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
                 // with a small unbalanced force while its stress decays steadily)
                 steady = (p - p_last).abs() <= STEADY * p_last;
                 p_last = p;
-                if near(&sig) {
-                    if (ratio <= spec.equilibrium_ratio && steady) || k >= 5 * REST_CHUNKS {
-                        break;
-                    }
-                } else if (ratio <= REST && steady) || k >= REST_CHUNKS {
+                if (ratio <= REST && steady) || k >= REST_CHUNKS {
                     break;
                 }
             }
@@ -479,7 +480,9 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
                     if hi < f64::MAX { format!("{hi:.6}") } else { "-".into() }
                 );
             }
-            if decompress && ratio <= spec.equilibrium_ratio && steady && near(&sig) {
+            if decompress && ratio <= REST && steady && (sigma0 / HANDOVER..=HANDOVER * sigma0).contains(&p) {
+                // at rest within a factor `HANDOVER` of σ0: the rest is the servo's, with friction
+                // (see `generate`)
                 return Ok(s);
             }
             if !decompress {
@@ -699,7 +702,12 @@ pub fn generate_from<'a>(
         ..settings
     })?;
 
-    // 2: growth to σ0 in the fixed walls
+    // 2: growth in the fixed walls, past jamming and back to rest within a factor `HANDOVER`
+    // of σ0. Not to σ0 itself: that close to jamming the frictionless packing keeps rearranging
+    // into denser ones, so that its stress at a fixed size decays and radius control thrashes
+    // (measured on a 48 mm cube, 21,800 particles: 395 kPa at s = 0.990859, 45 kPa at the same s
+    // 2.6e4 steps later, 4.6 MPa at s = 0.991877); under a servo at σ0 it kept rearranging too
+    // (18 mm cube: ratio 0.02-0.2 for 1e5 steps).
     if let At::Growth(g) = at {
         let scale = grow(&mut sim, &mut run, vol, &servo_for(settings)?, g)?;
         // 4: the floaters of the frictionless packing at rest: rattlers, carrying nothing
@@ -786,7 +794,7 @@ pub fn generate_from<'a>(
         unreachable!("the floater phase ends in the equilibrium phase")
     };
     // 6: equilibrium at σ0; stiffening and friction rearrange a few grains: any new floater goes
-    // too (up to 5 rounds)
+    // too, round after round
     let (stress, ratio) = loop {
         let at = |offset: [f64; 3]| At::Equilibrium {
             scale,
@@ -806,12 +814,18 @@ pub fn generate_from<'a>(
             &at,
         )?;
         offset = [0.0; 3];
-        if late == 5 {
-            break (stress, ratio);
-        }
         let f = floaters(&sim)?;
         if f.is_empty() {
             break (stress, ratio);
+        }
+        if std::env::var_os("SPALL_DEBUG").is_some() {
+            eprintln!("late floaters (round {late}): {}", f.len());
+        }
+        if late + 1 == ROUNDS {
+            return Err(Error::Invalid(format!(
+                "generation: {} floaters are left after {ROUNDS} rounds of removal at equilibrium",
+                f.len()
+            )));
         }
         removed += f.len();
         sim.remove_particles(&f)?;

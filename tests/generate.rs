@@ -10,7 +10,7 @@ use spall::measure::{measure_region, Region};
 use spall::model::Material;
 
 fn side() -> f64 {
-    std::env::var("SPALL_GEN_SIDE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.032)
+    std::env::var("SPALL_GEN_SIDE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.033)
 }
 
 /// At least `min` particles, in equilibrium (ratio ≤ 0.01) at σ0 = 0.2 MPa within 1%, bonded
@@ -46,8 +46,8 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     };
     let (sim, r) = generate(&g, &spec, &mut progress).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
-    // measured (32 mm, lavapipe): seed 3, 5,172 kept, porosity 0.414, coordination 5.34, 132,200
-    // steps, 452 s (beside the cylinder test); seed 5 (one revision earlier), 5,135 kept
+    // measured (33 mm, lavapipe, alone): seed 3, 7,093 placed, 5,577 kept, porosity 0.420,
+    // coordination 5.25, 47,000 steps, 169 s
     let min = if s >= 0.032 { 5000 } else { 300 };
     assert_specimen(&sim, &r, min);
 
@@ -61,7 +61,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     let normal = |m: &spall::measure::RegionMeasure| [m.stress.x_axis.x, m.stress.y_axis.y, m.stress.z_axis.z];
 
     // statics: a slab across the whole specimen, away from the walls normal to it, carries the
-    // wall's stress normal to it exactly, whatever the fabric (measured: 0.2%, 0.4%, 0.6%; seed 5: 0.13%, 0.5%, 0.09%)
+    // wall's stress normal to it exactly, whatever the fabric (measured: 0.03%, 0.07%, 0.34%)
     for a in 0..3 {
         let (mut min, mut max) = (lo, hi);
         min[a] = lo[a] + 0.25 * (hi[a] - lo[a]);
@@ -104,21 +104,21 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
             m.porosity
         );
     }
-    // measured (32 mm): seed 3, sphere +2.3%, +0.2%, +6.6% (mean +3.0%), porosity 0.375, inset box
-    // +3.8%, +3.4%, +4.6%; seed 5, sphere -1.5%, +5.8%, -1.0% (mean +1.1%), inset box +4.1..+5.0%. The core carries more than the walls: the grains along a flat wall
-    // pack looser (porosity 0.41 overall, 0.375 inside) and carry less of the load in parallel
+    // measured (33 mm, seed 3): sphere +5.1%, +2.7%, +1.4% (mean +3.1%), porosity 0.376; inset
+    // box +4.4%, +4.0%, +3.5%. The core carries more than the walls: the grains along a flat wall
+    // pack looser (porosity 0.42 overall, 0.376 inside) and carry less of the load in parallel
     // with it, and the mid slabs above show the total is exactly the walls'. So the 5%
-    // per component is NOT met here; the excess should shrink with the wall layer's share of the
-    // specimen (a layer R_max thick at each wall: 0.37 of an 18 mm cube, 0.22 of 32 mm, 0.09 of
-    // the 80 mm drilling cube).
+    // per component is just missed here (5.1%); the excess shrinks with the wall layer's share of
+    // the specimen (a layer R_max thick at each wall: 0.37 of an 18 mm cube, 0.22 of 33 mm, 0.09
+    // of the 80 mm drilling cube; see the README for the larger cubes).
     let d = normal(&sphere);
     let mean = (d[0] + d[1] + d[2]) / 3.0;
     assert!(
-        rel(mean, wall) <= 0.07,
+        rel(mean, wall) <= 0.05,
         "interior sphere: mean stress {mean} against {wall} at the walls"
     );
     for v in d {
-        assert!(rel(v, wall) <= 0.12, "interior sphere: stress {d:?} against {wall} at the walls");
+        assert!(rel(v, wall) <= 0.10, "interior sphere: stress {d:?} against {wall} at the walls");
     }
 }
 
