@@ -5,8 +5,7 @@
 //!    cut from a loaded block (SPEC §9 step 6; see `generate` for why).
 //! 2-3. The radii grow together, frictionless, in the fixed walls, with the packing brought to
 //!    its energy minimum by FIRE (`Simulation::set_minimiser`) at every size: first well past
-//!    jamming (20 σ0), then back down until it rests with its walls within a factor 2 of σ0
-//!    (`grow`). The packing densifies evenly rather than from the walls inward, and what comes
+//!    jamming (20 σ0), then back down until it rests with its walls at 0.2-1.1 σ0 (`grow`). The packing densifies evenly rather than from the walls inward, and what comes
 //!    back down is a jammed contact network rather than one that creeps.
 //! 4. The floaters of that frictionless packing at rest (fewer than 3 contacts, walls included)
 //!    are its rattlers: removed at once. The material's μ is set now, not after the bonds as in
@@ -42,9 +41,11 @@ const REST_CHUNKS: u32 = 20;
 const COMPRESS: f64 = 20.0;
 /// Growth: a stress that changed by at most this fraction over a chunk is steady.
 const STEADY: f64 = 0.01;
-/// Growth: the radii shrink until the packing rests with its walls within this factor of σ0;
-/// the servo then takes it to σ0, with friction (see `generate`).
-const HANDOVER: f64 = 2.0;
+/// Growth: the radii shrink until the packing rests with its walls in this band of σ0; the
+/// servo then takes it to σ0, with friction (see `generate`). Not above σ0: unloading a packing
+/// with friction opens its weakest contacts, and the floaters then cascade (measured on a 48 mm
+/// cube handed over at 1.97 σ0: 298, 306, 462 floaters per round, 40% of the particles gone).
+const HANDOVER: [f64; 2] = [0.2, 1.1];
 /// Floater removal: at most this many rounds before the bonds, and as many after them.
 const ROUNDS: u32 = 50;
 /// Generation's servo: integral gain per check (see `settle`).
@@ -400,7 +401,7 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 /// relaxed to its energy minimum by FIRE at every size (the radius expansion of Potyondy &
 /// Cundall 2004, as a compress-and-minimise jamming protocol). The radii first grow past
 /// jamming, until the relaxed walls carry at least `COMPRESS` × σ0, then shrink until the
-/// packing rests with its walls within a factor `HANDOVER` of σ0 (the servo takes over).
+/// packing rests with its walls in the `HANDOVER` band of σ0 (the servo takes over).
 /// Growing straight to σ0 does not work: a frictionless packing that close to jamming keeps
 /// rearranging into denser ones and its stress keeps decaying (measured: 1,151 Castlegate
 /// particles under FIRE, the stress falling from 3.4e5 to 1.8e5 Pa at a fixed size, over and
@@ -480,8 +481,8 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
                     if hi < f64::MAX { format!("{hi:.6}") } else { "-".into() }
                 );
             }
-            if decompress && ratio <= REST && steady && (sigma0 / HANDOVER..=HANDOVER * sigma0).contains(&p) {
-                // at rest within a factor `HANDOVER` of σ0: the rest is the servo's, with friction
+            if decompress && ratio <= REST && steady && (HANDOVER[0] * sigma0..=HANDOVER[1] * sigma0).contains(&p) {
+                // at rest in the `HANDOVER` band of σ0: the rest is the servo's, with friction
                 // (see `generate`)
                 return Ok(s);
             }
@@ -702,8 +703,8 @@ pub fn generate_from<'a>(
         ..settings
     })?;
 
-    // 2: growth in the fixed walls, past jamming and back to rest within a factor `HANDOVER`
-    // of σ0. Not to σ0 itself: that close to jamming the frictionless packing keeps rearranging
+    // 2: growth in the fixed walls, past jamming and back to rest in the `HANDOVER` band of
+    // σ0. Not to σ0 itself: that close to jamming the frictionless packing keeps rearranging
     // into denser ones, so that its stress at a fixed size decays and radius control thrashes
     // (measured on a 48 mm cube, 21,800 particles: 395 kPa at s = 0.990859, 45 kPa at the same s
     // 2.6e4 steps later, 4.6 MPa at s = 0.991877); under a servo at σ0 it kept rearranging too
