@@ -5,8 +5,9 @@
 //!    cut from a loaded block (SPEC §9 step 6; see `generate` for why).
 //! 2-3. The radii grow together, frictionless, in the fixed walls, with the packing brought to
 //!    its energy minimum by FIRE (`Simulation::set_minimiser`) at every size: first well past
-//!    jamming (20 σ0), then back down until it rests with its walls at 0.2-1.1 σ0 (`grow`). The packing densifies evenly rather than from the walls inward, and what comes
-//!    back down is a jammed contact network rather than one that creeps.
+//!    jamming (20 σ0), then back down until it rests with its walls at 0.2-1.1 σ0 (`grow`).
+//!    The packing densifies evenly rather than from the walls inward, and what comes back down
+//!    is a jammed contact network rather than one that creeps.
 //! 4. The floaters of that frictionless packing at rest (fewer than 3 contacts, walls included)
 //!    are its rattlers: removed at once. The material's μ is set now, not after the bonds as in
 //!    SPEC §9 (see `generate` for the measurements that made us change that), and a slow servo
@@ -334,7 +335,7 @@ fn remove_floaters(
         settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, (0.02, 0.05), offset, &at)?;
         offset = [0.0; 3];
         let f = floaters(sim)?;
-        if std::env::var_os("SPALL_DEBUG").is_some() {
+        if debug() {
             eprintln!(
                 "floaters: {} of {} live",
                 f.len(),
@@ -373,7 +374,7 @@ fn settle(
         let s = ctl.with_targets([0, 1, 2].map(|a| target + offset[a]))?.run(sim, chunk)?;
         run.spend(phase, chunk)?;
         let r = unbalanced_ratio(sim)?;
-        if std::env::var_os("SPALL_DEBUG").is_some() {
+        if debug() {
             eprintln!("{phase} {}: stress {s:?} ratio {r:.4} offset {offset:?}", run.steps);
         }
         if r <= ratio && s.iter().all(|v| (v - target).abs() <= band * target) {
@@ -382,6 +383,28 @@ fn settle(
         for a in 0..3 {
             offset[a] = (offset[a] + INTEGRAL * (target - s[a])).clamp(-0.5 * target, 0.5 * target);
         }
+    }
+}
+
+/// SPALL_DEBUG set: generation prints its progress in detail.
+fn debug() -> bool {
+    std::env::var_os("SPALL_DEBUG").is_some()
+}
+
+/// Where a specimen's walls are now: a box's (lo, hi corners, 0), or a cylinder's (lo, hi on its
+/// axis at the platens, radius).
+fn extent(shape: &Shape, ws: &[crate::engine::WallState]) -> (DVec3, DVec3, f64) {
+    match shape {
+        Shape::Box { .. } => (
+            DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
+            DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
+            0.0,
+        ),
+        Shape::Cylinder { .. } => (
+            DVec3::new(0.0, 0.0, ws[1].point.z),
+            DVec3::new(0.0, 0.0, ws[2].point.z),
+            ws[0].radius,
+        ),
     }
 }
 
@@ -426,7 +449,7 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
     let sigma0 = spec.isotropic_stress;
     let e4 = 4.0 * spec.material.contact_modulus;
     let chunk = 10 * spec.servo.interval as u64;
-    let debug = std::env::var_os("SPALL_DEBUG").is_some();
+    let debug = debug();
     let full = run.full.clone();
     let mut g = from;
     for (stage, target) in [COMPRESS * sigma0, sigma0].into_iter().enumerate().skip(from.stage) {
@@ -745,18 +768,7 @@ pub fn generate_from<'a>(
             .filter(|p| !p.removed)
             .map(|p| ParticleInit::new(p.pos, p.radius))
             .collect();
-        let (lo, hi, radius) = match spec.shape {
-            Shape::Box { .. } => (
-                DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
-                DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
-                0.0,
-            ),
-            Shape::Cylinder { .. } => (
-                DVec3::new(0.0, 0.0, ws[1].point.z),
-                DVec3::new(0.0, 0.0, ws[2].point.z),
-                ws[0].radius,
-            ),
-        };
+        let (lo, hi, radius) = extent(&spec.shape, &ws);
         let walls = walls_for(&spec.shape, lo, hi, radius, kw);
         let final_cfg = SimConfig {
             material: mat.clone(),
@@ -819,7 +831,7 @@ pub fn generate_from<'a>(
         if f.is_empty() {
             break (stress, ratio);
         }
-        if std::env::var_os("SPALL_DEBUG").is_some() {
+        if debug() {
             eprintln!("late floaters (round {late}): {}", f.len());
         }
         if late + 1 == ROUNDS {
@@ -834,19 +846,10 @@ pub fn generate_from<'a>(
     };
 
     // the report
-    let ws = sim.walls()?;
+    let (a, b, rc) = extent(&spec.shape, &sim.walls()?);
     let (region, dimensions) = match spec.shape {
-        Shape::Box { .. } => {
-            let (a, b) = (
-                DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
-                DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
-            );
-            (measure::Region::Box { min: a, max: b }, (b - a).to_array())
-        }
-        Shape::Cylinder { .. } => {
-            let (rc, zl, zh) = (ws[0].radius, ws[1].point.z, ws[2].point.z);
-            (measure::Region::cylinder(DVec3::new(0.0, 0.0, zl), rc, zh - zl), [rc, zh - zl, 0.0])
-        }
+        Shape::Box { .. } => (measure::Region::Box { min: a, max: b }, (b - a).to_array()),
+        Shape::Cylinder { .. } => (measure::Region::cylinder(a, rc, b.z - a.z), [rc, b.z - a.z, 0.0]),
     };
     let grains = sim.grains()?;
     let contacts = sim.pair_contacts()?;

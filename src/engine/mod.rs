@@ -1776,8 +1776,7 @@ impl Simulation {
         }
         let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
         if params.minimise != 0 {
-            let (dx, dy) = dispatch_2d(host.n.div_ceil(WG));
-            if (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(dx * dy) {
+            if (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(host.disp.0 * host.disp.1) {
                 return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
             }
         }
