@@ -391,6 +391,47 @@ fn debug() -> bool {
     std::env::var_os("SPALL_DEBUG").is_some()
 }
 
+/// SPALL_DEBUG: the stress profile of a box specimen at a stage of its generation (`label`):
+/// the normal components in boxes inset from its walls (by R_max and by 0.1-0.3 of its size)
+/// against the wall stresses, and their porosity. With SPALL_PROFILE_SAVE=DIR, the state is also
+/// saved there as `label.spall` (a state file `Simulation::restore` takes), to study the stage.
+fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Result<()> {
+    if !debug() || !matches!(shape, Shape::Box { .. }) {
+        return Ok(());
+    }
+    let ws = sim.walls()?;
+    let wall = ctl.read(&ws)?;
+    let (lo, hi, _) = extent(shape, &ws);
+    let grains = sim.grains()?;
+    let pairs = sim.pair_contacts()?;
+    let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
+    let side = (hi - lo).min_element();
+    let r_max = sim.config().material.radius[1];
+    let mut line = format!("profile {label}: walls {:.4e} {:.4e} {:.4e};", wall[0], wall[1], wall[2]);
+    for d in [r_max, 0.1 * side, 0.2 * side, 0.3 * side] {
+        let region = measure::Region::Box {
+            min: lo + DVec3::splat(d),
+            max: hi - DVec3::splat(d),
+        };
+        let m = measure::measure_region(&region, &grains, &pairs, &res);
+        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
+        line += &format!(
+            " inset {:.1}mm: {:+.1} {:+.1} {:+.1}% n {:.3} |",
+            d * 1e3,
+            e[0],
+            e[1],
+            e[2],
+            m.porosity
+        );
+    }
+    eprintln!("{line}");
+    if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {
+        let st = sim.snapshot("checkpoint", serde_json::json!({}))?;
+        st.save(&std::path::Path::new(&dir).join(format!("{}.spall", label.replace(' ', "_"))))?;
+    }
+    Ok(())
+}
+
 /// Where a specimen's walls are now: a box's (lo, hi corners, 0), or a cylinder's (lo, hi on its
 /// axis at the platens, radius).
 fn extent(shape: &Shape, ws: &[crate::engine::WallState]) -> (DVec3, DVec3, f64) {
@@ -512,6 +553,7 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
             if !decompress {
                 if steady && ratio <= REST && p >= target {
                     // jammed well above σ0: now down to it
+                    profile(sim, &spec.shape, ctl, "jammed")?;
                     break;
                 }
                 if p >= target {
@@ -734,6 +776,7 @@ pub fn generate_from<'a>(
     // (18 mm cube: ratio 0.02-0.2 for 1e5 steps).
     if let At::Growth(g) = at {
         let scale = grow(&mut sim, &mut run, vol, &servo_for(settings)?, g)?;
+        profile(&sim, &spec.shape, &slow, "handover")?;
         // 4: the floaters of the frictionless packing at rest: rattlers, carrying nothing
         let rattlers = floaters(&sim)?;
         sim.remove_particles(&rattlers)?;
@@ -760,6 +803,7 @@ pub fn generate_from<'a>(
     } = at
     {
         let removed = remove_floaters(&mut sim, &slow, &mut run, scale, removed, (round, offset))?;
+        profile(&sim, &spec.shape, &slow, "floaters out")?;
         // a compact simulation of the kept particles at their positions, walls where they are
         let ws = sim.walls()?;
         let kept: Vec<ParticleInit> = sim
@@ -845,6 +889,7 @@ pub fn generate_from<'a>(
         late += 1;
     };
 
+    profile(&sim, &spec.shape, &slow, "equilibrium")?;
     // the report
     let (a, b, rc) = extent(&spec.shape, &sim.walls()?);
     let (region, dimensions) = match spec.shape {

@@ -105,12 +105,14 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         );
     }
     // measured (33 mm, seed 3): sphere +5.1%, +2.7%, +1.4% (mean +3.1%), porosity 0.376; inset
-    // box +4.4%, +4.0%, +3.5%. The core carries more than the walls: the grains along a flat wall
-    // pack looser (porosity 0.42 overall, 0.376 inside) and carry less of the load in parallel
-    // with it, and the mid slabs above show the total is exactly the walls'. So the 5%
-    // per component is just missed here (5.1%); the excess shrinks with the wall layer's share of
-    // the specimen (a layer R_max thick at each wall: 0.37 of an 18 mm cube, 0.22 of 33 mm, 0.09
-    // of the 80 mm drilling cube; see the README for the larger cubes).
+    // box +4.4%, +4.0%, +3.5%. The core carries more than the walls, and the mid slabs above show
+    // the total is exactly the walls'. The excess is made in the frictionless compression (the
+    // packing jammed at 20 σ0 has it; the later stages move it by ~1%; see the README). Part is
+    // the wall layer: the grains along a flat wall pack looser (porosity 0.42 overall, 0.376
+    // inside) and carry less of the load parallel to it, ~1/side (inset box at jamming: mean
+    // +4.0% in 33 mm, +3.2% in 48 mm). The rest is a dome towards the centre, larger in larger
+    // cubes. So the 5% per component is just missed here (5.1%): asserted within 5% on
+    // the mean and 10% per component.
     let d = normal(&sphere);
     let mean = (d[0] + d[1] + d[2]) / 3.0;
     assert!(
