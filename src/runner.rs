@@ -31,6 +31,13 @@ fn file_hash(path: &Path) -> Result<String> {
     Ok(format!("{h:016x}"))
 }
 
+/// Ties a checkpoint's info to the scenario writing it (its path, and the hash `load_checkpoint`
+/// checks).
+fn tag(info: &mut serde_json::Value, scenario: &Path, hash: &str) {
+    info["scenario"] = scenario.display().to_string().into();
+    info["scenario_hash"] = hash.into();
+}
+
 /// A checkpoint to resume `scenario` (whose text hashes to `hash`) from: a run's, or with
 /// `generation` a generation's.
 fn load_checkpoint(p: &Path, scenario: &Path, hash: &str, generation: bool) -> Result<crate::state::State> {
@@ -304,11 +311,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             .is_some_and(|m| m > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m);
         if (by_steps || by_time) && done < sc.steps {
             last_checkpoint = Instant::now();
-            let info = serde_json::json!({
-                "scenario": res.file.display().to_string(),
-                "scenario_hash": scenario_hash,
-                "done": done,
-            });
+            let mut info = serde_json::json!({ "done": done });
+            tag(&mut info, &res.file, &scenario_hash);
             sim.snapshot("checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
         }
         progress.update(done);
@@ -454,8 +458,7 @@ pub fn run_generate(
     };
     let ck_path = out.path.join("checkpoint.spall");
     let mut write = |mut st: crate::state::State| -> Result<()> {
-        st.header.info["scenario"] = file.display().to_string().into();
-        st.header.info["scenario_hash"] = scenario_hash.clone().into();
+        tag(&mut st.header.info, file, &scenario_hash);
         st.save(&ck_path)
     };
     let checkpoints = (sc.checkpoint_every.is_some() || minutes.is_some()).then(|| crate::generate::Checkpoints {

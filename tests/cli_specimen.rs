@@ -3,6 +3,8 @@
 //! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
 //! touching the results.
 
+mod common;
+use common::sections_but_scratch;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -45,13 +47,7 @@ fn generate_load_checkpoint_resume() {
     let specimen = gout.join("specimen.spall");
     assert!(specimen.exists());
     // the generation resumed from its last checkpoint ends with the same specimen
-    // (all but the cell-sorted scratch copy of the positions: its order within a cell is set by
-    // atomics, and nothing depends on it)
-    let sections = |p: &Path| {
-        let st = spall::state::State::load(p).unwrap();
-        let names = st.header.sections.iter().map(|s| s.0.clone());
-        names.zip(st.data).filter(|(n, _)| n != "sorted").collect::<Vec<_>>()
-    };
+    let sections = |p: &Path| sections_but_scratch(spall::state::State::load(p).unwrap());
     let first = sections(&specimen);
     let csvs: Vec<Vec<u8>> = ["particles.csv", "bonds.csv"]
         .iter()

@@ -150,20 +150,11 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     }
 }
 
-/// Every GPU buffer and the host state of a simulation: equal for two runs that are bitwise one.
-/// Not the cell-sorted scratch copy of the positions: its order within a cell is set by atomics
-/// and nothing depends on it (the neighbour lists are sorted by id).
-fn fingerprint(sim: &spall::Simulation) -> (String, Vec<Vec<u8>>) {
+/// Every GPU buffer (but the scratch copy, see `sections_but_scratch`) and the host state of a
+/// simulation: equal for two runs that are bitwise one.
+fn fingerprint(sim: &spall::Simulation) -> (String, Vec<(String, Vec<u8>)>) {
     let st = sim.snapshot("specimen", serde_json::Value::Null).unwrap();
-    let data = st
-        .header
-        .sections
-        .iter()
-        .zip(st.data)
-        .filter(|((n, _), _)| n != "sorted")
-        .map(|(_, d)| d)
-        .collect();
-    (st.header.sim.to_string(), data)
+    (st.header.sim.to_string(), sections_but_scratch(st))
 }
 
 #[test]

@@ -23,6 +23,14 @@ pub fn quartz(friction: f64) -> spall::model::Material {
     }
 }
 
+/// A state file's sections, all but the cell-sorted scratch copy of the positions: its order
+/// within a cell is set by atomics and nothing depends on it (the neighbour lists are sorted by
+/// id), so two runs that are bitwise one agree on the rest.
+pub fn sections_but_scratch(st: spall::state::State) -> Vec<(String, Vec<u8>)> {
+    let names = st.header.sections.iter().map(|s| s.0.clone());
+    names.zip(st.data).filter(|(n, _)| n != "sorted").collect()
+}
+
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
