@@ -127,6 +127,53 @@ pub struct GenerateReport {
     /// The grown radii over the drawn ones (U(R_min, R_max)): the growth stops at σ0, which
     /// the porosity asked for only estimates.
     pub radius_scale: f64,
+    /// The stress inside the specimen, away from its walls (see `Interior`); none for a specimen
+    /// too small to have such an interior.
+    pub interior: Option<Interior>,
+}
+
+/// Stress in the interior of a specimen: the largest sphere about its centre whose surface stays
+/// `INTERIOR_MARGIN` mean grain diameters from every wall. A flat wall orders and loosens the
+/// grains next to it, and that layer carries less of the load parallel to the wall (measured on
+/// the 80 mm drilling cube: the 2 mm next to each wall 18-22% less than the walls' stress), so
+/// the interior carries a little more than the walls (~4δ/side, δ ≈ 0.4 mm): the figure a user
+/// compares with the wall stress before taking the walls' stress for the rock's.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interior {
+    /// The sphere's centre and radius [m].
+    pub center: [f64; 3],
+    pub radius: f64,
+    /// Particles whose centres lie in it.
+    pub particles: usize,
+    pub porosity: f64,
+    /// The normal components σxx, σyy, σzz of its average stress (3.48) [Pa], compression
+    /// positive.
+    pub stress: [f64; 3],
+    /// The wall stress each is compared with: a box's σx, σy, σz; a cylinder's radial, radial,
+    /// axial.
+    pub walls: [f64; 3],
+}
+
+impl Interior {
+    /// stress / walls - 1, per component.
+    pub fn excess(&self) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.stress[k] / self.walls[k] - 1.0)
+    }
+}
+
+/// The interior sphere keeps this many mean grain diameters from every wall.
+pub const INTERIOR_MARGIN: f64 = 4.0;
+
+/// The interior sphere of a specimen whose walls are at `extent` (see `extent`), grains of mean
+/// diameter `d`: None if it would be smaller than two diameters across.
+pub fn interior_sphere(shape: &Shape, extent: (DVec3, DVec3, f64), d: f64) -> Option<(DVec3, f64)> {
+    let (a, b, rc) = extent;
+    let (center, half) = match shape {
+        Shape::Box { .. } => (0.5 * (a + b), 0.5 * (b - a).min_element()),
+        Shape::Cylinder { .. } => (0.5 * (a + b), rc.min(0.5 * (b.z - a.z))),
+    };
+    let radius = half - INTERIOR_MARGIN * d;
+    (radius >= d).then_some((center, radius))
 }
 
 /// Generation's progress callback: phase name and steps so far.
@@ -423,6 +470,16 @@ fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Res
             e[2],
             m.porosity
         );
+    }
+    let centre = 0.5 * (lo + hi);
+    for f in [0.3, 0.4] {
+        let region = measure::Region::Sphere {
+            center: centre,
+            radius: f * side,
+        };
+        let m = measure::measure_region(&region, &grains, &pairs, &res);
+        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
+        line += &format!(" sphere r = {f} side: {:+.1} {:+.1} {:+.1}% |", e[0], e[1], e[2]);
     }
     eprintln!("{line}");
     if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {
@@ -901,6 +958,26 @@ pub fn generate_from<'a>(
     let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let porosity = measure::porosity(&region, &grains, &cp);
     let (coordination, mech) = measure::coordination_of(&grains, &cp);
+    let m = spec.material.radius;
+    let interior = match interior_sphere(&spec.shape, (a, b, rc), (m[0] + m[1]) * scale) {
+        Some((center, radius)) => {
+            let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
+            let sphere = measure::Region::Sphere { center, radius };
+            let mm = measure::measure_region(&sphere, &grains, &contacts, &res);
+            Some(Interior {
+                center: center.to_array(),
+                radius,
+                particles: mm.particles,
+                porosity: mm.porosity,
+                stress: [0, 1, 2].map(|k| mm.stress.col(k)[k]),
+                walls: match spec.shape {
+                    Shape::Box { .. } => stress,
+                    Shape::Cylinder { .. } => [stress[0], stress[0], stress[1]],
+                },
+            })
+        }
+        None => None,
+    };
     let report = GenerateReport {
         particles_placed: run.full.len(),
         particles: grains.iter().filter(|g| !g.removed).count(),
@@ -918,6 +995,7 @@ pub fn generate_from<'a>(
         phases: run.phases,
         dimensions,
         radius_scale: scale,
+        interior,
     };
     Ok((sim, report))
 }

@@ -117,6 +117,17 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         r.seconds,
                         out.join("specimen.spall").display()
                     );
+                    if let Some(i) = &r.interior {
+                        let over = i.excess().map(|e| 100.0 * e);
+                        println!(
+                            "interior sphere (r = {:.1} mm, {} particles): σxx, σyy, σzz {:+.1}%, {:+.1}%, {:+.1}% over the walls'",
+                            i.radius * 1e3,
+                            i.particles,
+                            over[0],
+                            over[1],
+                            over[2]
+                        );
+                    }
                     return Ok(());
                 }
             };

@@ -1,7 +1,8 @@
 //! Specimen generation (SPEC §9): a bonded Castlegate specimen of 5,000 particles (and a small
 //! cylinder) reaches its isotropic stress in equilibrium with no floaters and the asked bonded
-//! fraction; the stress across slabs through it equals the wall stress (statics), and the stress
-//! in an interior sphere is close to it.
+//! fraction; the stress across slabs through it equals the wall stress (statics), the layer along
+//! the walls carries less of the load parallel to them, and beyond it the stress is uniform: the
+//! interior sphere's equals the slabs' cores'.
 
 mod common;
 use common::*;
@@ -76,44 +77,69 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         );
     }
 
-    // a sphere at the centre (r = 0.3 side, ~500 grains) and a box inset by R_max
-    let sphere = measure_region(
-        &Region::Sphere {
-            center: 0.5 * (lo + hi),
-            radius: 0.3 * (hi - lo).min_element(),
-        },
-        &grains,
-        &pairs,
-        &res,
-    );
-    let inset = glam::DVec3::splat(1.3e-3);
-    let core = measure_region(
-        &Region::Box {
-            min: lo + inset,
-            max: hi - inset,
-        },
-        &grains,
-        &pairs,
-        &res,
-    );
-    for (name, m) in [("sphere", &sphere), ("inset box", &core)] {
+    // the wall layer: the 2 mm along the walls parallel to each axis, in the mid slab, carries
+    // less than the walls' stress along it (the rest of the slab carries more, the total being
+    // the walls'); measured (33 mm, seed 3): 14.5%, 16.2%, 12.1% less, the rest of the slab
+    // +4.2%, +4.7%, +3.1% (80 mm drilling cube: 18-22% less)
+    let layer = 2e-3;
+    let mut core = [0.0; 3];
+    for a in 0..3 {
+        let (mut min, mut max) = (lo, hi);
+        min[a] = lo[a] + 0.25 * (hi[a] - lo[a]);
+        max[a] = lo[a] + 0.75 * (hi[a] - lo[a]);
+        let slab = measure_region(&Region::Box { min, max }, &grains, &pairs, &res);
+        for b in (0..3).filter(|&b| b != a) {
+            min[b] += layer;
+            max[b] -= layer;
+        }
+        let inner = measure_region(&Region::Box { min, max }, &grains, &pairs, &res);
+        let size = hi - lo;
+        let area = size[(a + 1) % 3] * size[(a + 2) % 3];
+        let inner_area = (size[(a + 1) % 3] - 2.0 * layer) * (size[(a + 2) % 3] - 2.0 * layer);
+        let sl = normal(&slab)[a];
+        core[a] = normal(&inner)[a];
+        let in_layer = (sl * area - core[a] * inner_area) / (area - inner_area);
         eprintln!(
-            "{name}: stress {:?} against {:?} at the walls; porosity {:.4}",
-            normal(m),
-            r.stress,
-            m.porosity
+            "axis {a}: wall layer {:+.1}%, the rest {:+.1}% against the walls",
+            100.0 * (in_layer / r.stress[a] - 1.0),
+            100.0 * (core[a] / r.stress[a] - 1.0)
+        );
+        let deficit = 1.0 - in_layer / r.stress[a];
+        assert!(
+            (0.05..=0.30).contains(&deficit),
+            "axis {a}: the wall layer carries {in_layer} against {} at the walls",
+            r.stress[a]
         );
     }
-    // measured (33 mm, seed 3): sphere +5.1%, +2.7%, +1.4% (mean +3.1%), porosity 0.376; inset
-    // box +4.4%, +4.0%, +3.5%. The core carries more than the walls, and the mid slabs above show
-    // the total is exactly the walls'. The excess is made in the frictionless compression (the
-    // packing jammed at 20 σ0 has it; the later stages move it by ~1%; see the README). Part is
-    // the wall layer: the grains along a flat wall pack looser (porosity 0.42 overall, 0.376
-    // inside) and carry less of the load parallel to it, ~1/side (inset box at jamming: mean
-    // +4.0% in 33 mm, +3.2% in 48 mm). The rest is a dome towards the centre, larger in larger
-    // cubes. So the 5% per component is just missed here (5.1%): asserted within 5% on
-    // the mean and 10% per component.
-    let d = normal(&sphere);
+
+    // the interior sphere of the report: about the centre, 4 mean diameters from the walls
+    let interior = r.interior.expect("a 33 mm cube has an interior sphere");
+    eprintln!("{}", serde_json::to_string(&interior).unwrap());
+    let sphere = measure_region(
+        &Region::Sphere {
+            center: glam::DVec3::from_array(interior.center),
+            radius: interior.radius,
+        },
+        &grains,
+        &pairs,
+        &res,
+    );
+    assert_eq!(normal(&sphere), interior.stress);
+    assert!(interior.radius > 0.25 * s && interior.radius < 0.35 * s, "r = {}", interior.radius);
+    let d = interior.stress;
+    // beyond the wall layer the stress is uniform: the sphere carries what the slabs' cores
+    // carry, within 5% per component (measured: r = 9.8 mm, 678 particles, +1.3%, -2.0%, -1.5%)
+    for a in 0..3 {
+        assert!(
+            rel(d[a], core[a]) <= 0.05,
+            "interior sphere: σ {d:?} against {core:?} in the slabs beyond the wall layers"
+        );
+    }
+    // against the walls: measured (33 mm, seed 3) +5.6%, +2.6%, +1.5% (mean +3.3%), porosity
+    // 0.376 (0.420 over the whole cube, its wall layers looser). The wall layers alone put the interior
+    // ~4δ/side ≈ 5% over the walls here (δ ≈ 0.4 mm), so the 5% per component is not
+    // a property of a cube this small: asserted within 5% on the mean and 10% per component;
+    // the full-size drilling cube (tests/full_size.rs, opt-in) meets it per component.
     let mean = (d[0] + d[1] + d[2]) / 3.0;
     assert!(
         rel(mean, wall) <= 0.05,
@@ -140,6 +166,8 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // stresses: radial and both platens
     assert_specimen(&sim, &r, 300);
+    // 7 mm of radius is less than the 4 mean diameters (6.8 mm) of wall layer and one of sphere
+    assert_eq!(r.interior, None);
     // every particle inside the cylinder wall and between the platens
     let ws = sim.walls().unwrap();
     assert!(ws[0].is_cylinder);
