@@ -454,32 +454,26 @@ fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Res
     let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
     let side = (hi - lo).min_element();
     let r_max = sim.config().material.radius[1];
+    // each normal component in `region` over the walls', in %, and its porosity
+    let excess = |region: measure::Region| {
+        let m = measure::measure_region(&region, &grains, &pairs, &res);
+        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
+        (format!("{:+.1} {:+.1} {:+.1}%", e[0], e[1], e[2]), m.porosity)
+    };
     let mut line = format!("profile {label}: walls {:.4e} {:.4e} {:.4e};", wall[0], wall[1], wall[2]);
     for d in [r_max, 0.1 * side, 0.2 * side, 0.3 * side] {
-        let region = measure::Region::Box {
+        let (e, n) = excess(measure::Region::Box {
             min: lo + DVec3::splat(d),
             max: hi - DVec3::splat(d),
-        };
-        let m = measure::measure_region(&region, &grains, &pairs, &res);
-        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
-        line += &format!(
-            " inset {:.1}mm: {:+.1} {:+.1} {:+.1}% n {:.3} |",
-            d * 1e3,
-            e[0],
-            e[1],
-            e[2],
-            m.porosity
-        );
+        });
+        line += &format!(" inset {:.1}mm: {e} n {n:.3} |", d * 1e3);
     }
-    let centre = 0.5 * (lo + hi);
     for f in [0.3, 0.4] {
-        let region = measure::Region::Sphere {
-            center: centre,
+        let (e, _) = excess(measure::Region::Sphere {
+            center: 0.5 * (lo + hi),
             radius: f * side,
-        };
-        let m = measure::measure_region(&region, &grains, &pairs, &res);
-        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
-        line += &format!(" sphere r = {f} side: {:+.1} {:+.1} {:+.1}% |", e[0], e[1], e[2]);
+        });
+        line += &format!(" sphere r = {f} side: {e} |");
     }
     eprintln!("{line}");
     if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {

@@ -82,6 +82,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     // the walls'); measured (33 mm, seed 3): 14.5%, 16.2%, 12.1% less, the rest of the slab
     // +4.2%, +4.7%, +3.1% (80 mm drilling cube: 18-22% less)
     let layer = 2e-3;
+    let size = hi - lo;
     let mut core = [0.0; 3];
     for a in 0..3 {
         let (mut min, mut max) = (lo, hi);
@@ -93,7 +94,6 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
             max[b] -= layer;
         }
         let inner = measure_region(&Region::Box { min, max }, &grains, &pairs, &res);
-        let size = hi - lo;
         let area = size[(a + 1) % 3] * size[(a + 2) % 3];
         let inner_area = (size[(a + 1) % 3] - 2.0 * layer) * (size[(a + 2) % 3] - 2.0 * layer);
         let sl = normal(&slab)[a];
@@ -136,10 +136,10 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         );
     }
     // against the walls: measured (33 mm, seed 3) +5.6%, +2.6%, +1.5% (mean +3.3%), porosity
-    // 0.376 (0.420 over the whole cube, its wall layers looser). The wall layers alone put the interior
-    // ~4δ/side ≈ 5% over the walls here (δ ≈ 0.4 mm), so the 5% per component is not
-    // a property of a cube this small: asserted within 5% on the mean and 10% per component;
-    // the full-size drilling cube (tests/full_size.rs, opt-in) meets it per component.
+    // 0.376 (0.420 over the whole cube, its wall layers looser). The wall layers alone put the
+    // interior ~4δ/side ≈ 5% over the walls here (δ ≈ 0.4 mm), so the 5% per component
+    // is not a property of a cube this small: asserted within 5% on the mean and 10% per
+    // component; the full-size drilling cube (tests/full_size.rs, opt-in) meets it per component.
     let mean = (d[0] + d[1] + d[2]) / 3.0;
     assert!(
         rel(mean, wall) <= 0.05,
