@@ -161,11 +161,15 @@ impl Interior {
     }
 }
 
-/// The interior sphere keeps this many mean grain diameters from every wall.
+/// The interior sphere keeps this many mean grain diameters from every wall...
 pub const INTERIOR_MARGIN: f64 = 4.0;
+/// ...and has at least this many in radius (~100 Castlegate grains), or there is none: a smaller
+/// sphere's average is noise (the 18 mm cube's would be 2.5 mm with 10 grains: -19%, +5%, -39%
+/// against the walls).
+pub const INTERIOR_MIN_RADIUS: f64 = 3.0;
 
 /// The interior sphere of a specimen whose walls are at `extent` (see `extent`), grains of mean
-/// diameter `d`: None if it would be smaller than two diameters across.
+/// diameter `d`: None if its radius would be under `INTERIOR_MIN_RADIUS` diameters.
 pub fn interior_sphere(shape: &Shape, extent: (DVec3, DVec3, f64), d: f64) -> Option<(DVec3, f64)> {
     let (a, b, rc) = extent;
     let (center, half) = match shape {
@@ -173,7 +177,7 @@ pub fn interior_sphere(shape: &Shape, extent: (DVec3, DVec3, f64), d: f64) -> Op
         Shape::Cylinder { .. } => (0.5 * (a + b), rc.min(0.5 * (b.z - a.z))),
     };
     let radius = half - INTERIOR_MARGIN * d;
-    (radius >= d).then_some((center, radius))
+    (radius >= INTERIOR_MIN_RADIUS * d).then_some((center, radius))
 }
 
 /// Generation's progress callback: phase name and steps so far.

@@ -166,7 +166,7 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // stresses: radial and both platens
     assert_specimen(&sim, &r, 300);
-    // 7 mm of radius is less than the 4 mean diameters (6.8 mm) of wall layer and one of sphere
+    // 7 mm of radius is less than the 4 mean diameters (6.8 mm) of wall layer and 3 of sphere
     assert_eq!(r.interior, None);
     // every particle inside the cylinder wall and between the platens
     let ws = sim.walls().unwrap();
