@@ -1,8 +1,7 @@
 //! Position precision (SPEC §14): 64-bit fixed-point arithmetic in WGSL against Rust's i64, exact
 //! overlaps far from the origin, and a quasi-static press that matches the f64 twin.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::engine::layout::*;
 use spall::model::*;

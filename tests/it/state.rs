@@ -1,8 +1,7 @@
 //! State files (specimens, checkpoints): a run resumed from a checkpoint is bitwise identical
 //! to one never interrupted; damaged files are refused with an error that says what is wrong.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

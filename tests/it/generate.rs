@@ -4,8 +4,7 @@
 //! the walls carries less of the load parallel to them, and beyond it the stress is uniform: the
 //! interior sphere's equals the slabs' cores'.
 
-mod common;
-use common::*;
+use crate::common::*;
 use spall::generate::{generate, GenerateSpec, Shape};
 use spall::measure::{measure_region, Region};
 use spall::model::Material;
@@ -139,7 +138,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     // 0.376 (0.420 over the whole cube, its wall layers looser). The wall layers alone put the
     // interior ~4δ/side ≈ 5% over the walls here (δ ≈ 0.4 mm), so the 5% per component
     // is not a property of a cube this small: asserted within 5% on the mean and 10% per
-    // component; the full-size drilling cube (tests/full_size.rs, opt-in) meets it per component.
+    // component; the full-size drilling cube (tests/it/full_size.rs, opt-in) meets it per component.
     let mean = (d[0] + d[1] + d[2]) / 3.0;
     assert!(
         rel(mean, wall) <= 0.05,

@@ -2,8 +2,7 @@
 //! them sliding: neighbour lists exactly, forces/moments within 1e-5 relative after one step,
 //! trajectories close after 100 steps.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

@@ -2,8 +2,7 @@
 //! random velocities, through downhill steps and its first uphill reset; and as a minimiser: a
 //! jammed frictionless packing in fixed walls comes to rest at its energy minimum.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

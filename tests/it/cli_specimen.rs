@@ -3,8 +3,7 @@
 //! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
 //! touching the results.
 
-mod common;
-use common::sections_but_scratch;
+use crate::common::sections_but_scratch;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

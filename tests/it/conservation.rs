@@ -1,8 +1,7 @@
 //! An undamped, frictionless elastic gas: energy conserved over 1e4 steps, linear momentum to
 //! round-off while no wall is touched.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

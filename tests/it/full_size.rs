@@ -1,13 +1,13 @@
 //! The full-size drilling cube, as a user generates it: `spall run
 //! scenarios/generate-castlegate-cube.json`. 80 mm, ~80,000 particles, ~48 minutes on lavapipe
 //! with 2 cores, so it is not in the default suite: run it with
-//! `cargo test --release --test full_size -- --ignored` (SPALL_FULL_OUT=DIR keeps its results,
+//! `cargo test --release --test it full_size -- --ignored` (SPALL_FULL_OUT=DIR keeps its results,
 //! default target/full-size-cube).
 //!
 //! Asserts what the issue asks of a packing held isotropically by servo: the stress in an
 //! interior sphere equals the wall stress within 5% per component. The sphere is the report's
 //! `interior` one: about the centre, its surface 4 mean grain diameters from every wall. The
-//! 5,000-particle cube of `tests/generate.rs` is too small for this: its wall layers (the 2 mm
+//! 5,000-particle cube of `tests/it/generate.rs` is too small for this: its wall layers (the 2 mm
 //! next to each wall carry ~20% less than the walls' stress parallel to them) put its interior
 //! ~4δ/side ≈ 5% over the walls (δ ≈ 0.4 mm), before any fluctuation.
 

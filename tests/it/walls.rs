@@ -1,7 +1,6 @@
 //! Cylinder and plane walls against closed forms and the CPU twin.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

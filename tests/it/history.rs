@@ -1,7 +1,6 @@
 //! Contact history across rebuilds, list overflow recovery, determinism.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::pack::{dense_cube, Pcg32};

@@ -1,8 +1,7 @@
 //! Parallel bonds (SPEC §5) against beam theory: a bonded pair pulled, sheared, bent and twisted
 //! until it breaks, and rigid-body motion of a pair and of a cluster (objectivity).
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::engine::layout::*;
 use spall::engine::EventKind;

@@ -1,7 +1,6 @@
 //! Closed-form checks of the contact law: head-on collision, sliding-to-rolling on a wall.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::Simulation;

@@ -1,7 +1,6 @@
 //! Local damping and the critical time step against closed forms.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::model::*;
 use spall::Simulation;

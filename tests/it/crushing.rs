@@ -2,8 +2,7 @@
 //! strength, its stiffness halves, it is logged once; Weibull strengths have the asked mean and
 //! modulus.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::engine::EventKind;
 use spall::model::*;

@@ -2,8 +2,7 @@
 //! particles: forces and moments after one step, and the sets of broken bonds and crushed
 //! particles after 50 steps in which hundreds of bonds break.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::engine::layout::*;
 use spall::model::*;

@@ -3,8 +3,7 @@
 //! a uniaxial strain state has the right signs and ratios, a cylinder wall holds its pressure
 //! while the platens move.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use spall::measure::{measure_region, Region};
 use spall::model::*;
