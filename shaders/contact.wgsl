@@ -3,45 +3,17 @@
 // Each pair is evaluated by both of its particles with the same canonical order (A = lower id),
 // so both copies of its shear history evolve bitwise identically.
 //
-// Instantiated twice (src/shaders.rs): WITH_SUMS = false for ordinary steps, true for the last
+// The law itself is shaders/laws/linear.wgsl (contact_law, pair_stiffness, wall_stiffness,
+// free_stiffness, contact_force); this file owns the pair loop and the gather.
+//
+// Two pipelines (src/engine/kernels.rs): override WITH_SUMS = false for ordinary steps, true for the last
 // step of a submission, which also reduces the wall force/stiffness sums and the critical time
 // step over the workgroup (tree order: deterministic) for the host.
 
-const WITH_SUMS: bool = {{WITH_SUMS}};
+override WITH_SUMS: bool = false;
 
-var<workgroup> wsum: array<vec4<f32>, 512>;   // WG * MAX_WALLS: per-thread wall force (xyz) + stiffness (w)
-var<workgroup> dtmin: array<f32, 64>;
-
-struct LawOut {
-    force: vec3<f32>,     // force on the second body (B, or the wall)
-    shear: vec3<f32>,     // new shear history
-    energy: f32,          // strain energy of the contact
-}
-
-// Linear law with slip for a contact with unit normal n (first body to second), overlap u > 0,
-// relative velocity v_rel of the second body to the first at the contact point, mean spin
-// about the normal `spin_n` (already projected), old shear force `shear`.
-fn linear_law(n: vec3<f32>, u: f32, kn: f32, ks: f32, mu: f32, v_rel: vec3<f32>,
-              spin_n: vec3<f32>, shear: vec3<f32>, dt: f32) -> LawOut {
-    var out: LawOut;
-    let fn_mag = kn * u;
-    var fs = rotate_shear(shear, n, spin_n, dt);
-    // elastic increment from the shear part of the contact velocity (3.12-3.15)
-    let vs = v_rel - dot(v_rel, n) * n;
-    fs = fs - ks * vs * dt;
-    // slip (3.25)
-    let lim = mu * fn_mag;
-    let m = length(fs);
-    if (m > lim) {
-        if (m > 0.0) { fs = fs * (lim / m); } else { fs = vec3<f32>(0.0); }
-    }
-    out.shear = fs;
-    out.force = fn_mag * n + fs;
-    var e = 0.5 * fn_mag * u;
-    if (ks > 0.0) { e += 0.5 * dot(fs, fs) / ks; }
-    out.energy = e;
-    return out;
-}
+var<workgroup> wsum: array<vec4<f32>, WALL_SLOTS>;   // WG * MAX_WALLS: per-thread wall force (xyz) + stiffness (w)
+var<workgroup> dtmin: array<f32, WG>;
 
 // A contact ended (no overlap): its history goes (SPEC §4: no tension, history ends).
 fn end_history(k: u32, raw: u32) {
@@ -49,7 +21,7 @@ fn end_history(k: u32, raw: u32) {
     nbr[k].id = raw & ~HIST_BIT;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -68,7 +40,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         var kr = 0.0;       // rotational stiffness sum
         var load = 0.0;     // largest normal contact force (crushing, SPEC §6)
         let dt = ctrl.dt_prev;   // the interval the half-step velocities act over
-        let e4 = 4.0 * params.contact_modulus;
+        let law = contact_law();
         let s = nbr_start[i];
         let e = nbr_start[i + 1u];
         let me_units = radius_units(me.radius);
@@ -120,15 +92,16 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let wb = select(me.spin, o_spin, i_is_a);
                     let sfa = select(o_sf, me.stiffness_factor, i_is_a);
                     let sfb = select(me.stiffness_factor, o_sf, i_is_a);
-                    let kn = series(e4 * ra_ * sfa, e4 * rb_ * sfb);
-                    let ks = kn / params.stiffness_ratio;
+                    let stiff = pair_stiffness(law, ra_, sfa, rb_, sfb);
+                    let kn = stiff.x;
+                    let ks = stiff.y;
                     let ra = (ra_ - 0.5 * u) * n;     // A centre -> contact point
                     let rb = -(rb_ - 0.5 * u) * n;    // B centre -> contact point
                     let v_rel = (vb + cross(wb, rb)) - (va + cross(wa, ra));
                     let spin_n = 0.5 * dot(wa + wb, n) * n;
                     var old_shear = vec3<f32>(0.0);
                     if (has_hist) { old_shear = nbr[k].shear; }
-                    let out = linear_law(n, u, kn, ks, params.friction, v_rel, spin_n, old_shear, dt);
+                    let out = contact_force(n, u, kn, ks, law.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
                     if (!has_hist) { nbr[k].id = raw | HIST_BIT; }
                     let lever = select(rb, ra, i_is_a);
@@ -186,15 +159,15 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         wall_vel = wall_vel + wall.radial_vel * n;
                     }
                     if (u <= 0.0) { if (has_hist) { end_history(k, raw); } continue; }
-                    let kp = e4 * me.radius * me.stiffness_factor;
-                    let kn = series(kp, wall.normal_stiffness);
-                    let ks = series(kp / params.stiffness_ratio, wall.shear_stiffness);
+                    let stiff = wall_stiffness(law, me.radius, me.stiffness_factor, wall.normal_stiffness, wall.shear_stiffness);
+                    let kn = stiff.x;
+                    let ks = stiff.y;
                     let lever = (me.radius - 0.5 * u) * n;
                     let v_rel = wall_vel - (me.vel + cross(me.spin, lever));
                     let spin_n = 0.5 * dot(me.spin, n) * n;
                     var old_shear = vec3<f32>(0.0);
                     if (has_hist) { old_shear = nbr[k].shear; }
-                    let out = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, old_shear, dt);
+                    let out = contact_force(n, u, kn, ks, wall.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
                     if (!has_hist) { nbr[k].id = raw | HIST_BIT; }
                     let fi = -out.force;
@@ -223,7 +196,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
             let base = params.n_particles + 1u;
             for (var q = bs; q < be; q++) {
                 let r = bond_refs[base + q];
-                let k = 3u * (r & ~B_END_BIT);
+                let k = BOND_OUT_VEC4S * (r & ~B_END_BIT);
                 let fk = bond_out[k];
                 if ((r & B_END_BIT) != 0u) {
                     let mk = bond_out[k + 2u];
@@ -244,9 +217,9 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
             // critical time step of this particle (SPEC §7); a free particle counts as one
             // contact with a rigid neighbour so that the estimate exists before any contact forms
             if (kt == 0.0) {
-                let kp = e4 * me.radius * me.stiffness_factor;
-                kt = kp * (1.0 + 1.0 / params.stiffness_ratio);
-                kr = kp / params.stiffness_ratio * me.radius * me.radius;
+                let stiff = free_stiffness(law, me.radius, me.stiffness_factor);
+                kt = stiff.x;
+                kr = stiff.y;
             }
             crit = sqrt(me.mass / kt);
             if (kr > 0.0) { crit = min(crit, sqrt(me.inertia / kr)); }

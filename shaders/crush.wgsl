@@ -1,19 +1,16 @@
-// Grain crushing (SPEC §6, thesis 5.1), one thread per particle, after contact_forces.
-// A particle crushes, once, when σ_ch = F_n,max / D² (its largest normal contact force of the
-// step over its diameter squared) reaches its crushing strength: its stiffness factor halves and
-// the local porosity n0 of a sphere of `crush_radius` diameters around it is recorded. Then, on
-// every sums step (the last step of a submission), the factor recovers linearly as the local
-// porosity n falls: factor = 0.5 + 0.5 clamp((n0 - n) / (n0 - n_min), 0, 1). This recovery law
-// is the project's reading; the thesis leaves it open.
+// Grain crushing (SPEC §6), one thread per particle, after contact_forces: the law is
+// shaders/laws/crushing.wgsl (crush_stress, crush_recovery); this file measures the local
+// porosity n0 of a sphere of `crush_radius` diameters around a particle when it crushes, and on
+// every sums step (the last step of a submission) again for the recovery of crushed particles.
 //
 // The local porosity counts each particle by its volume inside the sphere (exact sphere-sphere
 // lens volumes) and leaves contact overlaps out (they are ~1e-3 of the volume and cancel in
 // n0 - n). Candidates come from the grid cells of the last neighbour build, read at their current
 // positions; the search range covers the skin they may have moved since.
 //
-// Instantiated twice (WITH_SUMS): only the sums step refreshes the recovery of crushed particles.
+// Two pipelines (src/engine/kernels.rs): override WITH_SUMS, set on the sums step.
 
-const WITH_SUMS: bool = {{WITH_SUMS}};
+override WITH_SUMS: bool = false;
 
 // Volume of a sphere of radius r at distance d from the centre of a sphere of radius big that
 // lies inside the latter.
@@ -57,7 +54,7 @@ fn local_porosity(i: u32) -> f32 {
     return 1.0 - f32(solid) / 16777216.0;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn crush_update(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                 @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -66,20 +63,16 @@ fn crush_update(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     if ((flags & FLAG_REMOVED) != 0u) { return; }
     if ((flags & FLAG_CRUSHED) == 0u) {
         let r = particles[i].radius;
-        let sigma = particles[i].load / (4.0 * r * r);
+        let sigma = crush_stress(particles[i].load, r);
         let strength = particles[i].crush_strength;
         if (sigma >= strength) {
             let n0 = local_porosity(i);
             particles[i].flags = flags | FLAG_CRUSHED;
-            particles[i].stiffness_factor = 0.5;
+            particles[i].stiffness_factor = CRUSHED_FACTOR;
             particles[i].crush_porosity = n0;
             log_event(EVENT_CRUSH, i, sigma, strength, approx_pos(particles[i].pos_hi, particles[i].pos_lo));
         }
     } else if (WITH_SUMS) {
-        let n0 = particles[i].crush_porosity;
-        let span = n0 - params.crush_n_min;
-        var gain = 1.0;
-        if (span > 0.0) { gain = clamp((n0 - local_porosity(i)) / span, 0.0, 1.0); }
-        particles[i].stiffness_factor = 0.5 + 0.5 * gain;
+        particles[i].stiffness_factor = crush_recovery(particles[i].crush_porosity, local_porosity(i), params.crush_n_min);
     }
 }

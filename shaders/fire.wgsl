@@ -10,11 +10,10 @@
 // mixing uses |v| from before the step's velocity update (Guénolé et al. take it after), so
 // that one reduction per step serves both the power test and the mixing.
 
-const FIRE_DELAY: u32 = 5u;        // N_min: steps downhill before α starts to shrink
-const FIRE_ALPHA0: f32 = 0.1;      // α_start (src/cpu/integrate.rs FIRE_ALPHA0)
-const FIRE_F_ALPHA: f32 = 0.99;    // f_α
+// FIRE_DELAY (N_min: steps downhill before α starts to shrink), FIRE_ALPHA0 (α_start) and
+// FIRE_F_ALPHA (f_α) come from src/engine/layout.rs.
 
-var<workgroup> psum: array<vec4<f32>, 64>;
+var<workgroup> psum: array<vec4<f32>, WG>;
 
 // Partials live in wall_sums after the wall totals and the wall partials of every workgroup of
 // the (2-D) particle dispatch.
@@ -24,7 +23,7 @@ fn fire_base() -> u32 {
     return MAX_WALLS * (1u + rows * params.dispatch_x);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn fire_power(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
               @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;

@@ -9,7 +9,7 @@ fn cell_index_of(p: vec3<f32>) -> u32 {
     return (ci.z * params.grid_dims.y + ci.y) * params.grid_dims.x + ci.x;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn cell_clear(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
               @builtin(local_invocation_index) lid: u32) {
     let c = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -19,7 +19,7 @@ fn cell_clear(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn cell_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
               @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -34,7 +34,7 @@ fn cell_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     atomicAdd(&cell_start[c], 1u);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn cell_scatter(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                 @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;

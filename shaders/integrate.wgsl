@@ -7,7 +7,7 @@ fn damp(f: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     return f - params.damping * abs(f) * sign(v);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;

@@ -3,7 +3,7 @@
 // history is carried over from the previous lists by pair key (SPEC §3.1).
 
 // Saves the current lists as the "old" lists the new build takes its history from.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn copy_old(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
             @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -71,7 +71,7 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
     return count;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn nbr_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
@@ -80,7 +80,7 @@ fn nbr_count(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     nbr_start[i] = enumerate(i, false, 0u);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn nbr_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
             @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;

@@ -41,7 +41,7 @@ fn step_end() {
 }
 
 // wall_sums[w] = sum over the force kernel's workgroups of their partial sums, in order.
-@compute @workgroup_size(8)
+@compute @workgroup_size(MAX_WALLS)
 fn wall_reduce(@builtin(local_invocation_index) w: u32) {
     if (w >= params.n_walls) { return; }
     let groups = (params.n_particles + WG - 1u) / WG;

@@ -333,7 +333,7 @@ pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
     let ps = sim.particles()?;
     let fs = sim.forces()?;
     let res: Vec<DVec3> = fs.iter().zip(&ps).filter(|(_, p)| !p.removed).map(|(f, _)| f.force).collect();
-    let forces: Vec<DVec3> = sim.pair_contacts()?.iter().map(|c| c.force_on_j).collect();
+    let forces: Vec<DVec3> = crate::measure::pair_contacts(sim)?.iter().map(|c| c.force_on_j).collect();
     Ok(measure::unbalanced_force_ratio(&res, &forces))
 }
 
@@ -453,8 +453,8 @@ fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Res
     let ws = sim.walls()?;
     let wall = ctl.read(&ws)?;
     let (lo, hi, _) = extent(shape, &ws);
-    let grains = sim.grains()?;
-    let pairs = sim.pair_contacts()?;
+    let grains = crate::measure::grains(sim)?;
+    let pairs = crate::measure::pair_contacts(sim)?;
     let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
     let side = (hi - lo).min_element();
     let r_max = sim.config().material.radius[1];
@@ -951,8 +951,8 @@ pub fn generate_from<'a>(
         Shape::Box { .. } => (measure::Region::Box { min: a, max: b }, (b - a).to_array()),
         Shape::Cylinder { .. } => (measure::Region::cylinder(a, rc, b.z - a.z), [rc, b.z - a.z, 0.0]),
     };
-    let grains = sim.grains()?;
-    let contacts = sim.pair_contacts()?;
+    let grains = crate::measure::grains(&sim)?;
+    let contacts = crate::measure::pair_contacts(&sim)?;
     let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let porosity = measure::porosity(&region, &grains, &cp);
     let (coordination, mech) = measure::coordination_of(&grains, &cp);

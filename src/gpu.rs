@@ -2,8 +2,12 @@
 
 use crate::error::{Error, Result};
 
-/// Storage buffers the kernels bind at once (group 0 of `shaders/shared/prelude.wgsl`).
-pub const STORAGE_BUFFERS_NEEDED: u32 = 19;
+use std::sync::{Arc, Mutex};
+
+/// Storage buffers the busiest kernel binds at once (from naga's analysis of the shaders).
+pub fn storage_buffers_needed() -> Result<u32> {
+    crate::engine::kernels::storage_buffers_needed()
+}
 
 /// One adapter as `spall adapters` reports it.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -22,12 +26,15 @@ pub struct AdapterReport {
     pub usable: bool,
 }
 
+/// A device and its queue. Clones share the device and its compiled kernels.
 #[derive(Clone)]
 pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// The engine's pipelines, compiled on first use and shared by every simulation on this device.
+    kernels: Arc<Mutex<Option<Arc<crate::engine::kernels::Kernels>>>>,
 }
 
 fn instance() -> wgpu::Instance {
@@ -60,7 +67,7 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
         shader_f64: f.contains(wgpu::Features::SHADER_F64),
         float32_atomics: f.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC),
         timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
-        usable: l.max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED,
+        usable: storage_buffers_needed().is_ok_and(|n| l.max_storage_buffers_per_shader_stage >= n),
     }
 }
 
@@ -87,6 +94,7 @@ impl Gpu {
             return Err(Error::NoAdapter(NO_ADAPTER_HINT.to_string()));
         }
         adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let needed = storage_buffers_needed()?;
         let adapter = match &wanted {
             Some(w) => {
                 let wl = w.to_lowercase();
@@ -104,7 +112,7 @@ impl Gpu {
             None => {
                 let usable = adapters
                     .iter()
-                    .position(|a| a.limits().max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED);
+                    .position(|a| a.limits().max_storage_buffers_per_shader_stage >= needed);
                 match usable {
                     Some(i) => adapters.swap_remove(i),
                     None => adapters.swap_remove(0),
@@ -113,17 +121,17 @@ impl Gpu {
         };
         let info = adapter.get_info();
         let al = adapter.limits();
-        if al.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
+        if al.max_storage_buffers_per_shader_stage < needed {
             return Err(Error::AdapterLacks {
                 adapter: info.name.clone(),
                 what: format!(
                     "it binds at most {} storage buffers per shader stage; spall's kernels need {}",
-                    al.max_storage_buffers_per_shader_stage, STORAGE_BUFFERS_NEEDED
+                    al.max_storage_buffers_per_shader_stage, needed
                 ),
             });
         }
         let required_limits = wgpu::Limits {
-            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED.max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
+            max_storage_buffers_per_shader_stage: needed.max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
             max_storage_buffer_binding_size: al.max_storage_buffer_binding_size,
             max_buffer_size: al.max_buffer_size,
             max_compute_workgroups_per_dimension: al.max_compute_workgroups_per_dimension,
@@ -142,7 +150,19 @@ impl Gpu {
             queue,
             info,
             limits: required_limits,
+            kernels: Arc::new(Mutex::new(None)),
         })
+    }
+
+    /// The engine's kernels on this device, compiled on the first call.
+    pub fn kernels(&self) -> Result<Arc<crate::engine::kernels::Kernels>> {
+        let mut slot = self.kernels.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(k) = slot.as_ref() {
+            return Ok(k.clone());
+        }
+        let k = Arc::new(crate::engine::kernels::Kernels::compile(self)?);
+        *slot = Some(k.clone());
+        Ok(k)
     }
 
     /// A one-line description: name, backend, type.

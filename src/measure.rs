@@ -481,3 +481,89 @@ pub fn measure_region(region: &Region, grains: &[Grain], contacts: &[PairContact
         unbalanced_ratio: unbalanced_force_ratio(&res, &forces),
     }
 }
+
+// ---- measurements of a running simulation (read back, then computed on the host in f64) ----
+
+use crate::engine::layout::{from_fixed3, BOND_INTACT, WALL_BIT};
+use crate::engine::Simulation;
+use crate::error::Result;
+
+/// Particles as measurement grains (caller's order).
+pub fn grains(sim: &Simulation) -> Result<Vec<Grain>> {
+    Ok(sim
+        .particles()?
+        .iter()
+        .map(|p| Grain {
+            pos: p.pos,
+            radius: p.radius,
+            vel: p.vel,
+            removed: p.removed,
+        })
+        .collect())
+}
+
+/// Ball-ball contact forces of the current state, recomputed on the host in f64 from the
+/// read-back geometry and shear histories (caller's indices): for averaged stresses and the
+/// unbalanced-force ratio. An intact bond adds its force to its pair's contact, or counts as
+/// a contact of its own where the surfaces do not touch. Ball-wall contacts are in `walls()`.
+pub fn pair_contacts(sim: &Simulation) -> Result<Vec<PairContact>> {
+    let (start, entries) = sim.neighbor_lists()?;
+    let raw = sim.raw_particles()?;
+    // intact bonds by storage pair: (contact point, force on the second particle)
+    let mut bonded = std::collections::BTreeMap::new();
+    for b in sim.raw_bonds()? {
+        if b.state != BOND_INTACT {
+            continue;
+        }
+        let (pa, pb) = (&raw[b.a as usize], &raw[b.b as usize]);
+        let (xa, xb) = (from_fixed3(pa.pos_hi, pa.pos_lo), from_fixed3(pb.pos_hi, pb.pos_lo));
+        let d = xb - xa;
+        let dist = d.length().max(1e-300);
+        let n = d / dist;
+        let gap = dist - pa.radius as f64 - pb.radius as f64;
+        let point = xa + (pa.radius as f64 + 0.5 * gap) * n;
+        let force = b.fnorm as f64 * n + DVec3::from_array(b.fs.map(|v| v as f64));
+        bonded.insert((b.a as usize, b.b as usize), (point, force));
+    }
+    let e4 = 4.0 * sim.params().contact_modulus as f64;
+    let mut out = Vec::new();
+    let order = sim.storage_order();
+    for i in 0..sim.n_particles() {
+        for e in &entries[start[i] as usize..start[i + 1] as usize] {
+            if e.id & WALL_BIT != 0 || (e.id as usize) < i {
+                continue;
+            }
+            let j = e.id as usize;
+            let (a, b) = (&raw[i], &raw[j]);
+            let (xa, xb) = (from_fixed3(a.pos_hi, a.pos_lo), from_fixed3(b.pos_hi, b.pos_lo));
+            let (ra, rb) = (a.radius as f64, b.radius as f64);
+            let d = xb - xa;
+            let dist = d.length();
+            let u = ra + rb - dist;
+            if u <= 0.0 || dist == 0.0 {
+                continue;
+            }
+            let n = d / dist;
+            let (ka, kb) = (e4 * ra * a.stiffness_factor as f64, e4 * rb * b.stiffness_factor as f64);
+            let kn = ka * kb / (ka + kb);
+            let shear = DVec3::from_array(e.shear.map(|v| v as f64));
+            let bond = bonded.remove(&(i, j)).map_or(DVec3::ZERO, |b| b.1);
+            out.push(PairContact {
+                i: order[i] as usize,
+                j: order[j] as usize,
+                point: xa + (ra - 0.5 * u) * n,
+                force_on_j: kn * u * n + shear + bond,
+            });
+        }
+    }
+    for ((a, b), (point, force)) in bonded {
+        out.push(PairContact {
+            i: order[a] as usize,
+            j: order[b] as usize,
+            point,
+            force_on_j: force,
+        });
+    }
+    Ok(out)
+}
+

@@ -256,8 +256,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             row += &format!(",{},{},{}", f3(ps[t].pos), f3(ps[t].vel), f3(ps[t].spin));
         }
         if !res.regions.is_empty() {
-            let grains = sim.grains()?;
-            let pairs = sim.pair_contacts()?;
+            let grains = crate::measure::grains(sim)?;
+            let pairs = crate::measure::pair_contacts(sim)?;
             let resultants: Vec<DVec3> = fs.iter().map(|f| f.force).collect();
             for (_, region) in &res.regions {
                 let m = crate::measure::measure_region(region, &grains, &pairs, &resultants);

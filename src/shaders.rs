@@ -1,10 +1,21 @@
-//! WGSL sources: each kernel file of `shaders/` is prefixed with the shared prelude; the scan
-//! template is instantiated once per array it sums. `validate_all` runs naga on every module
-//! without a device.
+//! WGSL sources. A module is the constants generated from the Rust side
+//! (`engine::layout::wgsl_constants`), the shared prelude (structs, bindings, fixed-point
+//! helpers), the laws it evaluates (`shaders/laws/`), then the kernel file itself. Variants of a
+//! module (with or without the sums of a submission's last step, the two scans) are pipeline
+//! override constants, not text templates. `validate` runs naga on a module without a device;
+//! `bindings_used` tells which bindings each entry point touches, which is what its bind-group
+//! layout holds (`engine::kernels`).
 
 use crate::error::{Error, Result};
+use std::collections::BTreeSet;
 
 pub const PRELUDE: &str = include_str!("../shaders/shared/prelude.wgsl");
+/// The contact law (SPEC §4): linear springs with slip.
+pub const LAW_LINEAR: &str = include_str!("../shaders/laws/linear.wgsl");
+/// The bond law (SPEC §5): parallel bonds that break in tension or shear.
+pub const LAW_PARALLEL_BOND: &str = include_str!("../shaders/laws/parallel_bond.wgsl");
+/// The crushing law (SPEC §6).
+pub const LAW_CRUSHING: &str = include_str!("../shaders/laws/crushing.wgsl");
 const GRID: &str = include_str!("../shaders/grid.wgsl");
 const NBR: &str = include_str!("../shaders/nbr.wgsl");
 const CONTACT: &str = include_str!("../shaders/contact.wgsl");
@@ -15,64 +26,70 @@ const CRUSH: &str = include_str!("../shaders/crush.wgsl");
 const FIRE: &str = include_str!("../shaders/fire.wgsl");
 const SCAN: &str = include_str!("../shaders/scan.wgsl");
 
-/// A compiled-to-be module: its name and full WGSL text.
+/// A module: its name and full WGSL text.
 pub struct ShaderSource {
     pub name: &'static str,
     pub code: String,
 }
 
-fn with_prelude(name: &'static str, body: &str) -> ShaderSource {
-    ShaderSource {
-        name,
-        code: format!("{PRELUDE}\n{body}"),
+fn module(name: &'static str, laws: &[&str], body: &str) -> ShaderSource {
+    let mut code = crate::engine::layout::wgsl_constants();
+    code.push('\n');
+    code.push_str(PRELUDE);
+    for law in laws {
+        code.push('\n');
+        code.push_str(law);
     }
+    code.push('\n');
+    code.push_str(body);
+    ShaderSource { name, code }
 }
 
-fn scan_instance(name: &'static str, load: &str, store: &str, len: &str) -> ShaderSource {
-    let body = SCAN
-        .replace("{{NAME}}", name)
-        .replace("{{LOAD}}", load)
-        .replace("{{STORE}}", store)
-        .replace("{{LEN}}", len);
-    with_prelude(name, &body)
+/// The head every module starts with: the generated constants and the prelude (for probes and
+/// tests that add a kernel of their own).
+pub fn prelude() -> String {
+    module("prelude", &[], "").code
 }
 
 /// Every module the engine uses.
 pub fn all() -> Vec<ShaderSource> {
     vec![
-        with_prelude("grid", GRID),
-        with_prelude("nbr", NBR),
-        with_prelude("contact", &CONTACT.replace("{{WITH_SUMS}}", "false")),
-        with_prelude("contact_sums", &CONTACT.replace("{{WITH_SUMS}}", "true")),
-        with_prelude("bond", BOND),
-        with_prelude("crush", &CRUSH.replace("{{WITH_SUMS}}", "false")),
-        with_prelude("crush_sums", &CRUSH.replace("{{WITH_SUMS}}", "true")),
-        with_prelude("integrate", INTEGRATE),
-        with_prelude("step", STEP),
-        with_prelude("fire", FIRE),
-        scan_instance(
-            "scan_cells",
-            "atomicLoad(&cell_start[i])",
-            "atomicStore(&cell_start[i], v)",
-            "params.n_cells",
-        ),
-        scan_instance("scan_nbr", "nbr_start[i]", "nbr_start[i] = v", "params.n_particles"),
+        module("grid", &[], GRID),
+        module("nbr", &[], NBR),
+        module("contact", &[LAW_LINEAR], CONTACT),
+        module("bond", &[LAW_PARALLEL_BOND], BOND),
+        module("crush", &[LAW_CRUSHING], CRUSH),
+        module("integrate", &[], INTEGRATE),
+        module("step", &[], STEP),
+        module("fire", &[], FIRE),
+        module("scan", &[], SCAN),
     ]
 }
 
-/// Parses and validates a module with naga; returns the module for layout checks.
-pub fn validate(src: &ShaderSource) -> Result<naga::Module> {
+/// The module of this name.
+pub fn named(name: &str) -> Option<ShaderSource> {
+    all().into_iter().find(|s| s.name == name)
+}
+
+/// A parsed and validated module with naga's analysis of it.
+pub struct Checked {
+    pub module: naga::Module,
+    pub info: naga::valid::ModuleInfo,
+}
+
+/// Parses and validates a module with naga.
+pub fn validate(src: &ShaderSource) -> Result<Checked> {
     let module = naga::front::wgsl::parse_str(&src.code).map_err(|e| Error::Shader {
         name: src.name.to_string(),
         message: e.emit_to_string(&src.code),
     })?;
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
         .validate(&module)
         .map_err(|e| Error::Shader {
             name: src.name.to_string(),
             message: e.emit_to_string(&src.code),
         })?;
-    Ok(module)
+    Ok(Checked { module, info })
 }
 
 /// Validates every module.
@@ -81,4 +98,33 @@ pub fn validate_all() -> Result<()> {
         validate(&s)?;
     }
     Ok(())
+}
+
+/// The group-0 bindings the entry point `entry` of a checked module reads or writes, with the
+/// name of the variable bound there.
+pub fn bindings_used(checked: &Checked, entry: &str) -> Option<BTreeSet<(u32, String)>> {
+    let (index, _) = checked.module.entry_points.iter().enumerate().find(|(_, e)| e.name == entry)?;
+    let uses = checked.info.get_entry_point(index);
+    let mut out = BTreeSet::new();
+    for (handle, var) in checked.module.global_variables.iter() {
+        if let Some(b) = &var.binding {
+            if !uses[handle].is_empty() {
+                out.insert((b.binding, var.name.clone().unwrap_or_default()));
+            }
+        }
+    }
+    Some(out)
+}
+
+/// Every group-0 binding the prelude declares, with the variable's name.
+pub fn bindings_declared() -> Result<Vec<(u32, String)>> {
+    let checked = validate(&module("prelude", &[], ""))?;
+    let mut out: Vec<(u32, String)> = checked
+        .module
+        .global_variables
+        .iter()
+        .filter_map(|(_, v)| v.binding.as_ref().map(|b| (b.binding, v.name.clone().unwrap_or_default())))
+        .collect();
+    out.sort();
+    Ok(out)
 }

@@ -1,5 +1,6 @@
 // spall shared prelude: structs, bindings and numerical helpers used by every kernel.
-// Keep in sync with src/engine/layout.rs (sizes are checked by a test against naga's layout).
+// Keep the structs in sync with src/engine/layout.rs: a test compares every field's name and
+// offset with the Rust mirror.
 //
 // Positions are 64-bit fixed-point integers (hi: i32, lo: u32) in units of 2^-52 m (range
 // +-2048 m, resolution 2.2e-16 m), so that quasi-static increments of 1e-12 m are kept on
@@ -8,41 +9,11 @@
 // compilers (Mesa's NIR, measured) reassociate and simplify float sums such as (a + b) - a,
 // which silently turns two-float arithmetic back into f32.
 
-const WG: u32 = 64u;            // workgroup size of per-particle kernels (src/engine/layout.rs WG)
-const SCAN_WG: u32 = 64u;       // workgroup size of the scan kernels
-const SCAN_PER_THREAD: u32 = 16u;
-const SCAN_BLOCK: u32 = 1024u;  // SCAN_WG * SCAN_PER_THREAD
-const MAX_WALLS: u32 = 8u;
-const MAX_GROUPS: u32 = 16u;
-const WALL_BIT: u32 = 0x80000000u;   // neighbour entry that refers to a wall, low bits = wall index
-const HIST_BIT: u32 = 0x40000000u;   // neighbour entry whose shear history is non-zero
-const ID_MASK: u32 = 0x3FFFFFFFu;    // particle index (or wall index) of an entry
-
-// particle flags (bits of Particle.flags)
-const FLAG_DRIVEN: u32 = 1u;    // velocity prescribed by its group (fixed = driven at zero)
-const FLAG_REMOVED: u32 = 2u;   // not part of the simulation any more
-const FLAG_CRUSHED: u32 = 4u;   // crushed once (SPEC §6): stiffness factor 0.5, recovering
-const GROUP_SHIFT: u32 = 8u;
-
-const HALT_OVERFLOW: u32 = 1u;   // the neighbour lists did not fit: the host grows them
-const HALT_REBUILD: u32 = 2u;    // neighbours must be rebuilt before the next step
-
-// Params.model_flags
-const MODEL_BOND_BREAKING: u32 = 1u;
-const MODEL_CRUSHING: u32 = 2u;
-
-// bond states and event kinds
-const BOND_INTACT: u32 = 0u;
-const BOND_TENSION: u32 = 1u;
-const BOND_SHEAR: u32 = 2u;
-const EVENT_CRUSH: u32 = 3u;
-const EVENT_KIND_SHIFT: u32 = 30u;
-const B_END_BIT: u32 = 0x80000000u;  // bond reference of the particle that is the bond's B end
+// The constants shared with the host (WG, MAX_WALLS, the flag bits, POS_SCALE, ...) are not
+// written here: src/engine/layout.rs generates them at the head of every module (SHARED_U32,
+// SHARED_F32), so the two sides cannot drift.
 
 const PI: f32 = 3.14159265358979;
-
-const WALL_PLANE: u32 = 0u;
-const WALL_CYLINDER: u32 = 1u;
 
 struct Params {
     n_particles: u32,
@@ -202,10 +173,8 @@ struct I64 {
     lo: u32,
 }
 
-const TWO32: f32 = 4294967296.0;
-const POS_SCALE: f32 = 4503599627370496.0;     // 2^52 units per metre
-const POS_UNIT: f32 = 2.220446049250313e-16;   // 2^-52 m
-const TIME_SCALE: f32 = 72057594037927936.0;   // 2^56 units per second
+// TWO32 = 2^32; POS_SCALE = 2^52 units per metre, POS_UNIT = 2^-52 m; TIME_SCALE = 2^56 units
+// per second (generated from src/engine/layout.rs)
 
 fn i64_add(a: I64, b: I64) -> I64 {
     let lo = a.lo + b.lo;
@@ -391,11 +360,6 @@ fn log_event(kind: u32, id: u32, value: f32, other: f32, pos: vec3<f32>) {
         let t = (f32(ctrl.time_hi) * TWO32 + f32(ctrl.time_lo)) / TIME_SCALE;
         events[slot] = Event((kind << EVENT_KIND_SHIFT) | id, ctrl.step, value, other, pos, t);
     }
-}
-
-// Series stiffness of two springs (3.24).
-fn series(a: f32, b: f32) -> f32 {
-    return a * b / (a + b);
 }
 
 fn group_of(flags: u32) -> u32 {

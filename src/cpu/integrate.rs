@@ -29,10 +29,8 @@ fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
     f - alpha * DVec3::new(f.x.abs() * s(v.x), f.y.abs() * s(v.y), f.z.abs() * s(v.z))
 }
 
-/// FIRE's α_start, N_min and f_α (`FIRE_ALPHA0`, `FIRE_DELAY`, `FIRE_F_ALPHA` in fire.wgsl).
-pub const FIRE_ALPHA0: f64 = 0.1;
-const FIRE_DELAY: u32 = 5;
-const FIRE_F_ALPHA: f64 = 0.99;
+/// FIRE's α_start, N_min and f_α: the values the kernels get (src/engine/layout.rs), in f64.
+pub use crate::engine::layout::{FIRE_ALPHA0, FIRE_DELAY, FIRE_F_ALPHA};
 
 /// The FIRE state of fire.wgsl (`GpuCtrl::fire_*`); the default is a fresh start.
 #[derive(Clone, Copy, Debug, PartialEq)]

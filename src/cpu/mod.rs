@@ -168,6 +168,43 @@ impl CpuSim {
         }
     }
 
+    /// A twin of a simulation's current state, from the GPU's own arrays and parameters (so both
+    /// continue from identical numbers): mid-run, with the GPU's lists, shear histories and build
+    /// positions.
+    pub fn of(sim: &crate::engine::Simulation) -> crate::error::Result<CpuSim> {
+        let ps = sim.raw_particles()?;
+        let ws = sim.raw_walls()?;
+        let c = sim.ctrl()?;
+        let mut twin = CpuSim::from_gpu(&ps, &ws, sim.params(), c.dt as f64, sim.config().steps_per_submit);
+        twin.dt_prev = c.dt_prev as f64;
+        twin.fire = integrate::Fire {
+            alpha: c.fire_alpha as f64,
+            count: c.fire_count,
+            mix: c.fire_mix as f64,
+        };
+        if sim.lists_are_current() {
+            let (start, entries) = sim.neighbor_lists()?;
+            twin.lists = Lists {
+                start,
+                id: entries.iter().map(|e| e.id).collect(),
+                shear: entries.iter().map(|e| DVec3::from_array(e.shear.map(|v| v as f64))).collect(),
+            };
+            let rp = sim.raw_refpos()?;
+            twin.refpos = rp.iter().map(|r| DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)).collect();
+            twin.wall_ref = ws
+                .iter()
+                .map(|w| (DVec3::from_array(w.ref_p.map(|v| v as f64)), w.ref_radius as f64))
+                .collect();
+            twin.rebuild = false;
+        }
+        if sim.n_bonds() == 0 {
+            return Ok(twin);
+        }
+        let out = sim.raw_bond_out()?;
+        let (start, refs) = sim.bond_refs()?;
+        Ok(twin.with_bonds(&sim.raw_bonds()?, &out, BondRefs { start, refs }, c.step))
+    }
+
     /// Adds the GPU's bonds, their current outputs and the per-particle references.
     pub fn with_bonds(mut self, bonds: &[GpuBond], out: &[[f32; 4]], refs: BondRefs, gpu_step: u32) -> CpuSim {
         self.bonds = bonds.iter().map(bond::CpuBond::from_gpu).collect();

@@ -1,38 +1,132 @@
-//! `#[repr(C)]` mirrors of the WGSL structs in `shaders/shared/prelude.wgsl` (keep in sync; the
-//! test `layout_matches_wgsl` compares every size with naga's layout).
+//! The GPU contract: the constants every kernel shares with the host (written into each WGSL
+//! module by `wgsl_constants`, never copied by hand) and the `#[repr(C)]` mirrors of the WGSL
+//! structs in `shaders/shared/prelude.wgsl` (keep the field lists in sync; the test
+//! `struct_layouts_match_wgsl` compares every field's name and offset and every size with
+//! naga's layout, so any drift fails).
 
 use bytemuck::{Pod, Zeroable};
 
-/// Workgroup size of the per-particle kernels (`WG` in the prelude).
+/// Workgroup size of the per-particle (and per-bond) kernels.
 pub const WG: u32 = 64;
-/// Elements per scan block (`SCAN_BLOCK`).
-pub const SCAN_BLOCK: u32 = 1024;
-/// Most walls a simulation can have (`MAX_WALLS`).
+/// Workgroup size of the scan kernels.
+pub const SCAN_WG: u32 = 64;
+/// Elements each scan thread sums.
+pub const SCAN_PER_THREAD: u32 = 16;
+/// Elements per scan block (SCAN_WG × SCAN_PER_THREAD).
+pub const SCAN_BLOCK: u32 = SCAN_WG * SCAN_PER_THREAD;
+/// Most walls a simulation can have.
 pub const MAX_WALLS: usize = 8;
-/// Most particle groups (`MAX_GROUPS`).
+/// Most particle groups.
 pub const MAX_GROUPS: usize = 16;
-/// Neighbour entries with this bit refer to a wall (`WALL_BIT`).
+/// Neighbour entries with this bit refer to a wall (low bits: the wall's index).
 pub const WALL_BIT: u32 = 0x8000_0000;
 /// Neighbour entries with this bit hold a non-zero shear history (masked off in readbacks).
 pub const HIST_BIT: u32 = 0x4000_0000;
+/// The particle (or wall) index of a neighbour entry.
+pub const ID_MASK: u32 = 0x3FFF_FFFF;
+/// Particle flags: velocity prescribed by its group (fixed = driven at zero).
 pub const FLAG_DRIVEN: u32 = 1;
+/// Particle flags: not part of the simulation any more.
 pub const FLAG_REMOVED: u32 = 2;
+/// Particle flags: crushed once (SPEC §6): stiffness factor 0.5, recovering.
 pub const FLAG_CRUSHED: u32 = 4;
+/// `GpuParams::model_flags`: bonds break in tension or shear.
 pub const MODEL_BOND_BREAKING: u32 = 1;
+/// `GpuParams::model_flags`: grain crushing on.
 pub const MODEL_CRUSHING: u32 = 2;
 pub const BOND_INTACT: u32 = 0;
 pub const BOND_TENSION: u32 = 1;
 pub const BOND_SHEAR: u32 = 2;
 /// A bond whose particle was removed (carries nothing; not a break).
 pub const BOND_REMOVED: u32 = 3;
+/// Event kind of a crushed particle (bond breaks use BOND_TENSION and BOND_SHEAR).
 pub const EVENT_CRUSH: u32 = 3;
+/// An event's code is kind << EVENT_KIND_SHIFT | bond or particle index.
 pub const EVENT_KIND_SHIFT: u32 = 30;
+/// Bond reference of the particle that is the bond's B end.
 pub const B_END_BIT: u32 = 0x8000_0000;
+/// A particle's group sits in `flags >> GROUP_SHIFT`.
 pub const GROUP_SHIFT: u32 = 8;
+/// `GpuCtrl::halt`: the neighbour lists did not fit; the host grows them.
 pub const HALT_OVERFLOW: u32 = 1;
+/// `GpuCtrl::halt`: neighbours must be rebuilt before the next step.
 pub const HALT_REBUILD: u32 = 2;
 pub const WALL_PLANE: u32 = 0;
 pub const WALL_CYLINDER: u32 = 1;
+/// FIRE's α_start (Bitzek et al. 2006); the kernels get it in f32.
+pub const FIRE_ALPHA0: f64 = 0.1;
+/// FIRE's N_min: steps downhill before α starts to shrink.
+pub const FIRE_DELAY: u32 = 5;
+/// FIRE's f_α; the kernels get it in f32.
+pub const FIRE_F_ALPHA: f64 = 0.99;
+/// vec4s of `bond_out` per bond: force on B (+ k_t), moment on A (+ k_r), moment on B (+ k_r).
+pub const BOND_OUT_VEC4S: u32 = 3;
+/// Bytes of one bond's `bond_out` entry.
+pub const BOND_OUT_BYTES: u64 = BOND_OUT_VEC4S as u64 * 16;
+/// `GpuCtrl::dt_min_bits` when no critical step was measured (+inf).
+pub const EMPTY_DT_BITS: u32 = 0x7F80_0000;
+
+/// Every integer constant the kernels share with the host, by its WGSL name. `wgsl_constants`
+/// writes them at the head of every module, so WGSL and Rust cannot disagree.
+pub const SHARED_U32: [(&str, u32); 30] = [
+    ("WG", WG),
+    ("SCAN_WG", SCAN_WG),
+    ("SCAN_PER_THREAD", SCAN_PER_THREAD),
+    ("SCAN_BLOCK", SCAN_BLOCK),
+    ("MAX_WALLS", MAX_WALLS as u32),
+    ("MAX_GROUPS", MAX_GROUPS as u32),
+    ("WALL_BIT", WALL_BIT),
+    ("HIST_BIT", HIST_BIT),
+    ("ID_MASK", ID_MASK),
+    ("FLAG_DRIVEN", FLAG_DRIVEN),
+    ("FLAG_REMOVED", FLAG_REMOVED),
+    ("FLAG_CRUSHED", FLAG_CRUSHED),
+    ("GROUP_SHIFT", GROUP_SHIFT),
+    ("HALT_OVERFLOW", HALT_OVERFLOW),
+    ("HALT_REBUILD", HALT_REBUILD),
+    ("MODEL_BOND_BREAKING", MODEL_BOND_BREAKING),
+    ("MODEL_CRUSHING", MODEL_CRUSHING),
+    ("BOND_INTACT", BOND_INTACT),
+    ("BOND_TENSION", BOND_TENSION),
+    ("BOND_SHEAR", BOND_SHEAR),
+    ("BOND_REMOVED", BOND_REMOVED),
+    ("EVENT_CRUSH", EVENT_CRUSH),
+    ("EVENT_KIND_SHIFT", EVENT_KIND_SHIFT),
+    ("B_END_BIT", B_END_BIT),
+    ("WALL_PLANE", WALL_PLANE),
+    ("WALL_CYLINDER", WALL_CYLINDER),
+    ("FIRE_DELAY", FIRE_DELAY),
+    ("BOND_OUT_VEC4S", BOND_OUT_VEC4S),
+    ("WALL_SLOTS", WG * MAX_WALLS as u32),
+    ("EMPTY_DT_BITS", EMPTY_DT_BITS),
+];
+
+/// Every float constant the kernels share with the host, by its WGSL name.
+pub const SHARED_F32: [(&str, f32); 6] = [
+    ("POS_SCALE", POS_SCALE as f32),
+    ("POS_UNIT", (1.0 / POS_SCALE) as f32),
+    ("TIME_SCALE", TIME_SCALE as f32),
+    ("TWO32", 4294967296.0),
+    ("FIRE_ALPHA0", FIRE_ALPHA0 as f32),
+    ("FIRE_F_ALPHA", FIRE_F_ALPHA as f32),
+];
+
+/// The WGSL declarations of `SHARED_U32` and `SHARED_F32`, which head every module
+/// (`crate::shaders`). Floats are written with enough digits to round-trip exactly.
+pub fn wgsl_constants() -> String {
+    let mut s = String::from("// generated from src/engine/layout.rs (SHARED_U32, SHARED_F32): do not copy by hand\n");
+    for (name, v) in SHARED_U32 {
+        s += &format!("const {name}: u32 = {v}u;\n");
+    }
+    for (name, v) in SHARED_F32 {
+        let mut t = format!("{:?}", v as f64);
+        if !t.contains('.') && !t.contains('e') {
+            t += ".0";
+        }
+        s += &format!("const {name}: f32 = {t};\n");
+    }
+    s
+}
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
@@ -148,7 +242,9 @@ pub struct GpuWall {
     pub ref_radius: f32,
     /// Axis of the normal (plane) or axis (cylinder): 0-2 for x, y, z (+16 if negative), 3 oblique.
     pub axis: u32,
-    pub _pad: [u32; 3],
+    pub _w0: u32,
+    pub _w1: u32,
+    pub _w2: u32,
 }
 
 #[repr(C)]
@@ -205,7 +301,10 @@ pub fn approx_pos(hi: [i32; 3], lo: [u32; 3]) -> [f32; 3] {
     [0, 1, 2].map(|k| hi[k] as f32 * a + lo[k] as f32 * u)
 }
 
-/// Offset of `GpuWall::vel` in bytes (written by the host to steer walls).
-pub const WALL_VEL_OFFSET: u64 = 48;
-/// Offset of `GpuWall::radial_vel` in bytes.
-pub const WALL_RADIAL_VEL_OFFSET: u64 = 72;
+/// Byte offset of a field in one of the mirrored structs, for partial writes by the host.
+#[macro_export]
+macro_rules! gpu_offset {
+    ($ty:ty, $field:ident) => {
+        ::std::mem::offset_of!($ty, $field) as u64
+    };
+}

@@ -41,7 +41,7 @@ pub fn run_prelude_kernel(gpu: &Gpu, body: &str, input: &[f32], n: u32, out_len:
     use spall::engine::layout::GpuParams;
     let code = format!(
         "{}\n@group(1) @binding(0) var<storage, read_write> input: array<f32>;\n@group(1) @binding(1) var<storage, read_write> output: array<f32>;\n@compute @workgroup_size(64) fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {{ _ = params.n_particles; let i = gid.x; if (i >= {n}u) {{ return; }} {body} }}",
-        spall::shaders::PRELUDE
+        spall::shaders::prelude()
     );
     let dev = &gpu.device;
     let m = dev.create_shader_module(wgpu::ShaderModuleDescriptor {

@@ -51,7 +51,7 @@ fn fire_matches_its_cpu_twin() {
     }
     let first_uphill = first_uphill.expect("FIRE went uphill within 3,000 steps");
     let mut sim = fresh();
-    let mut twin = sim.twin().unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     let start: Vec<DVec3> = twin.particles.iter().map(|p| p.pos).collect();
     assert_eq!(twin.params.minimise, 1);
     // from a fresh start (α = α_start) through downhill steps and the first uphill reset

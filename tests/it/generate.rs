@@ -54,8 +54,8 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     let ws = sim.walls().unwrap();
     let lo = glam::DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z);
     let hi = glam::DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z);
-    let grains = sim.grains().unwrap();
-    let pairs = sim.pair_contacts().unwrap();
+    let grains = spall::measure::grains(&sim).unwrap();
+    let pairs = spall::measure::pair_contacts(&sim).unwrap();
     let res: Vec<glam::DVec3> = sim.forces().unwrap().iter().map(|f| f.force).collect();
     let wall = (r.stress[0] + r.stress[1] + r.stress[2]) / 3.0;
     let normal = |m: &spall::measure::RegionMeasure| [m.stress.x_axis.x, m.stress.y_axis.y, m.stress.z_axis.z];

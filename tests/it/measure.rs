@@ -272,7 +272,7 @@ fn host_contact_forces_add_up_to_the_gpu_gather() {
     };
     let mut sim = spall::Simulation::new(spall::gpu::Gpu::new(None).unwrap(), &ps, &walls, cfg).unwrap();
     sim.step(20).unwrap();
-    let pairs = sim.pair_contacts().unwrap();
+    let pairs = spall::measure::pair_contacts(&sim).unwrap();
     assert!(pairs.len() > 1000, "{} contacts", pairs.len());
     let gpu = sim.forces().unwrap();
     let mut sum = vec![DVec3::ZERO; ps.len()];
@@ -307,7 +307,7 @@ fn host_contact_forces_add_up_to_the_gpu_gather() {
     assert!(worst < 1e-5, "host pair forces vs GPU gather: {worst:e}");
     assert!(walls.iter().all(|w| w.stiffness > 0.0), "every wall is loaded");
     // and the measurements run on them
-    let grains = sim.grains().unwrap();
+    let grains = spall::measure::grains(&sim).unwrap();
     let inner = Region::Box {
         min: DVec3::splat(0.25 * side),
         max: DVec3::splat(0.75 * side),

@@ -129,7 +129,7 @@ fn quasi_static_press_far_from_origin_matches_twin() {
         ..Default::default()
     };
     let mut sim = Simulation::new(gpu(), &[a, b], &[], cfg).unwrap();
-    let mut twin = sim.twin().unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     sim.step(steps).unwrap();
     for _ in 0..steps {
         twin.step();

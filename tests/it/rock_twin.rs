@@ -67,7 +67,7 @@ fn bonded_block_matches_cpu_twin() {
     let (sn, ss) = (percentile(sig, 0.9), percentile(tau, 0.9));
     sim.set_bond_strengths(2.0 * sn, 2.0 * ss).unwrap();
 
-    let mut twin = sim.twin().unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     let crushed0 = twin.particles.iter().filter(|p| p.flags & FLAG_CRUSHED != 0).count();
     sim.step(1).unwrap();
     twin.step_with(true);

@@ -53,8 +53,8 @@ fn settings() -> ServoSettings {
 }
 
 fn region_stress(sim: &Simulation, region: &Region) -> glam::DMat3 {
-    let grains = sim.grains().unwrap();
-    let pairs = sim.pair_contacts().unwrap();
+    let grains = spall::measure::grains(&sim).unwrap();
+    let pairs = spall::measure::pair_contacts(&sim).unwrap();
     let res: Vec<DVec3> = sim.forces().unwrap().iter().map(|f| f.force).collect();
     measure_region(region, &grains, &pairs, &res).stress
 }
@@ -130,8 +130,8 @@ fn stress_inside_equals_the_wall_stress_and_uniaxial_strain_has_the_right_ratios
     for v in [s.x_axis.x, s.y_axis.y, s.z_axis.z] {
         assert!(rel(v, p) < 0.12, "interior stress {v} vs wall {p}");
     }
-    let grains = sim.grains().unwrap();
-    let pairs = sim.pair_contacts().unwrap();
+    let grains = spall::measure::grains(&sim).unwrap();
+    let pairs = spall::measure::pair_contacts(&sim).unwrap();
     for a in 0..3 {
         let mid = 0.5 * (ws[2 * a].point[a] + ws[2 * a + 1].point[a]);
         let through: f64 = pairs

@@ -36,7 +36,7 @@ fn setup() -> Simulation {
 #[test]
 fn gpu_matches_cpu_twin() {
     let mut sim = setup();
-    let mut twin = sim.twin().unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     sim.step(1).unwrap();
     twin.step();
 

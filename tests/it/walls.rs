@@ -98,7 +98,7 @@ fn packing_in_a_cylinder_matches_the_twin() {
         ..Default::default()
     };
     let mut sim = Simulation::new(gpu(), &inside, &[cyl, top, oblique], cfg).unwrap();
-    let mut twin = sim.twin().unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     sim.step(50).unwrap();
     for _ in 0..50 {
         twin.step();

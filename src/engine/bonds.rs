@@ -1,0 +1,154 @@
+//! Parallel bonds (SPEC §5) installed between particles: their stiffnesses and strengths from
+//! the material's bond model, their storage order, and the per-particle references that the
+//! contact kernel gathers their action by.
+
+use super::buffers::{storage_buffer, Buf};
+use super::layout::*;
+use super::{dispatch_2d, Simulation};
+use crate::error::{Error, Result};
+use crate::model::BondInit;
+use std::mem::size_of;
+
+impl Simulation {
+    /// Installs parallel bonds (SPEC §5) between pairs of particles (the caller's indices) at
+    /// their current positions, with the material's stiffnesses and strengths. The bond's rest
+    /// length is the current centre distance, so it starts free of force. Bonds are installed
+    /// once per simulation; afterwards they only break.
+    pub fn install_bonds(&mut self, bonds: &[BondInit]) -> Result<()> {
+        if self.n_bonds > 0 {
+            return Err(Error::Invalid("bonds are already installed in this simulation".into()));
+        }
+        if bonds.is_empty() {
+            return Ok(());
+        }
+        let mat = self.config.material.clone();
+        if !(mat.bond_modulus > 0.0)
+            || !(mat.bond_normal_strength > 0.0)
+            || !(mat.bond_shear_strength > 0.0)
+            || !(mat.bond_stiffness_ratio > 0.0)
+        {
+            return Err(Error::Invalid(
+                "bonds need material.bond_modulus, bond_stiffness_ratio, bond_normal_strength and bond_shear_strength > 0".into(),
+            ));
+        }
+        let raw = self.raw_particles()?;
+        let mut list: Vec<(u32, u32, usize, GpuBond)> = Vec::with_capacity(bonds.len());
+        for (k, b) in bonds.iter().enumerate() {
+            if b.i as usize >= self.n as usize || b.j as usize >= self.n as usize || b.i == b.j {
+                return Err(Error::Invalid(format!(
+                    "bond {k}: particles ({}, {}) must be two different indices below {}",
+                    b.i, b.j, self.n
+                )));
+            }
+            if !(b.alpha > 0.0) || !b.alpha.is_finite() {
+                return Err(Error::Invalid(format!("bond {k}: radius multiplier must be > 0 (got {})", b.alpha)));
+            }
+            let (mut a, mut c) = (self.user_to_gpu[b.i as usize], self.user_to_gpu[b.j as usize]);
+            if a > c {
+                std::mem::swap(&mut a, &mut c);
+            }
+            let (pa, pb) = (&raw[a as usize], &raw[c as usize]);
+            let d = (from_fixed3(pb.pos_hi, pb.pos_lo) - from_fixed3(pa.pos_hi, pa.pos_lo)).length();
+            let (rest_hi, rest_lo) = to_fixed(d);
+            let (ra, rb) = (pa.radius as f64, pb.radius as f64);
+            let kn = mat.bond_modulus / (ra + rb);
+            list.push((
+                a,
+                c,
+                k,
+                GpuBond {
+                    a,
+                    b: c,
+                    radius: (b.alpha * ra.min(rb)) as f32,
+                    rest_hi,
+                    rest_lo,
+                    kn: kn as f32,
+                    ks: (kn / mat.bond_stiffness_ratio) as f32,
+                    sn: mat.bond_normal_strength as f32,
+                    ss: mat.bond_shear_strength as f32,
+                    ..Default::default()
+                },
+            ));
+        }
+        // storage order of the bonds follows their first particle: neighbouring bonds read
+        // neighbouring particles
+        list.sort_by_key(|e| (e.0, e.1, e.2));
+        for w in list.windows(2) {
+            if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
+                return Err(Error::Invalid(format!(
+                    "particles {} and {} are bonded twice",
+                    self.order[w[0].0 as usize], self.order[w[0].1 as usize]
+                )));
+            }
+        }
+        let nb = list.len();
+        let n = self.n as usize;
+        let mut count = vec![0u32; n + 1];
+        for e in &list {
+            count[e.0 as usize] += 1;
+            count[e.1 as usize] += 1;
+        }
+        let mut refs = vec![0u32; n + 1 + 2 * nb];
+        let mut acc = 0;
+        for i in 0..n {
+            refs[i] = acc;
+            acc += count[i];
+        }
+        refs[n] = acc;
+        let mut fill: Vec<u32> = refs[..n].to_vec();
+        for (k, e) in list.iter().enumerate() {
+            refs[n + 1 + fill[e.0 as usize] as usize] = k as u32;
+            fill[e.0 as usize] += 1;
+            refs[n + 1 + fill[e.1 as usize] as usize] = k as u32 | B_END_BIT;
+            fill[e.1 as usize] += 1;
+        }
+        let gb: Vec<GpuBond> = list.iter().map(|e| e.3).collect();
+        let capacity = self.params.event_capacity + nb as u32;
+        let bonds = storage_buffer(&self.gpu, "bonds", (nb * size_of::<GpuBond>()) as u64)?;
+        let bond_out = storage_buffer(&self.gpu, "bond forces", nb as u64 * BOND_OUT_BYTES)?;
+        let bond_refs = storage_buffer(&self.gpu, "bond references", (refs.len() * 4) as u64)?;
+        let events = storage_buffer(&self.gpu, "event log", capacity as u64 * size_of::<GpuEvent>() as u64)?;
+        let q = &self.gpu.queue;
+        q.write_buffer(&bonds, 0, bytemuck::cast_slice(&gb));
+        q.write_buffer(&bond_refs, 0, bytemuck::cast_slice(&refs));
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
+        enc.copy_buffer_to_buffer(self.bufs.get(Buf::Events), 0, &events, 0, self.bufs.get(Buf::Events).size());
+        q.submit([enc.finish()]);
+        self.bufs.replace(Buf::Bonds, bonds);
+        self.bufs.replace(Buf::BondOut, bond_out);
+        self.bufs.replace(Buf::BondRefs, bond_refs);
+        self.bufs.replace(Buf::Events, events);
+        self.n_bonds = nb as u32;
+        self.bond_disp = dispatch_2d((nb as u32).div_ceil(WG));
+        self.bond_user = list.iter().map(|e| e.2 as u32).collect();
+        self.bond_pairs = list.iter().map(|e| (self.order[e.0 as usize], self.order[e.1 as usize])).collect();
+        self.params.n_bonds = nb as u32;
+        self.params.event_capacity = capacity;
+        self.write_params();
+        self.rebind();
+        Ok(())
+    }
+
+    /// Sets the strengths S̄n, S̄s [Pa] of every bond (calibration, tests). Takes effect from the
+    /// next step; broken bonds stay broken.
+    pub fn set_bond_strengths(&mut self, normal: f64, shear: f64) -> Result<()> {
+        let mut raw = self.raw_bonds()?;
+        for b in raw.iter_mut() {
+            b.sn = normal as f32;
+            b.ss = shear as f32;
+        }
+        if !raw.is_empty() {
+            self.gpu.queue.write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
+        }
+        Ok(())
+    }
+
+    /// Number of installed bonds (intact or broken).
+    pub fn n_bonds(&self) -> usize {
+        self.n_bonds as usize
+    }
+
+}

@@ -1,0 +1,170 @@
+//! Host changes to a simulation between steps: wall and group motion, radii (generation),
+//! friction, removed particles, the FIRE minimiser.
+
+use super::buffers::{wall_sums_bytes, Buf};
+use super::layout::*;
+use super::Simulation;
+use crate::error::{Error, Result};
+use crate::gpu_offset;
+use crate::model::sphere_mass_inertia;
+use glam::DVec3;
+use std::mem::size_of;
+
+impl Simulation {
+    fn check_wall(&self, w: usize) -> Result<()> {
+        if w >= self.n_walls as usize {
+            return Err(Error::Invalid(format!("wall {w} does not exist ({} walls)", self.n_walls)));
+        }
+        Ok(())
+    }
+
+    /// Sets a wall's translation velocity (applies from the next step).
+    pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, vel);
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]));
+        Ok(())
+    }
+
+    /// Sets a cylinder wall's radial velocity (applies from the next step).
+    pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, radial_vel);
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[v as f32]));
+        Ok(())
+    }
+
+    /// Sets the prescribed velocity of a driven group.
+    pub fn set_group_velocity(&mut self, g: usize, v: DVec3) -> Result<()> {
+        self.set_group_motion(
+            g,
+            v,
+            DVec3::from_array(
+                self.params
+                    .group_spin
+                    .get(g)
+                    .map_or([0.0; 3], |w| [w[0], w[1], w[2]])
+                    .map(|x| x as f64),
+            ),
+        )
+    }
+
+    /// Sets the prescribed velocity and angular velocity of a driven group.
+    pub fn set_group_motion(&mut self, g: usize, v: DVec3, w: DVec3) -> Result<()> {
+        if g >= MAX_GROUPS {
+            return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
+        }
+        self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
+        self.params.group_spin[g] = [w.x as f32, w.y as f32, w.z as f32, 1.0];
+        self.write_params();
+        Ok(())
+    }
+
+    /// Sets every particle's radius (the caller's order), with mass and moment of inertia from
+    /// the material's density: radius expansion during specimen generation. Radii may not exceed
+    /// the largest radius the simulation was created with (its grid is sized for that).
+    /// With `stop`, every velocity and spin is zeroed as well (quasi-static growth).
+    pub fn set_radii(&mut self, radii: &[f64], stop: bool) -> Result<()> {
+        if radii.len() != self.n as usize {
+            return Err(Error::Invalid(format!("{} radii given for {} particles", radii.len(), self.n)));
+        }
+        let cap = self.params.max_radius as f64 * (1.0 + 1e-6);
+        if let Some(r) = radii.iter().find(|r| !(**r > 0.0 && **r <= cap)) {
+            return Err(Error::Invalid(format!(
+                "radius {r} out of range: radii must be > 0 and at most the creation maximum {cap}"
+            )));
+        }
+        let mut raw = self.raw_particles()?;
+        for (k, p) in raw.iter_mut().enumerate() {
+            let r = radii[self.order[k] as usize];
+            let (m, i) = sphere_mass_inertia(r, self.config.material.density);
+            p.radius = r as f32;
+            p.mass = m as f32;
+            p.inertia = i as f32;
+            if stop {
+                p.vel = [0.0; 3];
+                p.spin = [0.0; 3];
+            }
+        }
+        self.gpu.queue.write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        self.need_rebuild = true;
+        Ok(())
+    }
+
+    /// Steps recorded per GPU submission from now on.
+    pub fn set_steps_per_submit(&mut self, n: u32) {
+        self.config.steps_per_submit = n.max(1);
+    }
+
+    /// FIRE minimisation (`shaders/fire.wgsl`; Bitzek et al. 2006) instead of local damping, from
+    /// the next step on: the free particles move undamped, their velocities are mixed towards the
+    /// force, and every one stops (half a step back) the moment the total power F·v turns
+    /// negative. Meant for relaxing a packing to its energy minimum (specimen generation), not
+    /// for dynamics. Switching it on starts the FIRE state afresh.
+    pub fn set_minimiser(&mut self, on: bool) -> Result<()> {
+        if on && self.bufs.get(Buf::WallSums).size() < wall_sums_bytes(self.disp.0 * self.disp.1) {
+            return Err(Error::Invalid(
+                "this simulation was restored from a state file older than the FIRE minimiser; it cannot minimise".into(),
+            ));
+        }
+        self.params.minimise = on as u32;
+        self.write_params();
+        // fire_alpha = α_start, fire_count = 0, fire_mix = 0 (consecutive fields of GpuCtrl)
+        let fresh = [FIRE_ALPHA0 as f32, 0.0, 0.0];
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Ctrl), gpu_offset!(GpuCtrl, fire_alpha), bytemuck::cast_slice(&fresh));
+        Ok(())
+    }
+
+    /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
+    pub fn set_friction(&mut self, mu: f64) -> Result<()> {
+        if !(mu >= 0.0 && mu.is_finite()) {
+            return Err(Error::Invalid(format!("friction must be finite and >= 0 (got {mu})")));
+        }
+        self.params.friction = mu as f32;
+        self.config.material.friction = mu;
+        self.write_params();
+        Ok(())
+    }
+
+    /// Takes particles (the caller's indices) out of the simulation: they stop moving and
+    /// interacting from the next step on.
+    pub fn remove_particles(&mut self, ids: &[u32]) -> Result<()> {
+        if ids.is_empty() {
+            return Ok(());
+        }
+        let mut raw = self.raw_particles()?;
+        for &u in ids {
+            let k = *self
+                .user_to_gpu
+                .get(u as usize)
+                .ok_or_else(|| Error::Invalid(format!("particle {u} does not exist ({} particles)", self.n)))?;
+            let p = &mut raw[k as usize];
+            p.flags |= FLAG_REMOVED;
+            p.vel = [0.0; 3];
+            p.spin = [0.0; 3];
+        }
+        self.gpu.queue.write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        // their bonds go with them (state BOND_REMOVED, no event)
+        if self.n_bonds > 0 {
+            let mut bonds = self.raw_bonds()?;
+            let zero = [0u8; BOND_OUT_BYTES as usize];
+            for (k, b) in bonds.iter_mut().enumerate() {
+                let gone = raw[b.a as usize].flags & FLAG_REMOVED != 0 || raw[b.b as usize].flags & FLAG_REMOVED != 0;
+                if gone && b.state == BOND_INTACT {
+                    b.state = BOND_REMOVED;
+                    self.gpu.queue.write_buffer(self.bufs.get(Buf::BondOut), BOND_OUT_BYTES * k as u64, &zero);
+                }
+            }
+            self.gpu.queue.write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&bonds));
+        }
+        self.need_rebuild = true;
+        Ok(())
+    }
+
+}

@@ -1,0 +1,186 @@
+//! Snapshots: everything needed to continue a simulation bitwise as if never interrupted (every
+//! saved buffer of `BUFFERS`, the uniform block and the host state), and restoring from one.
+
+use super::buffers::{wall_sums_bytes, Buf, Buffers, BUFFERS};
+use super::layout::*;
+use super::readback::Event;
+use super::Simulation;
+use crate::error::{Error, Result};
+use crate::gpu::Gpu;
+use crate::model::SimConfig;
+use std::mem::size_of;
+
+/// The host side of a simulation's state, as saved in state files.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct HostState {
+    config: SimConfig,
+    n: u32,
+    n_walls: u32,
+    nbr_capacity: u32,
+    disp: (u32, u32),
+    cell_disp: (u32, u32),
+    steps: u64,
+    gpu_step: u32,
+    need_rebuild: bool,
+    recovering: bool,
+    last_interval: u64,
+    overflows_recovered: u32,
+    n_bonds: u32,
+    bond_disp: (u32, u32),
+    events_drained: u32,
+}
+
+fn u32s(bytes: &[u8]) -> Vec<u32> {
+    bytemuck::pod_collect_to_vec(bytes)
+}
+
+impl Simulation {
+    /// Everything needed to continue this simulation bitwise as if never interrupted: every
+    /// GPU buffer (lists with their shear histories, bonds, logs, control block) and the host
+    /// state (storage order, rebuild and submission-size state, drained events). Take it
+    /// between `step` calls.
+    pub fn snapshot(&self, kind: &str, info: serde_json::Value) -> Result<crate::state::State> {
+        let host = HostState {
+            config: self.config.clone(),
+            n: self.n,
+            n_walls: self.n_walls,
+            nbr_capacity: self.nbr_capacity,
+            disp: self.disp,
+            cell_disp: self.cell_disp,
+            steps: self.steps,
+            gpu_step: self.gpu_step,
+            need_rebuild: self.need_rebuild,
+            recovering: self.recovering,
+            last_interval: self.last_interval,
+            overflows_recovered: self.overflows_recovered,
+            n_bonds: self.n_bonds,
+            bond_disp: self.bond_disp,
+            events_drained: self.events_drained,
+        };
+        let mut sections = vec![
+            ("params".to_string(), bytemuck::bytes_of(&self.params).to_vec()),
+            ("order".to_string(), bytemuck::cast_slice(&self.order).to_vec()),
+            ("bond_user".to_string(), bytemuck::cast_slice(&self.bond_user).to_vec()),
+            (
+                "bond_pairs".to_string(),
+                bytemuck::cast_slice(&self.bond_pairs.iter().flat_map(|p| [p.0, p.1]).collect::<Vec<u32>>()).to_vec(),
+            ),
+            (
+                "event_log".to_string(),
+                serde_json::to_vec(&self.events).map_err(|e| Error::Invalid(e.to_string()))?,
+            ),
+        ];
+        for spec in BUFFERS.iter().filter(|b| b.saved) {
+            let buf = self.bufs.get(spec.buf);
+            sections.push((spec.name.to_string(), self.gpu.read_bytes(buf, 0, buf.size())?));
+        }
+        let (names, data): (Vec<String>, Vec<Vec<u8>>) = sections.into_iter().unzip();
+        Ok(crate::state::State {
+            header: crate::state::Header {
+                kind: kind.into(),
+                format_version: crate::state::FORMAT_VERSION,
+                spall_version: env!("CARGO_PKG_VERSION").into(),
+                material: self.config.material.clone(),
+                seed: self.config.seed,
+                particles: self.n as usize,
+                bonds: self.n_bonds as usize,
+                walls: self.n_walls as usize,
+                steps: self.steps,
+                sim: serde_json::to_value(&host).map_err(|e| Error::Invalid(e.to_string()))?,
+                info,
+                sections: names.into_iter().zip(data.iter().map(|d| d.len() as u64)).collect(),
+            },
+            data,
+        })
+    }
+
+    /// A simulation continued from a state file's contents (see `snapshot`).
+    pub fn restore(gpu: Gpu, state: &crate::state::State) -> Result<Simulation> {
+        let bad = |m: String| Error::Invalid(format!("state file: {m}"));
+        let host: HostState =
+            serde_json::from_value(state.header.sim.clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
+        let pb = state.section("params")?;
+        if pb.len() != size_of::<GpuParams>() {
+            return Err(bad(format!(
+                "params are {} bytes, this build expects {}",
+                pb.len(),
+                size_of::<GpuParams>()
+            )));
+        }
+        let params: GpuParams = bytemuck::pod_read_unaligned(pb);
+        let order = u32s(state.section("order")?);
+        if order.len() != host.n as usize {
+            return Err(bad(format!("{} particles in the order map, {} in the state", order.len(), host.n)));
+        }
+        let mut user_to_gpu = vec![0u32; order.len()];
+        for (k, &u) in order.iter().enumerate() {
+            *user_to_gpu
+                .get_mut(u as usize)
+                .ok_or_else(|| bad(format!("order map entry {u} out of range")))? = k as u32;
+        }
+        let bond_user = u32s(state.section("bond_user")?);
+        let bp = u32s(state.section("bond_pairs")?);
+        let bond_pairs: Vec<(u32, u32)> = bp.chunks(2).map(|c| (c[0], c[1])).collect();
+        let events: Vec<Event> =
+            serde_json::from_slice(state.section("event_log")?).map_err(|e| bad(format!("unreadable event log: {e}")))?;
+        let cb = state.section("ctrl")?;
+        if cb.len() < size_of::<GpuCtrl>() {
+            return Err(bad("the control block is truncated".into()));
+        }
+        let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
+        if params.minimise != 0 {
+            if (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(host.disp.0 * host.disp.1) {
+                return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
+            }
+        }
+        let n = host.n as u64;
+        let n_blocks = params.n_blocks_cells.max(params.n_blocks_nbr) as u64;
+        let mut sizes = Vec::with_capacity(BUFFERS.len());
+        for spec in &BUFFERS {
+            sizes.push(match spec.buf {
+                Buf::Params => 0,
+                Buf::ScanBlocks => n_blocks * 4,
+                _ => state.section(spec.name)?.len() as u64,
+            });
+        }
+        let bufs = Buffers::new(&gpu, |b| sizes[b as usize])?;
+        gpu.queue.write_buffer(bufs.get(Buf::Params), 0, bytemuck::bytes_of(&params));
+        for spec in BUFFERS.iter().filter(|b| b.saved) {
+            gpu.queue.write_buffer(bufs.get(spec.buf), 0, state.section(spec.name)?);
+        }
+        if bufs.get(Buf::Particles).size() < n * size_of::<GpuParticle>() as u64 {
+            return Err(bad("the particle array is shorter than the particle count".into()));
+        }
+        let kernels = gpu.kernels()?;
+        let groups = kernels.bind_groups(&gpu, &bufs);
+        Ok(Simulation {
+            gpu,
+            kernels,
+            bufs,
+            groups,
+            params,
+            config: host.config,
+            n: host.n,
+            n_walls: host.n_walls,
+            nbr_capacity: host.nbr_capacity,
+            disp: host.disp,
+            cell_disp: host.cell_disp,
+            steps: host.steps,
+            gpu_step: host.gpu_step,
+            order,
+            user_to_gpu,
+            need_rebuild: host.need_rebuild,
+            recovering: host.recovering,
+            last_interval: host.last_interval,
+            overflows_recovered: host.overflows_recovered,
+            n_bonds: host.n_bonds,
+            bond_disp: host.bond_disp,
+            bond_user,
+            bond_pairs,
+            events_drained: host.events_drained,
+            events,
+            next_dt,
+        })
+    }
+
+}
