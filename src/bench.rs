@@ -103,21 +103,14 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
     let ext = hi - lo;
     let l = ext.max_element();
     let rate = 20.0;
-    let castlegate = Material::castlegate();
+    // the peers' linear contacts, with Castlegate's parallel bonds when bonded
+    let castlegate_bonds = Material::castlegate().bond.expect("Castlegate is bonded");
     let mat = Material {
-        contact_modulus: 7e9,
-        stiffness_ratio: 1.0,
-        friction: 0.5,
-        density: 2650.0,
-        damping: 0.7,
-        bond_modulus: castlegate.bond_modulus,
-        bond_stiffness_ratio: castlegate.bond_stiffness_ratio,
-        bond_normal_strength: castlegate.bond_normal_strength,
-        bond_shear_strength: castlegate.bond_shear_strength,
-        ..Material::default()
+        bond: Some(castlegate_bonds),
+        ..Material::linear(7e9, 1.0, 0.5, 2650.0, 0.7)
     };
     let bonded = opt.bonded_fraction > 0.0;
-    let kw = 4.0 * 1.3e-3 * mat.contact_modulus;
+    let kw = mat.contact.particle_normal_stiffness(1.3e-3);
     let mut walls = box_walls(DVec3::ZERO, ext, kw);
     for (k, w) in walls.iter_mut().enumerate() {
         let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
@@ -148,7 +141,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchResult> {
             .map(|c| (c.i.min(c.j), c.i.max(c.j)))
             .collect();
         let mut rng = crate::rock::stream(opt.seed, crate::rock::STREAM_BONDS);
-        let bonds = crate::rock::choose_bonds(&pairs, opt.bonded_fraction, castlegate.bond_radius_multiplier, &mut rng);
+        let bonds = crate::rock::choose_bonds(&pairs, opt.bonded_fraction, castlegate_bonds.radius_multiplier, &mut rng);
         sim.install_bonds(&bonds)?;
         sim.step(20)?;
     }

@@ -543,7 +543,7 @@ fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<W
 fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: GrowState) -> Result<f64> {
     let spec = run.spec;
     let sigma0 = spec.isotropic_stress;
-    let e4 = 4.0 * spec.material.contact_modulus;
+    let law = spec.material.contact;
     let chunk = 10 * spec.servo.interval as u64;
     let debug = debug();
     let full = run.full.clone();
@@ -628,7 +628,7 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
                 for c in sim.contacts()? {
                     if c.j & crate::engine::layout::WALL_BIT == 0 {
                         let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
-                        m += e4 * ra * rb * (ra + rb);
+                        m += law.pair_affine_stiffness(ra, rb);
                     }
                 }
                 m /= 3.0 * vol;
@@ -722,7 +722,7 @@ pub fn generate_from<'a>(
         )));
     }
     let prism = ext.x * ext.y * ext.z;
-    let kw = spec.wall_stiffness.unwrap_or(4.0 * r1 * mat.contact_modulus);
+    let kw = spec.wall_stiffness.unwrap_or(mat.contact.particle_normal_stiffness(r1));
     let (radius, vol) = match spec.shape {
         Shape::Box { .. } => (0.0, prism),
         Shape::Cylinder { radius, height } => (radius, std::f64::consts::PI * radius * radius * height),
@@ -799,12 +799,12 @@ pub fn generate_from<'a>(
             let walls = walls_for(&spec.shape, lo, hi, radius, kw);
             // frictionless until σ0 is reached and the rattlers are out (the friction then goes
             // on: see below)
-            let frictionless = Material {
-                friction: 0.0,
-                bonded_fraction: 0.0,
-                crushing: false,
+            let mut frictionless = Material {
+                bond: None,
+                crushing: None,
                 ..mat.clone()
             };
+            frictionless.contact.set_friction(0.0);
             let cfg = SimConfig {
                 material: frictionless,
                 time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
@@ -841,7 +841,7 @@ pub fn generate_from<'a>(
         // per 200 steps while the packing flowed, the ratio rising to 0.2-0.6); friction holds
         // the contact network
         sim.set_minimiser(false)?;
-        sim.set_friction(mat.friction)?;
+        sim.set_friction(mat.friction())?;
         at = At::Floaters {
             scale,
             removed: rattlers.len(),
@@ -878,13 +878,14 @@ pub fn generate_from<'a>(
         let pairs: Vec<(u32, u32)> = {
             let pos: Vec<DVec3> = kept.iter().map(|p| p.pos).collect();
             let rad: Vec<f64> = kept.iter().map(|p| p.radius).collect();
-            crate::rock::contact_pairs(&pos, &rad, mat.bond_gap)
+            crate::rock::contact_pairs(&pos, &rad, mat.bond.map_or(0.0, |b| b.gap))
         };
-        let bonds = if mat.bonded_fraction > 0.0 {
-            let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
-            crate::rock::choose_bonds(&pairs, mat.bonded_fraction, mat.bond_radius_multiplier, &mut brng)
-        } else {
-            Vec::new()
+        let bonds = match mat.bond.filter(|b| b.bonded_fraction > 0.0) {
+            Some(b) => {
+                let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
+                crate::rock::choose_bonds(&pairs, b.bonded_fraction, b.radius_multiplier, &mut brng)
+            }
+            None => Vec::new(),
         };
         sim.install_bonds(&bonds)?;
         at = At::Equilibrium {

@@ -525,7 +525,7 @@ pub fn pair_contacts(sim: &Simulation) -> Result<Vec<PairContact>> {
         let force = b.fnorm as f64 * n + DVec3::from_array(b.fs.map(|v| v as f64));
         bonded.insert((b.a as usize, b.b as usize), (point, force));
     }
-    let e4 = 4.0 * sim.params().contact_modulus as f64;
+    let law = sim.config().material.contact.as_run();
     let mut out = Vec::new();
     let order = sim.storage_order();
     for i in 0..sim.n_particles() {
@@ -544,15 +544,14 @@ pub fn pair_contacts(sim: &Simulation) -> Result<Vec<PairContact>> {
                 continue;
             }
             let n = d / dist;
-            let (ka, kb) = (e4 * ra * a.stiffness_factor as f64, e4 * rb * b.stiffness_factor as f64);
-            let kn = ka * kb / (ka + kb);
+            let normal = law.pair_normal_force(u, ra, a.stiffness_factor as f64, rb, b.stiffness_factor as f64);
             let shear = DVec3::from_array(e.shear.map(|v| v as f64));
             let bond = bonded.remove(&(i, j)).map_or(DVec3::ZERO, |b| b.1);
             out.push(PairContact {
                 i: order[i] as usize,
                 j: order[j] as usize,
                 point: xa + (ra - 0.5 * u) * n,
-                force_on_j: kn * u * n + shear + bond,
+                force_on_j: normal * n + shear + bond,
             });
         }
     }

@@ -1,5 +1,5 @@
-//! Host side of the rock model: choosing which contacts get parallel bonds (SPEC §5, §9.5) and
-//! drawing crushing strengths (SPEC §6). Every random choice comes from a seeded `Pcg32`, on
+//! Host side of the rock model: choosing which contacts get parallel bonds (SPEC §5, §9.5); the
+//! crushing strengths are drawn by the crushing model (`model::crushing`). Every random choice comes from a seeded `Pcg32`, on
 //! data in the caller's particle order, so the result does not depend on the GPU's storage order.
 
 use crate::model::{BondInit, Material};
@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 /// Random streams derived from the scenario seed, one per kind of choice.
 pub const STREAM_BONDS: u64 = 0xB0D5;
-pub const STREAM_CRUSH: u64 = 0xC5A5;
+pub use crate::model::crushing::STREAM_CRUSH;
 
 /// Generator for one stream of a seed.
 pub fn stream(seed: u64, which: u64) -> Pcg32 {
@@ -83,96 +83,10 @@ pub fn choose_bonds(pairs: &[(u32, u32)], fraction: f64, alpha: [f64; 2], rng: &
 /// The bonds a material asks for on particles at these positions: λ of the contacts within
 /// `bond_gap`, seeded.
 pub fn bonds_for(mat: &Material, pos: &[DVec3], radius: &[f64], seed: u64) -> Vec<BondInit> {
-    if mat.bonded_fraction <= 0.0 {
+    let Some(bond) = mat.bond.filter(|b| b.bonded_fraction > 0.0) else {
         return Vec::new();
-    }
-    let pairs = contact_pairs(pos, radius, mat.bond_gap);
-    choose_bonds(
-        &pairs,
-        mat.bonded_fraction,
-        mat.bond_radius_multiplier,
-        &mut stream(seed, STREAM_BONDS),
-    )
-}
-
-/// Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error < 1e-13).
-pub fn gamma(x: f64) -> f64 {
-    const G: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        return std::f64::consts::PI / ((std::f64::consts::PI * x).sin() * gamma(1.0 - x));
-    }
-    let x = x - 1.0;
-    let mut a = G[0];
-    let t = x + 7.5;
-    for (k, g) in G.iter().enumerate().skip(1) {
-        a += g / (x + k as f64);
-    }
-    (2.0 * std::f64::consts::PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
-}
-
-/// Crushing strengths of particles with these radii (caller's order), per SPEC §6: the mean for
-/// every particle; or Weibull with modulus m and that mean, σ = σ_mean / Γ(1 + 1/m) (-ln U)^(1/m);
-/// with the size effect scaled by (D / D_mean)^(-3/m), D_mean the mean diameter.
-pub fn crushing_strengths(mat: &Material, radius: &[f64], seed: u64) -> Vec<f64> {
-    let mean = mat.crushing_strength;
-    let Some(m) = mat.crushing_weibull_modulus else {
-        return vec![mean; radius.len()];
     };
-    let mut rng = stream(seed, STREAM_CRUSH);
-    let scale = mean / gamma(1.0 + 1.0 / m);
-    let d_mean = 2.0 * radius.iter().sum::<f64>() / radius.len().max(1) as f64;
-    radius
-        .iter()
-        .map(|r| {
-            let u = 1.0 - rng.next_f64(); // (0, 1]
-            let mut s = scale * (-u.ln()).powf(1.0 / m);
-            if mat.crushing_size_effect {
-                s *= (2.0 * r / d_mean).powf(-3.0 / m);
-            }
-            s
-        })
-        .collect()
+    let pairs = contact_pairs(pos, radius, bond.gap);
+    choose_bonds(&pairs, bond.bonded_fraction, bond.radius_multiplier, &mut stream(seed, STREAM_BONDS))
 }
 
-/// Maximum-likelihood Weibull fit of positive samples: (modulus m, scale λ). Newton iterations
-/// on the profile likelihood equation Σ x^m ln x / Σ x^m - 1/m - mean(ln x) = 0.
-pub fn weibull_fit(x: &[f64]) -> (f64, f64) {
-    let n = x.len() as f64;
-    let ln: Vec<f64> = x.iter().map(|v| v.ln()).collect();
-    let mean_ln = ln.iter().sum::<f64>() / n;
-    // work with x / max for range safety
-    let xmax = x.iter().cloned().fold(0.0, f64::max);
-    let y: Vec<f64> = x.iter().map(|v| v / xmax).collect();
-    let lny: Vec<f64> = y.iter().map(|v| v.ln()).collect();
-    let mean_lny = mean_ln - xmax.ln();
-    let mut m = 1.0;
-    for _ in 0..100 {
-        let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
-        for (v, l) in y.iter().zip(&lny) {
-            let p = v.powf(m);
-            s0 += p;
-            s1 += p * l;
-            s2 += p * l * l;
-        }
-        let f = s1 / s0 - 1.0 / m - mean_lny;
-        let df = (s2 * s0 - s1 * s1) / (s0 * s0) + 1.0 / (m * m);
-        let step = f / df;
-        m = (m - step).max(m / 10.0);
-        if step.abs() < 1e-12 * m {
-            break;
-        }
-    }
-    let s0: f64 = y.iter().map(|v| v.powf(m)).sum();
-    let scale = xmax * (s0 / n).powf(1.0 / m);
-    (m, scale)
-}

@@ -147,7 +147,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let dt0 = sim.ctrl()?.dt as f64;
     let mat = sim.config().material.clone();
     // parallel bonds on λ of the contacts of the initial packing (SPEC §9.5)
-    if resume.is_none() && res.specimen.is_none() && mat.bonded_fraction > 0.0 {
+    if resume.is_none() && res.specimen.is_none() && mat.bonded_fraction() > 0.0 {
         let pos: Vec<DVec3> = res.particles.iter().map(|p| p.pos).collect();
         let rad: Vec<f64> = res.particles.iter().map(|p| p.radius).collect();
         let bonds = crate::rock::bonds_for(&mat, &pos, &rad, res.config.seed);
@@ -176,7 +176,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     };
     let mut hist = out.create("history.csv")?;
     let mut header = vec!["step".to_string(), "time".into(), "kinetic_energy".into(), "strain_energy".into()];
-    if sim.n_bonds() > 0 || mat.crushing {
+    if sim.n_bonds() > 0 || mat.crushing.is_some() {
         for c in ["bonds_intact", "broken_tension", "broken_shear", "crushed"] {
             header.push(c.into());
         }
@@ -241,7 +241,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         let fs = sim.forces()?;
         let (ke, se) = crate::engine::energy_of(&ps, &fs);
         let mut row = format!("{step},{:.9e},{ke:.9e},{:.9e}", sim.time()?, se + sim.bond_energy()?);
-        if sim.n_bonds() > 0 || mat.crushing {
+        if sim.n_bonds() > 0 || mat.crushing.is_some() {
             let (t, sh, c) = damage(sim);
             row += &format!(",{},{t},{sh},{c}", sim.n_bonds() - t - sh);
         }
@@ -341,7 +341,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         }
         f.finish()?;
     }
-    if sim.n_bonds() > 0 || mat.crushing {
+    if sim.n_bonds() > 0 || mat.crushing.is_some() {
         // every bond break and crushing, in step order (SPEC §12's damage)
         let mut f = out.create("events.csv")?;
         f.line("step,time,kind,id,i,j,x,y,z,stress,other")?;

@@ -93,6 +93,31 @@ fn named_material(cx: &Ctx, field: &str, name: &str) -> Result<Material> {
     })
 }
 
+/// `over` laid onto `base`: objects merge key by key, anything else replaces. An object of one
+/// key naming another variant than the base's (`"contact": { "hertz": .. }` on a linear base)
+/// replaces it whole.
+fn merge_json(base: &mut serde_json::Value, over: serde_json::Value) {
+    use serde_json::Value;
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            let other_variant = b.len() == 1 && o.len() == 1 && !o.keys().all(|k| b.contains_key(k));
+            if other_variant {
+                *b = o;
+                return;
+            }
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge_json(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
 fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material> {
     let m = match spec {
         MaterialSpec::Named(name) => named_material(cx, "material", name)?,
@@ -103,43 +128,17 @@ fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material> {
                 Some(serde_json::Value::String(name)) => named_material(cx, "material.base", &name)?,
                 Some(v) => return Err(cx.err("material.base", format!("must be a material name (got {v})"))),
             };
-            let mut merged = match serde_json::to_value(&base) {
-                Ok(serde_json::Value::Object(o)) => o,
-                _ => unreachable!("a material serializes to an object"),
-            };
-            for (k, v) in map {
-                merged.insert(k, v);
-            }
-            serde_json::from_value(serde_json::Value::Object(merged)).map_err(|e| cx.err("material", e.to_string()))?
+            let mut merged = serde_json::to_value(&base).map_err(|e| cx.err("material", e.to_string()))?;
+            merge_json(&mut merged, serde_json::Value::Object(map));
+            let mut track = serde_path_to_error::Track::new();
+            Material::deserialize(serde_path_to_error::Deserializer::new(&merged, &mut track)).map_err(|e| {
+                let path = track.path().to_string();
+                let field = if path == "." || path.is_empty() { "material".to_string() } else { format!("material.{path}") };
+                cx.err(&field, e.to_string())
+            })?
         }
     };
-    cx.positive("material.contact_modulus", m.contact_modulus)?;
-    cx.positive("material.stiffness_ratio", m.stiffness_ratio)?;
-    cx.range("material.friction", m.friction, 0.0, 100.0)?;
-    cx.positive("material.density", m.density)?;
-    cx.range("material.damping", m.damping, 0.0, 1.0)?;
-    cx.positive("material.radius[0]", m.radius[0])?;
-    cx.range("material.radius[1]", m.radius[1], m.radius[0], 1e3)?;
-    cx.range("material.bonded_fraction", m.bonded_fraction, 0.0, 1.0)?;
-    cx.range("material.bond_gap", m.bond_gap, 0.0, 1e3)?;
-    if m.bonded_fraction > 0.0 {
-        cx.positive("material.bond_modulus", m.bond_modulus)?;
-        cx.positive("material.bond_stiffness_ratio", m.bond_stiffness_ratio)?;
-        cx.positive("material.bond_normal_strength", m.bond_normal_strength)?;
-        cx.positive("material.bond_shear_strength", m.bond_shear_strength)?;
-        let [a0, a1] = m.bond_radius_multiplier;
-        cx.range("material.bond_radius_multiplier[0]", a0, 0.0, 10.0)?;
-        cx.range("material.bond_radius_multiplier[1]", a1, a0, 10.0)?;
-        cx.positive("material.bond_radius_multiplier[1]", a1)?;
-    }
-    if m.crushing {
-        cx.positive("material.crushing_strength", m.crushing_strength)?;
-        if let Some(w) = m.crushing_weibull_modulus {
-            cx.range("material.crushing_weibull_modulus", w, 0.1, 1e3)?;
-        }
-        cx.range("material.crushing_porosity_min", m.crushing_porosity_min, 0.0, 0.99)?;
-        cx.range("material.crushing_porosity_radius", m.crushing_porosity_radius, 0.5, 10.0)?;
-    }
+    m.validate("material").map_err(|e| cx.err(&e.field, e.message))?;
     Ok(m)
 }
 
@@ -672,7 +671,7 @@ fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     }
     let kp_max = particles
         .iter()
-        .map(|p| 4.0 * p.radius * material.contact_modulus)
+        .map(|p| material.contact.particle_normal_stiffness(p.radius))
         .fold(0.0, f64::max);
     // walls
     let mut walls = Vec::new();

@@ -19,7 +19,8 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"SPALLST\0";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: materials as laws (`contact`, `bond`, `crushing`) instead of one flat list of fields.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// What a state file holds.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]

@@ -1,7 +1,8 @@
-//! Twins of bond.wgsl and crush.wgsl in f64.
+//! Twins of bond.wgsl and crush.wgsl in f64: the loops; the laws are `cpu::laws`.
 
 use super::{CpuForce, CpuParticle};
 use crate::engine::layout::*;
+use super::laws::{crushing, parallel_bond as laws};
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -58,16 +59,6 @@ pub struct BondOut {
     pub kr_b: f64,
 }
 
-fn rotate_shear(v: DVec3, n: DVec3, spin_n: DVec3, dt: f64) -> DVec3 {
-    let mag0 = v.length();
-    let mut fs = v - v.dot(n) * n;
-    let mag1 = fs.length();
-    if mag1 > 0.0 {
-        fs *= mag0 / mag1;
-    }
-    fs + spin_n.cross(fs) * dt
-}
-
 /// bond_forces: updates every intact bond; returns the new breaks as (bond, kind, value).
 pub fn bond_forces(
     bonds: &mut [CpuBond],
@@ -86,12 +77,8 @@ pub fn bond_forces(
         let d = pb.pos - pa.pos;
         let dist = d.length().max(1e-30);
         let n = d / dist;
-        let r = b.radius;
-        let area = PI * r * r;
-        let inertia = 0.25 * PI * r.powi(4);
-        let polar = 2.0 * inertia;
-        let (kna, ksa) = (b.kn * area, b.ks * area);
-        let fnorm = -kna * (dist - b.rest);
+        let sec = laws::section(b.radius);
+        let stretch = dist - b.rest;
         let gap = dist - pa.radius - pb.radius;
         let ra = (pa.radius + 0.5 * gap) * n;
         let rb = ra - dist * n;
@@ -102,18 +89,19 @@ pub fn bond_forces(
         let rbm = ram - dm.length() * nm;
         let v_rel = dv + pb.spin.cross(rbm) - pa.spin.cross(ram);
         let spin_n = 0.5 * (pa.spin + pb.spin).dot(n) * n;
-        let vs = v_rel - v_rel.dot(n) * n;
-        let fs = rotate_shear(b.fs, n, spin_n, dt) - ksa * vs * dt;
         let dth = (pb.spin - pa.spin) * dt;
-        let tw = dth.dot(n);
-        let mtwist = b.mtwist - b.ks * polar * tw;
-        let ms = rotate_shear(b.ms, n, spin_n, dt) - b.kn * inertia * (dth - tw * n);
-        let sigma = -fnorm / area + ms.length() * r / inertia;
-        let tau = fs.length() / area + mtwist.abs() * r / polar;
-        b.fnorm = fnorm;
-        b.fs = fs;
-        b.mtwist = mtwist;
-        b.ms = ms;
+        let old = laws::Load {
+            fnorm: b.fnorm,
+            fs: b.fs,
+            mtwist: b.mtwist,
+            ms: b.ms,
+        };
+        let load = laws::update(b.kn, b.ks, &old, &sec, stretch, n, v_rel, spin_n, dth, dt);
+        let (sigma, tau) = laws::peak_stresses(&sec, &load);
+        b.fnorm = load.fnorm;
+        b.fs = load.fs;
+        b.mtwist = load.mtwist;
+        b.ms = load.ms;
         if breaking && (sigma >= b.sn || tau >= b.ss) {
             let (mode, value) = if sigma >= b.sn { (BOND_TENSION, sigma) } else { (BOND_SHEAR, tau) };
             b.state = mode;
@@ -123,17 +111,17 @@ pub fn bond_forces(
             broke.push((k, mode, value));
             continue;
         }
-        b.energy = 0.5 * (fnorm * fnorm / kna + fs.dot(fs) / ksa + mtwist * mtwist / (b.ks * polar) + ms.dot(ms) / (b.kn * inertia));
-        let force = fnorm * n + fs;
-        let mb = mtwist * n + ms;
-        let rot = b.ks * polar + b.kn * inertia;
+        b.energy = laws::energy(b.kn, b.ks, &sec, &load);
+        let force = load.fnorm * n + load.fs;
+        let mb = load.mtwist * n + load.ms;
+        let (kt, kr_a, kr_b) = laws::stiffness(b.kn, b.ks, &sec, ra, rb);
         out[k] = BondOut {
             force,
-            kt: kna + ksa,
+            kt,
             moment_a: ra.cross(-force) - mb,
-            kr_a: rot + ksa * ra.dot(ra),
+            kr_a,
             moment_b: rb.cross(force) + mb,
-            kr_b: rot + ksa * rb.dot(rb),
+            kr_b,
         };
     }
     broke
@@ -172,18 +160,13 @@ pub fn crush_update(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuPar
             continue;
         }
         if p.flags & FLAG_CRUSHED == 0 {
-            let sigma = forces[i].load / (4.0 * p.radius * p.radius);
+            let sigma = crushing::crush_stress(forces[i].load, p.radius);
             if sigma >= p.crush_strength {
                 crushed.push(i);
             }
         } else if sums {
-            let span = p.crush_porosity - params.crush_n_min as f64;
-            let gain = if span > 0.0 {
-                ((p.crush_porosity - local_porosity(ps, i, params)) / span).clamp(0.0, 1.0)
-            } else {
-                1.0
-            };
-            ps[i].stiffness_factor = 0.5 + 0.5 * gain;
+            let n = local_porosity(ps, i, params);
+            ps[i].stiffness_factor = crushing::crush_recovery(p.crush_porosity, n, params.crush_n_min as f64);
         }
     }
     // the GPU measures n0 of a new crush at positions no thread changes in that kernel: the same
@@ -191,7 +174,7 @@ pub fn crush_update(ps: &mut [CpuParticle], forces: &[CpuForce], params: &GpuPar
         let n0 = local_porosity(ps, i, params);
         let p = &mut ps[i];
         p.flags |= FLAG_CRUSHED;
-        p.stiffness_factor = 0.5;
+        p.stiffness_factor = crushing::CRUSHED_FACTOR;
         p.crush_porosity = n0;
     }
     crushed

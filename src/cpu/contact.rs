@@ -1,53 +1,13 @@
-//! Twin of contact.wgsl in f64: linear law with slip, ball-wall contacts, gather in list order.
+//! Twin of contact.wgsl in f64: the pair loop over ball-ball and ball-wall contacts and the
+//! gather in list order; the law is `cpu::laws::linear`.
 
 use super::bond::BondOut;
 use super::{BondRefs, CpuForce, CpuParticle, CpuWall, Lists};
 use crate::engine::layout::*;
 use glam::DVec3;
 
-pub struct LawOut {
-    pub force: DVec3,
-    pub shear: DVec3,
-    pub energy: f64,
-    pub slipped: bool,
-}
-
-/// linear_law
-#[allow(clippy::too_many_arguments)]
-pub fn linear_law(n: DVec3, u: f64, kn: f64, ks: f64, mu: f64, v_rel: DVec3, spin_n: DVec3, shear: DVec3, dt: f64) -> LawOut {
-    let fn_mag = kn * u;
-    let mut fs = shear;
-    let mag0 = fs.length();
-    fs -= fs.dot(n) * n;
-    let mag1 = fs.length();
-    if mag1 > 0.0 {
-        fs *= mag0 / mag1;
-    }
-    fs += spin_n.cross(fs) * dt;
-    let vs = v_rel - v_rel.dot(n) * n;
-    fs -= ks * vs * dt;
-    let lim = mu * fn_mag;
-    let m = fs.length();
-    let mut slipped = false;
-    if m > lim {
-        slipped = true;
-        fs = if m > 0.0 { fs * (lim / m) } else { DVec3::ZERO };
-    }
-    let mut e = 0.5 * fn_mag * u;
-    if ks > 0.0 {
-        e += 0.5 * fs.dot(fs) / ks;
-    }
-    LawOut {
-        force: fn_mag * n + fs,
-        shear: fs,
-        energy: e,
-        slipped,
-    }
-}
-
-fn series(a: f64, b: f64) -> f64 {
-    a * b / (a + b)
-}
+pub use super::laws::linear::{contact_force, series, LawOut};
+use super::laws::linear::Linear;
 
 /// contact_forces: per particle, in list order; returns forces and per-wall (force, stiffness).
 pub fn contact_forces(
@@ -58,9 +18,11 @@ pub fn contact_forces(
     dt: f64,
     bonds: (&BondRefs, &[BondOut]),
 ) -> (Vec<CpuForce>, Vec<[f64; 4]>) {
-    let e4 = 4.0 * params.contact_modulus as f64;
-    let ratio = params.stiffness_ratio as f64;
-    let mu = params.friction as f64;
+    let law = Linear {
+        modulus: params.contact_modulus as f64,
+        stiffness_ratio: params.stiffness_ratio as f64,
+        friction: params.friction as f64,
+    };
     let mut out = vec![CpuForce::default(); ps.len()];
     let mut sums = vec![[0.0f64; 4]; ws.len()];
     // the GPU updates each copy of a pair's history; the twin does the same, per list entry
@@ -91,15 +53,12 @@ pub fn contact_forces(
                         continue;
                     }
                     let n = d / dist;
-                    let ka = e4 * pa.radius * pa.stiffness_factor;
-                    let kb = e4 * pb.radius * pb.stiffness_factor;
-                    let kn = series(ka, kb);
-                    let ks = kn / ratio;
+                    let (kn, ks) = law.pair_stiffness(pa.radius, pa.stiffness_factor, pb.radius, pb.stiffness_factor);
                     let ra = (pa.radius - 0.5 * u) * n;
                     let rb = -(pb.radius - 0.5 * u) * n;
                     let v_rel = (pb.vel + pb.spin.cross(rb)) - (pa.vel + pa.spin.cross(ra));
                     let spin_n = 0.5 * (pa.spin + pb.spin).dot(n) * n;
-                    let o = linear_law(n, u, kn, ks, mu, v_rel, spin_n, lists.shear[k], dt);
+                    let o = contact_force(n, u, kn, ks, law.friction, v_rel, spin_n, lists.shear[k], dt);
                     lists.shear[k] = o.shear;
                     let (lever, fi) = if i == a { (ra, -o.force) } else { (rb, o.force) };
                     f += fi;
@@ -131,13 +90,11 @@ pub fn contact_forces(
                         lists.shear[k] = DVec3::ZERO;
                         continue;
                     }
-                    let kp = e4 * me.radius * me.stiffness_factor;
-                    let kn = series(kp, wall.normal_stiffness);
-                    let ks = series(kp / ratio, wall.shear_stiffness);
+                    let (kn, ks) = law.wall_stiffness(me.radius, me.stiffness_factor, wall.normal_stiffness, wall.shear_stiffness);
                     let lever = (me.radius - 0.5 * u) * n;
                     let v_rel = wall_vel - (me.vel + me.spin.cross(lever));
                     let spin_n = 0.5 * me.spin.dot(n) * n;
-                    let o = linear_law(n, u, kn, ks, wall.friction, v_rel, spin_n, lists.shear[k], dt);
+                    let o = contact_force(n, u, kn, ks, wall.friction, v_rel, spin_n, lists.shear[k], dt);
                     lists.shear[k] = o.shear;
                     let fi = -o.force;
                     f += fi;
@@ -182,9 +139,7 @@ pub fn contact_forces(
             }
         }
         if kt == 0.0 {
-            let kp = e4 * me.radius * me.stiffness_factor;
-            kt = kp * (1.0 + 1.0 / ratio);
-            kr = kp / ratio * me.radius * me.radius;
+            (kt, kr) = law.free_stiffness(me.radius, me.stiffness_factor);
         }
         let mut crit = (me.mass / kt).sqrt();
         if kr > 0.0 {

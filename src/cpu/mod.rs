@@ -6,6 +6,7 @@ pub mod bond;
 pub mod contact;
 pub mod grid;
 pub mod integrate;
+pub mod laws;
 
 use crate::engine::layout::*;
 use glam::DVec3;

@@ -21,14 +21,10 @@ impl Simulation {
         if bonds.is_empty() {
             return Ok(());
         }
-        let mat = self.config.material.clone();
-        if !(mat.bond_modulus > 0.0)
-            || !(mat.bond_normal_strength > 0.0)
-            || !(mat.bond_shear_strength > 0.0)
-            || !(mat.bond_stiffness_ratio > 0.0)
-        {
+        let model = self.config.material.bond.unwrap_or_default();
+        if !(model.modulus > 0.0) || !(model.normal_strength > 0.0) || !(model.shear_strength > 0.0) || !(model.stiffness_ratio > 0.0) {
             return Err(Error::Invalid(
-                "bonds need material.bond_modulus, bond_stiffness_ratio, bond_normal_strength and bond_shear_strength > 0".into(),
+                "bonds need material.bond with modulus, stiffness_ratio, normal_strength and shear_strength > 0".into(),
             ));
         }
         let raw = self.raw_particles()?;
@@ -51,7 +47,7 @@ impl Simulation {
             let d = (from_fixed3(pb.pos_hi, pb.pos_lo) - from_fixed3(pa.pos_hi, pa.pos_lo)).length();
             let (rest_hi, rest_lo) = to_fixed(d);
             let (ra, rb) = (pa.radius as f64, pb.radius as f64);
-            let kn = mat.bond_modulus / (ra + rb);
+            let kn = model.normal_stiffness(ra, rb);
             list.push((
                 a,
                 c,
@@ -63,9 +59,9 @@ impl Simulation {
                     rest_hi,
                     rest_lo,
                     kn: kn as f32,
-                    ks: (kn / mat.bond_stiffness_ratio) as f32,
-                    sn: mat.bond_normal_strength as f32,
-                    ss: mat.bond_shear_strength as f32,
+                    ks: model.shear_stiffness(kn) as f32,
+                    sn: model.normal_strength as f32,
+                    ss: model.shear_strength as f32,
                     ..Default::default()
                 },
             ));

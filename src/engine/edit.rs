@@ -127,7 +127,7 @@ impl Simulation {
             return Err(Error::Invalid(format!("friction must be finite and >= 0 (got {mu})")));
         }
         self.params.friction = mu as f32;
-        self.config.material.friction = mu;
+        self.config.material.contact.set_friction(mu);
         self.write_params();
         Ok(())
     }

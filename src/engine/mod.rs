@@ -213,7 +213,8 @@ impl Simulation {
             group_spin[g] = [w.x as f32, w.y as f32, w.z as f32, 1.0];
         }
         let nbr_capacity = ((config.initial_entries_per_particle * n as f64).ceil() as u32).max(64);
-        let params = GpuParams {
+        let crushing = mat.crushing;
+        let mut params = GpuParams {
             n_particles: n,
             n_walls: walls.len() as u32,
             n_cells,
@@ -222,9 +223,6 @@ impl Simulation {
             cell_size: cell,
             grid_dims,
             nbr_capacity,
-            contact_modulus: mat.contact_modulus as f32,
-            stiffness_ratio: mat.stiffness_ratio as f32,
-            friction: mat.friction as f32,
             damping: mat.damping as f32,
             gravity: [config.gravity.x as f32, config.gravity.y as f32, config.gravity.z as f32],
             skin: skin as f32,
@@ -235,14 +233,17 @@ impl Simulation {
             n_blocks_nbr,
             max_radius: particles.iter().map(|p| p.radius as f32).fold(0.0, f32::max),
             n_bonds: 0,
-            model_flags: (if mat.bond_breaking { MODEL_BOND_BREAKING } else { 0 }) | (if mat.crushing { MODEL_CRUSHING } else { 0 }),
-            crush_radius: mat.crushing_porosity_radius as f32,
-            crush_n_min: mat.crushing_porosity_min as f32,
-            event_capacity: if mat.crushing { n } else { 0 },
+            model_flags: (if mat.bonds_break() { MODEL_BOND_BREAKING } else { 0 }) | (if crushing.is_some() { MODEL_CRUSHING } else { 0 }),
+            crush_radius: crushing.unwrap_or_default().porosity_radius as f32,
+            crush_n_min: crushing.unwrap_or_default().porosity_min as f32,
+            event_capacity: if crushing.is_some() { n } else { 0 },
             minimise: 0,
             group_velocity,
             group_spin,
+            // the contact law's parameters (written by the law's model)
+            ..Default::default()
         };
+        mat.contact.write_gpu(&mut params);
 
         // particles are stored in the order of a Morton curve through the grid, so that the
         // neighbours a kernel reads sit close in memory; `order` maps storage to the caller's ids
@@ -252,10 +253,9 @@ impl Simulation {
             user_to_gpu[u as usize] = k as u32;
         }
         let radii: Vec<f64> = particles.iter().map(|p| p.radius).collect();
-        let strengths = if mat.crushing {
-            crate::rock::crushing_strengths(mat, &radii, config.seed)
-        } else {
-            vec![0.0; particles.len()]
+        let strengths = match crushing {
+            Some(c) => c.strengths(&radii, config.seed),
+            None => vec![0.0; particles.len()],
         };
         let gp: Vec<GpuParticle> = order
             .iter()
@@ -291,12 +291,7 @@ impl Simulation {
         let dt0 = match config.time_step {
             TimeStep::Fixed(dt) => dt as f32,
             TimeStep::Auto { safety, max } => {
-                let mut c = f64::MAX;
-                for p in &gp {
-                    let kp = 4.0 * mat.contact_modulus * p.radius as f64;
-                    let kt = kp * (1.0 + 1.0 / mat.stiffness_ratio);
-                    c = c.min((p.mass as f64 / kt).sqrt());
-                }
+                let c = mat.contact.free_time_step(gp.iter().map(|p| (p.mass as f64, p.radius as f64)));
                 (safety * c).min(max) as f32
             }
         };

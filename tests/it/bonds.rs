@@ -21,15 +21,14 @@ const U0: f64 = 1e-6;
 
 fn material() -> Material {
     Material {
-        contact_modulus: 7e9,
-        stiffness_ratio: 1.0,
-        friction: 0.5,
-        damping: 0.0,
-        bond_modulus: E_PB,
-        bond_stiffness_ratio: BOND_RATIO,
-        bond_normal_strength: SN,
-        bond_shear_strength: SS,
-        ..Material::default()
+        bond: Some(ParallelBond {
+            modulus: E_PB,
+            stiffness_ratio: BOND_RATIO,
+            normal_strength: SN,
+            shear_strength: SS,
+            ..ParallelBond::default()
+        }),
+        ..Material::linear(7e9, 1.0, 0.5, 2650.0, 0.0)
     }
 }
 

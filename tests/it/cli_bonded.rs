@@ -8,8 +8,8 @@ use std::process::Command;
 const SCENARIO: &str = r#"{
   "name": "small bonded block",
   "seed": 4,
-  "material": { "base": "castlegate", "bond_gap": 2e-5, "crushing_strength": 3e7,
-                "crushing_weibull_modulus": 3 },
+  "material": { "base": "castlegate", "bond": { "gap": 2e-5 },
+                "crushing": { "strength": 3e7, "weibull_modulus": 3 } },
   "particles": { "dense_box": { "count": 800, "radius": [0.0004, 0.0013], "solid_fraction": 0.55 } },
   "walls": [ { "box_fit": { "margin": 0 }, "faces": "z", "strain_rate": [0, 0, 60], "stiffness": 3.64e7 } ],
   "time_step": { "auto": { "safety": 0.8, "max": 1e-6 } },
@@ -59,7 +59,7 @@ fn bonded_scenario_logs_damage_deterministically() {
     let pairs = spall::rock::contact_pairs(&pos, &rad, 2e-5).len();
     let bonds = r["bonds_installed"].as_u64().unwrap() as usize;
     assert_eq!(bonds, (0.3 * pairs as f64).round() as usize, "{pairs} pairs");
-    assert_eq!(summary["material"]["bond_normal_strength"], 400e6);
+    assert_eq!(summary["material"]["bond"]["normal_strength"], 400e6);
     let (t, s, c) = (
         r["bonds_broken_tension"].as_u64().unwrap() as usize,
         r["bonds_broken_shear"].as_u64().unwrap() as usize,

@@ -22,14 +22,7 @@ fn head_on_collision_duration_and_restitution() {
     let mut b = ParticleInit::new(DVec3::new(0.1 + r + gap0 / 2.0, 0.02, -0.03), r);
     b.vel = DVec3::new(-v0, 0.0, 0.0);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: e_c,
-            stiffness_ratio: 1.0,
-            friction: 0.5,
-            density: rho,
-            damping: 0.0,
-            ..Material::default()
-        },
+        material: Material::linear(e_c, 1.0, 0.5, rho, 0.0),
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 1,
         ..Default::default()
@@ -87,14 +80,7 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
     floor.friction = mu;
     let dt = 2e-7;
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: e_c,
-            stiffness_ratio: 1.0,
-            friction: 0.5,
-            density: rho,
-            damping: 0.0,
-            ..Material::default()
-        },
+        material: Material::linear(e_c, 1.0, 0.5, rho, 0.0),
         gravity: DVec3::new(0.0, 0.0, -g),
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 10,

@@ -13,14 +13,7 @@ pub fn gpu() -> Gpu {
 
 /// A quartz-like material for kernel tests: E_c 7 GPa, kn/ks 2.5, ρ 2650, local damping 0.7.
 pub fn quartz(friction: f64) -> spall::model::Material {
-    spall::model::Material {
-        contact_modulus: 7e9,
-        stiffness_ratio: 2.5,
-        friction,
-        density: 2650.0,
-        damping: 0.7,
-        ..spall::model::Material::default()
-    }
+    spall::model::Material::linear(7e9, 2.5, friction, 2650.0, 0.7)
 }
 
 /// A state file's sections, all but the cell-sorted scratch copy of the positions: its order

@@ -20,14 +20,7 @@ fn elastic_gas_conserves_energy_and_momentum() {
     let lo = DVec3::splat(0.05);
     let walls = box_walls(lo, lo + DVec3::splat(side + 2.0 * margin), 2e7);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 1.0,
-            friction: 0.0,
-            density: 2650.0,
-            damping: 0.0,
-            ..Material::default()
-        },
+        material: Material::linear(7e9, 1.0, 0.0, 2650.0, 0.0),
         time_step: TimeStep::Fixed(1.5e-8),
         steps_per_submit: 200,
         ..Default::default()

@@ -6,7 +6,7 @@ use crate::common::*;
 use glam::DVec3;
 use spall::engine::EventKind;
 use spall::model::*;
-use spall::rock::{crushing_strengths, weibull_fit};
+use spall::model::crushing::weibull_fit;
 use spall::Simulation;
 
 const R: f64 = 1e-3;
@@ -26,10 +26,11 @@ fn squeeze(crushing: bool) -> Simulation {
     hi.velocity = -V * DVec3::X;
     let cfg = SimConfig {
         material: Material {
-            contact_modulus: E_C,
-            crushing,
-            crushing_strength: STRENGTH,
-            ..Material::default()
+            crushing: crushing.then_some(Crushing {
+                strength: STRENGTH,
+                ..Crushing::default()
+            }),
+            ..Material::linear(E_C, 1.0, 0.5, 2650.0, 0.7)
         },
         time_step: TimeStep::Fixed(DT),
         steps_per_submit: 50,
@@ -105,29 +106,28 @@ fn crushing_can_be_switched_off() {
 #[test]
 fn weibull_strengths_have_the_asked_mean_and_modulus() {
     let m = 3.0;
-    let mat = Material {
-        crushing: true,
-        crushing_strength: STRENGTH,
-        crushing_weibull_modulus: Some(m),
-        ..Material::default()
+    let mat = Crushing {
+        strength: STRENGTH,
+        weibull_modulus: Some(m),
+        ..Crushing::default()
     };
     let n = 100_000;
-    let s = crushing_strengths(&mat, &vec![R; n], 42);
+    let s = mat.strengths(&vec![R; n], 42);
     let mean = s.iter().sum::<f64>() / n as f64;
     let (m_fit, _) = weibull_fit(&s);
     eprintln!("Weibull: mean {mean:.5e} vs {STRENGTH:.5e}, modulus {m_fit:.4} vs {m}");
     assert!(rel(mean, STRENGTH) < 0.02);
     assert!(rel(m_fit, m) < 0.02);
     // the same seed gives the same draws, another seed others
-    assert_eq!(s, crushing_strengths(&mat, &vec![R; n], 42));
-    assert_ne!(s[..10], crushing_strengths(&mat, &vec![R; n], 43)[..10]);
+    assert_eq!(s, mat.strengths(&vec![R; n], 42));
+    assert_ne!(s[..10], mat.strengths(&vec![R; n], 43)[..10]);
     // size effect: σ ∝ D^(-3/m); half of the particles twice the size of the other half
-    let mat = Material {
-        crushing_size_effect: true,
+    let mat = Crushing {
+        size_effect: true,
         ..mat
     };
     let radii: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { R } else { 2.0 * R }).collect();
-    let s = crushing_strengths(&mat, &radii, 7);
+    let s = mat.strengths(&radii, 7);
     let small = s.iter().step_by(2).sum::<f64>() / (n / 2) as f64;
     let large = s.iter().skip(1).step_by(2).sum::<f64>() / (n / 2) as f64;
     eprintln!(
@@ -140,7 +140,7 @@ fn weibull_strengths_have_the_asked_mean_and_modulus() {
 
 #[test]
 fn gamma_function_is_right() {
-    use spall::rock::gamma;
+    use spall::model::crushing::gamma;
     assert!(rel(gamma(1.0), 1.0) < 1e-12);
     assert!(rel(gamma(5.0), 24.0) < 1e-12);
     assert!(rel(gamma(0.5), std::f64::consts::PI.sqrt()) < 1e-12);

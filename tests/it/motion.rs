@@ -42,14 +42,7 @@ fn automatic_time_step_is_safety_times_the_critical_step() {
     let a = ParticleInit::new(DVec3::new(0.1, 0.0, 0.0), r);
     let b = ParticleInit::new(DVec3::new(0.1 + 2.0 * r - u, 0.0, 0.0), r);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: e_c,
-            stiffness_ratio: ratio,
-            friction: 0.5,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: Material::linear(e_c, ratio, 0.5, 2650.0, 0.7),
         time_step: TimeStep::Auto { safety, max: 1.0 },
         steps_per_submit: 1,
         ..Default::default()

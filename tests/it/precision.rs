@@ -111,14 +111,7 @@ fn quasi_static_press_far_from_origin_matches_twin() {
     let mut b = ParticleInit::new(DVec3::new(0.1 + 2.0 * r, 0.02, -0.03), r);
     b.group = 2;
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 2.5,
-            friction: 0.5,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: Material::linear(7e9, 2.5, 0.5, 2650.0, 0.7),
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 2000,
         groups: vec![

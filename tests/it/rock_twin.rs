@@ -38,14 +38,20 @@ fn bonded_block_matches_cpu_twin() {
     }
     let lo = DVec3::splat(0.1);
     let walls = box_walls(lo, lo + DVec3::splat(side), 1e7);
+    let base = Material::castlegate();
     let mat = Material {
-        bonded_fraction: 0.5,
-        bond_gap: 5e-5,
-        crushing: true,
-        crushing_strength: 6e7,
-        crushing_weibull_modulus: Some(3.0),
-        crushing_porosity_min: 0.3,
-        ..Material::castlegate()
+        bond: Some(ParallelBond {
+            bonded_fraction: 0.5,
+            gap: 5e-5,
+            ..base.bond.unwrap()
+        }),
+        crushing: Some(Crushing {
+            strength: 6e7,
+            weibull_modulus: Some(3.0),
+            porosity_min: 0.3,
+            ..base.crushing.unwrap()
+        }),
+        ..base
     };
     let cfg = SimConfig {
         material: mat.clone(),

@@ -56,8 +56,8 @@ fn negative_radius() {
 
 #[test]
 fn friction_out_of_range() {
-    let e = err(&with(r#", "material": { "friction": -0.5 }"#));
-    assert!(e.contains("material.friction: must be in [0, 100] (got -0.5)"), "{e}");
+    let e = err(&with(r#", "material": { "contact": { "linear": { "friction": -0.5 } } }"#));
+    assert!(e.contains("material.contact.linear.friction: must be in [0, 100] (got -0.5)"), "{e}");
 }
 
 #[test]
@@ -164,9 +164,22 @@ fn bad_region() {
 fn named_material_and_overrides_resolve() {
     let r = parse(&with(r#", "material": "castlegate""#), Path::new("x.json")).unwrap();
     assert_eq!(r.config.material, spall::Material::castlegate());
-    let r = parse(&with(r#", "material": { "base": "sws", "friction": 0.8 }"#), Path::new("x.json")).unwrap();
-    assert_eq!(r.config.material.friction, 0.8);
-    assert_eq!(r.config.material.bond_normal_strength, 60e6);
+    let r = parse(
+        &with(r#", "material": { "base": "sws", "contact": { "linear": { "friction": 0.8 } } }"#),
+        Path::new("x.json"),
+    )
+    .unwrap();
+    assert_eq!(r.config.material.friction(), 0.8);
+    assert_eq!(r.config.material.bond.unwrap().normal_strength, 60e6);
+    // the base's other contact parameters stay; null takes a law out
+    assert_eq!(r.config.material.contact, {
+        let mut c = spall::Material::sws().contact;
+        c.set_friction(0.8);
+        c
+    });
+    let r = parse(&with(r#", "material": { "base": "castlegate", "crushing": null }"#), Path::new("x.json")).unwrap();
+    assert_eq!(r.config.material.crushing, None);
+    assert_eq!(r.config.material.bond, spall::Material::castlegate().bond);
 }
 
 #[test]
@@ -182,22 +195,26 @@ fn unknown_material_name_lists_the_built_in_ones() {
 
 #[test]
 fn misspelt_material_field_is_refused() {
-    let e = err(&with(r#", "material": { "base": "castlegate", "bond_modulsu": 1e9 }"#));
-    assert!(e.contains("material: unknown field `bond_modulsu`"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "bond": { "modulsu": 1e9 } }"#));
+    assert!(e.contains("material.bond.modulsu: unknown field `modulsu`"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "bond_modulus": 1e9 }"#));
+    assert!(e.contains("material.bond_modulus: unknown field `bond_modulus`"), "{e}");
+    let e = err(&with(r#", "material": { "contact": { "hertz": { "modulus": 1e9 } } }"#));
+    assert!(e.contains("material.contact: unknown variant `hertz`, expected `linear`"), "{e}");
 }
 
 #[test]
 fn bonded_material_needs_bond_properties() {
-    let e = err(&with(r#", "material": { "bonded_fraction": 0.3 }"#));
-    assert!(e.contains("material.bond_modulus: must be a finite number > 0 (got 0)"), "{e}");
-    let e = err(&with(r#", "material": { "base": "castlegate", "bonded_fraction": 1.5 }"#));
-    assert!(e.contains("material.bonded_fraction: must be in [0, 1] (got 1.5)"), "{e}");
+    let e = err(&with(r#", "material": { "bond": { "bonded_fraction": 0.3 } }"#));
+    assert!(e.contains("material.bond.modulus: must be a finite number > 0 (got 0)"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "bond": { "bonded_fraction": 1.5 } }"#));
+    assert!(e.contains("material.bond.bonded_fraction: must be in [0, 1] (got 1.5)"), "{e}");
     let e = err(&with(
-        r#", "material": { "base": "castlegate", "bond_radius_multiplier": [0.8, 0.5] }"#,
+        r#", "material": { "base": "castlegate", "bond": { "radius_multiplier": [0.8, 0.5] } }"#,
     ));
-    assert!(e.contains("material.bond_radius_multiplier[1]: must be in [0.8, 10]"), "{e}");
-    let e = err(&with(r#", "material": { "base": "castlegate", "crushing_weibull_modulus": -2 }"#));
-    assert!(e.contains("material.crushing_weibull_modulus: must be in [0.1, 1000]"), "{e}");
+    assert!(e.contains("material.bond.radius_multiplier[1]: must be in [0.8, 10]"), "{e}");
+    let e = err(&with(r#", "material": { "base": "castlegate", "crushing": { "weibull_modulus": -2 } }"#));
+    assert!(e.contains("material.crushing.weibull_modulus: must be in [0.1, 1000]"), "{e}");
 }
 
 #[test]

@@ -17,18 +17,17 @@ fn bonded_block(n: usize, walls: impl Fn(f64) -> Vec<WallInit>, keep: impl Fn(&P
     let (ps, side) = spall::pack::dense_cube(n, 0.4e-3, 1.3e-3, 0.56, 17);
     let ps: Vec<ParticleInit> = ps.into_iter().filter(|p| keep(p, side)).collect();
     let mat = Material {
-        contact_modulus: E_C,
-        stiffness_ratio: 2.5,
-        friction: 1.0,
-        bond_modulus: E_C,
-        bond_stiffness_ratio: 2.5,
-        bond_normal_strength: 1e12,
-        bond_shear_strength: 1e12,
-        bonded_fraction: 1.0,
-        bond_radius_multiplier: [0.5, 1.0],
-        bond_gap: 0.02 * 0.4e-3,
-        bond_breaking: false,
-        ..Material::default()
+        bond: Some(ParallelBond {
+            modulus: E_C,
+            stiffness_ratio: 2.5,
+            normal_strength: 1e12,
+            shear_strength: 1e12,
+            bonded_fraction: 1.0,
+            radius_multiplier: [0.5, 1.0],
+            gap: 0.02 * 0.4e-3,
+            breaking: false,
+        }),
+        ..Material::linear(E_C, 2.5, 1.0, 2650.0, 0.7)
     };
     let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
     let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();

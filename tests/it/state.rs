@@ -22,13 +22,20 @@ fn bonded_block() -> Simulation {
         let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
         w.velocity = axis * if k % 2 == 0 { 0.2 } else { -0.2 };
     }
+    let base = Material::castlegate();
     let mat = Material {
-        bond_gap: 5e-5,
-        bond_normal_strength: 2e6,
-        bond_shear_strength: 4e6,
-        crushing_strength: 3e7,
-        crushing_weibull_modulus: Some(3.0),
-        ..Material::castlegate()
+        bond: Some(ParallelBond {
+            gap: 5e-5,
+            normal_strength: 2e6,
+            shear_strength: 4e6,
+            ..base.bond.unwrap()
+        }),
+        crushing: Some(Crushing {
+            strength: 3e7,
+            weibull_modulus: Some(3.0),
+            ..base.crushing.unwrap()
+        }),
+        ..base
     };
     let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
     let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();
@@ -120,10 +127,11 @@ fn damaged_state_files_are_refused() {
     flipped[k] ^= 0x10;
     let e = err(&flipped);
     assert!(e.contains("corrupted: the checksum"), "{e}");
-    let mut v2 = bytes.clone();
-    v2[8] = 2;
-    let e = err(&v2);
-    assert!(e.contains("format version 2; this spall reads version 1"), "{e}");
+    // a file of the format before materials became laws (version 1) is refused by name
+    let mut v1 = bytes.clone();
+    v1[8] = 1;
+    let e = err(&v1);
+    assert!(e.contains("format version 1; this spall reads version 2"), "{e}");
     let e = err(b"x,y,z,radius\n0,0,0,1\n");
     assert!(e.contains("not a spall specimen or checkpoint file"), "{e}");
     // on disk: a missing file names its path

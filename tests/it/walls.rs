@@ -22,14 +22,7 @@ fn shrinking_cylinder_presses_a_fixed_sphere_with_k_times_overlap() {
     let mut cyl = WallInit::cylinder(axis_point, DVec3::Z, rc0, kw);
     cyl.radial_velocity = -v;
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: e_c,
-            stiffness_ratio: 2.5,
-            friction: 0.5,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: Material::linear(e_c, 2.5, 0.5, 2650.0, 0.7),
         time_step: TimeStep::Fixed(dt),
         steps_per_submit: 500,
         groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
@@ -85,14 +78,7 @@ fn packing_in_a_cylinder_matches_the_twin() {
     // an oblique plane through one corner region, f32 geometry
     let oblique = WallInit::plane(c + DVec3::new(0.0, 0.0, -side / 2.0), DVec3::new(0.3, 0.2, -1.0), 2e7);
     let cfg = SimConfig {
-        material: Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 2.5,
-            friction: 0.4,
-            density: 2650.0,
-            damping: 0.7,
-            ..Material::default()
-        },
+        material: Material::linear(7e9, 2.5, 0.4, 2650.0, 0.7),
         time_step: TimeStep::Fixed(2e-8),
         steps_per_submit: 25,
         ..Default::default()

@@ -1,135 +1,50 @@
-//! Inputs of a simulation: material, particles, walls, time step. SI units throughout.
+//! Inputs of a simulation: material (its laws in a file each: `contact`, `bond`, `crushing`),
+//! particles, walls, time step. SI units throughout.
+
+pub mod bond;
+pub mod contact;
+pub mod crushing;
+pub mod material;
+
+pub use bond::ParallelBond;
+pub use contact::{ContactLaw, LinearContact};
+pub use crushing::Crushing;
+pub use material::Material;
 
 use glam::DVec3;
 
-/// Material of a bonded-particle rock model (SPEC §4-§6, §13). Field names follow the thesis'
-/// symbols: see each field. A scenario names a built-in material (`castlegate`, `sws`) and
-/// overrides it field by field, or gives the fields directly.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Material {
-    /// E_c [Pa]: particle normal stiffness kn = 4 R E_c (3.32).
-    pub contact_modulus: f64,
-    /// kn/ks of a particle.
-    pub stiffness_ratio: f64,
-    /// μ of ball-ball contacts.
-    pub friction: f64,
-    /// ρ [kg/m³].
-    pub density: f64,
-    /// Local damping coefficient (SPEC §7; 0.7 by default).
-    pub damping: f64,
-    /// R_min, R_max [m] of generated specimens (radius uniform in between).
-    pub radius: [f64; 2],
-    /// E_pb [Pa]: parallel-bond stiffness k̄n = E_pb / (R_A + R_B) (3.32).
-    pub bond_modulus: f64,
-    /// k̄n/k̄s of a parallel bond.
-    pub bond_stiffness_ratio: f64,
-    /// S̄n [Pa]: tensile strength of a bond.
-    pub bond_normal_strength: f64,
-    /// S̄s [Pa]: shear strength of a bond.
-    pub bond_shear_strength: f64,
-    /// λ: fraction of the contacts that get a bond when bonds are installed.
-    pub bonded_fraction: f64,
-    /// α range: each bond's radius multiplier is drawn uniformly from (min, max] (R̄ = α min(R_A, R_B)).
-    pub bond_radius_multiplier: [f64; 2],
-    /// Pairs whose surfaces are at most this far apart [m] count as contacts when bonds are
-    /// installed (0: touching or overlapping only).
-    pub bond_gap: f64,
-    /// Bonds break in tension or shear (off: the elastic verification runs).
-    pub bond_breaking: bool,
-    /// Grain crushing on (SPEC §6).
-    pub crushing: bool,
-    /// σ_crush [Pa]: mean crushing strength (of the reference diameter with a size effect).
-    pub crushing_strength: f64,
-    /// Weibull modulus m of the crushing strengths; none: every particle has the mean.
-    pub crushing_weibull_modulus: Option<f64>,
-    /// Size effect σ ∝ (D / D_mean)^(-3/m) on the Weibull strengths.
-    pub crushing_size_effect: bool,
-    /// n_min: local porosity at which a crushed particle's stiffness has recovered fully.
-    pub crushing_porosity_min: f64,
-    /// Radius of the local-porosity sphere around a crushed particle, in its diameters.
-    pub crushing_porosity_radius: f64,
+/// A field outside what the model allows: its full path (e.g. `material.bond.modulus`) and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Invalid {
+    pub field: String,
+    pub message: String,
 }
 
-impl Default for Material {
-    fn default() -> Self {
-        Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 1.0,
-            friction: 0.5,
-            density: 2650.0,
-            damping: 0.7,
-            radius: [4e-4, 1.3e-3],
-            bond_modulus: 0.0,
-            bond_stiffness_ratio: 1.0,
-            bond_normal_strength: 0.0,
-            bond_shear_strength: 0.0,
-            bonded_fraction: 0.0,
-            bond_radius_multiplier: [0.0, 1.0],
-            bond_gap: 0.0,
-            bond_breaking: true,
-            crushing: false,
-            crushing_strength: 0.0,
-            crushing_weibull_modulus: None,
-            crushing_size_effect: false,
-            crushing_porosity_min: 0.2,
-            crushing_porosity_radius: 1.5,
-        }
-    }
-}
-
-impl Material {
-    /// Castlegate sandstone, thesis Table 5.1 (SPEC §13).
-    pub fn castlegate() -> Material {
-        Material {
-            contact_modulus: 7e9,
-            stiffness_ratio: 0.2,
-            friction: 1.5,
-            density: 2650.0,
-            radius: [4e-4, 1.3e-3],
-            bond_modulus: 20e9,
-            bond_stiffness_ratio: 0.2,
-            bond_normal_strength: 400e6,
-            bond_shear_strength: 900e6,
-            bonded_fraction: 0.3,
-            bond_radius_multiplier: [0.0, 1.0],
-            crushing: true,
-            crushing_strength: 60e6,
-            ..Material::default()
+impl Invalid {
+    pub fn new(field: &str, message: impl Into<String>) -> Invalid {
+        Invalid {
+            field: field.to_string(),
+            message: message.into(),
         }
     }
 
-    /// Saltwash South sandstone, thesis Table 4.1 (SPEC §13). E_c depends on the confinement in
-    /// the thesis and is given only in a figure: 4 GPa here is a starting value, not a calibration.
-    pub fn sws() -> Material {
-        Material {
-            contact_modulus: 4e9,
-            stiffness_ratio: 1.0,
-            friction: 0.5,
-            density: 2650.0,
-            radius: [3.15e-4, 1.5e-3],
-            bond_modulus: 7e9,
-            bond_stiffness_ratio: 1.0,
-            bond_normal_strength: 60e6,
-            bond_shear_strength: 96e6,
-            bonded_fraction: 0.4,
-            bond_radius_multiplier: [0.0, 1.0],
-            crushing: false,
-            ..Material::default()
+    /// `v` must be finite and > 0.
+    pub fn positive(field: &str, v: f64) -> Result<(), Invalid> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(Invalid::new(field, format!("must be a finite number > 0 (got {v})")))
         }
     }
 
-    /// A built-in material by name.
-    pub fn named(name: &str) -> Option<Material> {
-        match name {
-            "castlegate" => Some(Material::castlegate()),
-            "sws" => Some(Material::sws()),
-            _ => None,
+    /// `v` must be finite and in [lo, hi].
+    pub fn range(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), Invalid> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(Invalid::new(field, format!("must be in [{lo}, {hi}] (got {v})")))
         }
     }
-
-    /// Names of the built-in materials.
-    pub const NAMES: [&'static str; 2] = ["castlegate", "sws"];
 }
 
 /// A parallel bond to install between particles `i` and `j` (the caller's indices) with radius
