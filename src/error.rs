@@ -28,9 +28,23 @@ pub enum Error {
     /// The output folder holds earlier results.
     #[error("output folder {} already holds results ({what}); pass --force to overwrite them or choose another --out", path.display())]
     OutputExists { path: PathBuf, what: String },
-    /// A request to the engine is invalid (bad index, too many walls, ...).
+    /// The library was asked for something it cannot do: an index out of range, sizes that do
+    /// not match, bonds installed twice, a minimiser the state has no room for.
     #[error("{0}")]
-    Invalid(String),
+    Usage(String),
+    /// An input of a model, a generation or a command outside what it allows: the field's full
+    /// path and the allowed range.
+    #[error("{field}: {message}")]
+    Input { field: String, message: String },
+    /// A state file, checkpoint or earlier output is unreadable or inconsistent with itself.
+    #[error("{what}: {message}")]
+    Corrupt { what: String, message: String },
+    /// A checkpoint that is not this run's: another scenario, another kind of job.
+    #[error("{}: {message}", path.display())]
+    CheckpointMismatch { path: PathBuf, message: String },
+    /// An iterative procedure (specimen generation) did not reach its goal within its budget.
+    #[error("{stage}: {message}")]
+    NotConverged { stage: String, message: String },
     /// A GPU buffer would exceed what the adapter allows.
     #[error("buffer '{name}' needs {bytes} bytes but the adapter allows at most {limit} per binding (reduce the particle count or use an adapter with larger limits)")]
     BufferTooLarge { name: String, bytes: u64, limit: u64 },
@@ -45,11 +59,32 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
     }
+    pub fn corrupt(what: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Corrupt {
+            what: what.into(),
+            message: message.into(),
+        }
+    }
+    pub fn input(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Input {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
     pub fn scenario(file: impl Into<String>, field: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Scenario {
             file: file.into(),
             field: field.into(),
             message: message.into(),
+        }
+    }
+}
+
+impl From<crate::model::Invalid> for Error {
+    fn from(e: crate::model::Invalid) -> Self {
+        Error::Input {
+            field: e.field,
+            message: e.message,
         }
     }
 }

@@ -287,10 +287,13 @@ impl Run<'_> {
         }
         (self.progress)(phase, self.steps);
         if self.steps > self.spec.max_steps {
-            return Err(Error::Invalid(format!(
-                "generation did not reach equilibrium within max_steps = {} (phase '{phase}'); raise max_steps or the servo speed",
-                self.spec.max_steps
-            )));
+            return Err(Error::NotConverged {
+                stage: format!("generation ({phase})"),
+                message: format!(
+                    "no equilibrium within max_steps = {}; raise max_steps or the servo speed",
+                    self.spec.max_steps
+                ),
+            });
         }
         Ok(())
     }
@@ -318,7 +321,7 @@ impl Run<'_> {
             at,
         };
         let info = serde_json::json!({ "generation": resume });
-        let mut st = sim.snapshot("checkpoint", info)?;
+        let mut st = crate::state::State::of(&sim, "checkpoint", info)?;
         st.header.sections.push((RADII_SECTION.into(), 8 * self.full.len() as u64));
         st.data.push(self.full.iter().flat_map(|r| r.to_le_bytes()).collect());
         (c.write)(st)?;
@@ -481,7 +484,7 @@ fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Res
     }
     eprintln!("{line}");
     if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {
-        let st = sim.snapshot("checkpoint", serde_json::json!({}))?;
+        let st = crate::state::State::of(&sim, "checkpoint", serde_json::json!({}))?;
         st.save(&std::path::Path::new(&dir).join(format!("{}.spall", label.replace(' ', "_"))))?;
     }
     Ok(())
@@ -655,9 +658,12 @@ fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: Gr
                 } else {
                     "the compression past jamming (20 σ0)"
                 };
-                return Err(Error::Invalid(format!(
-                    "generation: the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under the {target:.4e} Pa of {stage}; lower the porosity (more particles)"
-                )));
+                return Err(Error::NotConverged {
+                    stage: "generation".into(),
+                    message: format!(
+                        "the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under the {target:.4e} Pa of {stage}; lower the porosity (more particles)"
+                    ),
+                });
             }
             if hi / lo - 1.0 < 1e-7 {
                 // the packing rearranged under the bracket: start it again from here
@@ -694,19 +700,19 @@ pub fn generate_from<'a>(
     let mat = &spec.material;
     let [r0, r1] = mat.radius;
     if !(r0 > 0.0 && r1 >= r0) {
-        return Err(Error::Invalid(format!(
-            "material.radius must satisfy 0 < R_min <= R_max (got {:?})",
-            mat.radius
-        )));
+        return Err(Error::input(
+            "material.radius",
+            format!("must satisfy 0 < R_min <= R_max (got {:?})", mat.radius),
+        ));
     }
     if !(spec.porosity > 0.0 && spec.porosity < 0.9) {
-        return Err(Error::Invalid(format!("porosity must be in (0, 0.9) (got {})", spec.porosity)));
+        return Err(Error::input("generate.porosity", format!("must be in (0, 0.9) (got {})", spec.porosity)));
     }
     if !(spec.isotropic_stress > 0.0) {
-        return Err(Error::Invalid(format!(
-            "isotropic_stress must be > 0 (got {})",
-            spec.isotropic_stress
-        )));
+        return Err(Error::input(
+            "generate.isotropic_stress",
+            format!("must be > 0 (got {})", spec.isotropic_stress),
+        ));
     }
     // placement: in the box, or in the square prism around the cylinder
     let (lo, hi) = match spec.shape {
@@ -715,11 +721,10 @@ pub fn generate_from<'a>(
     };
     let ext = hi - lo;
     if ext.min_element() < 4.0 * r1 {
-        return Err(Error::Invalid(format!(
-            "the specimen ({:?} m) must be at least 4 R_max = {} m across",
-            ext.to_array(),
-            4.0 * r1
-        )));
+        return Err(Error::input(
+            "generate.shape",
+            format!("the specimen ({:?} m) must be at least 4 R_max = {} m across", ext.to_array(), 4.0 * r1),
+        ));
     }
     let prism = ext.x * ext.y * ext.z;
     let kw = spec.wall_stiffness.unwrap_or(mat.contact.particle_normal_stiffness(r1));
@@ -757,7 +762,7 @@ pub fn generate_from<'a>(
 
     let (mut sim, mut at) = match resume {
         Some(st) => {
-            let bad = |m: String| Error::Invalid(format!("checkpoint: {m}"));
+            let bad = |m: String| Error::corrupt("checkpoint", m);
             let r: Resume = serde_json::from_value(st.header.info["generation"].clone())
                 .map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
             let same = serde_json::to_value(&r.spec).ok() == serde_json::to_value(spec).ok();
@@ -935,10 +940,10 @@ pub fn generate_from<'a>(
             eprintln!("late floaters (round {late}): {}", f.len());
         }
         if late + 1 == ROUNDS {
-            return Err(Error::Invalid(format!(
-                "generation: {} floaters are left after {ROUNDS} rounds of removal at equilibrium",
-                f.len()
-            )));
+            return Err(Error::NotConverged {
+                stage: "generation".into(),
+                message: format!("{} floaters are left after {ROUNDS} rounds of removal at equilibrium", f.len()),
+            });
         }
         removed += f.len();
         sim.remove_particles(&f)?;

@@ -153,7 +153,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             bonded_fraction,
         } => {
             if !(0.0..=1.0).contains(&bonded_fraction) {
-                return Err(spall::Error::Invalid(format!(
+                return Err(spall::Error::Usage(format!(
                     "--bonded-fraction must be in [0, 1] (got {bonded_fraction})"
                 )));
             }
@@ -229,7 +229,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         r.walls.len(),
                         r.scenario.steps
                     ),
-                    spall::scenario::Job::Generate(g) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.1.shape),
+                    spall::scenario::Job::Generate(g) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.spec.shape),
                 }
             }
         }

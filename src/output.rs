@@ -1,5 +1,6 @@
 //! Output folder handling (nothing earlier is overwritten without --force; files are written
-//! under a temporary name and renamed), CSV writing, and progress reporting.
+//! under a temporary name and renamed into place, and the temporary file is removed when the
+//! write fails), CSV writing, and progress reporting.
 
 use crate::error::{Error, Result};
 use std::io::{IsTerminal, Write};
@@ -19,7 +20,7 @@ impl OutDir {
     pub fn open(path: &Path, force: bool) -> Result<OutDir> {
         if path.exists() {
             if !path.is_dir() {
-                return Err(Error::Invalid(format!("--out {} exists and is not a folder", path.display())));
+                return Err(Error::input("--out", format!("{} exists and is not a folder", path.display())));
             }
             let existing: Vec<&str> = RESULT_FILES.iter().copied().filter(|f| path.join(f).exists()).collect();
             if !existing.is_empty() && !force {
@@ -34,11 +35,22 @@ impl OutDir {
         Ok(OutDir { path: path.to_path_buf() })
     }
 
-    /// A file being written under a temporary name, renamed into place by `finish`.
+    /// A file being written under the temporary name `.NAME.tmp` (which an interrupted run
+    /// leaves for `--resume` to read), renamed into place by `finish`; dropped unfinished (an
+    /// error), the temporary file is removed.
     pub fn create(&self, name: &str) -> Result<AtomicFile> {
         let fin = self.path.join(name);
         let tmp = self.path.join(format!(".{name}.tmp"));
-        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        // a killed run's: whoever needs it has read it by now
+        if tmp.exists() {
+            std::fs::remove_file(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        }
+        let f = tempfile::Builder::new()
+            .prefix(&format!(".{name}"))
+            .suffix(".tmp")
+            .rand_bytes(0)
+            .tempfile_in(&self.path)
+            .map_err(|e| Error::io(&tmp, e))?;
         Ok(AtomicFile {
             w: std::io::BufWriter::new(f),
             tmp,
@@ -55,7 +67,7 @@ impl OutDir {
 }
 
 pub struct AtomicFile {
-    w: std::io::BufWriter<std::fs::File>,
+    w: std::io::BufWriter<tempfile::NamedTempFile>,
     tmp: PathBuf,
     fin: PathBuf,
 }
@@ -71,18 +83,37 @@ impl AtomicFile {
     pub fn flush(&mut self) -> Result<()> {
         self.w.flush().map_err(|e| Error::io(&self.tmp, e))
     }
-    pub fn finish(mut self) -> Result<()> {
-        self.flush()?;
-        std::fs::rename(&self.tmp, &self.fin).map_err(|e| Error::io(&self.fin, e))
+    pub fn finish(self) -> Result<()> {
+        let f = self.w.into_inner().map_err(|e| Error::io(&self.tmp, e.into_error()))?;
+        f.persist(&self.fin).map_err(|e| Error::io(&self.fin, e.error))?;
+        Ok(())
     }
 }
 
-/// Progress on stderr: a bar with steps/s and ETA on a terminal, plain lines otherwise.
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, renamed into place;
+/// on any error the temporary file is removed and an earlier file at `path` is left as it was.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut f = tempfile::Builder::new()
+        .prefix(".spall-")
+        .suffix(".partial")
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(dir, e))?;
+    f.write_all(bytes).map_err(|e| Error::io(f.path(), e))?;
+    f.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// Progress on stderr: a bar with steps/s and ETA on a terminal (indicatif), a plain line every
+/// 10 s otherwise (CI logs, files).
 pub struct Progress {
     total: u64,
     start: Instant,
     last: Instant,
-    tty: bool,
+    bar: Option<indicatif::ProgressBar>,
     quiet: bool,
     label: String,
 }
@@ -90,11 +121,22 @@ pub struct Progress {
 impl Progress {
     pub fn new(label: &str, total: u64, quiet: bool) -> Progress {
         let now = Instant::now();
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            let style = indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:30}] {percent:>3}% {pos}/{len} steps  {per_sec}  ETA {eta_precise}",
+            )
+            .expect("a valid progress template")
+            .progress_chars("=> ");
+            b.set_style(style);
+            b.set_message(label.to_string());
+            b
+        });
         Progress {
             total,
             start: now,
             last: now,
-            tty: std::io::stderr().is_terminal(),
+            bar,
             quiet,
             label: label.to_string(),
         }
@@ -104,10 +146,16 @@ impl Progress {
         if self.quiet {
             return;
         }
-        let now = Instant::now();
-        let since = now.duration_since(self.last).as_secs_f64();
         let finished = done >= self.total;
-        if !finished && since < if self.tty { 0.2 } else { 10.0 } {
+        if let Some(bar) = &self.bar {
+            bar.set_position(done.min(self.total));
+            if finished {
+                bar.finish();
+            }
+            return;
+        }
+        let now = Instant::now();
+        if !finished && now.duration_since(self.last).as_secs_f64() < 10.0 {
             return;
         }
         self.last = now;
@@ -119,34 +167,15 @@ impl Progress {
             0.0
         };
         let frac = done as f64 / self.total.max(1) as f64;
-        if self.tty {
-            let width = 30;
-            let fill = ((frac * width as f64) as usize).min(width);
-            eprint!(
-                "\r{} [{}{}] {:>5.1}% {}/{} steps  {:.0} steps/s  ETA {}   ",
-                self.label,
-                "=".repeat(fill),
-                " ".repeat(width - fill),
-                frac * 100.0,
-                done,
-                self.total,
-                rate,
-                hms(eta)
-            );
-            if finished {
-                eprintln!();
-            }
-        } else {
-            eprintln!(
-                "{}: {}/{} steps ({:.1}%), {:.0} steps/s, ETA {}",
-                self.label,
-                done,
-                self.total,
-                frac * 100.0,
-                rate,
-                hms(eta)
-            );
-        }
+        eprintln!(
+            "{}: {}/{} steps ({:.1}%), {:.0} steps/s, ETA {}",
+            self.label,
+            done,
+            self.total,
+            frac * 100.0,
+            rate,
+            hms(eta)
+        );
     }
 }
 

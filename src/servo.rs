@@ -23,7 +23,7 @@ pub struct ServoSettings {
 impl ServoSettings {
     pub fn validate(&self) -> Result<()> {
         if self.interval == 0 || !(self.relax > 0.0 && self.relax <= 1.0) || !(self.max_speed > 0.0) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "servo settings out of range: interval >= 1, relax in (0, 1], max_speed > 0 (got {self:?})"
             )));
         }
@@ -89,7 +89,7 @@ impl BoxServo {
     pub fn new(first_wall: usize, targets: [f64; 3], settings: ServoSettings) -> Result<BoxServo> {
         settings.validate()?;
         if targets.iter().any(|t| !t.is_finite() || *t < 0.0) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "servo target stresses must be finite and >= 0 (got {targets:?})"
             )));
         }
@@ -104,7 +104,7 @@ impl BoxServo {
     pub fn read(&self, walls: &[WallState]) -> Result<BoxReading> {
         let w = walls
             .get(self.first_wall..self.first_wall + 6)
-            .ok_or_else(|| Error::Invalid(format!("the box servo needs walls {}..{}", self.first_wall, self.first_wall + 6)))?;
+            .ok_or_else(|| Error::Usage(format!("the box servo needs walls {}..{}", self.first_wall, self.first_wall + 6)))?;
         let size = DVec3::new(
             w[1].point.x - w[0].point.x,
             w[3].point.y - w[2].point.y,
@@ -188,13 +188,13 @@ impl CylinderServo {
     pub fn new(cylinder: usize, platens: [usize; 2], pressure: f64, axial: AxialControl, settings: ServoSettings) -> Result<CylinderServo> {
         settings.validate()?;
         if !pressure.is_finite() || pressure < 0.0 {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "confining pressure must be finite and >= 0 (got {pressure})"
             )));
         }
         if let AxialControl::Stress(s) = axial {
             if !s.is_finite() || s < 0.0 {
-                return Err(Error::Invalid(format!("axial target stress must be finite and >= 0 (got {s})")));
+                return Err(Error::Usage(format!("axial target stress must be finite and >= 0 (got {s})")));
             }
         }
         Ok(CylinderServo {
@@ -210,12 +210,12 @@ impl CylinderServo {
         let get = |k: usize| {
             walls
                 .get(k)
-                .ok_or_else(|| Error::Invalid(format!("the cylinder servo needs wall {k} ({} walls)", walls.len())))
+                .ok_or_else(|| Error::Usage(format!("the cylinder servo needs wall {k} ({} walls)", walls.len())))
         };
         let c = get(self.cylinder)?;
         let (a, b) = (get(self.platens[0])?, get(self.platens[1])?);
         if !c.is_cylinder || a.is_cylinder || b.is_cylinder {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "the cylinder servo needs a cylinder (wall {}) and two planes (walls {:?})",
                 self.cylinder, self.platens
             )));

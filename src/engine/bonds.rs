@@ -16,14 +16,14 @@ impl Simulation {
     /// once per simulation; afterwards they only break.
     pub fn install_bonds(&mut self, bonds: &[BondInit]) -> Result<()> {
         if self.n_bonds > 0 {
-            return Err(Error::Invalid("bonds are already installed in this simulation".into()));
+            return Err(Error::Usage("bonds are already installed in this simulation".into()));
         }
         if bonds.is_empty() {
             return Ok(());
         }
         let model = self.config.material.bond.unwrap_or_default();
         if !(model.modulus > 0.0) || !(model.normal_strength > 0.0) || !(model.shear_strength > 0.0) || !(model.stiffness_ratio > 0.0) {
-            return Err(Error::Invalid(
+            return Err(Error::Usage(
                 "bonds need material.bond with modulus, stiffness_ratio, normal_strength and shear_strength > 0".into(),
             ));
         }
@@ -31,13 +31,13 @@ impl Simulation {
         let mut list: Vec<(u32, u32, usize, GpuBond)> = Vec::with_capacity(bonds.len());
         for (k, b) in bonds.iter().enumerate() {
             if b.i as usize >= self.n as usize || b.j as usize >= self.n as usize || b.i == b.j {
-                return Err(Error::Invalid(format!(
+                return Err(Error::Usage(format!(
                     "bond {k}: particles ({}, {}) must be two different indices below {}",
                     b.i, b.j, self.n
                 )));
             }
             if !(b.alpha > 0.0) || !b.alpha.is_finite() {
-                return Err(Error::Invalid(format!("bond {k}: radius multiplier must be > 0 (got {})", b.alpha)));
+                return Err(Error::Usage(format!("bond {k}: radius multiplier must be > 0 (got {})", b.alpha)));
             }
             let (mut a, mut c) = (self.user_to_gpu[b.i as usize], self.user_to_gpu[b.j as usize]);
             if a > c {
@@ -71,7 +71,7 @@ impl Simulation {
         list.sort_by_key(|e| (e.0, e.1, e.2));
         for w in list.windows(2) {
             if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
-                return Err(Error::Invalid(format!(
+                return Err(Error::Usage(format!(
                     "particles {} and {} are bonded twice",
                     self.order[w[0].0 as usize], self.order[w[0].1 as usize]
                 )));

@@ -13,7 +13,7 @@ use std::mem::size_of;
 impl Simulation {
     fn check_wall(&self, w: usize) -> Result<()> {
         if w >= self.n_walls as usize {
-            return Err(Error::Invalid(format!("wall {w} does not exist ({} walls)", self.n_walls)));
+            return Err(Error::Usage(format!("wall {w} does not exist ({} walls)", self.n_walls)));
         }
         Ok(())
     }
@@ -56,7 +56,7 @@ impl Simulation {
     /// Sets the prescribed velocity and angular velocity of a driven group.
     pub fn set_group_motion(&mut self, g: usize, v: DVec3, w: DVec3) -> Result<()> {
         if g >= MAX_GROUPS {
-            return Err(Error::Invalid(format!("group {g} out of range (at most {MAX_GROUPS})")));
+            return Err(Error::Usage(format!("group {g} out of range (at most {MAX_GROUPS})")));
         }
         self.params.group_velocity[g] = [v.x as f32, v.y as f32, v.z as f32, 1.0];
         self.params.group_spin[g] = [w.x as f32, w.y as f32, w.z as f32, 1.0];
@@ -70,11 +70,11 @@ impl Simulation {
     /// With `stop`, every velocity and spin is zeroed as well (quasi-static growth).
     pub fn set_radii(&mut self, radii: &[f64], stop: bool) -> Result<()> {
         if radii.len() != self.n as usize {
-            return Err(Error::Invalid(format!("{} radii given for {} particles", radii.len(), self.n)));
+            return Err(Error::Usage(format!("{} radii given for {} particles", radii.len(), self.n)));
         }
         let cap = self.params.max_radius as f64 * (1.0 + 1e-6);
         if let Some(r) = radii.iter().find(|r| !(**r > 0.0 && **r <= cap)) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "radius {r} out of range: radii must be > 0 and at most the creation maximum {cap}"
             )));
         }
@@ -107,7 +107,7 @@ impl Simulation {
     /// for dynamics. Switching it on starts the FIRE state afresh.
     pub fn set_minimiser(&mut self, on: bool) -> Result<()> {
         if on && self.bufs.get(Buf::WallSums).size() < wall_sums_bytes(self.disp.0 * self.disp.1) {
-            return Err(Error::Invalid(
+            return Err(Error::Usage(
                 "this simulation was restored from a state file older than the FIRE minimiser; it cannot minimise".into(),
             ));
         }
@@ -124,7 +124,7 @@ impl Simulation {
     /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
     pub fn set_friction(&mut self, mu: f64) -> Result<()> {
         if !(mu >= 0.0 && mu.is_finite()) {
-            return Err(Error::Invalid(format!("friction must be finite and >= 0 (got {mu})")));
+            return Err(Error::Usage(format!("friction must be finite and >= 0 (got {mu})")));
         }
         self.params.friction = mu as f32;
         self.config.material.contact.set_friction(mu);
@@ -143,7 +143,7 @@ impl Simulation {
             let k = *self
                 .user_to_gpu
                 .get(u as usize)
-                .ok_or_else(|| Error::Invalid(format!("particle {u} does not exist ({} particles)", self.n)))?;
+                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
             let p = &mut raw[k as usize];
             p.flags |= FLAG_REMOVED;
             p.vel = [0.0; 3];

@@ -164,16 +164,16 @@ impl Simulation {
     /// Creates a simulation on `gpu` from particles and walls.
     pub fn new(gpu: Gpu, particles: &[ParticleInit], walls: &[WallInit], config: SimConfig) -> Result<Simulation> {
         if particles.is_empty() {
-            return Err(Error::Invalid("a simulation needs at least one particle".into()));
+            return Err(Error::Usage("a simulation needs at least one particle".into()));
         }
         if walls.len() > MAX_WALLS {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "{} walls given; at most {MAX_WALLS} are supported",
                 walls.len()
             )));
         }
         if config.groups.len() > MAX_GROUPS {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "{} groups given; at most {MAX_GROUPS} are supported",
                 config.groups.len()
             )));
@@ -182,7 +182,7 @@ impl Simulation {
         let mat = &config.material;
         let rmin = particles.iter().map(|p| p.radius).fold(f64::MAX, f64::min);
         if !(rmin > 0.0) {
-            return Err(Error::Invalid("every particle radius must be > 0".into()));
+            return Err(Error::Usage("every particle radius must be > 0".into()));
         }
         let skin = config.skin.unwrap_or(0.1 * rmin);
         let grid = Grid::for_particles(particles, skin);

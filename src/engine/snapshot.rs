@@ -1,5 +1,7 @@
 //! Snapshots: everything needed to continue a simulation bitwise as if never interrupted (every
-//! saved buffer of `BUFFERS`, the uniform block and the host state), and restoring from one.
+//! saved buffer of `BUFFERS`, the uniform block and the host state), and restoring from one. The
+//! engine knows nothing of files: `state::State` wraps a snapshot with its header and writes it,
+//! and hands it back through `SnapshotSource`.
 
 use super::buffers::{wall_sums_bytes, Buf, Buffers, BUFFERS};
 use super::layout::*;
@@ -34,12 +36,39 @@ fn u32s(bytes: &[u8]) -> Vec<u32> {
     bytemuck::pod_collect_to_vec(bytes)
 }
 
+/// A simulation's state: its host side as JSON and named binary sections.
+pub struct Snapshot {
+    pub host: serde_json::Value,
+    pub sections: Vec<(String, Vec<u8>)>,
+}
+
+/// Where a snapshot is read back from (a state file in memory, or a `Snapshot`).
+pub trait SnapshotSource {
+    /// The host side (`Snapshot::host`).
+    fn host(&self) -> &serde_json::Value;
+    /// A binary section by name.
+    fn section(&self, name: &str) -> Result<&[u8]>;
+}
+
+impl SnapshotSource for Snapshot {
+    fn host(&self) -> &serde_json::Value {
+        &self.host
+    }
+    fn section(&self, name: &str) -> Result<&[u8]> {
+        self.sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, d)| d.as_slice())
+            .ok_or_else(|| Error::corrupt("state file", format!("no section '{name}'")))
+    }
+}
+
 impl Simulation {
     /// Everything needed to continue this simulation bitwise as if never interrupted: every
     /// GPU buffer (lists with their shear histories, bonds, logs, control block) and the host
     /// state (storage order, rebuild and submission-size state, drained events). Take it
     /// between `step` calls.
-    pub fn snapshot(&self, kind: &str, info: serde_json::Value) -> Result<crate::state::State> {
+    pub fn snapshot(&self) -> Result<Snapshot> {
         let host = HostState {
             config: self.config.clone(),
             n: self.n,
@@ -67,38 +96,24 @@ impl Simulation {
             ),
             (
                 "event_log".to_string(),
-                serde_json::to_vec(&self.events).map_err(|e| Error::Invalid(e.to_string()))?,
+                serde_json::to_vec(&self.events).map_err(|e| Error::corrupt("event log", e.to_string()))?,
             ),
         ];
         for spec in BUFFERS.iter().filter(|b| b.saved) {
             let buf = self.bufs.get(spec.buf);
             sections.push((spec.name.to_string(), self.gpu.read_bytes(buf, 0, buf.size())?));
         }
-        let (names, data): (Vec<String>, Vec<Vec<u8>>) = sections.into_iter().unzip();
-        Ok(crate::state::State {
-            header: crate::state::Header {
-                kind: kind.into(),
-                format_version: crate::state::FORMAT_VERSION,
-                spall_version: env!("CARGO_PKG_VERSION").into(),
-                material: self.config.material.clone(),
-                seed: self.config.seed,
-                particles: self.n as usize,
-                bonds: self.n_bonds as usize,
-                walls: self.n_walls as usize,
-                steps: self.steps,
-                sim: serde_json::to_value(&host).map_err(|e| Error::Invalid(e.to_string()))?,
-                info,
-                sections: names.into_iter().zip(data.iter().map(|d| d.len() as u64)).collect(),
-            },
-            data,
+        Ok(Snapshot {
+            host: serde_json::to_value(&host).map_err(|e| Error::corrupt("simulation state", e.to_string()))?,
+            sections,
         })
     }
 
     /// A simulation continued from a state file's contents (see `snapshot`).
-    pub fn restore(gpu: Gpu, state: &crate::state::State) -> Result<Simulation> {
-        let bad = |m: String| Error::Invalid(format!("state file: {m}"));
+    pub fn restore(gpu: Gpu, state: &impl SnapshotSource) -> Result<Simulation> {
+        let bad = |m: String| Error::corrupt("state file", m);
         let host: HostState =
-            serde_json::from_value(state.header.sim.clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
+            serde_json::from_value(state.host().clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
         let pb = state.section("params")?;
         if pb.len() != size_of::<GpuParams>() {
             return Err(bad(format!(

@@ -1,20 +1,8 @@
 //! The command line as a user runs it: scenarios run and write their results, earlier results
 //! are not overwritten without --force, the same scenario gives bitwise the same output.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn spall() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_spall"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spall-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use crate::common::{spall_cmd as spall, temp_dir};
+use std::path::Path;
 
 fn run(scenario: &str, out: &Path, extra: &[&str]) -> std::process::Output {
     spall()
@@ -27,7 +15,8 @@ fn run(scenario: &str, out: &Path, extra: &[&str]) -> std::process::Output {
 
 #[test]
 fn run_writes_results_and_refuses_to_overwrite() {
-    let out = tmp("collision");
+    let out_dir = temp_dir("collision");
+    let out = out_dir.path().join("out");
     let o = run("scenarios/collision.json", &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -61,8 +50,10 @@ fn run_writes_results_and_refuses_to_overwrite() {
 
 #[test]
 fn same_scenario_twice_gives_identical_state() {
-    let a = tmp("det-a");
-    let b = tmp("det-b");
+    let a_dir = temp_dir("det-a");
+    let a = a_dir.path().join("out");
+    let b_dir = temp_dir("det-b");
+    let b = b_dir.path().join("out");
     for out in [&a, &b] {
         let o = run("scenarios/platens.json", out, &[]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -84,7 +75,7 @@ fn same_scenario_twice_gives_identical_state() {
 fn bad_scenario_and_missing_file_fail_clearly() {
     let o = spall()
         .args(["run", "scenarios/does-not-exist.json", "--quiet", "--out"])
-        .arg(tmp("missing"))
+        .arg(temp_dir("missing").path().join("out"))
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -122,7 +113,8 @@ fn adapters_lists_the_software_adapter() {
 
 #[test]
 fn region_measurements_go_into_the_history() {
-    let out = tmp("regions");
+    let out_dir = temp_dir("regions");
+    let out = out_dir.path().join("out");
     let o = run("scenarios/compress-box.json", &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();

@@ -2,8 +2,8 @@
 //! λ of the contacts, breaks and crushes logged to events.csv in step order, the same run twice
 //! gives bitwise the same files.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use crate::common::{spall_cmd, temp_dir};
+use std::path::Path;
 
 const SCENARIO: &str = r#"{
   "name": "small bonded block",
@@ -18,15 +18,8 @@ const SCENARIO: &str = r#"{
   "output": { "history_every": 500 }
 }"#;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spall-clib-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 fn run(scenario: &Path, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_spall"))
+    let o = spall_cmd()
         .args(["run", "--quiet", "--out"])
         .arg(out)
         .arg(scenario)
@@ -37,7 +30,8 @@ fn run(scenario: &Path, out: &Path) {
 
 #[test]
 fn bonded_scenario_logs_damage_deterministically() {
-    let dir = tmp("bonded");
+    let scratch = temp_dir("bonded");
+    let dir = scratch.path().to_path_buf();
     let file = dir.join("bonded.json");
     std::fs::write(&file, SCENARIO).unwrap();
     let (a, b) = (dir.join("a"), dir.join("b"));

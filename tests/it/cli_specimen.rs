@@ -3,19 +3,12 @@
 //! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
 //! touching the results.
 
-use crate::common::sections_but_scratch;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spall-clis-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use crate::common::{sections_but_scratch, spall_cmd, temp_dir};
+use std::path::Path;
+use std::process::Output;
 
 fn run(args: &[&str], scenario: &Path, out: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spall"))
+    spall_cmd()
         .args(["run", "--quiet", "--out"])
         .arg(out)
         .args(args)
@@ -26,7 +19,8 @@ fn run(args: &[&str], scenario: &Path, out: &Path) -> Output {
 
 #[test]
 fn generate_load_checkpoint_resume() {
-    let dir = tmp("spec");
+    let scratch = temp_dir("spec");
+    let dir = scratch.path().to_path_buf();
     let gen = dir.join("gen.json");
     std::fs::write(
         &gen,

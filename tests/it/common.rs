@@ -1,6 +1,21 @@
 #![allow(dead_code)]
 use spall::gpu::Gpu;
 
+/// The spall command, run from the project root as a user would.
+pub fn spall_cmd() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_spall"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// A fresh temporary folder, removed with everything in it when the guard drops.
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("spall-{name}-"))
+        .tempdir()
+        .expect("a temporary folder")
+}
+
 /// Opens the default adapter (lavapipe on CI).
 pub fn gpu() -> Gpu {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {

@@ -33,7 +33,24 @@ fn syntax_error_names_file_and_position() {
 #[test]
 fn unknown_field_is_refused() {
     let e = err(&with(", \"stpes\": 3"));
-    assert!(e.contains("(schema)") && e.contains("unknown field `stpes`"), "{e}");
+    assert!(e.contains("scenarios/test.json: stpes: unknown field `stpes`"), "{e}");
+}
+
+#[test]
+fn errors_deep_in_the_file_name_the_full_path_once() {
+    // a wrong type: its path, not "(schema)"
+    let e = err(&with(r#", "output": { "track": [0, "a"] }"#));
+    assert!(e.contains("scenarios/test.json: output.track[1]: invalid type: string \"a\""), "{e}");
+    // inside a wall's geometry (a flattened object) the path ends at the wall
+    let e = err(&with(r#", "walls": [ { "box": { "min": [0, 0, "a"], "max": [1, 1, 1] } } ]"#));
+    assert!(e.contains("scenarios/test.json: walls[0]: invalid type: string \"a\""), "{e}");
+    let e = err(&with(r#", "output": { "regions": [ { "name": "r", "sphere": { "centre": [0, 0, 0], "radius": 1 } } ] }"#));
+    assert!(e.contains("output.regions[0]"), "{e}");
+    let e = err("{ \"steps\": 10, ");
+    assert_eq!(e.matches("line 1").count(), 1, "{e}");
+    // a byte-order mark is not an error
+    let text = format!("\u{feff}{}", with(""));
+    assert!(spall::scenario::parse(&text, Path::new("bom.json")).is_ok());
 }
 
 #[test]
@@ -119,8 +136,8 @@ fn missing_csv_names_the_path() {
 
 #[test]
 fn malformed_csv_names_line_and_column() {
-    let dir = std::env::temp_dir().join(format!("spall-csv-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = crate::common::temp_dir("csv");
+    let dir = scratch.path();
     std::fs::write(dir.join("bad.csv"), "x,y,z,radius\n0,0,0,0.001\n0,abc,0,0.001\n").unwrap();
     let scen = dir.join("s.json");
     let e = match parse(r#"{ "particles": { "csv": "bad.csv" }, "steps": 10 }"#, &scen) {

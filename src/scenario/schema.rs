@@ -1,0 +1,296 @@
+//! What a scenario file may say: every object is closed to unknown keys.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    pub particles: ParticleSource,
+    #[serde(default)]
+    pub groups: BTreeMap<String, GroupSpec>,
+    #[serde(default)]
+    pub walls: Vec<WallSpec>,
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    #[serde(default)]
+    pub time_step: Option<TimeStepSpec>,
+    #[serde(default)]
+    pub skin: Option<f64>,
+    pub steps: u64,
+    #[serde(default = "default_spb")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// Host servo control of the walls (SPEC §8).
+    #[serde(default)]
+    pub servo: Option<ServoSpec>,
+    /// Write a checkpoint every this many steps (a multiple of output.history_every).
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// Write a checkpoint at the first history row after this many minutes since the last.
+    #[serde(default)]
+    pub checkpoint_minutes: Option<f64>,
+}
+
+/// `"material": "castlegate"`, or an object of `Material` fields, optionally with
+/// `"base": "castlegate"` whose fields it overrides.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MaterialSpec {
+    Named(String),
+    Fields(serde_json::Map<String, serde_json::Value>),
+}
+
+impl Default for MaterialSpec {
+    fn default() -> Self {
+        MaterialSpec::Fields(Default::default())
+    }
+}
+
+/// Servo control in a scenario.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    #[serde(flatten)]
+    pub kind: ServoKind,
+    #[serde(default)]
+    pub settings: crate::servo::ServoSettings,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ServoKind {
+    /// Six box walls from `first_wall` (order x-, x+, y-, y+, z-, z+), stresses σx, σy, σz [Pa].
+    Box {
+        #[serde(default)]
+        first_wall: usize,
+        stress: [f64; 3],
+    },
+    /// A cylinder wall at a confining pressure and two platens.
+    Cylinder {
+        wall: usize,
+        platens: [usize; 2],
+        pressure: f64,
+        axial: crate::servo::AxialControl,
+    },
+}
+
+/// A `generate` scenario (SPEC §9): makes a specimen file instead of running a test.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateScenario {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    pub generate: GenerateSection,
+    /// Write a checkpoint (OUT/checkpoint.spall) at the first resume point after this many
+    /// steps since the last...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...or this many minutes (default 10, when neither is given; 0: none).
+    #[serde(default)]
+    pub checkpoint_minutes: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateSection {
+    pub shape: crate::generate::Shape,
+    /// σ0 [Pa].
+    pub isotropic_stress: f64,
+    #[serde(default)]
+    pub porosity: Option<f64>,
+    #[serde(default)]
+    pub equilibrium_ratio: Option<f64>,
+    #[serde(default)]
+    pub max_steps: Option<u64>,
+    #[serde(default)]
+    pub servo: Option<crate::servo::ServoSettings>,
+    #[serde(default)]
+    pub wall_stiffness: Option<f64>,
+}
+
+fn default_spb() -> u32 {
+    100
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum ParticleSource {
+    /// A specimen (or checkpoint) file: particles, bonds and walls as they were saved.
+    Specimen(PathBuf),
+    Csv(PathBuf),
+    List(Vec<ParticleSpec>),
+    DenseBox(DenseBoxSpec),
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    pub pos: [f64; 3],
+    pub radius: f64,
+    #[serde(default)]
+    pub vel: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default)]
+    pub group: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DenseBoxSpec {
+    pub count: usize,
+    pub radius: [f64; 2],
+    #[serde(default = "default_phi")]
+    pub solid_fraction: f64,
+    #[serde(default)]
+    pub origin: [f64; 3],
+}
+
+fn default_phi() -> f64 {
+    0.5
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSpec {
+    /// Fixed in place (velocity zero).
+    #[serde(default)]
+    pub fixed: bool,
+    /// Driven at this velocity [m/s].
+    #[serde(default)]
+    pub velocity: Option<[f64; 3]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum WallGeometry {
+    Plane {
+        point: [f64; 3],
+        normal: [f64; 3],
+    },
+    Cylinder {
+        point: [f64; 3],
+        axis: [f64; 3],
+        radius: f64,
+    },
+    Box {
+        min: [f64; 3],
+        max: [f64; 3],
+    },
+    /// A box around the particles' bounding box, `margin` [m] beyond it on every side.
+    BoxFit {
+        margin: f64,
+    },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    #[serde(flatten)]
+    pub geometry: WallGeometry,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub radial_velocity: f64,
+    /// Box only: the walls move inward at this strain rate [1/s] (each at rate × half-size); one
+    /// number for every axis or one per axis, `[x, y, z]`.
+    #[serde(default)]
+    pub strain_rate: StrainRate,
+    /// Box only: the axes whose pair of walls is made, e.g. "z" for two platens (default "xyz").
+    #[serde(default)]
+    pub faces: Option<String>,
+    #[serde(default)]
+    pub stiffness: Option<f64>,
+    #[serde(default)]
+    pub shear_stiffness: Option<f64>,
+    #[serde(default)]
+    pub friction: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StrainRate {
+    Same(f64),
+    PerAxis([f64; 3]),
+}
+
+impl Default for StrainRate {
+    fn default() -> Self {
+        StrainRate::Same(0.0)
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum TimeStepSpec {
+    Fixed(f64),
+    Auto { safety: f64, max: f64 },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    #[serde(default = "default_history")]
+    pub history_every: u64,
+    /// Particle indices whose position, velocity and spin go into the history.
+    #[serde(default)]
+    pub track: Vec<usize>,
+    /// Groups whose total force goes into the history.
+    #[serde(default)]
+    pub group_forces: Vec<String>,
+    /// Write the final state as particles.csv.
+    #[serde(default = "yes")]
+    pub particles: bool,
+    /// Regions whose porosity, coordination, average stress and unbalanced-force ratio go into
+    /// the history (SPEC §10).
+    #[serde(default)]
+    pub regions: Vec<RegionSpec>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    pub name: String,
+    #[serde(flatten)]
+    pub shape: RegionShape,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum RegionShape {
+    Sphere { center: [f64; 3], radius: f64 },
+    Box { min: [f64; 3], max: [f64; 3] },
+}
+
+fn default_history() -> u64 {
+    100
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            history_every: 100,
+            track: Vec::new(),
+            group_forces: Vec::new(),
+            particles: true,
+            regions: Vec::new(),
+        }
+    }
+}
+

@@ -1,0 +1,168 @@
+//! Values against their allowed ranges: errors name the file, the field's full path and the
+//! range. The material's laws check their own parameters (`model`).
+
+use super::schema::*;
+use crate::error::{Error, Result};
+use crate::model::Material;
+use glam::DVec3;
+use serde::Deserialize;
+
+pub(super) struct Ctx<'a> {
+    pub file: &'a str,
+}
+
+impl Ctx<'_> {
+    pub fn err(&self, field: &str, msg: impl Into<String>) -> Error {
+        Error::scenario(self.file, field, msg)
+    }
+    pub fn positive(&self, field: &str, v: f64) -> Result<()> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be a finite number > 0 (got {v})")))
+        }
+    }
+    pub fn range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be in [{lo}, {hi}] (got {v})")))
+        }
+    }
+    pub fn finite3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(DVec3::from_array(v))
+        } else {
+            Err(self.err(field, format!("must be three finite numbers (got {v:?})")))
+        }
+    }
+    pub fn box3(&self, field: &str, lo: DVec3, hi: DVec3) -> Result<()> {
+        if hi.x > lo.x && hi.y > lo.y && hi.z > lo.z {
+            Ok(())
+        } else {
+            Err(self.err(
+                field,
+                format!(
+                    "max must exceed min in x, y and z (min {:?}, max {:?})",
+                    lo.to_array(),
+                    hi.to_array()
+                ),
+            ))
+        }
+    }
+    pub fn unit3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
+        let d = self.finite3(field, v)?;
+        if d.length() < 1e-12 {
+            return Err(self.err(field, "must be a non-zero direction"));
+        }
+        Ok(d.normalize())
+    }
+}
+
+
+fn named_material(cx: &Ctx, field: &str, name: &str) -> Result<Material> {
+    Material::named(name).ok_or_else(|| {
+        cx.err(
+            field,
+            format!("unknown material '{name}' (built-in: {})", Material::NAMES.join(", ")),
+        )
+    })
+}
+
+/// `over` laid onto `base`: objects merge key by key, anything else replaces. An object of one
+/// key naming another variant than the base's (`"contact": { "hertz": .. }` on a linear base)
+/// replaces it whole.
+fn merge_json(base: &mut serde_json::Value, over: serde_json::Value) {
+    use serde_json::Value;
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            let other_variant = b.len() == 1 && o.len() == 1 && !o.keys().all(|k| b.contains_key(k));
+            if other_variant {
+                *b = o;
+                return;
+            }
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge_json(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+pub(super) fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material> {
+    let m = match spec {
+        MaterialSpec::Named(name) => named_material(cx, "material", name)?,
+        MaterialSpec::Fields(map) => {
+            let mut map = map.clone();
+            let base = match map.remove("base") {
+                None => Material::default(),
+                Some(serde_json::Value::String(name)) => named_material(cx, "material.base", &name)?,
+                Some(v) => return Err(cx.err("material.base", format!("must be a material name (got {v})"))),
+            };
+            let mut merged = serde_json::to_value(&base).map_err(|e| cx.err("material", e.to_string()))?;
+            merge_json(&mut merged, serde_json::Value::Object(map));
+            let mut track = serde_path_to_error::Track::new();
+            Material::deserialize(serde_path_to_error::Deserializer::new(&merged, &mut track)).map_err(|e| {
+                let path = track.path().to_string();
+                let field = if path == "." || path.is_empty() { "material".to_string() } else { format!("material.{path}") };
+                cx.err(&field, e.to_string())
+            })?
+        }
+    };
+    m.validate("material").map_err(|e| cx.err(&e.field, e.message))?;
+    Ok(m)
+}
+
+
+/// The generation settings of a `generate` scenario, validated.
+pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::generate::GenerateSpec> {
+    let material = resolve_material(cx, &g.material)?;
+    let sec = &g.generate;
+    cx.positive("generate.isotropic_stress", sec.isotropic_stress)?;
+    match sec.shape {
+        crate::generate::Shape::Box { size } => {
+            for (k, v) in size.iter().enumerate() {
+                cx.positive(&format!("generate.shape.box.size[{k}]"), *v)?;
+            }
+        }
+        crate::generate::Shape::Cylinder { radius, height } => {
+            cx.positive("generate.shape.cylinder.radius", radius)?;
+            cx.positive("generate.shape.cylinder.height", height)?;
+        }
+    }
+    let mut spec = crate::generate::GenerateSpec::new(material, sec.shape, sec.isotropic_stress, g.seed);
+    if let Some(p) = sec.porosity {
+        cx.range("generate.porosity", p, 0.3, 0.8)?;
+        spec.porosity = p;
+    }
+    if let Some(r) = sec.equilibrium_ratio {
+        cx.range("generate.equilibrium_ratio", r, 1e-4, 0.5)?;
+        spec.equilibrium_ratio = r;
+    }
+    if let Some(m) = sec.max_steps {
+        if m == 0 {
+            return Err(cx.err("generate.max_steps", "must be at least 1"));
+        }
+        spec.max_steps = m;
+    }
+    if g.checkpoint_every == Some(0) {
+        return Err(cx.err("checkpoint_every", "must be at least 1"));
+    }
+    if let Some(m) = g.checkpoint_minutes {
+        cx.range("checkpoint_minutes", m, 0.0, 1e6)?;
+    }
+    if let Some(sv) = sec.servo {
+        sv.validate().map_err(|e| cx.err("generate.servo", e.to_string()))?;
+        spec.servo = sv;
+    }
+    if let Some(k) = sec.wall_stiffness {
+        cx.positive("generate.wall_stiffness", k)?;
+        spec.wall_stiffness = Some(k);
+    }
+    Ok(spec)
+}
