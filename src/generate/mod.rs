@@ -1,0 +1,621 @@
+//! Specimen generation (SPEC §9, thesis 4.2.1 and B.1) on the GPU engine, as phases that one
+//! driver runs in order (`generate_from`), each from its resume point to the next one's:
+//! 1. `place`: N particles at random at half their drawn radius (radii uniform in
+//!    [R_min, R_max], N from the volume and the target porosity); a cylinder keeps those inside
+//!    it and grows in its own walls.
+//! 2. `grow_phase`: the radii grow together, frictionless, in the fixed walls, the packing
+//!    relaxed to its energy minimum by FIRE at every size: past jamming (20 σ0), then back down
+//!    until it rests with its walls at 0.2-1.1 σ0; its rattlers go and the friction goes on.
+//! 3. `floaters_phase`: rounds of rest under a slow servo at σ0, removing the floaters (fewer
+//!    than 3 contacts, walls included); a compact simulation of the kept particles.
+//! 4. `bond_phase`: parallel bonds on exactly λ of the ball-ball contacts, α drawn per bond.
+//! 5. `equilibrium_phase`: cycling under servo to equilibrium (unbalanced-force ratio ≤ 0.01,
+//!    the thesis' criterion, and every wall within 1% of σ0), late floaters removed.
+//! 6. `report`: porosity, coordination, the interior sphere's stress against the walls'.
+//! Every random choice comes from the seed. What was measured on the way to this protocol, and
+//! where it departs from SPEC §9 and why, is in docs/generation.md.
+
+mod phases;
+
+use phases::*;
+use crate::error::{Error, Result};
+use crate::gpu::Gpu;
+use crate::measure;
+use crate::model::*;
+use crate::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings, WallServo};
+use crate::Simulation;
+use glam::DVec3;
+use std::time::Instant;
+
+/// Largest radius scale the growth may reach: the porosity asked for may be a little below the
+/// one at which the packing jams.
+const SCALE_MAX: f64 = 1.1;
+/// Growth: largest change of ln(radius) per update.
+const GROWTH_MAX: f64 = 0.01;
+/// Growth: a packing whose walls carry less than this fraction of σ0 is loose.
+const LOOSE: f64 = 0.05;
+/// Growth: a packing is at rest at this unbalanced-force ratio...
+const REST: f64 = 0.05;
+/// ...or after this many chunks of 10 servo intervals.
+const REST_CHUNKS: u32 = 20;
+/// Growth: the radii first grow until the relaxed walls carry this many times σ0.
+const COMPRESS: f64 = 20.0;
+/// Growth: a stress that changed by at most this fraction over a chunk is steady.
+const STEADY: f64 = 0.01;
+/// Growth: the radii shrink until the packing rests with its walls in this band of σ0; the
+/// servo then takes it to σ0, with friction. Not above σ0: unloading a frictional packing
+/// cascades its floaters (docs/generation.md, "Grow").
+const HANDOVER: [f64; 2] = [0.2, 1.1];
+/// Floater removal: at most this many rounds before the bonds, and as many after them.
+const ROUNDS: u32 = 50;
+/// Generation's servo: integral gain per check (see `settle`).
+const INTEGRAL: f64 = 0.3;
+
+/// The specimen's shape.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// A box with its minimum corner at the origin [m].
+    Box { size: [f64; 3] },
+    /// A cylinder along z with its base centre at the origin [m], cut from a box around it.
+    Cylinder { radius: f64, height: f64 },
+}
+
+/// What to generate.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct GenerateSpec {
+    pub material: Material,
+    pub shape: Shape,
+    /// Porosity the particles would have at full size in the initial box: sets N.
+    pub porosity: f64,
+    /// σ0 [Pa]: the isotropic stress the specimen is brought to (0.2 MPa for Castlegate,
+    /// 20 kPa for SWS in the thesis).
+    pub isotropic_stress: f64,
+    pub seed: u64,
+    /// Equilibrium: unbalanced-force ratio at most this (0.01).
+    pub equilibrium_ratio: f64,
+    /// Give up (with an error) after this many steps in all.
+    pub max_steps: u64,
+    pub servo: ServoSettings,
+    /// Wall normal stiffness [N/m]; none: the stiffest particle's (4 R_max E_c).
+    pub wall_stiffness: Option<f64>,
+}
+
+impl GenerateSpec {
+    pub fn new(material: Material, shape: Shape, isotropic_stress: f64, seed: u64) -> GenerateSpec {
+        GenerateSpec {
+            material,
+            shape,
+            porosity: 0.35,
+            isotropic_stress,
+            seed,
+            equilibrium_ratio: 0.01,
+            max_steps: 200_000,
+            servo: ServoSettings {
+                relax: 0.5,
+                max_speed: 1.0,
+                interval: 20,
+            },
+            wall_stiffness: None,
+        }
+    }
+}
+
+/// What generation produced (the closing numbers of the run).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct GenerateReport {
+    pub particles_placed: usize,
+    pub particles: usize,
+    pub floaters_removed: usize,
+    pub contacts: usize,
+    pub bonds: usize,
+    pub bonded_fraction: f64,
+    /// Porosity of the specimen (its box or cylinder, overlaps subtracted).
+    pub porosity: f64,
+    pub coordination: f64,
+    pub mechanical_coordination: f64,
+    /// Wall stresses at the end [Pa]: box σx, σy, σz; cylinder radial, axial, axial.
+    pub stress: [f64; 3],
+    pub unbalanced_ratio: f64,
+    pub steps: u64,
+    pub seconds: f64,
+    /// Steps spent in each phase.
+    pub phases: Vec<(String, u64)>,
+    /// Specimen dimensions at the end: box size, or cylinder (radius, height, 0) [m].
+    pub dimensions: [f64; 3],
+    /// The grown radii over the drawn ones (U(R_min, R_max)): the growth stops at σ0, which
+    /// the porosity asked for only estimates.
+    pub radius_scale: f64,
+    /// The stress inside the specimen, away from its walls (see `Interior`); none for a specimen
+    /// too small to have such an interior.
+    pub interior: Option<Interior>,
+}
+
+/// Stress in the interior of a specimen: the largest sphere about its centre whose surface stays
+/// `INTERIOR_MARGIN` mean grain diameters from every wall. The layer along a flat wall carries
+/// less of the load parallel to it, so the interior carries a little more than the walls
+/// (docs/generation.md, "Report"): the figure a user compares with the wall stress before taking
+/// the walls' stress for the rock's.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interior {
+    /// The sphere's centre and radius [m].
+    pub center: [f64; 3],
+    pub radius: f64,
+    /// Particles whose centres lie in it.
+    pub particles: usize,
+    pub porosity: f64,
+    /// The normal components σxx, σyy, σzz of its average stress (3.48) [Pa], compression
+    /// positive.
+    pub stress: [f64; 3],
+    /// The wall stress each is compared with: a box's σx, σy, σz; a cylinder's radial, radial,
+    /// axial.
+    pub walls: [f64; 3],
+}
+
+impl Interior {
+    /// stress / walls - 1, per component.
+    pub fn excess(&self) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.stress[k] / self.walls[k] - 1.0)
+    }
+}
+
+/// The interior sphere keeps this many mean grain diameters from every wall...
+pub const INTERIOR_MARGIN: f64 = 4.0;
+/// ...and has at least this many in radius (~100 Castlegate grains), or there is none: a smaller
+/// sphere's average is noise.
+pub const INTERIOR_MIN_RADIUS: f64 = 3.0;
+
+/// The interior sphere of a specimen whose walls are at `extent` (see `extent`), grains of mean
+/// diameter `d`: None if its radius would be under `INTERIOR_MIN_RADIUS` diameters.
+pub fn interior_sphere(shape: &Shape, extent: (DVec3, DVec3, f64), d: f64) -> Option<(DVec3, f64)> {
+    let (a, b, rc) = extent;
+    let (center, half) = match shape {
+        Shape::Box { .. } => (0.5 * (a + b), 0.5 * (b - a).min_element()),
+        Shape::Cylinder { .. } => (0.5 * (a + b), rc.min(0.5 * (b.z - a.z))),
+    };
+    let radius = half - INTERIOR_MARGIN * d;
+    (radius >= INTERIOR_MIN_RADIUS * d).then_some((center, radius))
+}
+
+/// Generation's progress callback: phase name and steps so far.
+pub type ProgressFn<'a> = &'a mut dyn FnMut(&str, u64);
+
+/// Checkpoints of a generation in progress: one is handed to `write` at the first resume point
+/// after `every_steps` steps or `every_seconds` of wall clock since the last (either; none:
+/// never). `generate_from` continues from any of them bitwise as if never interrupted.
+pub struct Checkpoints<'a> {
+    pub every_steps: Option<u64>,
+    pub every_seconds: Option<f64>,
+    /// Receives each checkpoint: a state file of kind "checkpoint" whose info holds the
+    /// generation's own state under "generation" (the CLI adds its own keys and saves it).
+    pub write: &'a mut dyn FnMut(crate::state::State) -> Result<()>,
+}
+
+/// Where a generation stands, at one of its resume points (the start of each phase, and the
+/// loop heads of the growth and of each servo phase). Floats are finite, so JSON (with serde_json's float_roundtrip) keeps them
+/// bitwise.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", tag = "phase")]
+pub enum At {
+    /// Growth stage 0 (past jamming) or 1 (down to σ0), about to apply and relax scale `s`.
+    Growth(GrowState),
+    /// The floater rounds under the slow servo (rattlers out, friction on), in `round` with the
+    /// servo's integral offsets; `removed` so far, rattlers included.
+    Floaters {
+        scale: f64,
+        removed: usize,
+        round: u32,
+        offset: [f64; 3],
+    },
+    /// The compact specimen of the kept particles, friction on, about to be bonded.
+    Bond { scale: f64, removed: usize },
+    /// The bonded specimen's equilibrium, after `late` rounds of late floaters; `pairs` contacts
+    /// the bonds were drawn from.
+    Equilibrium {
+        scale: f64,
+        removed: usize,
+        pairs: usize,
+        late: u32,
+        offset: [f64; 3],
+    },
+}
+
+/// The growth's state at the head of its loop (see `grow`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GrowState {
+    pub stage: usize,
+    pub s: f64,
+    /// The bracket: largest s read below the stage's target, smallest read above (f64::MAX:
+    /// none yet).
+    pub lo: f64,
+    pub hi: f64,
+    /// The last loaded reading (s, p), for the secant stiffness.
+    pub last: Option<(f64, f64)>,
+    /// The scale the radii have now (none: not applied in this stage yet).
+    pub applied: Option<f64>,
+}
+
+impl GrowState {
+    fn stage(stage: usize, s: f64) -> GrowState {
+        GrowState {
+            stage,
+            s,
+            lo: 0.0,
+            hi: f64::MAX,
+            last: None,
+            applied: None,
+        }
+    }
+}
+
+/// What a generation checkpoint holds besides the simulation (its info's "generation").
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct Resume {
+    spec: GenerateSpec,
+    steps: u64,
+    phases: Vec<(String, u64)>,
+    seconds: f64,
+    at: At,
+}
+
+/// The section holding the drawn full-size radii.
+const RADII_SECTION: &str = "generation_radii";
+
+struct Run<'a> {
+    spec: &'a GenerateSpec,
+    steps: u64,
+    phases: Vec<(String, u64)>,
+    progress: ProgressFn<'a>,
+    ckpt: Option<Checkpoints<'a>>,
+    /// Steps and time at the last checkpoint (or the start).
+    ckpt_steps: u64,
+    ckpt_time: Instant,
+    /// Wall-clock seconds of the runs this one continues, and this run's start.
+    seconds_before: f64,
+    t0: Instant,
+    /// The drawn radii at full size (saved with each checkpoint).
+    full: Vec<f64>,
+}
+
+impl Run<'_> {
+    fn spend(&mut self, phase: &str, k: u64) -> Result<()> {
+        self.steps += k;
+        match self.phases.last_mut() {
+            Some((p, n)) if p == phase => *n += k,
+            _ => self.phases.push((phase.to_string(), k)),
+        }
+        (self.progress)(phase, self.steps);
+        if self.steps > self.spec.max_steps {
+            return Err(Error::NotConverged {
+                stage: format!("generation ({phase})"),
+                message: format!(
+                    "no equilibrium within max_steps = {}; raise max_steps or the servo speed",
+                    self.spec.max_steps
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    fn seconds(&self) -> f64 {
+        self.seconds_before + self.t0.elapsed().as_secs_f64()
+    }
+
+    /// At a resume point: hands a checkpoint to the writer when one is due.
+    fn checkpoint(&mut self, sim: &Simulation, at: At) -> Result<()> {
+        let seconds = self.seconds();
+        let Some(c) = self.ckpt.as_mut() else {
+            return Ok(());
+        };
+        let due = c.every_steps.is_some_and(|n| self.steps >= self.ckpt_steps + n)
+            || c.every_seconds.is_some_and(|t| self.ckpt_time.elapsed().as_secs_f64() >= t);
+        if !due {
+            return Ok(());
+        }
+        let resume = Resume {
+            spec: self.spec.clone(),
+            steps: self.steps,
+            phases: self.phases.clone(),
+            seconds,
+            at,
+        };
+        let info = serde_json::json!({ "generation": resume });
+        let mut st = crate::state::State::of(&sim, "checkpoint", info)?;
+        st.header.sections.push((RADII_SECTION.into(), 8 * self.full.len() as u64));
+        st.data.push(self.full.iter().flat_map(|r| r.to_le_bytes()).collect());
+        (c.write)(st)?;
+        self.ckpt_steps = self.steps;
+        self.ckpt_time = Instant::now();
+        Ok(())
+    }
+}
+
+/// Mean |resultant| over mean |contact force| of the live particles (SPEC §10).
+pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
+    let ps = sim.particles()?;
+    let fs = sim.forces()?;
+    let res: Vec<DVec3> = fs.iter().zip(&ps).filter(|(_, p)| !p.removed).map(|(f, _)| f.force).collect();
+    let forces: Vec<DVec3> = crate::measure::pair_contacts(sim)?.iter().map(|c| c.force_on_j).collect();
+    Ok(measure::unbalanced_force_ratio(&res, &forces))
+}
+
+/// Live particles with fewer than 3 contacts (ball-ball, ball-wall and intact bonds; a bond
+/// where the surfaces do not touch is a connection of its own).
+pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
+    use crate::engine::layout::{BOND_INTACT, WALL_BIT};
+    let mut count = vec![0usize; sim.n_particles()];
+    let mut touching = std::collections::BTreeSet::new();
+    for c in sim.contacts()? {
+        count[c.i as usize] += 1;
+        if c.j & WALL_BIT == 0 {
+            count[c.j as usize] += 1;
+            touching.insert((c.i.min(c.j), c.i.max(c.j)));
+        }
+    }
+    for b in sim.bonds()? {
+        if b.state == BOND_INTACT && !touching.contains(&(b.i.min(b.j), b.i.max(b.j))) {
+            count[b.i as usize] += 1;
+            count[b.j as usize] += 1;
+        }
+    }
+    let ps = sim.particles()?;
+    Ok((0..count.len())
+        .filter(|&i| !ps[i].removed && count[i] < 3)
+        .map(|i| i as u32)
+        .collect())
+}
+
+/// SPALL_DEBUG set: generation prints its progress in detail.
+fn debug() -> bool {
+    std::env::var_os("SPALL_DEBUG").is_some()
+}
+
+/// SPALL_DEBUG: the stress profile of a box specimen at a stage of its generation (`label`):
+/// the normal components in boxes inset from its walls (by R_max and by 0.1-0.3 of its size)
+/// against the wall stresses, and their porosity. With SPALL_PROFILE_SAVE=DIR, the state is also
+/// saved there as `label.spall` (a state file `Simulation::restore` takes), to study the stage.
+fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Result<()> {
+    if !debug() || !matches!(shape, Shape::Box { .. }) {
+        return Ok(());
+    }
+    let ws = sim.walls()?;
+    let wall = ctl.read(&ws)?;
+    let (lo, hi, _) = extent(shape, &ws);
+    let grains = crate::measure::grains(sim)?;
+    let pairs = crate::measure::pair_contacts(sim)?;
+    let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
+    let side = (hi - lo).min_element();
+    let r_max = sim.config().material.radius[1];
+    // each normal component in `region` over the walls', in %, and its porosity
+    let excess = |region: measure::Region| {
+        let m = measure::measure_region(&region, &grains, &pairs, &res);
+        let e = [0, 1, 2].map(|a| 100.0 * (m.stress.col(a)[a] / wall[a] - 1.0));
+        (format!("{:+.1} {:+.1} {:+.1}%", e[0], e[1], e[2]), m.porosity)
+    };
+    let mut line = format!("profile {label}: walls {:.4e} {:.4e} {:.4e};", wall[0], wall[1], wall[2]);
+    for d in [r_max, 0.1 * side, 0.2 * side, 0.3 * side] {
+        let (e, n) = excess(measure::Region::Box {
+            min: lo + DVec3::splat(d),
+            max: hi - DVec3::splat(d),
+        });
+        line += &format!(" inset {:.1}mm: {e} n {n:.3} |", d * 1e3);
+    }
+    for f in [0.3, 0.4] {
+        let (e, _) = excess(measure::Region::Sphere {
+            center: 0.5 * (lo + hi),
+            radius: f * side,
+        });
+        line += &format!(" sphere r = {f} side: {e} |");
+    }
+    eprintln!("{line}");
+    if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {
+        let st = crate::state::State::of(&sim, "checkpoint", serde_json::json!({}))?;
+        st.save(&std::path::Path::new(&dir).join(format!("{}.spall", label.replace(' ', "_"))))?;
+    }
+    Ok(())
+}
+
+/// Where a specimen's walls are now: a box's (lo, hi corners, 0), or a cylinder's (lo, hi on its
+/// axis at the platens, radius).
+fn extent(shape: &Shape, ws: &[crate::engine::WallState]) -> (DVec3, DVec3, f64) {
+    match shape {
+        Shape::Box { .. } => (
+            DVec3::new(ws[0].point.x, ws[2].point.y, ws[4].point.z),
+            DVec3::new(ws[1].point.x, ws[3].point.y, ws[5].point.z),
+            0.0,
+        ),
+        Shape::Cylinder { .. } => (
+            DVec3::new(0.0, 0.0, ws[1].point.z),
+            DVec3::new(0.0, 0.0, ws[2].point.z),
+            ws[0].radius,
+        ),
+    }
+}
+
+/// The walls of a specimen: a box [lo, hi], or a cylinder of `radius` along z from lo.z to hi.z.
+fn walls_for(shape: &Shape, lo: DVec3, hi: DVec3, radius: f64, kw: f64) -> Vec<WallInit> {
+    match shape {
+        Shape::Box { .. } => box_walls(lo, hi, kw),
+        Shape::Cylinder { .. } => vec![
+            WallInit::cylinder(DVec3::ZERO, DVec3::Z, radius, kw),
+            WallInit::plane(DVec3::new(0.0, 0.0, lo.z), -DVec3::Z, kw),
+            WallInit::plane(DVec3::new(0.0, 0.0, hi.z), DVec3::Z, kw),
+        ],
+    }
+}
+
+/// Generates a specimen; `gpu` is cloned for each stage's simulation.
+pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<(Simulation, GenerateReport)> {
+    generate_from(gpu, spec, progress, None, None)
+}
+
+/// `generate`, handing checkpoints to `checkpoints` as it goes, and continuing from `resume`
+/// (one of those checkpoints) when given: the result is then bitwise the one a run never
+/// interrupted gives. A checkpoint of another spec is refused.
+pub fn generate_from<'a>(
+    gpu: &Gpu,
+    spec: &'a GenerateSpec,
+    progress: ProgressFn<'a>,
+    checkpoints: Option<Checkpoints<'a>>,
+    resume: Option<&crate::state::State>,
+) -> Result<(Simulation, GenerateReport)> {
+    let mat = &spec.material;
+    let [r0, r1] = mat.radius;
+    if !(r0 > 0.0 && r1 >= r0) {
+        return Err(Error::input(
+            "material.radius",
+            format!("must satisfy 0 < R_min <= R_max (got {:?})", mat.radius),
+        ));
+    }
+    if !(spec.porosity > 0.0 && spec.porosity < 0.9) {
+        return Err(Error::input("generate.porosity", format!("must be in (0, 0.9) (got {})", spec.porosity)));
+    }
+    if !(spec.isotropic_stress > 0.0) {
+        return Err(Error::input(
+            "generate.isotropic_stress",
+            format!("must be > 0 (got {})", spec.isotropic_stress),
+        ));
+    }
+    // placement: in the box, or in the square prism around the cylinder
+    let (lo, hi) = match spec.shape {
+        Shape::Box { size } => (DVec3::ZERO, DVec3::from_array(size)),
+        Shape::Cylinder { radius, height } => (DVec3::new(-radius, -radius, 0.0), DVec3::new(radius, radius, height)),
+    };
+    let ext = hi - lo;
+    if ext.min_element() < 4.0 * r1 {
+        return Err(Error::input(
+            "generate.shape",
+            format!("the specimen ({:?} m) must be at least 4 R_max = {} m across", ext.to_array(), 4.0 * r1),
+        ));
+    }
+    let prism = ext.x * ext.y * ext.z;
+    let kw = spec.wall_stiffness.unwrap_or(mat.contact.particle_normal_stiffness(r1));
+    let (radius, vol) = match spec.shape {
+        Shape::Box { .. } => (0.0, prism),
+        Shape::Cylinder { radius, height } => (radius, std::f64::consts::PI * radius * radius * height),
+    };
+    let servo_for = |settings: ServoSettings| -> Result<WallServo> {
+        Ok(match spec.shape {
+            Shape::Box { .. } => WallServo::Box(BoxServo::new(0, [spec.isotropic_stress; 3], settings)?),
+            Shape::Cylinder { .. } => WallServo::Cylinder(CylinderServo::new(
+                0,
+                [1, 2],
+                spec.isotropic_stress,
+                AxialControl::Stress(spec.isotropic_stress),
+                settings,
+            )?),
+        })
+    };
+    let settings = spec.servo;
+    let setup = Setup {
+        gpu,
+        lo,
+        hi,
+        ext,
+        prism,
+        kw,
+        radius,
+        vol,
+        servo: servo_for(settings)?,
+        // near the target: a tenth of the speed, so the servo does not stir the packing
+        slow: servo_for(ServoSettings {
+            max_speed: 0.1 * settings.max_speed,
+            ..settings
+        })?,
+    };
+    let now = Instant::now();
+    let mut run = Run {
+        spec,
+        steps: 0,
+        phases: Vec::new(),
+        progress,
+        ckpt: checkpoints,
+        ckpt_steps: 0,
+        ckpt_time: now,
+        seconds_before: 0.0,
+        t0: now,
+        full: Vec::new(),
+    };
+    let (mut sim, mut at) = match resume {
+        Some(st) => resume_from(gpu, spec, &mut run, st)?,
+        None => place(&setup, &mut run)?,
+    };
+    // the driver: each phase runs from its resume point to the next phase's, where a checkpoint
+    // is taken when one is due
+    let settled = loop {
+        run.checkpoint(&sim, at.clone())?;
+        at = match at {
+            At::Growth(g) => grow_phase(&setup, &mut sim, &mut run, g)?,
+            At::Floaters {
+                scale,
+                removed,
+                round,
+                offset,
+            } => {
+                let (next, compact) = floaters_phase(&setup, &mut sim, &mut run, scale, removed, (round, offset))?;
+                sim = compact;
+                next
+            }
+            At::Bond { scale, removed } => bond_phase(&mut sim, &run, scale, removed)?,
+            At::Equilibrium {
+                scale,
+                removed,
+                pairs,
+                late,
+                offset,
+            } => break equilibrium_phase(&setup, &mut sim, &mut run, (scale, removed, pairs), (late, offset))?,
+        };
+    };
+    profile(&sim, &spec.shape, &setup.slow, "equilibrium")?;
+    let report = report(&sim, &run, settled)?;
+    Ok((sim, report))
+}
+
+/// What a generation knows before it starts and keeps to the end: where it places, the walls'
+/// stiffness, the specimen's volume, its servos.
+struct Setup<'g> {
+    gpu: &'g Gpu,
+    /// The placement box (a cylinder's square prism), its extent and volume.
+    lo: DVec3,
+    hi: DVec3,
+    ext: DVec3,
+    prism: f64,
+    /// The walls' stiffness, a cylinder's radius (0 for a box), the specimen's volume.
+    kw: f64,
+    radius: f64,
+    vol: f64,
+    /// The servo at σ0, and the same at a tenth of its speed (near the target).
+    servo: WallServo,
+    slow: WallServo,
+}
+
+/// The end of the equilibrium phase: the walls' stresses, the ratio, and what the report counts.
+struct Settled {
+    stress: [f64; 3],
+    ratio: f64,
+    scale: f64,
+    removed: usize,
+    pairs: usize,
+}
+
+/// Continues a generation from a checkpoint of the same specimen.
+fn resume_from(gpu: &Gpu, spec: &GenerateSpec, run: &mut Run, st: &crate::state::State) -> Result<(Simulation, At)> {
+    let bad = |m: String| Error::corrupt("checkpoint", m);
+    let r: Resume = serde_json::from_value(st.header.info["generation"].clone())
+        .map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
+    let same = serde_json::to_value(&r.spec).ok() == serde_json::to_value(spec).ok();
+    if !same {
+        return Err(bad(
+            "written by a generation of another specimen (material, shape, stress, seed or settings differ)".into(),
+        ));
+    }
+    let radii = st.section(RADII_SECTION)?;
+    if radii.len() % 8 != 0 {
+        return Err(bad(format!("the drawn radii are {} bytes, not a whole number of f64", radii.len())));
+    }
+    run.full = radii.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+    (run.steps, run.phases, run.seconds_before) = (r.steps, r.phases, r.seconds);
+    run.ckpt_steps = r.steps;
+    Ok((Simulation::restore(gpu.clone(), st)?, r.at))
+}
+

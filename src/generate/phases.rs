@@ -1,0 +1,476 @@
+//! The phases of a generation (the driver is `super::generate_from`): each runs from its resume
+//! point to the next phase's. What was measured on the way to each is in docs/generation.md.
+
+use super::*;
+
+/// Floaters out, round after round, each after the packing has come to rest, from `round`
+/// (with the servo's `offset`, both 0 but on resume); `removed` counts those out so far.
+/// Returns the total removed.
+pub(super) fn remove_floaters(
+    sim: &mut Simulation,
+    ctl: &WallServo,
+    run: &mut Run,
+    scale: f64,
+    mut removed: usize,
+    (round, mut offset): (u32, [f64; 3]),
+) -> Result<usize> {
+    // each round comes to rest before the count: removing from a packing in motion cascades
+    for round in round..ROUNDS {
+        let at = |offset: [f64; 3]| At::Floaters {
+            scale,
+            removed,
+            round,
+            offset,
+        };
+        settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, (0.02, 0.05), offset, &at)?;
+        offset = [0.0; 3];
+        let f = floaters(sim)?;
+        if debug() {
+            eprintln!(
+                "floaters: {} of {} live",
+                f.len(),
+                sim.particles()?.iter().filter(|p| !p.removed).count()
+            );
+        }
+        if f.is_empty() {
+            break;
+        }
+        removed += f.len();
+        sim.remove_particles(&f)?;
+    }
+    Ok(removed)
+}
+
+/// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals;
+/// `limits` = (ratio, band of σ0)). The servo's targets carry an integral term, `INTEGRAL` × the
+/// error per check, at most half of σ0, starting from `offset`: a packing this close to jamming
+/// creeps, and the proportional servo alone holds it short of σ0 (docs/generation.md). Each
+/// check is a resume point, described by `at(offset)`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn settle(
+    sim: &mut Simulation,
+    ctl: &WallServo,
+    run: &mut Run,
+    phase: &str,
+    target: f64,
+    (ratio, band): (f64, f64),
+    mut offset: [f64; 3],
+    at: &dyn Fn([f64; 3]) -> At,
+) -> Result<([f64; 3], f64)> {
+    let chunk = 10 * run.spec.servo.interval as u64;
+    loop {
+        run.checkpoint(sim, at(offset))?;
+        let s = ctl.with_targets([0, 1, 2].map(|a| target + offset[a]))?.run(sim, chunk)?;
+        run.spend(phase, chunk)?;
+        let r = unbalanced_ratio(sim)?;
+        if debug() {
+            eprintln!("{phase} {}: stress {s:?} ratio {r:.4} offset {offset:?}", run.steps);
+        }
+        if r <= ratio && s.iter().all(|v| (v - target).abs() <= band * target) {
+            return Ok((s, r));
+        }
+        for a in 0..3 {
+            offset[a] = (offset[a] + INTEGRAL * (target - s[a])).clamp(-0.5 * target, 0.5 * target);
+        }
+    }
+}
+
+/// The radius growth of phase 2: the radii grow together, frictionless, inside the fixed walls,
+/// with the packing relaxed to its energy minimum by FIRE at every size (the radius expansion of
+/// Potyondy & Cundall 2004, as a compress-and-minimise jamming protocol). The radii first grow
+/// past jamming, until the relaxed walls carry at least `COMPRESS` × σ0, then shrink until the
+/// packing rests with its walls in the `HANDOVER` band of σ0 (the servo takes over). Growing
+/// straight to σ0 does not work (docs/generation.md, "Grow"); a packing decompressed from well
+/// above jamming keeps its contact network, and its stress is close to linear in the radius
+/// scale s, p ≈ M ln(s / s_J), down to a few σ0.
+///
+/// Each change of s stops every particle; the packing then cycles until it carries no load or
+/// comes to rest (unbalanced ratio ≤ `REST` with a steady stress, or `REST_CHUNKS` chunks)
+/// before the stress is read. The change is a Newton step towards the stage's target (20 σ0,
+/// then σ0), Δln s = (target − p) / M (a half step while compressing), M the secant stiffness of
+/// the last two loaded readings kept within [M_a/50, M_a] of the affine stiffness
+/// M_a = Σ_c k_n l_c² / (3V) of the live ball-ball contacts, at most `GROWTH_MAX`; while
+/// decompressing, also inside the bracket of the largest s read below σ0 and the smallest read
+/// above. While compressing, a packing above the target that is still relaxing relaxes on at
+/// the same size.
+/// The head of each pass of its loop is a resume point: `from` is where it starts (stage 0 at
+/// s = 0.5 but on resume).
+/// Returns s.
+pub(super) fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServo, from: GrowState) -> Result<f64> {
+    let spec = run.spec;
+    let sigma0 = spec.isotropic_stress;
+    let law = spec.material.contact;
+    let chunk = 10 * spec.servo.interval as u64;
+    let debug = debug();
+    let full = run.full.clone();
+    let mut g = from;
+    for (stage, target) in [COMPRESS * sigma0, sigma0].into_iter().enumerate().skip(from.stage) {
+        if stage != from.stage {
+            g = GrowState::stage(stage, g.s);
+        }
+        let decompress = stage == 1;
+        loop {
+            run.checkpoint(sim, At::Growth(g))?;
+            let GrowState {
+                s,
+                mut lo,
+                mut hi,
+                mut last,
+                applied,
+                ..
+            } = g;
+            let radii: Vec<f64> = full.iter().map(|r| r * s).collect();
+            if applied != Some(s) {
+                sim.set_radii(&radii, true)?;
+            }
+            g.applied = Some(s);
+            let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
+            let mut sig;
+            let mut p_last = f64::NAN;
+            loop {
+                sim.step(chunk)?;
+                run.spend("growth", chunk)?;
+                k += 1;
+                sig = ctl.read(&sim.walls()?)?;
+                let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+                if p < LOOSE * sigma0 {
+                    break;
+                }
+                ratio = unbalanced_ratio(sim)?;
+                // at rest, and the stress no longer drifting (a packing below jamming relaxes
+                // with a small unbalanced force while its stress decays steadily)
+                steady = (p - p_last).abs() <= STEADY * p_last;
+                p_last = p;
+                if (ratio <= REST && steady) || k >= REST_CHUNKS {
+                    break;
+                }
+            }
+            let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+            if debug {
+                eprintln!(
+                    "growth {}: s {s:.6} sig {:.4e} {:.4e} {:.4e} ratio {ratio:.3} ({k} chunks) [{lo:.6}, {}]",
+                    run.steps,
+                    sig[0],
+                    sig[1],
+                    sig[2],
+                    if hi < f64::MAX { format!("{hi:.6}") } else { "-".into() }
+                );
+            }
+            if decompress && ratio <= REST && steady && (HANDOVER[0] * sigma0..=HANDOVER[1] * sigma0).contains(&p) {
+                // at rest in the `HANDOVER` band of σ0: the rest is the servo's, with friction
+                // (see `generate`)
+                return Ok(s);
+            }
+            if !decompress {
+                if steady && ratio <= REST && p >= target {
+                    // jammed well above σ0: now down to it
+                    profile(sim, &spec.shape, ctl, "jammed")?;
+                    break;
+                }
+                if p >= target {
+                    // above the target but still relaxing: relax on at this size
+                    continue;
+                }
+            }
+            if p < target {
+                lo = lo.max(s);
+            } else {
+                hi = hi.min(s);
+            }
+            let loaded = p >= LOOSE * sigma0;
+            // the affine stiffness, when the contacts carry load (no readback while loose)
+            let mut m = 0.0;
+            if loaded {
+                for c in sim.contacts()? {
+                    if c.j & crate::engine::layout::WALL_BIT == 0 {
+                        let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
+                        m += law.pair_affine_stiffness(ra, rb);
+                    }
+                }
+                m /= 3.0 * vol;
+            }
+            let m_est = match last {
+                Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
+                _ => m,
+            };
+            last = if loaded { Some((s, p)) } else { None };
+            // loose: the contacts are passing collisions, their stiffness says nothing
+            let dl = if !loaded || m == 0.0 {
+                GROWTH_MAX
+            } else {
+                let gain = if decompress { 1.0 } else { 0.5 };
+                (gain * (target - p) / m_est).clamp(-GROWTH_MAX, GROWTH_MAX)
+            };
+            let mut next = (s * dl.exp()).min(SCALE_MAX);
+            if decompress && (next >= hi || next <= lo) && lo > 0.0 && hi < f64::MAX {
+                next = (lo * hi).sqrt();
+            }
+            if s >= SCALE_MAX && next >= s {
+                let stage = if decompress {
+                    "σ0"
+                } else {
+                    "the compression past jamming (20 σ0)"
+                };
+                return Err(Error::NotConverged {
+                    stage: "generation".into(),
+                    message: format!(
+                        "the radii grew to {SCALE_MAX} × the drawn ones and the walls carry {p:.4e} Pa, under the {target:.4e} Pa of {stage}; lower the porosity (more particles)"
+                    ),
+                });
+            }
+            if hi / lo - 1.0 < 1e-7 {
+                // the packing rearranged under the bracket: start it again from here
+                (lo, hi) = (0.0, f64::MAX);
+            }
+            g = GrowState {
+                stage,
+                s: next,
+                lo,
+                hi,
+                last,
+                applied: Some(s),
+            };
+        }
+    }
+    unreachable!("the decompression stage returns")
+}
+
+/// Phase 1, place: N particles for the target porosity at random at half their drawn size
+/// (the packer only separates the few overlaps); a cylinder keeps those inside it and grows in
+/// its own walls. The simulation is frictionless and minimises with FIRE; growth starts.
+pub(super) fn place(set: &Setup, run: &mut Run) -> Result<(Simulation, At)> {
+    let spec = run.spec;
+    let mat = &spec.material;
+    let [r0, r1] = mat.radius;
+    // N for the target porosity: E[r^3] of the uniform radius distribution
+    let mean_r3 = if r1 > r0 {
+        (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
+    } else {
+        r0.powi(3)
+    };
+    let n = ((1.0 - spec.porosity) * set.prism / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
+    let half = crate::pack::dense_box(n, 0.5 * r0, 0.5 * r1, set.ext, spec.seed ^ 0x6E0E_5A7E);
+    let half: Vec<ParticleInit> = half
+        .into_iter()
+        .map(|p| ParticleInit::new(p.pos + set.lo, p.radius))
+        .filter(|p| match spec.shape {
+            Shape::Box { .. } => true,
+            Shape::Cylinder { radius, .. } => p.pos.truncate().length() + p.radius <= radius,
+        })
+        .collect();
+    run.full = half.iter().map(|p| 2.0 * p.radius).collect();
+    // created at the largest size the growth may reach, so that the grid fits it
+    let particles: Vec<ParticleInit> = half.iter().map(|p| ParticleInit::new(p.pos, p.radius * 2.0 * SCALE_MAX)).collect();
+    let walls = walls_for(&spec.shape, set.lo, set.hi, set.radius, set.kw);
+    // frictionless until σ0 is reached and the rattlers are out
+    let mut frictionless = Material {
+        bond: None,
+        crushing: None,
+        ..mat.clone()
+    };
+    frictionless.contact.set_friction(0.0);
+    let cfg = SimConfig {
+        material: frictionless,
+        time_step: TimeStep::Auto { safety: 0.8, max: 1e-3 },
+        steps_per_submit: spec.servo.interval,
+        seed: spec.seed,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(set.gpu.clone(), &particles, &walls, cfg)?;
+    sim.set_minimiser(true)?;
+    Ok((sim, At::Growth(GrowState::stage(0, 0.5))))
+}
+
+/// Phase 2, grow: the radii grow in the fixed walls past jamming (`COMPRESS` σ0) and back to
+/// rest in the `HANDOVER` band of σ0 (docs/generation.md says why not to σ0 itself). Then the
+/// rattlers of the frictionless packing at rest go, the minimiser stops and the friction goes on.
+pub(super) fn grow_phase(set: &Setup, sim: &mut Simulation, run: &mut Run, g: GrowState) -> Result<At> {
+    let scale = grow(sim, run, set.vol, &set.servo, g)?;
+    profile(sim, &run.spec.shape, &set.slow, "handover")?;
+    let rattlers = floaters(sim)?;
+    sim.remove_particles(&rattlers)?;
+    sim.set_minimiser(false)?;
+    sim.set_friction(run.spec.material.friction())?;
+    Ok(At::Floaters {
+        scale,
+        removed: rattlers.len(),
+        round: 0,
+        offset: [0.0; 3],
+    })
+}
+
+/// Phase 3, floaters: rounds of rest under the slow servo, each removing the particles with
+/// fewer than 3 contacts; then a compact simulation of the kept particles, with the full
+/// material, at their positions and with the walls where they stand.
+pub(super) fn floaters_phase(
+    set: &Setup,
+    sim: &mut Simulation,
+    run: &mut Run,
+    scale: f64,
+    removed: usize,
+    from: (u32, [f64; 3]),
+) -> Result<(At, Simulation)> {
+    let spec = run.spec;
+    let removed = remove_floaters(sim, &set.slow, run, scale, removed, from)?;
+    profile(sim, &spec.shape, &set.slow, "floaters out")?;
+    let ws = sim.walls()?;
+    let kept: Vec<ParticleInit> = sim
+        .particles()?
+        .iter()
+        .filter(|p| !p.removed)
+        .map(|p| ParticleInit::new(p.pos, p.radius))
+        .collect();
+    let (lo, hi, radius) = extent(&spec.shape, &ws);
+    let walls = walls_for(&spec.shape, lo, hi, radius, set.kw);
+    let final_cfg = SimConfig {
+        material: spec.material.clone(),
+        ..sim.config().clone()
+    };
+    let compact = Simulation::new(set.gpu.clone(), &kept, &walls, final_cfg)?;
+    Ok((At::Bond { scale, removed }, compact))
+}
+
+/// Phase 4, bond: parallel bonds on λ of the contacts (within the bond gap), drawn from the
+/// seed's bond stream.
+pub(super) fn bond_phase(sim: &mut Simulation, run: &Run, scale: f64, removed: usize) -> Result<At> {
+    let spec = run.spec;
+    let mat = &spec.material;
+    let pairs: Vec<(u32, u32)> = {
+        let ps = sim.particles()?;
+        let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
+        let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();
+        crate::rock::contact_pairs(&pos, &rad, mat.bond.map_or(0.0, |b| b.gap))
+    };
+    let bonds = match mat.bond.filter(|b| b.bonded_fraction > 0.0) {
+        Some(b) => {
+            let mut brng = crate::rock::stream(spec.seed, crate::rock::STREAM_BONDS);
+            crate::rock::choose_bonds(&pairs, b.bonded_fraction, b.radius_multiplier, &mut brng)
+        }
+        None => Vec::new(),
+    };
+    sim.install_bonds(&bonds)?;
+    Ok(At::Equilibrium {
+        scale,
+        removed,
+        pairs: pairs.len(),
+        late: 0,
+        offset: [0.0; 3],
+    })
+}
+
+/// Phase 5, equilibrium: cycles at σ0 under the slow servo to the equilibrium ratio with the
+/// walls within 1%; stiffening and friction rearrange a few grains, and any new floater goes
+/// too, round after round (at most `ROUNDS`).
+pub(super) fn equilibrium_phase(
+    set: &Setup,
+    sim: &mut Simulation,
+    run: &mut Run,
+    (scale, mut removed, pairs): (f64, usize, usize),
+    (mut late, mut offset): (u32, [f64; 3]),
+) -> Result<Settled> {
+    let spec = run.spec;
+    loop {
+        let at = |offset: [f64; 3]| At::Equilibrium {
+            scale,
+            removed,
+            pairs,
+            late,
+            offset,
+        };
+        let (stress, ratio) = settle(
+            sim,
+            &set.slow,
+            run,
+            "equilibrium",
+            spec.isotropic_stress,
+            (spec.equilibrium_ratio, 0.01),
+            offset,
+            &at,
+        )?;
+        offset = [0.0; 3];
+        let f = floaters(sim)?;
+        if f.is_empty() {
+            return Ok(Settled {
+                stress,
+                ratio,
+                scale,
+                removed,
+                pairs,
+            });
+        }
+        if debug() {
+            eprintln!("late floaters (round {late}): {}", f.len());
+        }
+        if late + 1 == ROUNDS {
+            return Err(Error::NotConverged {
+                stage: "generation".into(),
+                message: format!("{} floaters are left after {ROUNDS} rounds of removal at equilibrium", f.len()),
+            });
+        }
+        removed += f.len();
+        sim.remove_particles(&f)?;
+        late += 1;
+    }
+}
+
+/// Phase 6, report: porosity and coordination of the specimen, the stress in its interior
+/// sphere against the walls', the bonded fraction, steps and time per phase.
+pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<GenerateReport> {
+    let spec = run.spec;
+    let Settled {
+        stress,
+        ratio,
+        scale,
+        removed,
+        pairs,
+    } = settled;
+    let (a, b, rc) = extent(&spec.shape, &sim.walls()?);
+    let (region, dimensions) = match spec.shape {
+        Shape::Box { .. } => (measure::Region::Box { min: a, max: b }, (b - a).to_array()),
+        Shape::Cylinder { .. } => (measure::Region::cylinder(a, rc, b.z - a.z), [rc, b.z - a.z, 0.0]),
+    };
+    let grains = crate::measure::grains(sim)?;
+    let contacts = crate::measure::pair_contacts(sim)?;
+    let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
+    let porosity = measure::porosity(&region, &grains, &cp);
+    let (coordination, mech) = measure::coordination_of(&grains, &cp);
+    let m = spec.material.radius;
+    let interior = match interior_sphere(&spec.shape, (a, b, rc), (m[0] + m[1]) * scale) {
+        Some((center, radius)) => {
+            let res: Vec<DVec3> = sim.forces()?.iter().map(|f| f.force).collect();
+            let sphere = measure::Region::Sphere { center, radius };
+            let mm = measure::measure_region(&sphere, &grains, &contacts, &res);
+            Some(Interior {
+                center: center.to_array(),
+                radius,
+                particles: mm.particles,
+                porosity: mm.porosity,
+                stress: [0, 1, 2].map(|k| mm.stress.col(k)[k]),
+                walls: match spec.shape {
+                    Shape::Box { .. } => stress,
+                    Shape::Cylinder { .. } => [stress[0], stress[0], stress[1]],
+                },
+            })
+        }
+        None => None,
+    };
+    Ok(GenerateReport {
+        particles_placed: run.full.len(),
+        particles: grains.iter().filter(|g| !g.removed).count(),
+        floaters_removed: removed,
+        contacts: cp.len(),
+        bonds: sim.n_bonds(),
+        bonded_fraction: if pairs == 0 { 0.0 } else { sim.n_bonds() as f64 / pairs as f64 },
+        porosity,
+        coordination,
+        mechanical_coordination: mech,
+        stress,
+        unbalanced_ratio: ratio,
+        steps: run.steps,
+        seconds: run.seconds(),
+        phases: run.phases.clone(),
+        dimensions,
+        radius_scale: scale,
+        interior,
+    })
+}
