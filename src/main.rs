@@ -196,10 +196,13 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         Cmd::Adapters { json } => {
             let list = spall::gpu::list_adapters();
             if json {
-                println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+                println!("{}", serde_json::to_string_pretty(&list).map_err(|e| spall::Error::Usage(e.to_string()))?);
             } else if list.is_empty() {
                 println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
             } else {
+                if let Ok(n) = spall::gpu::storage_buffers_needed() {
+                    println!("spall's busiest kernel binds {n} storage buffers");
+                }
                 for a in list {
                     println!(
                         "{} [{} {}] driver: {}\n  storage buffers/stage {}, storage binding {} MiB, buffer {} MiB, workgroups/dim {}, f64 {}, f32 atomics {}, timestamps {}{}",

@@ -6,30 +6,18 @@
 use crate::model::ParticleInit;
 use glam::DVec3;
 
-/// Small, fast, seedable generator (PCG-XSH-RR 64/32, O'Neill 2014).
+/// Small, fast, seedable generator: PCG-XSH-RR 64/32 (O'Neill 2014) from `rand_pcg`, seeded as
+/// the reference `pcg32_srandom(0x853c49e6748fea9b ^ seed, seed)`, with spall's own 53-bit
+/// uniform floats on top, so every stream is the one spall has always drawn.
 #[derive(Clone, Debug)]
-pub struct Pcg32 {
-    state: u64,
-    inc: u64,
-}
+pub struct Pcg32(rand_pcg::Pcg32);
 
 impl Pcg32 {
     pub fn new(seed: u64) -> Self {
-        let mut r = Pcg32 {
-            state: 0,
-            inc: (seed << 1) | 1,
-        };
-        r.next_u32();
-        r.state = r.state.wrapping_add(0x853c_49e6_748f_ea9b ^ seed);
-        r.next_u32();
-        r
+        Pcg32(rand_pcg::Pcg32::new(0x853c_49e6_748f_ea9b ^ seed, seed))
     }
     pub fn next_u32(&mut self) -> u32 {
-        let old = self.state;
-        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
-        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
-        let rot = (old >> 59) as u32;
-        xorshifted.rotate_right(rot)
+        rand_core::Rng::next_u32(&mut self.0)
     }
     /// Uniform in [0, 1).
     pub fn next_f64(&mut self) -> f64 {

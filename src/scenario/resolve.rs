@@ -60,276 +60,11 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     if sc.output.history_every == 0 {
         return Err(cx.err("output.history_every", "must be at least 1"));
     }
-    // groups: index 0 is the default group
-    let mut group_names = vec![String::new()];
-    let mut groups = vec![GroupMotion::Free];
-    for (name, g) in &sc.groups {
-        if name.is_empty() {
-            return Err(cx.err("groups", "a group name must not be empty"));
-        }
-        let field = format!("groups.{name}");
-        let motion = match (g.fixed, g.velocity) {
-            (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
-            (true, None) => GroupMotion::Driven(DVec3::ZERO),
-            (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
-            (false, None) => GroupMotion::Free,
-        };
-        group_names.push(name.clone());
-        groups.push(motion);
-    }
-    if groups.len() > crate::engine::layout::MAX_GROUPS {
-        return Err(cx.err(
-            "groups",
-            format!(
-                "at most {} groups (got {})",
-                crate::engine::layout::MAX_GROUPS - 1,
-                groups.len() - 1
-            ),
-        ));
-    }
-    let group_index = |name: &Option<String>, field: &str| -> Result<u32> {
-        match name {
-            None => Ok(0),
-            Some(n) => group_names
-                .iter()
-                .position(|g| g == n)
-                .map(|i| i as u32)
-                .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
-        }
-    };
-    // particles
-    let base = path.parent().unwrap_or(Path::new("."));
-    let mut specimen = None;
-    let particles: Vec<ParticleInit> = match &sc.particles {
-        ParticleSource::Specimen(p) => {
-            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
-            let st = crate::state::State::load(&full)?;
-            if !sc.walls.is_empty() {
-                return Err(cx.err("walls", "a specimen brings its own walls: leave \"walls\" out"));
-            }
-            if !matches!(&sc.material, MaterialSpec::Fields(m) if m.is_empty()) {
-                return Err(cx.err("material", "a specimen brings its own material: leave \"material\" out"));
-            }
-            if !sc.groups.is_empty() {
-                return Err(cx.err("groups", "a specimen brings its own groups: leave \"groups\" out"));
-            }
-            let ps = state_particles(&st)?;
-            specimen = Some(st);
-            ps
-        }
-        ParticleSource::Csv(p) => {
-            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
-            let rows = read_particle_csv(&full)?;
-            let mut out = Vec::with_capacity(rows.len());
-            for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
-                pi.group = group_index(&gname, &format!("particles.csv row {}", k + 1))?;
-                out.push(pi);
-            }
-            out
-        }
-        ParticleSource::List(list) => {
-            let mut out = Vec::with_capacity(list.len());
-            for (k, p) in list.iter().enumerate() {
-                let f = format!("particles.list[{k}]");
-                cx.positive(&format!("{f}.radius"), p.radius)?;
-                let mut pi = ParticleInit::new(cx.finite3(&format!("{f}.pos"), p.pos)?, p.radius);
-                pi.vel = cx.finite3(&format!("{f}.vel"), p.vel)?;
-                pi.spin = cx.finite3(&format!("{f}.spin"), p.spin)?;
-                pi.group = group_index(&p.group, &format!("{f}.group"))?;
-                out.push(pi);
-            }
-            out
-        }
-        ParticleSource::DenseBox(d) => {
-            if d.count == 0 || d.count > 50_000_000 {
-                return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
-            }
-            cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
-            if !(d.radius[1] >= d.radius[0]) {
-                return Err(cx.err(
-                    "particles.dense_box.radius",
-                    format!("must be [min, max] with max >= min (got {:?})", d.radius),
-                ));
-            }
-            cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
-            let o = cx.finite3("particles.dense_box.origin", d.origin)?;
-            let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
-            for p in ps.iter_mut() {
-                p.pos += o;
-            }
-            ps
-        }
-    };
-    if particles.is_empty() {
-        return Err(cx.err("particles", "no particles given"));
-    }
-    let kp_max = particles
-        .iter()
-        .map(|p| material.contact.particle_normal_stiffness(p.radius))
-        .fold(0.0, f64::max);
-    // walls
-    let mut walls = Vec::new();
-    for (k, w) in sc.walls.iter().enumerate() {
-        let f = format!("walls[{k}]");
-        let kn = w.stiffness.unwrap_or(kp_max);
-        cx.positive(&format!("{f}.stiffness"), kn)?;
-        let ks = w.shear_stiffness.unwrap_or(kn);
-        cx.positive(&format!("{f}.shear_stiffness"), ks)?;
-        cx.range(&format!("{f}.friction"), w.friction, 0.0, 100.0)?;
-        let vel = cx.finite3(&format!("{f}.velocity"), w.velocity)?;
-        let mut add = |shape: WallShape, velocity: DVec3, radial: f64| {
-            walls.push(WallInit {
-                shape,
-                velocity,
-                radial_velocity: radial,
-                normal_stiffness: kn,
-                shear_stiffness: ks,
-                friction: w.friction,
-            });
-        };
-        match &w.geometry {
-            WallGeometry::Plane { point, normal } => {
-                let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
-                let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
-                add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
-            }
-            WallGeometry::Cylinder { point, axis, radius } => {
-                let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
-                let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
-                cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
-                if !w.radial_velocity.is_finite() {
-                    return Err(cx.err(&format!("{f}.radial_velocity"), "must be finite"));
-                }
-                add(
-                    WallShape::Cylinder {
-                        point: p,
-                        axis: a,
-                        radius: *radius,
-                    },
-                    vel,
-                    w.radial_velocity,
-                );
-            }
-            WallGeometry::Box { .. } | WallGeometry::BoxFit { .. } => {
-                let (lo, hi) = match &w.geometry {
-                    WallGeometry::Box { min, max } => (
-                        cx.finite3(&format!("{f}.box.min"), *min)?,
-                        cx.finite3(&format!("{f}.box.max"), *max)?,
-                    ),
-                    WallGeometry::BoxFit { margin } => {
-                        cx.range(&format!("{f}.box_fit.margin"), *margin, 0.0, 1e3)?;
-                        let mut lo = DVec3::splat(f64::MAX);
-                        let mut hi = DVec3::splat(f64::MIN);
-                        for p in &particles {
-                            lo = lo.min(p.pos - DVec3::splat(p.radius));
-                            hi = hi.max(p.pos + DVec3::splat(p.radius));
-                        }
-                        (lo - DVec3::splat(*margin), hi + DVec3::splat(*margin))
-                    }
-                    _ => unreachable!(),
-                };
-                cx.box3(&format!("{f}.box"), lo, hi)?;
-                let rate = match w.strain_rate {
-                    StrainRate::Same(r) => DVec3::splat(r),
-                    StrainRate::PerAxis(r) => DVec3::from_array(r),
-                };
-                if !rate.is_finite() {
-                    return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
-                }
-                let faces = w.faces.clone().unwrap_or_else(|| "xyz".into());
-                if faces.is_empty() || faces.chars().any(|c| !"xyz".contains(c)) {
-                    return Err(cx.err(&format!("{f}.faces"), format!("must list axes from \"xyz\" (got \"{faces}\")")));
-                }
-                let half = (hi - lo) * 0.5;
-                for (j, mut b) in box_walls(lo, hi, kn).into_iter().enumerate() {
-                    let axis = j / 2;
-                    if !faces.contains(["x", "y", "z"][axis]) {
-                        continue;
-                    }
-                    let inward = if j % 2 == 0 { 1.0 } else { -1.0 };
-                    let mut v = DVec3::ZERO;
-                    v[axis] = inward * rate[axis] * half[axis];
-                    b.velocity = v + vel;
-                    b.shear_stiffness = ks;
-                    b.friction = w.friction;
-                    walls.push(b);
-                }
-            }
-        }
-    }
-    if walls.len() > crate::engine::layout::MAX_WALLS {
-        return Err(cx.err(
-            "walls",
-            format!(
-                "at most {} walls (a box counts 6; got {})",
-                crate::engine::layout::MAX_WALLS,
-                walls.len()
-            ),
-        ));
-    }
-    let time_step = match &sc.time_step {
-        None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
-        Some(TimeStepSpec::Fixed(dt)) => {
-            cx.positive("time_step.fixed", *dt)?;
-            TimeStep::Fixed(*dt)
-        }
-        Some(TimeStepSpec::Auto { safety, max }) => {
-            cx.range("time_step.auto.safety", *safety, 1e-3, 1.0)?;
-            cx.positive("time_step.auto.max", *max)?;
-            TimeStep::Auto {
-                safety: *safety,
-                max: *max,
-            }
-        }
-    };
-    if let Some(s) = sc.skin {
-        cx.positive("skin", s)?;
-    }
-    for (k, &t) in sc.output.track.iter().enumerate() {
-        if t >= particles.len() {
-            return Err(cx.err(
-                &format!("output.track[{k}]"),
-                format!("particle {t} does not exist (0..{})", particles.len()),
-            ));
-        }
-    }
-    for (k, g) in sc.output.group_forces.iter().enumerate() {
-        if !group_names.iter().skip(1).any(|n| n == g) {
-            return Err(cx.err(
-                &format!("output.group_forces[{k}]"),
-                format!("group '{g}' is not defined under \"groups\""),
-            ));
-        }
-    }
-    let mut regions = Vec::new();
-    for (k, r) in sc.output.regions.iter().enumerate() {
-        let f = format!("output.regions[{k}]");
-        if r.name.is_empty() || !r.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            return Err(cx.err(
-                &format!("{f}.name"),
-                format!("must be a non-empty name of letters, digits, '_' or '-' (got '{}')", r.name),
-            ));
-        }
-        if regions.iter().any(|(n, _)| n == &r.name) {
-            return Err(cx.err(&format!("{f}.name"), format!("region '{}' is defined twice", r.name)));
-        }
-        let region = match &r.shape {
-            RegionShape::Sphere { center, radius } => {
-                cx.positive(&format!("{f}.sphere.radius"), *radius)?;
-                crate::measure::Region::Sphere {
-                    center: cx.finite3(&format!("{f}.sphere.center"), *center)?,
-                    radius: *radius,
-                }
-            }
-            RegionShape::Box { min, max } => {
-                let lo = cx.finite3(&format!("{f}.box.min"), *min)?;
-                let hi = cx.finite3(&format!("{f}.box.max"), *max)?;
-                cx.box3(&format!("{f}.box"), lo, hi)?;
-                crate::measure::Region::Box { min: lo, max: hi }
-            }
-        };
-        regions.push((r.name.clone(), region));
-    }
+    let (group_names, groups) = resolve_groups(&cx, &sc)?;
+    let (particles, specimen) = resolve_particles(&cx, &sc, path, &group_names)?;
+    let walls = resolve_walls(&cx, &sc, &particles, &material)?;
+    let time_step = resolve_time_step(&cx, &sc)?;
+    let regions = resolve_output(&cx, &sc, &particles, &group_names)?;
     let gravity = cx.finite3("gravity", sc.gravity)?;
     let config = SimConfig {
         material,
@@ -395,26 +130,341 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
 }
 
 
-/// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units).
+/// The groups: index 0 is the default, unnamed group; their names and motions by index.
+fn resolve_groups(cx: &Ctx, sc: &Scenario) -> Result<(Vec<String>, Vec<GroupMotion>)> {
+    // groups: index 0 is the default group
+    let mut group_names = vec![String::new()];
+    let mut groups = vec![GroupMotion::Free];
+    for (name, g) in &sc.groups {
+        if name.is_empty() {
+            return Err(cx.err("groups", "a group name must not be empty"));
+        }
+        let field = format!("groups.{name}");
+        let motion = match (g.fixed, g.velocity) {
+            (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
+            (true, None) => GroupMotion::Driven(DVec3::ZERO),
+            (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
+            (false, None) => GroupMotion::Free,
+        };
+        group_names.push(name.clone());
+        groups.push(motion);
+    }
+    if groups.len() > crate::engine::layout::MAX_GROUPS {
+        return Err(cx.err(
+            "groups",
+            format!(
+                "at most {} groups (got {})",
+                crate::engine::layout::MAX_GROUPS - 1,
+                groups.len() - 1
+            ),
+        ));
+    }
+    Ok((group_names, groups))
+}
+
+/// The particles, from a specimen (whose state is returned too), a CSV, a list or a dense box.
+fn resolve_particles(
+    cx: &Ctx,
+    sc: &Scenario,
+    path: &Path,
+    group_names: &[String],
+) -> Result<(Vec<ParticleInit>, Option<crate::state::State>)> {
+    let group_index = |name: &Option<String>, field: &str| -> Result<u32> {
+        match name {
+            None => Ok(0),
+            Some(n) => group_names
+                .iter()
+                .position(|g| g == n)
+                .map(|i| i as u32)
+                .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
+        }
+    };    // particles
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut specimen = None;
+    let particles: Vec<ParticleInit> = match &sc.particles {
+        ParticleSource::Specimen(p) => {
+            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
+            let st = crate::state::State::load(&full)?;
+            if !sc.walls.is_empty() {
+                return Err(cx.err("walls", "a specimen brings its own walls: leave \"walls\" out"));
+            }
+            if !matches!(&sc.material, MaterialSpec::Fields(m) if m.is_empty()) {
+                return Err(cx.err("material", "a specimen brings its own material: leave \"material\" out"));
+            }
+            if !sc.groups.is_empty() {
+                return Err(cx.err("groups", "a specimen brings its own groups: leave \"groups\" out"));
+            }
+            let ps = state_particles(&st)?;
+            specimen = Some(st);
+            ps
+        }
+        ParticleSource::Csv(p) => {
+            let full = if p.is_absolute() { p.clone() } else { base.join(p) };
+            let rows = read_particle_csv(&full)?;
+            let mut out = Vec::with_capacity(rows.len());
+            for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
+                pi.group = group_index(&gname, &format!("particles.csv row {}", k + 1))?;
+                out.push(pi);
+            }
+            out
+        }
+        ParticleSource::List(list) => {
+            let mut out = Vec::with_capacity(list.len());
+            for (k, p) in list.iter().enumerate() {
+                let f = format!("particles.list[{k}]");
+                cx.positive(&format!("{f}.radius"), p.radius)?;
+                let mut pi = ParticleInit::new(cx.finite3(&format!("{f}.pos"), p.pos)?, p.radius);
+                pi.vel = cx.finite3(&format!("{f}.vel"), p.vel)?;
+                pi.spin = cx.finite3(&format!("{f}.spin"), p.spin)?;
+                pi.group = group_index(&p.group, &format!("{f}.group"))?;
+                out.push(pi);
+            }
+            out
+        }
+        ParticleSource::DenseBox(d) => {
+            if d.count == 0 || d.count > 50_000_000 {
+                return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
+            }
+            cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
+            if !(d.radius[1] >= d.radius[0]) {
+                return Err(cx.err(
+                    "particles.dense_box.radius",
+                    format!("must be [min, max] with max >= min (got {:?})", d.radius),
+                ));
+            }
+            cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
+            let o = cx.finite3("particles.dense_box.origin", d.origin)?;
+            let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
+            for p in ps.iter_mut() {
+                p.pos += o;
+            }
+            ps
+        }
+    };
+    if particles.is_empty() {
+        return Err(cx.err("particles", "no particles given"));
+    }
+    Ok((particles, specimen))
+}
+
+/// The walls; a box makes six planes (or the pairs `faces` names). Their stiffness defaults to
+/// the stiffest particle's normal stiffness under the material's contact law.
+fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: &Material) -> Result<Vec<WallInit>> {
+    let kp_max = particles
+        .iter()
+        .map(|p| material.contact.particle_normal_stiffness(p.radius))
+        .fold(0.0, f64::max);    // walls
+    let mut walls = Vec::new();
+    for (k, w) in sc.walls.iter().enumerate() {
+        let f = format!("walls[{k}]");
+        let kn = w.stiffness.unwrap_or(kp_max);
+        cx.positive(&format!("{f}.stiffness"), kn)?;
+        let ks = w.shear_stiffness.unwrap_or(kn);
+        cx.positive(&format!("{f}.shear_stiffness"), ks)?;
+        cx.range(&format!("{f}.friction"), w.friction, 0.0, 100.0)?;
+        let vel = cx.finite3(&format!("{f}.velocity"), w.velocity)?;
+        let mut add = |shape: WallShape, velocity: DVec3, radial: f64| {
+            walls.push(WallInit {
+                shape,
+                velocity,
+                radial_velocity: radial,
+                normal_stiffness: kn,
+                shear_stiffness: ks,
+                friction: w.friction,
+            });
+        };
+        match &w.geometry {
+            WallGeometry::Plane { point, normal } => {
+                let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
+                let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
+                add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
+            }
+            WallGeometry::Cylinder { point, axis, radius } => {
+                let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
+                let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
+                cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
+                if !w.radial_velocity.is_finite() {
+                    return Err(cx.err(&format!("{f}.radial_velocity"), "must be finite"));
+                }
+                add(
+                    WallShape::Cylinder {
+                        point: p,
+                        axis: a,
+                        radius: *radius,
+                    },
+                    vel,
+                    w.radial_velocity,
+                );
+            }
+            WallGeometry::Box { .. } | WallGeometry::BoxFit { .. } => {
+                let (lo, hi) = match &w.geometry {
+                    WallGeometry::Box { min, max } => (
+                        cx.finite3(&format!("{f}.box.min"), *min)?,
+                        cx.finite3(&format!("{f}.box.max"), *max)?,
+                    ),
+                    WallGeometry::BoxFit { margin } => {
+                        cx.range(&format!("{f}.box_fit.margin"), *margin, 0.0, 1e3)?;
+                        let mut lo = DVec3::splat(f64::MAX);
+                        let mut hi = DVec3::splat(f64::MIN);
+                        for p in particles {
+                            lo = lo.min(p.pos - DVec3::splat(p.radius));
+                            hi = hi.max(p.pos + DVec3::splat(p.radius));
+                        }
+                        (lo - DVec3::splat(*margin), hi + DVec3::splat(*margin))
+                    }
+                    _ => unreachable!(),
+                };
+                cx.box3(&format!("{f}.box"), lo, hi)?;
+                let rate = match w.strain_rate {
+                    StrainRate::Same(r) => DVec3::splat(r),
+                    StrainRate::PerAxis(r) => DVec3::from_array(r),
+                };
+                if !rate.is_finite() {
+                    return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
+                }
+                let faces = w.faces.clone().unwrap_or_else(|| "xyz".into());
+                if faces.is_empty() || faces.chars().any(|c| !"xyz".contains(c)) {
+                    return Err(cx.err(&format!("{f}.faces"), format!("must list axes from \"xyz\" (got \"{faces}\")")));
+                }
+                let half = (hi - lo) * 0.5;
+                for (j, mut b) in box_walls(lo, hi, kn).into_iter().enumerate() {
+                    let axis = j / 2;
+                    if !faces.contains(["x", "y", "z"][axis]) {
+                        continue;
+                    }
+                    let inward = if j % 2 == 0 { 1.0 } else { -1.0 };
+                    let mut v = DVec3::ZERO;
+                    v[axis] = inward * rate[axis] * half[axis];
+                    b.velocity = v + vel;
+                    b.shear_stiffness = ks;
+                    b.friction = w.friction;
+                    walls.push(b);
+                }
+            }
+        }
+    }
+    if walls.len() > crate::engine::layout::MAX_WALLS {
+        return Err(cx.err(
+            "walls",
+            format!(
+                "at most {} walls (a box counts 6; got {})",
+                crate::engine::layout::MAX_WALLS,
+                walls.len()
+            ),
+        ));
+    }    Ok(walls)
+}
+
+/// The time step: automatic (a safety factor on the critical step, SPEC §7) or fixed.
+fn resolve_time_step(cx: &Ctx, sc: &Scenario) -> Result<TimeStep> {
+    let time_step = match &sc.time_step {
+        None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
+        Some(TimeStepSpec::Fixed(dt)) => {
+            cx.positive("time_step.fixed", *dt)?;
+            TimeStep::Fixed(*dt)
+        }
+        Some(TimeStepSpec::Auto { safety, max }) => {
+            cx.range("time_step.auto.safety", *safety, 1e-3, 1.0)?;
+            cx.positive("time_step.auto.max", *max)?;
+            TimeStep::Auto {
+                safety: *safety,
+                max: *max,
+            }
+        }
+    };    Ok(time_step)
+}
+
+/// The history's outputs: the skin, tracked particles, group forces, and the measurement
+/// regions by name.
+fn resolve_output(
+    cx: &Ctx,
+    sc: &Scenario,
+    particles: &[ParticleInit],
+    group_names: &[String],
+) -> Result<Vec<(String, crate::measure::Region)>> {
+    if let Some(s) = sc.skin {
+        cx.positive("skin", s)?;
+    }
+    for (k, &t) in sc.output.track.iter().enumerate() {
+        if t >= particles.len() {
+            return Err(cx.err(
+                &format!("output.track[{k}]"),
+                format!("particle {t} does not exist (0..{})", particles.len()),
+            ));
+        }
+    }
+    for (k, g) in sc.output.group_forces.iter().enumerate() {
+        if !group_names.iter().skip(1).any(|n| n == g) {
+            return Err(cx.err(
+                &format!("output.group_forces[{k}]"),
+                format!("group '{g}' is not defined under \"groups\""),
+            ));
+        }
+    }
+    let mut regions = Vec::new();
+    for (k, r) in sc.output.regions.iter().enumerate() {
+        let f = format!("output.regions[{k}]");
+        if r.name.is_empty() || !r.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            return Err(cx.err(
+                &format!("{f}.name"),
+                format!("must be a non-empty name of letters, digits, '_' or '-' (got '{}')", r.name),
+            ));
+        }
+        if regions.iter().any(|(n, _)| n == &r.name) {
+            return Err(cx.err(&format!("{f}.name"), format!("region '{}' is defined twice", r.name)));
+        }
+        let region = match &r.shape {
+            RegionShape::Sphere { center, radius } => {
+                cx.positive(&format!("{f}.sphere.radius"), *radius)?;
+                crate::measure::Region::Sphere {
+                    center: cx.finite3(&format!("{f}.sphere.center"), *center)?,
+                    radius: *radius,
+                }
+            }
+            RegionShape::Box { min, max } => {
+                let lo = cx.finite3(&format!("{f}.box.min"), *min)?;
+                let hi = cx.finite3(&format!("{f}.box.max"), *max)?;
+                cx.box3(&format!("{f}.box"), lo, hi)?;
+                crate::measure::Region::Box { min: lo, max: hi }
+            }
+        };
+        regions.push((r.name.clone(), region));
+    }    Ok(regions)
+}
+
+
+/// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units; the `csv` crate
+/// reads them, so quoted fields are fine). Errors name the file and the line.
 pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String>)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let csv_err = |line: usize, message: String| Error::Csv {
+    let csv_err = |line: u64, message: String| Error::Csv {
         path: path.to_path_buf(),
-        line,
+        line: line as usize,
         message,
     };
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| csv_err(1, "empty file: expected a header x,y,z,radius".into()))?;
-    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| match e.into_kind() {
+            csv::ErrorKind::Io(io) => Error::io(path, io),
+            other => csv_err(1, format!("{other:?}")),
+        })?;
+    let mut records = reader.records().filter(|r| !matches!(r, Ok(rec) if rec.iter().all(str::is_empty)));
+    let line_of = |e: &csv::Error| e.position().map_or(0, |p| p.line());
+    let header = match records.next() {
+        None => return Err(csv_err(1, "empty file: expected a header x,y,z,radius".into())),
+        Some(r) => r.map_err(|e| csv_err(line_of(&e), e.to_string()))?,
+    };
+    let cols: Vec<String> = header.iter().map(|c| c.to_lowercase()).collect();
+    let header_line = header.position().map_or(1, |p| p.line());
     let find = |name: &str| cols.iter().position(|c| c == name);
     let (ix, iy, iz, ir) = match (find("x"), find("y"), find("z"), find("radius")) {
         (Some(a), Some(b), Some(c), Some(d)) => (a, b, c, d),
         _ => {
             return Err(csv_err(
-                1,
-                format!("header must name the columns x, y, z and radius (got '{header}')"),
+                header_line,
+                format!("header must name the columns x, y, z and radius (got '{}')", cols.join(",")),
             ))
         }
     };
@@ -424,31 +474,32 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
     };
     let ig = find("group");
     let mut out = Vec::new();
-    for (n, line) in lines {
-        let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-        if f.len() < cols.len() {
-            return Err(csv_err(n + 1, format!("expected {} columns, found {}", cols.len(), f.len())));
+    for rec in records {
+        let rec = rec.map_err(|e| csv_err(line_of(&e), e.to_string()))?;
+        let n = rec.position().map_or(0, |p| p.line());
+        if rec.len() < cols.len() {
+            return Err(csv_err(n, format!("expected {} columns, found {}", cols.len(), rec.len())));
         }
         let num = |k: usize| -> Result<f64> {
-            f[k].parse::<f64>()
+            rec[k]
+                .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| csv_err(n + 1, format!("column '{}' is not a finite number: '{}'", cols[k], f[k])))
+                .ok_or_else(|| csv_err(n, format!("column '{}' is not a finite number: '{}'", cols[k], &rec[k])))
         };
         let r = num(ir)?;
         if r <= 0.0 {
-            return Err(csv_err(n + 1, format!("radius must be > 0 (got {r})")));
+            return Err(csv_err(n, format!("radius must be > 0 (got {r})")));
         }
         let mut p = ParticleInit::new(DVec3::new(num(ix)?, num(iy)?, num(iz)?), r);
         if let Some((a, b, c)) = vel {
             p.vel = DVec3::new(num(a)?, num(b)?, num(c)?);
         }
-        let g = ig.map(|k| f[k].to_string()).filter(|s| !s.is_empty());
+        let g = ig.map(|k| rec[k].to_string()).filter(|s| !s.is_empty());
         out.push((p, g));
     }
     if out.is_empty() {
-        return Err(csv_err(2, "no particle rows".into()));
+        return Err(csv_err(header_line + 1, "no particle rows".into()));
     }
     Ok(out)
 }
-

@@ -38,3 +38,40 @@ fn pcg_is_uniform() {
     let mean: f64 = (0..n).map(|_| r.next_f64()).sum::<f64>() / n as f64;
     assert!((mean - 0.5).abs() < 0.005, "mean {mean}");
 }
+
+/// The reference PCG32 (pcg32_srandom_r / pcg32_random_r of the PCG paper's C code), written out:
+/// the stream `Pcg32` must reproduce bit for bit, since seeds pick packings, bonds and strengths.
+struct ReferencePcg {
+    state: u64,
+    inc: u64,
+}
+
+impl ReferencePcg {
+    fn new(initstate: u64, initseq: u64) -> Self {
+        let mut r = ReferencePcg { state: 0, inc: (initseq << 1) | 1 };
+        r.next();
+        r.state = r.state.wrapping_add(initstate);
+        r.next();
+        r
+    }
+    fn next(&mut self) -> u32 {
+        let old = self.state;
+        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
+        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
+        xorshifted.rotate_right((old >> 59) as u32)
+    }
+}
+
+#[test]
+fn pcg_is_the_reference_stream() {
+    // the PCG paper's demo: pcg32_srandom(42, 54) starts 0xa15c02b7 0x7b47f409 0xba1d3330
+    let mut demo = ReferencePcg::new(42, 54);
+    assert_eq!([demo.next(), demo.next(), demo.next()], [0xa15c_02b7, 0x7b47_f409, 0xba1d_3330]);
+    for seed in [0u64, 1, 3, 42, 0xB0D5 ^ 0x9E37_79B9_7F4A_7C15, u64::MAX] {
+        let mut ours = Pcg32::new(seed);
+        let mut reference = ReferencePcg::new(0x853c_49e6_748f_ea9b ^ seed, seed);
+        for _ in 0..1000 {
+            assert_eq!(ours.next_u32(), reference.next(), "seed {seed}");
+        }
+    }
+}
