@@ -1,6 +1,8 @@
 // Local damping and leapfrog integration (SPEC §7, thesis 3.17-3.23). Velocities live at half
 // steps, positions at whole steps, in fixed point. Flags a neighbour rebuild when a
-// particle has moved more than half the skin since the last build.
+// particle has moved more than half the skin since the last build, and a fault (the run
+// guard: step_end halts) when its velocity or spin is not finite or it moved more than its own
+// radius in one step.
 
 fn damp(f: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     // each component reduced by alpha |F_i| sign(v_i)
@@ -40,6 +42,12 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     let np = advance(p.pos_hi, p.pos_lo, p.vel * dt + back);
     p.pos_hi = np.hi;
     p.pos_lo = np.lo;
+    // the run guard: a blow-up is caught in the step it happens in
+    let bad = non_finite(p.vel) || non_finite(p.spin);
+    if (bad || length(p.vel * dt + back) > p.radius) {
+        atomicMin(&ctrl.fault, i);
+        atomicMax(&ctrl.fault_kind, select(FAULT_RUNAWAY, FAULT_NON_FINITE, bad));
+    }
     // only what changed: the radius, mass, inertia and flags stay
     particles[i].pos_hi = p.pos_hi;
     particles[i].pos_lo = p.pos_lo;

@@ -38,6 +38,10 @@ fn step_end() {
         if (wall.enabled != 0u && moved > half) { atomicMax(&ctrl.rebuild, 1u); }
     }
     if (atomicLoad(&ctrl.rebuild) != 0u) { ctrl.halt = HALT_REBUILD; }
+    if (atomicLoad(&ctrl.fault) != NO_FAULT) {
+        ctrl.halt = HALT_FAULT;
+        ctrl.fault_step = ctrl.step;
+    }
 }
 
 // wall_sums[w] = sum over the force kernel's workgroups of their partial sums, in order.

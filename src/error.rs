@@ -42,6 +42,16 @@ pub enum Error {
     /// A checkpoint that is not this run's: another scenario, another kind of job.
     #[error("{}: {message}", path.display())]
     CheckpointMismatch { path: PathBuf, message: String },
+    /// The simulation blew up: a particle's velocity or spin went non-finite, or it moved more
+    /// than its radius in one step. The simulation stays frozen at that step.
+    #[error("the simulation blew up at step {step}: particle {particle} {what} (position {position:?} m, velocity {velocity:?} m/s). Likely causes: a time step above the critical one, a modulus, density or radius out of physical range, or particles overlapping at the start")]
+    Blowup {
+        step: u64,
+        particle: usize,
+        what: String,
+        position: [f64; 3],
+        velocity: [f64; 3],
+    },
     /// An iterative procedure (specimen generation) did not reach its goal within its budget.
     #[error("{stage}: {message}")]
     NotConverged { stage: String, message: String },

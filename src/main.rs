@@ -31,6 +31,9 @@ enum Cmd {
         /// Continue from a checkpoint the same scenario wrote (OUT/checkpoint.spall)
         #[arg(long)]
         resume: Option<PathBuf>,
+        /// Start even when particles overlap by more than a quarter of a radius
+        #[arg(long)]
+        allow_overlap: bool,
     },
     /// Throughput benchmark: a dense packing compressed between six walls
     Bench {
@@ -59,7 +62,10 @@ enum Cmd {
         json: bool,
     },
     /// Validate scenario files without running them
-    Check { scenarios: Vec<PathBuf> },
+    Check {
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -87,6 +93,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             force,
             quiet,
             resume,
+            allow_overlap,
         } => {
             let job = spall::scenario::load_job(&scenario)?;
             let out = out.unwrap_or_else(|| {
@@ -98,6 +105,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 adapter: cli.adapter.as_deref(),
                 quiet,
                 resume: resume.as_deref(),
+                allow_overlap,
             };
             let res = match job {
                 spall::scenario::Job::Run(res) => res,
@@ -223,17 +231,29 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             }
         }
         Cmd::Check { scenarios } => {
-            for s in scenarios {
-                match spall::scenario::load_job(&s)? {
-                    spall::scenario::Job::Run(r) => println!(
+            // every file is checked, each error printed; any error fails the command
+            let mut failed = 0;
+            for s in &scenarios {
+                match spall::scenario::load_job(s) {
+                    Ok(spall::scenario::Job::Run(r)) => println!(
                         "{}: ok ({} particles, {} walls, {} steps)",
                         s.display(),
                         r.particles.len(),
                         r.walls.len(),
                         r.scenario.steps
                     ),
-                    spall::scenario::Job::Generate(g) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.spec.shape),
+                    Ok(spall::scenario::Job::Generate(g)) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.spec.shape),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        failed += 1;
+                    }
                 }
+            }
+            if failed > 0 {
+                return Err(spall::Error::input(
+                    "check",
+                    format!("{failed} of {} scenario files have errors", scenarios.len()),
+                ));
             }
         }
     }

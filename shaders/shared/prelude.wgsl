@@ -135,6 +135,17 @@ struct Ctrl {
     fire_alpha: f32,          // FIRE (fire.wgsl): mixing parameter α
     fire_count: u32,          // FIRE: steps downhill in a row; 0: this step went uphill
     fire_mix: f32,            // FIRE: |v| / |F| over the free particles
+    fault: atomic<u32>,       // lowest index of a particle gone non-finite or runaway (NO_FAULT: none)
+    fault_kind: atomic<u32>,  // FAULT_NON_FINITE or FAULT_RUNAWAY (the largest seen)
+    fault_step: u32,          // the step it happened in
+    _c0: u32,
+}
+
+// A non-finite f32 (NaN or ±inf), from its bits: a float comparison may be folded by the shader
+// compiler under fast-math assumptions, integer bits cannot.
+fn non_finite(v: vec3<f32>) -> bool {
+    let e = bitcast<vec3<u32>>(v) & vec3<u32>(0x7F800000u);
+    return any(e == vec3<u32>(0x7F800000u));
 }
 
 @group(0) @binding(0) var<uniform> params: Params;

@@ -51,6 +51,15 @@ pub const GROUP_SHIFT: u32 = 8;
 pub const HALT_OVERFLOW: u32 = 1;
 /// `GpuCtrl::halt`: neighbours must be rebuilt before the next step.
 pub const HALT_REBUILD: u32 = 2;
+/// `GpuCtrl::halt`: a particle's state went non-finite or ran away (`GpuCtrl::fault`): the run
+/// stops.
+pub const HALT_FAULT: u32 = 4;
+/// `GpuCtrl::fault` when no particle is at fault.
+pub const NO_FAULT: u32 = u32::MAX;
+/// `GpuCtrl::fault_kind`: a velocity or spin component is NaN or infinite.
+pub const FAULT_NON_FINITE: u32 = 1;
+/// `GpuCtrl::fault_kind`: a particle moved more than its radius in one step.
+pub const FAULT_RUNAWAY: u32 = 2;
 pub const WALL_PLANE: u32 = 0;
 pub const WALL_CYLINDER: u32 = 1;
 /// FIRE's α_start (Bitzek et al. 2006); the kernels get it in f32.
@@ -68,7 +77,7 @@ pub const EMPTY_DT_BITS: u32 = 0x7F80_0000;
 
 /// Every integer constant the kernels share with the host, by its WGSL name. `wgsl_constants`
 /// writes them at the head of every module, so WGSL and Rust cannot disagree.
-pub const SHARED_U32: [(&str, u32); 30] = [
+pub const SHARED_U32: [(&str, u32); 34] = [
     ("WG", WG),
     ("SCAN_WG", SCAN_WG),
     ("SCAN_PER_THREAD", SCAN_PER_THREAD),
@@ -84,6 +93,10 @@ pub const SHARED_U32: [(&str, u32); 30] = [
     ("GROUP_SHIFT", GROUP_SHIFT),
     ("HALT_OVERFLOW", HALT_OVERFLOW),
     ("HALT_REBUILD", HALT_REBUILD),
+    ("HALT_FAULT", HALT_FAULT),
+    ("NO_FAULT", NO_FAULT),
+    ("FAULT_NON_FINITE", FAULT_NON_FINITE),
+    ("FAULT_RUNAWAY", FAULT_RUNAWAY),
     ("MODEL_BOND_BREAKING", MODEL_BOND_BREAKING),
     ("MODEL_CRUSHING", MODEL_CRUSHING),
     ("BOND_INTACT", BOND_INTACT),
@@ -267,6 +280,12 @@ pub struct GpuCtrl {
     pub fire_alpha: f32,
     pub fire_count: u32,
     pub fire_mix: f32,
+    /// The lowest storage index of a particle whose state went non-finite or ran away
+    /// (`NO_FAULT`: none), what happened to it (`FAULT_*`), and the step it happened in.
+    pub fault: u32,
+    pub fault_kind: u32,
+    pub fault_step: u32,
+    pub _c0: u32,
 }
 
 /// Fixed-point units per metre of positions (2^52).

@@ -47,6 +47,10 @@ pub use step::REBUILD_STAGES;
 use std::mem::size_of;
 use std::sync::Arc;
 
+/// Most particles a simulation may hold: particle indices share 30 bits with flags in the
+/// neighbour entries (`ID_MASK`).
+pub const MAX_PARTICLES: u64 = ID_MASK as u64;
+
 pub struct Simulation {
     pub gpu: Gpu,
     kernels: Arc<Kernels>,
@@ -82,6 +86,8 @@ pub struct Simulation {
     events: Vec<Event>,
     /// Δt of the next step, as the last control-block readback gave it.
     next_dt: f64,
+    /// The critical time step (before safety) the last sums step measured; 0: none yet.
+    critical_dt: f64,
 }
 
 
@@ -300,6 +306,7 @@ impl Simulation {
             dt_min_bits: EMPTY_DT_BITS,
             dt: dt0,
             dt_prev: dt0,
+            fault: NO_FAULT,
             ..Default::default()
         };
 
@@ -360,6 +367,7 @@ impl Simulation {
             events_drained: 0,
             events: Vec::new(),
             next_dt: dt0 as f64,
+            critical_dt: 0.0,
         })
     }
 
@@ -382,6 +390,12 @@ impl Simulation {
     /// rebuild is pending before the next step).
     pub fn lists_are_current(&self) -> bool {
         !self.need_rebuild
+    }
+
+    /// The critical time step (SPEC §7, before the safety factor) the last submission measured;
+    /// 0 before the first (no readback).
+    pub fn critical_dt(&self) -> f64 {
+        self.critical_dt
     }
 
     /// Δt of the next step (no readback: the last `step` brought it back).

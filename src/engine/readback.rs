@@ -4,7 +4,7 @@
 use super::buffers::Buf;
 use super::layout::*;
 use super::Simulation;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use glam::DVec3;
 use std::mem::size_of;
 
@@ -334,37 +334,40 @@ impl Simulation {
             self.events_drained as u64 * size,
             (n_events - self.events_drained) as usize,
         )?;
-        let mut batch: Vec<Event> = raw
-            .iter()
-            .map(|e| {
-                let kind_code = e.code >> EVENT_KIND_SHIFT;
-                let id = e.code & !(3 << EVENT_KIND_SHIFT);
-                let (kind, id, particles) = match kind_code {
-                    BOND_TENSION | BOND_SHEAR => {
-                        let kind = if kind_code == BOND_TENSION {
-                            EventKind::Tension
-                        } else {
-                            EventKind::Shear
-                        };
-                        (kind, self.bond_user[id as usize], self.bond_pairs[id as usize])
+        let corrupt = |id: u32| Error::corrupt("event log", format!("an entry names bond or particle {id}, which does not exist"));
+        let mut batch = Vec::with_capacity(raw.len());
+        for e in &raw {
+            let kind_code = e.code >> EVENT_KIND_SHIFT;
+            let id = e.code & !(3 << EVENT_KIND_SHIFT);
+            let (kind, id, particles) = match kind_code {
+                BOND_TENSION | BOND_SHEAR => {
+                    let kind = if kind_code == BOND_TENSION {
+                        EventKind::Tension
+                    } else {
+                        EventKind::Shear
+                    };
+                    let k = id as usize;
+                    match (self.bond_user.get(k), self.bond_pairs.get(k)) {
+                        (Some(&u), Some(&pair)) => (kind, u, pair),
+                        _ => return Err(corrupt(id)),
                     }
-                    _ => {
-                        let u = self.order[id as usize];
-                        (EventKind::Crush, u, (u, u))
-                    }
-                };
-                Event {
-                    step: e.step,
-                    time: e.time as f64,
-                    kind,
-                    id,
-                    particles,
-                    pos: DVec3::from_array(e.pos.map(|v| v as f64)),
-                    stress: e.value as f64,
-                    other: e.other as f64,
                 }
-            })
-            .collect();
+                _ => {
+                    let u = *self.order.get(id as usize).ok_or_else(|| corrupt(id))?;
+                    (EventKind::Crush, u, (u, u))
+                }
+            };
+            batch.push(Event {
+                step: e.step,
+                time: e.time as f64,
+                kind,
+                id,
+                particles,
+                pos: DVec3::from_array(e.pos.map(|v| v as f64)),
+                stress: e.value as f64,
+                other: e.other as f64,
+            });
+        }
         // concurrent appends land in any order: sort for a deterministic log
         batch.sort_by(|a, b| (a.step, a.kind, a.id).cmp(&(b.step, b.kind, b.id)));
         self.events.extend(batch);

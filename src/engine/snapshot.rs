@@ -123,6 +123,7 @@ impl Simulation {
             )));
         }
         let params: GpuParams = bytemuck::pod_read_unaligned(pb);
+        check_consistent(&host, &params, state, gpu.limits.max_storage_buffer_binding_size).map_err(bad)?;
         let order = u32s(state.section("order")?);
         if order.len() != host.n as usize {
             return Err(bad(format!("{} particles in the order map, {} in the state", order.len(), host.n)));
@@ -134,7 +135,17 @@ impl Simulation {
                 .ok_or_else(|| bad(format!("order map entry {u} out of range")))? = k as u32;
         }
         let bond_user = u32s(state.section("bond_user")?);
+        let mut seen = vec![false; bond_user.len()];
+        for &u in &bond_user {
+            match seen.get_mut(u as usize) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(bad(format!("bond order entry {u} out of range or repeated"))),
+            }
+        }
         let bp = u32s(state.section("bond_pairs")?);
+        if let Some(&p) = bp.iter().find(|&&p| p >= host.n) {
+            return Err(bad(format!("a bond names particle {p} of {}", host.n)));
+        }
         let bond_pairs: Vec<(u32, u32)> = bp.chunks(2).map(|c| (c[0], c[1])).collect();
         let events: Vec<Event> =
             serde_json::from_slice(state.section("event_log")?).map_err(|e| bad(format!("unreadable event log: {e}")))?;
@@ -195,7 +206,98 @@ impl Simulation {
             events_drained: host.events_drained,
             events,
             next_dt,
+            critical_dt: bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt_crit as f64,
         })
     }
 
+}
+
+/// Every count of a snapshot against the others and every section's length against what the
+/// counts need, before anything is allocated or indexed: a state file edited or damaged so that
+/// it still parses is refused with what is wrong, never a panic or a device error.
+fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource, limit: u64) -> std::result::Result<(), String> {
+    let n = host.n;
+    if n == 0 || n as u64 > crate::engine::MAX_PARTICLES {
+        return Err(format!("{n} particles (1 to {} allowed)", crate::engine::MAX_PARTICLES));
+    }
+    if host.n_walls as usize > MAX_WALLS {
+        return Err(format!("{} walls (at most {MAX_WALLS})", host.n_walls));
+    }
+    let same = [
+        ("particles", p.n_particles as u64, n as u64),
+        ("walls", p.n_walls as u64, host.n_walls as u64),
+        ("bonds", p.n_bonds as u64, host.n_bonds as u64),
+        ("neighbour capacity", p.nbr_capacity as u64, host.nbr_capacity as u64),
+    ];
+    for (what, a, b) in same {
+        if a != b {
+            return Err(format!("its parameters say {a} {what}, its host state {b}"));
+        }
+    }
+    let disp = super::dispatch_2d(n.div_ceil(WG));
+    let n_cells = p.grid_dims.iter().try_fold(1u32, |a, &d| a.checked_mul(d)).filter(|&c| c > 0 && c == p.n_cells);
+    let Some(n_cells) = n_cells else {
+        return Err(format!("a grid of {:?} cells does not hold {} cells", p.grid_dims, p.n_cells));
+    };
+    let checks = [
+        (host.disp, disp, "particle dispatch"),
+        (host.cell_disp, super::dispatch_2d((n_cells + 1).div_ceil(WG)), "cell dispatch"),
+        (host.bond_disp, if host.n_bonds == 0 { host.bond_disp } else { super::dispatch_2d(host.n_bonds.div_ceil(WG)) }, "bond dispatch"),
+    ];
+    for (got, want, what) in checks {
+        if got != want {
+            return Err(format!("{what} {got:?}, the counts give {want:?}"));
+        }
+    }
+    if p.dispatch_x != disp.0 || p.n_blocks_cells != n_cells.div_ceil(SCAN_BLOCK) || p.n_blocks_nbr != n.div_ceil(SCAN_BLOCK) {
+        return Err("its dispatch and scan sizes do not match its counts".into());
+    }
+    let (nb, nn, nc) = (host.n_bonds as u64, n as u64, n_cells as u64);
+    let need = |name: &str| -> u64 {
+        match name {
+            "order" => 4 * nn,
+            "bond_user" => 4 * nb,
+            "bond_pairs" => 8 * nb,
+            "particles" => nn * size_of::<GpuParticle>() as u64,
+            "fm" => 32 * nn,
+            "refpos" | "sorted" => 16 * nn,
+            "ctrl" => size_of::<GpuCtrl>() as u64,
+            "walls" => (MAX_WALLS * size_of::<GpuWall>()) as u64,
+            "wall_sums" => 16 * MAX_WALLS as u64 * (1 + disp.0 as u64 * disp.1 as u64),
+            "cell_of" => 4 * nn,
+            "cell_start" => 4 * (nc + 1),
+            "cell_cursor" => 4 * nc,
+            "nbr_start" | "old_start" => 4 * (nn + 1),
+            "nbr" | "old_nbr" => host.nbr_capacity as u64 * size_of::<NbrEntry>() as u64,
+            "bonds" => nb * size_of::<GpuBond>() as u64,
+            "bond_out" => nb * BOND_OUT_BYTES,
+            "bond_refs" => 4 * (nn + 1 + 2 * nb),
+            "events" => p.event_capacity as u64 * size_of::<GpuEvent>() as u64,
+            _ => 0,
+        }
+    };
+    // host arrays: exactly the counts; GPU buffers: at least (they were rounded up to 16 bytes)
+    for name in ["order", "bond_user", "bond_pairs"] {
+        let len = state.section(name).map_err(|e| e.to_string())?.len() as u64;
+        if len != need(name) {
+            return Err(format!("section '{name}' is {len} bytes, the counts need {}", need(name)));
+        }
+    }
+    for spec in BUFFERS.iter().filter(|b| b.saved) {
+        let len = state.section(spec.name).map_err(|e| e.to_string())?.len() as u64;
+        if len < need(spec.name) || len % 16 != 0 {
+            return Err(format!(
+                "section '{}' is {len} bytes; a GPU buffer is a multiple of 16 bytes, and the counts need {}",
+                spec.name,
+                need(spec.name)
+            ));
+        }
+        if len > limit {
+            return Err(format!("section '{}' is {len} bytes, over the adapter's {limit} per buffer", spec.name));
+        }
+    }
+    if p.event_capacity < host.events_drained {
+        return Err(format!("{} events drained of a log of {}", host.events_drained, p.event_capacity));
+    }
+    Ok(())
 }

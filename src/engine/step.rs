@@ -6,7 +6,7 @@ use super::buffers::{storage_buffer, Buf};
 use super::kernels::{Encoder, Kernel};
 use super::layout::*;
 use super::Simulation;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu_offset;
 use std::mem::size_of;
 
@@ -112,6 +112,7 @@ impl Simulation {
             self.gpu.queue.submit([enc.finish()]);
             let c = self.ctrl()?;
             self.next_dt = c.dt as f64;
+            self.critical_dt = c.dt_crit as f64;
             self.drain_events(c.n_events)?;
             let done = c.step.wrapping_sub(before) as u64;
             self.gpu_step = c.step;
@@ -122,6 +123,7 @@ impl Simulation {
             match c.halt {
                 // a submission that ran through: let the next ones grow back towards steps_per_submit
                 0 => self.last_interval = self.last_interval.saturating_mul(2),
+                h if h & HALT_FAULT != 0 => return Err(self.fault(&c)?),
                 HALT_OVERFLOW => {
                     self.grow_lists(c.overflow)?;
                     self.need_rebuild = true;
@@ -136,6 +138,24 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// The run guard's report of a fault the GPU flagged (`GpuCtrl::fault`).
+    fn fault(&self, c: &GpuCtrl) -> Result<Error> {
+        let k = c.fault as usize;
+        let p = self.gpu.read_pod::<GpuParticle>(self.bufs.get(Buf::Particles), (k * size_of::<GpuParticle>()) as u64, 1)?[0];
+        let what = if c.fault_kind == FAULT_NON_FINITE {
+            "has a non-finite velocity or spin".to_string()
+        } else {
+            format!("moved more than its radius ({:.3e} m) in one step", p.radius)
+        };
+        Ok(Error::Blowup {
+            step: self.steps,
+            particle: self.order[k] as usize,
+            what,
+            position: from_fixed3(p.pos_hi, p.pos_lo).to_array(),
+            velocity: p.vel.map(|v| v as f64),
+        })
     }
 
     fn clear_halt(&self) {

@@ -53,7 +53,7 @@ const INTEGRAL: f64 = 0.3;
 
 /// The specimen's shape.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Shape {
     /// A box with its minimum corner at the origin [m].
     Box { size: [f64; 3] },

@@ -49,7 +49,21 @@ pub fn run_generate(
         every_seconds: minutes.map(|m| 60.0 * m),
         write: &mut write,
     });
-    let (sim, report) = crate::generate::generate_from(&gpu, spec, &mut report_phase, checkpoints, resume.as_ref())?;
+    let (sim, report) = match crate::generate::generate_from(&gpu, spec, &mut report_phase, checkpoints, resume.as_ref()) {
+        Ok(r) => r,
+        Err(e) => {
+            let doc = serde_json::json!({
+                "spall_version": env!("CARGO_PKG_VERSION"),
+                "status": "failed",
+                "error": e.to_string(),
+                "inputs": sc,
+                "material": spec.material,
+                "adapter": adapter,
+            });
+            out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+            return Err(e);
+        }
+    };
     let info = serde_json::json!({ "scenario": file.display().to_string(), "generation": report, "inputs": sc });
     crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("specimen.spall"))?;
     let ps = sim.particles()?;
@@ -67,6 +81,7 @@ pub fn run_generate(
     f.finish()?;
     let doc = serde_json::json!({
         "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": "completed",
         "inputs": sc,
         "material": spec.material,
         "adapter": adapter,

@@ -23,6 +23,38 @@ pub struct RunOptions<'a> {
     pub quiet: bool,
     /// Continue from this checkpoint (written by an earlier run of the same scenario).
     pub resume: Option<&'a Path>,
+    /// Start even when particles overlap by more than `MAX_START_OVERLAP` of a radius.
+    pub allow_overlap: bool,
+}
+
+/// The largest overlap two particles may start with, as a fraction of the smaller radius,
+/// unless the user says they mean it (`--allow-overlap`): more is a packing that will blow apart.
+pub const MAX_START_OVERLAP: f64 = 0.25;
+
+/// Refuses a packing whose particles overlap by more than `MAX_START_OVERLAP` of the smaller
+/// radius, naming the worst pair.
+pub(crate) fn check_start_overlaps(particles: &[crate::model::ParticleInit]) -> Result<()> {
+    let pos: Vec<DVec3> = particles.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = particles.iter().map(|p| p.radius).collect();
+    let worst = crate::rock::contact_pairs(&pos, &rad, 0.0)
+        .into_iter()
+        .map(|(i, j)| {
+            let (i, j) = (i as usize, j as usize);
+            let u = rad[i] + rad[j] - (pos[j] - pos[i]).length();
+            (u / rad[i].min(rad[j]), u, i, j)
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match worst {
+        Some((frac, u, i, j)) if frac > MAX_START_OVERLAP => Err(crate::Error::input(
+            "particles",
+            format!(
+                "particles {i} and {j} overlap by {u:.3e} m at the start, {:.0}% of the smaller radius (at most {:.0}%); such a packing blows apart. Pass --allow-overlap if you mean it",
+                100.0 * frac,
+                100.0 * MAX_START_OVERLAP
+            ),
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// CRC-32 of a file's bytes and its length: ties a checkpoint to the scenario text that wrote it.

@@ -3,7 +3,7 @@
 //! checkpoints, and the final particles, bonds and events.
 
 use super::history::{History, Row};
-use super::{damage, f3, file_hash, load_checkpoint, summary_text, tag, RunOptions};
+use super::{check_start_overlaps, damage, f3, file_hash, load_checkpoint, summary_text, tag, RunOptions};
 use crate::engine::layout::WALL_BIT;
 use crate::error::Result;
 use crate::gpu::Gpu;
@@ -79,6 +79,9 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         sim.set_steps_per_submit(sc.steps_per_submit);
         sim
     } else {
+        if !opt.allow_overlap {
+            check_start_overlaps(&res.particles)?;
+        }
         Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?
     };
     let dt0 = sim.ctrl()?.dt as f64;
@@ -134,14 +137,33 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let mut done = start_step;
     while done < sc.steps {
         let k = (sc.steps - done).min(sc.output.history_every);
-        let reading = match &servo {
-            Some(s) => Some(s.run(&mut sim, k)?),
-            None => {
-                sim.step(k)?;
-                None
+        let stepped = match &servo {
+            Some(s) => s.run(&mut sim, k).map(Some),
+            None => sim.step(k).map(|_| None),
+        };
+        let reading = match stepped {
+            Ok(r) => r,
+            // the run guard (or anything else) stopped it: what it has is a failed result
+            Err(e) => {
+                hist.finish()?;
+                write_failed(&out, &e, &sim, done, sc, &mat, start_step)?;
+                return Err(e);
             }
         };
         done += k;
+        if let (crate::model::TimeStep::Fixed(dt), crit) = (res.config.time_step, sim.critical_dt()) {
+            // a fixed step beyond twice the critical one is past the stability limit of the
+            // stiffest particle's springs: stop before it blows up
+            if crit > 0.0 && dt > 2.0 * crit {
+                hist.finish()?;
+                let e = crate::Error::input(
+                    "time_step.fixed",
+                    format!("{dt:e} s is more than twice the critical time step {crit:.3e} s of this packing (SPEC §7): use {{\"auto\": ..}} or at most {crit:.3e} s"),
+                );
+                write_failed(&out, &e, &sim, done, sc, &mat, start_step)?;
+                return Err(e);
+            }
+        }
         write_row(&mut hist, &sim, done, reading)?;
         hist.flush()?;
         let by_steps = sc.checkpoint_every.is_some_and(|every| done % every == 0);
@@ -252,6 +274,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     };
     let doc = serde_json::json!({
         "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": "completed",
         "inputs": sc,
         "material": mat,
         "resumed_from_step": start_step,
@@ -350,4 +373,27 @@ fn history_columns<'a>(res: &'a Resolved, sim: &Simulation, servo: bool) -> Hist
         });
     }
     h
+}
+
+/// summary.json of a run that stopped with an error: the error, where it stopped, the inputs.
+fn write_failed(
+    out: &OutDir,
+    e: &crate::Error,
+    sim: &Simulation,
+    history_to: u64,
+    sc: &crate::scenario::Scenario,
+    mat: &crate::model::Material,
+    start_step: u64,
+) -> Result<()> {
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": "failed",
+        "error": e.to_string(),
+        "steps_done": sim.steps_done(),
+        "history_rows_to_step": history_to,
+        "inputs": sc,
+        "material": mat,
+        "resumed_from_step": start_step,
+    });
+    out.write("summary.json", summary_text(&doc)?.as_bytes())
 }

@@ -81,10 +81,10 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
         sv.settings.validate().map_err(|e| cx.err("servo.settings", e.to_string()))?;
         match &sv.kind {
             ServoKind::Box { first_wall, stress } => {
-                if first_wall + 6 > n_walls {
+                if first_wall.checked_add(6).is_none_or(|end| end > n_walls) {
                     return Err(cx.err(
                         "servo.box.first_wall",
-                        format!("needs walls {first_wall}..{} ({n_walls} walls)", first_wall + 6),
+                        format!("needs six walls from {first_wall} on ({n_walls} walls: at most {})", n_walls.saturating_sub(6)),
                     ));
                 }
                 for (k, v) in stress.iter().enumerate() {
@@ -92,14 +92,30 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 }
             }
             ServoKind::Cylinder {
-                wall, platens, pressure, ..
+                wall,
+                platens,
+                pressure,
+                axial,
             } => {
-                for w in [*wall, platens[0], platens[1]] {
+                for (field, w) in [("wall", *wall), ("platens[0]", platens[0]), ("platens[1]", platens[1])] {
                     if w >= n_walls {
-                        return Err(cx.err("servo.cylinder", format!("wall {w} does not exist ({n_walls} walls)")));
+                        return Err(cx.err(
+                            &format!("servo.cylinder.{field}"),
+                            format!("wall {w} does not exist ({n_walls} walls)"),
+                        ));
                     }
                 }
+                if platens[0] == platens[1] || platens.contains(wall) {
+                    return Err(cx.err(
+                        "servo.cylinder.platens",
+                        format!("must be two walls other than each other and the cylinder wall {wall} (got {platens:?})"),
+                    ));
+                }
                 cx.range("servo.cylinder.pressure", *pressure, 0.0, 1e10)?;
+                match axial {
+                    crate::servo::AxialControl::Stress(s) => cx.range("servo.cylinder.axial.stress", *s, 0.0, 1e10)?,
+                    crate::servo::AxialControl::StrainRate(r) => cx.range("servo.cylinder.axial.strain_rate", *r, -1e3, 1e3)?,
+                }
             }
         }
     }

@@ -66,7 +66,7 @@ pub struct ServoSpec {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum ServoKind {
     /// Six box walls from `first_wall` (order x-, x+, y-, y+, z-, z+), stresses σx, σy, σz [Pa].
     Box {

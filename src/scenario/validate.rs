@@ -124,15 +124,17 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
     let material = resolve_material(cx, &g.material)?;
     let sec = &g.generate;
     cx.positive("generate.isotropic_stress", sec.isotropic_stress)?;
+    // at least 4 R_max across (the generation's own limit), at most 2 km (the fixed-point range)
+    let across = 4.0 * material.radius[1];
     match sec.shape {
         crate::generate::Shape::Box { size } => {
             for (k, v) in size.iter().enumerate() {
-                cx.positive(&format!("generate.shape.box.size[{k}]"), *v)?;
+                cx.range(&format!("generate.shape.box.size[{k}]"), *v, across, 2e3)?;
             }
         }
         crate::generate::Shape::Cylinder { radius, height } => {
-            cx.positive("generate.shape.cylinder.radius", radius)?;
-            cx.positive("generate.shape.cylinder.height", height)?;
+            cx.range("generate.shape.cylinder.radius", radius, 0.5 * across, 1e3)?;
+            cx.range("generate.shape.cylinder.height", height, across, 2e3)?;
         }
     }
     let mut spec = crate::generate::GenerateSpec::new(material, sec.shape, sec.isotropic_stress, g.seed);

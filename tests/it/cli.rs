@@ -134,3 +134,65 @@ fn region_measurements_go_into_the_history() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Writes `text` as a scenario in `dir` (paths in it relative to the project's scenarios/).
+fn scenario_file(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text.replace("data/", &format!("{}/scenarios/data/", env!("CARGO_MANIFEST_DIR")))).unwrap();
+    p
+}
+
+#[test]
+fn a_run_that_blows_up_stops_with_an_error_and_a_failed_summary() {
+    let dir = temp_dir("blowup");
+    // compress-box.json with a fixed step ~50x the critical one (issue: ended with exit 0 and a
+    // kinetic energy of 1.2e21 J); measured on lavapipe: stopped at step 5, particle moving at
+    // ~900 m/s
+    let text = std::fs::read_to_string("scenarios/compress-box.json")
+        .unwrap()
+        .replace(r#""time_step": { "auto": { "safety": 0.8, "max": 1e-6 } }"#, r#""time_step": { "fixed": 5e-7 }"#);
+    assert!(text.contains("5e-7"));
+    let s = scenario_file(dir.path(), "blowup.json", &text);
+    let out = dir.path().join("out");
+    let o = run(s.to_str().unwrap(), &out, &[]);
+    assert!(!o.status.success(), "a blow-up must not exit 0");
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(msg.contains("the simulation blew up at step") && msg.contains("moved more than its radius"), "{msg}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    let step = summary["steps_done"].as_u64().unwrap();
+    assert!(step > 0 && step < 100, "stopped within the first submission: step {step}");
+    assert!(out.join("history.csv").exists(), "what it has is written");
+
+    // a modulus the kernels' f32 turns into 0: 0/0 stiffnesses, NaN velocities
+    let text = std::fs::read_to_string("scenarios/compress-box.json").unwrap().replace("\"modulus\": 7e9", "\"modulus\": 1e-300");
+    let s = scenario_file(dir.path(), "nan.json", &text);
+    let o = run(s.to_str().unwrap(), &dir.path().join("out-nan"), &[]);
+    assert!(!o.status.success(), "NaN must not exit 0");
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(msg.contains("blew up") && msg.contains("non-finite velocity or spin"), "{msg}");
+}
+
+#[test]
+fn particles_starting_on_top_of_each_other_are_refused_unless_allowed() {
+    let dir = temp_dir("overlap");
+    let text = r#"{
+  "material": { "contact": { "linear": { "modulus": 7e9 } } },
+  "particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001 }, { "pos": [0.0001, 0, 0], "radius": 0.001 } ] },
+  "time_step": { "fixed": 1e-9 },
+  "steps": 10
+}"#;
+    let s = scenario_file(dir.path(), "overlap.json", text);
+    let o = run(s.to_str().unwrap(), &dir.path().join("out"), &[]);
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("particles 0 and 1 overlap by 1.900e-3 m at the start, 190% of the smaller radius (at most 25%)")
+            && msg.contains("--allow-overlap"),
+        "{msg}"
+    );
+    // allowed: it runs (and the guard stops it if it blows apart)
+    let o = run(s.to_str().unwrap(), &dir.path().join("out2"), &["--allow-overlap"]);
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(!msg.contains("--allow-overlap"), "{msg}");
+}

@@ -265,3 +265,38 @@ fn bad_checkpoint_intervals_are_refused() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// What `check` accepted and `run` then refused (the issue's list): each is now refused by
+/// the validation both share, naming the field.
+#[test]
+fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_check() {
+    let walls = r#", "walls": [ { "box_fit": { "margin": 0 } } ]"#;
+    let servo = |s: &str| with(&format!("{walls}, \"servo\": {s}"));
+    let e = err(&servo(r#"{ "box": { "first_wall": 18446744073709551615, "stress": [1e5, 1e5, 1e5] } }"#));
+    assert!(e.contains("servo.box.first_wall: needs six walls from 18446744073709551615 on (6 walls: at most 0)"), "{e}");
+    let e = err(&servo(r#"{ "box": { "frist_wall": 6, "stress": [1e5, 1e5, 1e5] } }"#));
+    assert!(e.contains("unknown field `frist_wall`"), "{e}");
+    let cyl = r#", "walls": [ { "cylinder": { "point": [0, 0, 0], "axis": [0, 0, 1], "radius": 0.01 } }, { "box_fit": { "margin": 0 }, "faces": "z" } ]"#;
+    let cservo = |s: &str| with(&format!("{cyl}, \"servo\": {s}"));
+    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 2], "pressure": 1e5, "axial": { "stress": -1 } } }"#));
+    assert!(e.contains("servo.cylinder.axial.stress: must be in [0, 10000000000] (got -1)"), "{e}");
+    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 1], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#));
+    assert!(e.contains("servo.cylinder.platens: must be two walls other than each other"), "{e}");
+    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 7], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#));
+    assert!(e.contains("servo.cylinder.platens[1]: wall 7 does not exist (3 walls)"), "{e}");
+    let gen = |shape: &str| {
+        spall::scenario::parse_job(
+            &format!(r#"{{ "material": "castlegate", "generate": {{ "shape": {shape}, "isotropic_stress": 2e5 }} }}"#),
+            Path::new("gen.json"),
+        )
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default()
+    };
+    let e = gen(r#"{ "box": { "size": [0.004, 0.02, 0.02] } }"#);
+    assert!(e.contains("generate.shape.box.size[0]: must be in [0.0052, 2000] (got 0.004)"), "{e}");
+    let e = gen(r#"{ "box": { "size": [0.02, 0.02, 0.02], "sise": 1 } }"#);
+    assert!(e.contains("unknown field `sise`"), "{e}");
+    let e = gen(r#"{ "cylinder": { "radius": 0.002, "height": 0.02 } }"#);
+    assert!(e.contains("generate.shape.cylinder.radius: must be in [0.0026, 1000] (got 0.002)"), "{e}");
+}

@@ -57,7 +57,7 @@ fn struct_layouts_match_wgsl() {
         (
             "Ctrl",
             fields!(GpuCtrl; rebuild, overflow, dt_min_bits, n_events, step, rebuilds, dt, dt_prev, time_hi, time_lo,
-                nbr_total, halt, dt_crit, fire_alpha, fire_count, fire_mix),
+                nbr_total, halt, dt_crit, fire_alpha, fire_count, fire_mix, fault, fault_kind, fault_step, _c0),
         ),
     ];
     let mut seen = 0;
@@ -135,9 +135,9 @@ fn each_kernel_binds_only_what_it_uses() {
         assert!(!contact.contains(&not), "contact_forces does not use {not}: {contact:?}");
     }
     assert_eq!(uses("StepEnd"), ["params", "ctrl", "walls"]);
-    // the busiest kernel sets what an adapter must allow per stage; Metal and DX12 allow 31 and
-    // WebGPU's default is 8
+    // the busiest kernel sets what an adapter must allow per stage (Metal and DX12 allow 31,
+    // WebGPU's default is 8): 9 today, the contact kernel's (the README says so)
     let most = storage_buffers_needed().unwrap();
-    assert!(most <= 10, "a kernel binds {most} storage buffers");
+    assert_eq!(most, 9, "a kernel binds {most} storage buffers: update the README's figure");
     assert!(most >= contact.len() as u32 - 1);
 }

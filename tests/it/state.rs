@@ -140,3 +140,128 @@ fn damaged_state_files_are_refused() {
         .to_string();
     assert!(e.contains("/nonexistent/specimen.spall"), "{e}");
 }
+
+/// Every number in a JSON value, by its path.
+fn numbers(v: &serde_json::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        serde_json::Value::Number(_) => out.push(path.clone()),
+        serde_json::Value::Array(a) => {
+            for (k, x) in a.iter().enumerate() {
+                path.push(k.to_string());
+                numbers(x, path, out);
+                path.pop();
+            }
+        }
+        serde_json::Value::Object(o) => {
+            for (k, x) in o {
+                path.push(k.clone());
+                numbers(x, path, out);
+                path.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn at_path<'a>(v: &'a mut serde_json::Value, path: &[String]) -> &'a mut serde_json::Value {
+    path.iter().fold(v, |v, k| match v {
+        serde_json::Value::Array(a) => &mut a[k.parse::<usize>().unwrap()],
+        other => &mut other[k.as_str()],
+    })
+}
+
+/// Random mutations of a real specimen file, as a damaged disk or a careless edit makes them:
+/// flipped bytes, truncations, and (with the checksum made right again, so that the parser gets
+/// past it) numbers of the header and the simulation's host state set to other values, sections
+/// cut, grown or overwritten. Each is read and restored; none may panic, and each is either
+/// refused with an error that says what (the expected outcome, counted) or restores (a change
+/// that leaves a consistent state, e.g. a step count).
+#[test]
+fn mutated_state_files_are_refused_without_a_panic() {
+    let sim = bonded_block();
+    let original = State::of(&sim, "specimen", serde_json::json!({ "note": "fuzz" })).unwrap();
+    let bytes = original.to_bytes();
+    let g = sim.gpu.clone();
+    drop(sim);
+    let mut rng = Pcg32::new(2024);
+    let pick = |rng: &mut Pcg32, n: usize| ((rng.next_f64() * n as f64) as usize).min(n.saturating_sub(1));
+    let values: [f64; 9] = [0.0, 1.0, -1.0, 2.0, 40.0, 65536.0, 4294967296.0, 1e300, 0.5];
+    let (mut refused, mut accepted) = (0usize, 0usize);
+    let cases = 240;
+    for case in 0..cases {
+        let mutated: Vec<u8> = match case % 6 {
+            0 => {
+                let mut b = bytes.clone();
+                let k = pick(&mut rng, b.len());
+                b[k] ^= 1 << pick(&mut rng, 8);
+                b
+            }
+            1 => bytes[..pick(&mut rng, bytes.len())].to_vec(),
+            2 | 3 => {
+                // a number of the host state (case 2) or of the header (case 3)
+                let st = original.clone();
+                let mut header = serde_json::to_value(&st.header).unwrap();
+                let mut paths = Vec::new();
+                let root: &mut serde_json::Value = if case % 6 == 2 { &mut header["sim"] } else { &mut header };
+                numbers(root, &mut Vec::new(), &mut paths);
+                let path = &paths[pick(&mut rng, paths.len())];
+                *at_path(root, path) = serde_json::json!(values[pick(&mut rng, values.len())]);
+                // written as a file would be, even where the value does not fit the field
+                let json = serde_json::to_vec(&header).unwrap();
+                let mut b = Vec::new();
+                b.extend_from_slice(spall::state::MAGIC);
+                b.extend_from_slice(&spall::state::FORMAT_VERSION.to_le_bytes());
+                b.extend_from_slice(&(json.len() as u64).to_le_bytes());
+                b.extend_from_slice(&json);
+                for d in &st.data {
+                    b.extend_from_slice(d);
+                }
+                let sum = crc32fast::hash(&b);
+                b.extend_from_slice(&sum.to_le_bytes());
+                b
+            }
+            4 => {
+                // a section cut short or grown
+                let mut st = original.clone();
+                let k = pick(&mut rng, st.data.len());
+                let len = st.data[k].len();
+                let new_len = if rng.next_f64() < 0.5 { pick(&mut rng, len + 1) } else { len + 1 + pick(&mut rng, 64) };
+                st.data[k].resize(new_len, 0xAB);
+                st.to_bytes()
+            }
+            _ => {
+                // a section's bytes overwritten (order maps, bond tables, event log, GPU buffers)
+                let mut st = original.clone();
+                let k = pick(&mut rng, st.data.len());
+                for _ in 0..8 {
+                    if !st.data[k].is_empty() {
+                        let at = pick(&mut rng, st.data[k].len());
+                        st.data[k][at] = (rng.next_u32() & 0xFF) as u8;
+                    }
+                }
+                st.to_bytes()
+            }
+        };
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let st = State::from_bytes(&mutated, "mutated.spall")?;
+            let sim = Simulation::restore(g.clone(), &st)?;
+            // the host-side decoding of what it restored (not stepped: a file edited with its
+            // checksum made right can hold neighbour lists that would loop for billions of
+            // iterations; the checksum is the guard against damage, not against such edits)
+            sim.particles()?;
+            sim.bonds()?;
+            spall::scenario::state_particles(&st).map(|_| ())
+        }));
+        match outcome {
+            Err(_) => panic!("case {case} (kind {}) panicked", case % 6),
+            Ok(Err(e)) => {
+                let msg = e.to_string();
+                assert!(msg.len() > 10, "case {case}: an error that says nothing: {msg}");
+                refused += 1;
+            }
+            Ok(Ok(())) => accepted += 1,
+        }
+    }
+    eprintln!("{cases} mutated state files: {refused} refused, {accepted} restored");
+    assert!(refused >= cases / 3, "{refused} of {cases} refused");
+}
