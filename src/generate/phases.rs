@@ -158,7 +158,7 @@ pub(super) fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServ
             }
             if decompress && ratio <= REST && steady && (HANDOVER[0] * sigma0..=HANDOVER[1] * sigma0).contains(&p) {
                 // at rest in the `HANDOVER` band of σ0: the rest is the servo's, with friction
-                // (see `generate`)
+                // (docs/generation.md, "Grow")
                 return Ok(s);
             }
             if !decompress {

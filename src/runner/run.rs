@@ -184,67 +184,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let ctrl = sim.ctrl()?;
     let contacts = sim.contacts()?;
     let (ke, se) = sim.energy()?;
-    if sc.output.particles {
-        let ps = sim.particles()?;
-        let mut f = out.create("particles.csv")?;
-        f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group,crushed,stiffness_factor")?;
-        for (i, p) in ps.iter().enumerate() {
-            f.line(&format!(
-                "{i},{},{:.9e},{},{},{},{},{}",
-                f3(p.pos),
-                p.radius,
-                f3(p.vel),
-                f3(p.spin),
-                res.group_names[p.group as usize],
-                p.crushed as u8,
-                p.stiffness_factor
-            ))?;
-        }
-        f.finish()?;
-    }
-    if sim.n_bonds() > 0 || mat.crushing.is_some() {
-        // every bond break and crushing, in step order (SPEC §12's damage)
-        let mut f = out.create("events.csv")?;
-        f.line("step,time,kind,id,i,j,x,y,z,stress,other")?;
-        for e in sim.events() {
-            let kind = match e.kind {
-                crate::engine::EventKind::Tension => "tension",
-                crate::engine::EventKind::Shear => "shear",
-                crate::engine::EventKind::Crush => "crush",
-            };
-            f.line(&format!(
-                "{},{:.9e},{kind},{},{},{},{},{:.6e},{:.6e}",
-                e.step,
-                e.time,
-                e.id,
-                e.particles.0,
-                e.particles.1,
-                f3(e.pos),
-                e.stress,
-                e.other
-            ))?;
-        }
-        f.finish()?;
-        if sim.n_bonds() > 0 {
-            let mut f = out.create("bonds.csv")?;
-            f.line("bond,i,j,state,radius,normal_force,sx,sy,sz,twisting_moment,mx,my,mz,broke_at")?;
-            for (k, b) in sim.bonds()?.iter().enumerate() {
-                let state = ["intact", "tension", "shear", "removed"][b.state.min(3) as usize];
-                f.line(&format!(
-                    "{k},{},{},{state},{:.6e},{:.6e},{},{:.6e},{},{}",
-                    b.i,
-                    b.j,
-                    b.radius,
-                    b.normal_force,
-                    f3(b.shear_force),
-                    b.twisting_moment,
-                    f3(b.bending_moment),
-                    if b.state == 0 { String::new() } else { b.broke_at.to_string() }
-                ))?;
-            }
-            f.finish()?;
-        }
-    }
+    write_final_state(&out, &sim, res)?;
     let (broken_t, broken_s, crushed) = damage(&sim);
     let n = sim.n_particles();
     let summary = RunSummary {
@@ -396,4 +336,73 @@ fn write_failed(
         "resumed_from_step": start_step,
     });
     out.write("summary.json", summary_text(&doc)?.as_bytes())
+}
+
+/// The final state: particles.csv (unless the scenario says not), and with bonds or crushing
+/// events.csv (every break and crush in step order) and bonds.csv.
+fn write_final_state(out: &OutDir, sim: &Simulation, res: &Resolved) -> Result<()> {
+    let sc = &res.scenario;
+    let mat = &sim.config().material;
+    if sc.output.particles {
+        let ps = sim.particles()?;
+        let mut f = out.create("particles.csv")?;
+        f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group,crushed,stiffness_factor")?;
+        for (i, p) in ps.iter().enumerate() {
+            f.line(&format!(
+                "{i},{},{:.9e},{},{},{},{},{}",
+                f3(p.pos),
+                p.radius,
+                f3(p.vel),
+                f3(p.spin),
+                res.group_names[p.group as usize],
+                p.crushed as u8,
+                p.stiffness_factor
+            ))?;
+        }
+        f.finish()?;
+    }
+    if sim.n_bonds() > 0 || mat.crushing.is_some() {
+        // every bond break and crushing, in step order (SPEC §12's damage)
+        let mut f = out.create("events.csv")?;
+        f.line("step,time,kind,id,i,j,x,y,z,stress,other")?;
+        for e in sim.events() {
+            let kind = match e.kind {
+                crate::engine::EventKind::Tension => "tension",
+                crate::engine::EventKind::Shear => "shear",
+                crate::engine::EventKind::Crush => "crush",
+            };
+            f.line(&format!(
+                "{},{:.9e},{kind},{},{},{},{},{:.6e},{:.6e}",
+                e.step,
+                e.time,
+                e.id,
+                e.particles.0,
+                e.particles.1,
+                f3(e.pos),
+                e.stress,
+                e.other
+            ))?;
+        }
+        f.finish()?;
+        if sim.n_bonds() > 0 {
+            let mut f = out.create("bonds.csv")?;
+            f.line("bond,i,j,state,radius,normal_force,sx,sy,sz,twisting_moment,mx,my,mz,broke_at")?;
+            for (k, b) in sim.bonds()?.iter().enumerate() {
+                let state = ["intact", "tension", "shear", "removed"][b.state.min(3) as usize];
+                f.line(&format!(
+                    "{k},{},{},{state},{:.6e},{:.6e},{},{:.6e},{},{}",
+                    b.i,
+                    b.j,
+                    b.radius,
+                    b.normal_force,
+                    f3(b.shear_force),
+                    b.twisting_moment,
+                    f3(b.bending_moment),
+                    if b.state == 0 { String::new() } else { b.broke_at.to_string() }
+                ))?;
+            }
+            f.finish()?;
+        }
+    }
+    Ok(())
 }
