@@ -52,10 +52,11 @@ impl ParallelBond {
             // no bonds will be installed: the rest may stay unset
             return Ok(());
         }
-        Invalid::positive(&format!("{path}.modulus"), self.modulus)?;
-        Invalid::positive(&format!("{path}.stiffness_ratio"), self.stiffness_ratio)?;
-        Invalid::positive(&format!("{path}.normal_strength"), self.normal_strength)?;
-        Invalid::positive(&format!("{path}.shear_strength"), self.shear_strength)?;
+        use super::limits::{MODULUS, STIFFNESS_RATIO, STRENGTH};
+        Invalid::bounded(&format!("{path}.modulus"), self.modulus, MODULUS)?;
+        Invalid::bounded(&format!("{path}.stiffness_ratio"), self.stiffness_ratio, STIFFNESS_RATIO)?;
+        Invalid::bounded(&format!("{path}.normal_strength"), self.normal_strength, STRENGTH)?;
+        Invalid::bounded(&format!("{path}.shear_strength"), self.shear_strength, STRENGTH)?;
         let [a0, a1] = self.radius_multiplier;
         Invalid::range(&format!("{path}.radius_multiplier[0]"), a0, 0.0, 10.0)?;
         Invalid::range(&format!("{path}.radius_multiplier[1]"), a1, a0, 10.0)?;

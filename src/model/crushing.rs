@@ -39,7 +39,7 @@ impl Default for Crushing {
 impl Crushing {
     /// Refuses what the law cannot use; `path` names the object (e.g. `material.crushing`).
     pub fn validate(&self, path: &str) -> Result<(), Invalid> {
-        Invalid::positive(&format!("{path}.strength"), self.strength)?;
+        Invalid::bounded(&format!("{path}.strength"), self.strength, super::limits::STRENGTH)?;
         if let Some(w) = self.weibull_modulus {
             Invalid::range(&format!("{path}.weibull_modulus"), w, 0.1, 1e3)?;
         }

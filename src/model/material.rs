@@ -127,10 +127,11 @@ impl Material {
     /// Refuses what the laws and kernels cannot use; `path` names the material (`material`).
     pub fn validate(&self, path: &str) -> Result<(), Invalid> {
         self.contact.validate(&format!("{path}.contact"))?;
-        Invalid::positive(&format!("{path}.density"), self.density)?;
+        use super::limits::{DENSITY, RADIUS};
+        Invalid::bounded(&format!("{path}.density"), self.density, DENSITY)?;
         Invalid::range(&format!("{path}.damping"), self.damping, 0.0, 1.0)?;
-        Invalid::positive(&format!("{path}.radius[0]"), self.radius[0])?;
-        Invalid::range(&format!("{path}.radius[1]"), self.radius[1], self.radius[0], 1e3)?;
+        Invalid::bounded(&format!("{path}.radius[0]"), self.radius[0], RADIUS)?;
+        Invalid::range(&format!("{path}.radius[1]"), self.radius[1], self.radius[0], RADIUS.1)?;
         if let Some(b) = &self.bond {
             b.validate(&format!("{path}.bond"))?;
         }

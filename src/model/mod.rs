@@ -13,6 +13,42 @@ pub use material::Material;
 
 use glam::DVec3;
 
+/// The ranges the kernels hold (f32 arithmetic, positions in 64-bit fixed point of 2^-52 m, so
+/// within ±2048 m) and that a rock mechanics model can mean. Inputs outside them are refused
+/// before a run, naming the field, so that nothing turns into NaN or infinity on the GPU.
+pub mod limits {
+    /// Positions and wall points [m]: the fixed-point range is ±2048 m; the rest is room to move.
+    pub const POSITION: f64 = 1000.0;
+    /// Particle radii [m].
+    pub const RADIUS: (f64, f64) = (1e-6, 10.0);
+    /// Moduli: E_c, E_pb [Pa].
+    pub const MODULUS: (f64, f64) = (1e3, 1e14);
+    /// Stiffness ratios k_n/k_s.
+    pub const STIFFNESS_RATIO: (f64, f64) = (1e-3, 1e3);
+    /// Strengths: S̄n, S̄s, σ_crush [Pa] (1e30 is "never breaks" and still finite in f32).
+    pub const STRENGTH: (f64, f64) = (1e-3, 1e30);
+    /// Density ρ [kg/m³].
+    pub const DENSITY: (f64, f64) = (1.0, 1e5);
+    /// Wall stiffness [N/m].
+    pub const WALL_STIFFNESS: (f64, f64) = (1e-3, 1e15);
+    /// Speeds [m/s], angular speeds [rad/s], accelerations [m/s²], strain rates [1/s].
+    pub const SPEED: f64 = 1e4;
+    pub const SPIN: f64 = 1e7;
+    pub const GRAVITY: f64 = 1e4;
+    pub const STRAIN_RATE: f64 = 1e4;
+    /// Time steps [s].
+    pub const TIME_STEP: (f64, f64) = (1e-15, 1.0);
+}
+
+/// A number short: 1e13 rather than 10000000000000.
+fn short(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e4 || v.abs() < 1e-3) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// A field outside what the model allows: its full path (e.g. `material.bond.modulus`) and why.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Invalid {
@@ -34,6 +70,25 @@ impl Invalid {
             Ok(())
         } else {
             Err(Invalid::new(field, format!("must be a finite number > 0 (got {v})")))
+        }
+    }
+
+    /// `v` must be finite, > 0 and in [lo, hi]: the range the kernels' f32 and the physics
+    /// hold (`limits`).
+    pub fn bounded(field: &str, v: f64, (lo, hi): (f64, f64)) -> Result<(), Invalid> {
+        Invalid::positive(field, v)?;
+        if v < lo || v > hi {
+            return Err(Invalid::new(field, format!("must be in [{}, {}] (got {})", short(lo), short(hi), short(v))));
+        }
+        Ok(())
+    }
+
+    /// Every component of `v` finite and within ±`max`.
+    pub fn within(field: &str, v: [f64; 3], max: f64) -> Result<(), Invalid> {
+        if v.iter().all(|x| x.is_finite() && x.abs() <= max) {
+            Ok(())
+        } else {
+            Err(Invalid::new(field, format!("must be three finite numbers within ±{} (got {v:?})", short(max))))
         }
     }
 

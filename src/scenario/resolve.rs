@@ -5,6 +5,7 @@ use super::schema::*;
 use super::validate::{resolve_material, Ctx};
 use crate::error::{Error, Result};
 use crate::model::*;
+use crate::model::limits;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
@@ -65,7 +66,7 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     let walls = resolve_walls(&cx, &sc, &particles, &material)?;
     let time_step = resolve_time_step(&cx, &sc)?;
     let regions = resolve_output(&cx, &sc, &particles, &group_names)?;
-    let gravity = cx.finite3("gravity", sc.gravity)?;
+    let gravity = cx.within3("gravity", sc.gravity, limits::GRAVITY)?;
     let config = SimConfig {
         material,
         gravity,
@@ -228,10 +229,10 @@ fn resolve_particles(
             let mut out = Vec::with_capacity(list.len());
             for (k, p) in list.iter().enumerate() {
                 let f = format!("particles.list[{k}]");
-                cx.positive(&format!("{f}.radius"), p.radius)?;
-                let mut pi = ParticleInit::new(cx.finite3(&format!("{f}.pos"), p.pos)?, p.radius);
-                pi.vel = cx.finite3(&format!("{f}.vel"), p.vel)?;
-                pi.spin = cx.finite3(&format!("{f}.spin"), p.spin)?;
+                cx.bounded(&format!("{f}.radius"), p.radius, limits::RADIUS)?;
+                let mut pi = ParticleInit::new(cx.within3(&format!("{f}.pos"), p.pos, limits::POSITION)?, p.radius);
+                pi.vel = cx.within3(&format!("{f}.vel"), p.vel, limits::SPEED)?;
+                pi.spin = cx.within3(&format!("{f}.spin"), p.spin, limits::SPIN)?;
                 pi.group = group_index(&p.group, &format!("{f}.group"))?;
                 out.push(pi);
             }
@@ -241,7 +242,8 @@ fn resolve_particles(
             if d.count == 0 || d.count > 50_000_000 {
                 return Err(cx.err("particles.dense_box.count", format!("must be in [1, 50000000] (got {})", d.count)));
             }
-            cx.positive("particles.dense_box.radius[0]", d.radius[0])?;
+            cx.bounded("particles.dense_box.radius[0]", d.radius[0], limits::RADIUS)?;
+            cx.bounded("particles.dense_box.radius[1]", d.radius[1], limits::RADIUS)?;
             if !(d.radius[1] >= d.radius[0]) {
                 return Err(cx.err(
                     "particles.dense_box.radius",
@@ -249,7 +251,7 @@ fn resolve_particles(
                 ));
             }
             cx.range("particles.dense_box.solid_fraction", d.solid_fraction, 0.01, 0.6)?;
-            let o = cx.finite3("particles.dense_box.origin", d.origin)?;
+            let o = cx.within3("particles.dense_box.origin", d.origin, limits::POSITION)?;
             let (mut ps, _) = crate::pack::dense_cube(d.count, d.radius[0], d.radius[1], d.solid_fraction, sc.seed);
             for p in ps.iter_mut() {
                 p.pos += o;
@@ -274,11 +276,11 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
     for (k, w) in sc.walls.iter().enumerate() {
         let f = format!("walls[{k}]");
         let kn = w.stiffness.unwrap_or(kp_max);
-        cx.positive(&format!("{f}.stiffness"), kn)?;
+        cx.bounded(&format!("{f}.stiffness"), kn, limits::WALL_STIFFNESS)?;
         let ks = w.shear_stiffness.unwrap_or(kn);
-        cx.positive(&format!("{f}.shear_stiffness"), ks)?;
+        cx.bounded(&format!("{f}.shear_stiffness"), ks, limits::WALL_STIFFNESS)?;
         cx.range(&format!("{f}.friction"), w.friction, 0.0, 100.0)?;
-        let vel = cx.finite3(&format!("{f}.velocity"), w.velocity)?;
+        let vel = cx.within3(&format!("{f}.velocity"), w.velocity, limits::SPEED)?;
         let mut add = |shape: WallShape, velocity: DVec3, radial: f64| {
             walls.push(WallInit {
                 shape,
@@ -291,17 +293,15 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
         };
         match &w.geometry {
             WallGeometry::Plane { point, normal } => {
-                let p = cx.finite3(&format!("{f}.plane.point"), *point)?;
+                let p = cx.within3(&format!("{f}.plane.point"), *point, limits::POSITION)?;
                 let n = cx.unit3(&format!("{f}.plane.normal"), *normal)?;
                 add(WallShape::Plane { point: p, normal: n }, vel, 0.0);
             }
             WallGeometry::Cylinder { point, axis, radius } => {
-                let p = cx.finite3(&format!("{f}.cylinder.point"), *point)?;
+                let p = cx.within3(&format!("{f}.cylinder.point"), *point, limits::POSITION)?;
                 let a = cx.unit3(&format!("{f}.cylinder.axis"), *axis)?;
-                cx.positive(&format!("{f}.cylinder.radius"), *radius)?;
-                if !w.radial_velocity.is_finite() {
-                    return Err(cx.err(&format!("{f}.radial_velocity"), "must be finite"));
-                }
+                cx.bounded(&format!("{f}.cylinder.radius"), *radius, (limits::RADIUS.0, limits::POSITION))?;
+                cx.range(&format!("{f}.radial_velocity"), w.radial_velocity, -limits::SPEED, limits::SPEED)?;
                 add(
                     WallShape::Cylinder {
                         point: p,
@@ -315,8 +315,8 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
             WallGeometry::Box { .. } | WallGeometry::BoxFit { .. } => {
                 let (lo, hi) = match &w.geometry {
                     WallGeometry::Box { min, max } => (
-                        cx.finite3(&format!("{f}.box.min"), *min)?,
-                        cx.finite3(&format!("{f}.box.max"), *max)?,
+                        cx.within3(&format!("{f}.box.min"), *min, limits::POSITION)?,
+                        cx.within3(&format!("{f}.box.max"), *max, limits::POSITION)?,
                     ),
                     WallGeometry::BoxFit { margin } => {
                         cx.range(&format!("{f}.box_fit.margin"), *margin, 0.0, 1e3)?;
@@ -335,8 +335,11 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
                     StrainRate::Same(r) => DVec3::splat(r),
                     StrainRate::PerAxis(r) => DVec3::from_array(r),
                 };
-                if !rate.is_finite() {
-                    return Err(cx.err(&format!("{f}.strain_rate"), "must be finite"));
+                if !rate.is_finite() || rate.abs().max_element() > limits::STRAIN_RATE {
+                    return Err(cx.err(
+                        &format!("{f}.strain_rate"),
+                        format!("must be finite and within ±{:e} 1/s (got {:?})", limits::STRAIN_RATE, rate.to_array()),
+                    ));
                 }
                 let faces = w.faces.clone().unwrap_or_else(|| "xyz".into());
                 if faces.is_empty() || faces.chars().any(|c| !"xyz".contains(c)) {
@@ -376,12 +379,12 @@ fn resolve_time_step(cx: &Ctx, sc: &Scenario) -> Result<TimeStep> {
     let time_step = match &sc.time_step {
         None => TimeStep::Auto { safety: 0.8, max: 1e-3 },
         Some(TimeStepSpec::Fixed(dt)) => {
-            cx.positive("time_step.fixed", *dt)?;
+            cx.bounded("time_step.fixed", *dt, limits::TIME_STEP)?;
             TimeStep::Fixed(*dt)
         }
         Some(TimeStepSpec::Auto { safety, max }) => {
             cx.range("time_step.auto.safety", *safety, 1e-3, 1.0)?;
-            cx.positive("time_step.auto.max", *max)?;
+            cx.bounded("time_step.auto.max", *max, limits::TIME_STEP)?;
             TimeStep::Auto {
                 safety: *safety,
                 max: *max,
@@ -399,7 +402,7 @@ fn resolve_output(
     group_names: &[String],
 ) -> Result<Vec<(String, crate::measure::Region)>> {
     if let Some(s) = sc.skin {
-        cx.positive("skin", s)?;
+        cx.bounded("skin", s, (1e-12, 1.0))?;
     }
     for (k, &t) in sc.output.track.iter().enumerate() {
         if t >= particles.len() {
@@ -504,12 +507,22 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
                 .ok_or_else(|| csv_err(n, format!("column '{}' is not a finite number: '{}'", cols[k], &rec[k])))
         };
         let r = num(ir)?;
-        if r <= 0.0 {
-            return Err(csv_err(n, format!("radius must be > 0 (got {r})")));
+        if !(r >= limits::RADIUS.0 && r <= limits::RADIUS.1) {
+            return Err(csv_err(
+                n,
+                format!("radius must be in [{:e}, {}] m (got {r:e})", limits::RADIUS.0, limits::RADIUS.1),
+            ));
         }
-        let mut p = ParticleInit::new(DVec3::new(num(ix)?, num(iy)?, num(iz)?), r);
+        let pos = DVec3::new(num(ix)?, num(iy)?, num(iz)?);
+        if pos.abs().max_element() > limits::POSITION {
+            return Err(csv_err(n, format!("position {:?} is beyond ±{} m", pos.to_array(), limits::POSITION)));
+        }
+        let mut p = ParticleInit::new(pos, r);
         if let Some((a, b, c)) = vel {
             p.vel = DVec3::new(num(a)?, num(b)?, num(c)?);
+            if p.vel.abs().max_element() > limits::SPEED {
+                return Err(csv_err(n, format!("velocity {:?} is beyond ±{:e} m/s", p.vel.to_array(), limits::SPEED)));
+            }
         }
         let g = ig.map(|k| rec[k].to_string()).filter(|s| !s.is_empty());
         out.push((p, g));

@@ -29,6 +29,15 @@ impl Ctx<'_> {
             Err(self.err(field, format!("must be in [{lo}, {hi}] (got {v})")))
         }
     }
+    /// Finite, > 0 and within the kernels' range (`model::limits`).
+    pub fn bounded(&self, field: &str, v: f64, range: (f64, f64)) -> Result<()> {
+        crate::model::Invalid::bounded(field, v, range).map_err(|e| self.err(&e.field, e.message))
+    }
+    /// Three finite numbers within ±`max`.
+    pub fn within3(&self, field: &str, v: [f64; 3], max: f64) -> Result<DVec3> {
+        crate::model::Invalid::within(field, v, max).map_err(|e| self.err(&e.field, e.message))?;
+        Ok(DVec3::from_array(v))
+    }
     pub fn finite3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
         if v.iter().all(|x| x.is_finite()) {
             Ok(DVec3::from_array(v))
@@ -123,7 +132,7 @@ pub(super) fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material
 pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::generate::GenerateSpec> {
     let material = resolve_material(cx, &g.material)?;
     let sec = &g.generate;
-    cx.positive("generate.isotropic_stress", sec.isotropic_stress)?;
+    cx.bounded("generate.isotropic_stress", sec.isotropic_stress, (1e-3, 1e10))?;
     // at least 4 R_max across (the generation's own limit), at most 2 km (the fixed-point range)
     let across = 4.0 * material.radius[1];
     match sec.shape {
@@ -163,7 +172,7 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
         spec.servo = sv;
     }
     if let Some(k) = sec.wall_stiffness {
-        cx.positive("generate.wall_stiffness", k)?;
+        cx.bounded("generate.wall_stiffness", k, crate::model::limits::WALL_STIFFNESS)?;
         spec.wall_stiffness = Some(k);
     }
     Ok(spec)

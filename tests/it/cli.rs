@@ -164,13 +164,15 @@ fn a_run_that_blows_up_stops_with_an_error_and_a_failed_summary() {
     assert!(step > 0 && step < 100, "stopped within the first submission: step {step}");
     assert!(out.join("history.csv").exists(), "what it has is written");
 
-    // a modulus the kernels' f32 turns into 0: 0/0 stiffnesses, NaN velocities
+    // a modulus the kernels' f32 turns into 0 (0/0 stiffnesses, NaN velocities: the issue's
+    // case) is refused before the run; the guard's NaN path is tested from the library
+    // (guard::nan_velocities_stop_the_run)
     let text = std::fs::read_to_string("scenarios/compress-box.json").unwrap().replace("\"modulus\": 7e9", "\"modulus\": 1e-300");
     let s = scenario_file(dir.path(), "nan.json", &text);
     let o = run(s.to_str().unwrap(), &dir.path().join("out-nan"), &[]);
-    assert!(!o.status.success(), "NaN must not exit 0");
+    assert!(!o.status.success());
     let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(msg.contains("blew up") && msg.contains("non-finite velocity or spin"), "{msg}");
+    assert!(msg.contains("material.contact.linear.modulus: must be in [1000, 1e14] (got 1e-300)"), "{msg}");
 }
 
 #[test]

@@ -12,6 +12,7 @@ mod collision;
 mod conservation;
 mod crushing;
 mod fire;
+mod guard;
 mod full_size;
 mod generate;
 mod history;

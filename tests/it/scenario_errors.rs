@@ -300,3 +300,35 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
     let e = gen(r#"{ "cylinder": { "radius": 0.002, "height": 0.02 } }"#);
     assert!(e.contains("generate.shape.cylinder.radius: must be in [0.0026, 1000] (got 0.002)"), "{e}");
 }
+
+/// Numbers the kernels cannot hold (f32, positions in fixed point within ±2048 m) are refused
+/// by name before a run: each of these passed validation in f64 and wrote NaN, clamped a
+/// position or panicked (the issue's cases).
+#[test]
+fn values_beyond_what_the_kernels_hold_are_refused_by_name() {
+    for (extra, want) in [
+        (r#", "material": { "contact": { "linear": { "modulus": 1e308 } } }"#, "material.contact.linear.modulus: must be in [1000, 1e14] (got 1e308)"),
+        (r#", "material": { "density": 1e308 }"#, "material.density: must be in [1, 1e5] (got 1e308)"),
+        (r#", "gravity": [0, 0, 1e308]"#, "gravity: must be three finite numbers within ±1e4"),
+        (r#", "time_step": { "fixed": 1e308 }"#, "time_step.fixed: must be in [1e-15, 1] (got 1e308)"),
+        (r#", "walls": [ { "box_fit": { "margin": 0 }, "stiffness": 1e308 } ]"#, "walls[0].stiffness: must be in [0.001, 1e15] (got 1e308)"),
+        (r#", "walls": [ { "box_fit": { "margin": 0 }, "strain_rate": 1e308 } ]"#, "walls[0].strain_rate: must be finite and within ±1e4 1/s"),
+    ] {
+        let e = err(&with(extra));
+        assert!(e.contains(want), "{extra}: {e}");
+    }
+    let e = err(r#"{ "particles": { "list": [ { "pos": [1e6, 0, 0], "radius": 0.001 } ] }, "steps": 10 }"#);
+    assert!(e.contains("particles.list[0].pos: must be three finite numbers within ±1000 (got [1000000.0, 0.0, 0.0])"), "{e}");
+    let e = err(r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001, "vel": [1e308, 0, 0] } ] }, "steps": 10 }"#);
+    assert!(e.contains("particles.list[0].vel: must be three finite numbers within ±1e4"), "{e}");
+    let e = err(r#"{ "particles": { "dense_box": { "count": 100, "radius": [4e-4, 1e308] } }, "steps": 10 }"#);
+    assert!(e.contains("particles.dense_box.radius[1]: must be in [1e-6, 10] (got 1e308)"), "{e}");
+    let scratch = crate::common::temp_dir("csv-range");
+    let dir = scratch.path();
+    std::fs::write(dir.join("far.csv"), "x,y,z,radius\n3000,0,0,0.001\n").unwrap();
+    let e = parse(r#"{ "particles": { "csv": "far.csv" }, "steps": 10 }"#, &dir.join("s.json")).err().unwrap().to_string();
+    assert!(e.contains("far.csv:2: position [3000.0, 0.0, 0.0] is beyond ±1000 m"), "{e}");
+    std::fs::write(dir.join("big.csv"), "x,y,z,radius\n0,0,0,1e308\n").unwrap();
+    let e = parse(r#"{ "particles": { "csv": "big.csv" }, "steps": 10 }"#, &dir.join("s.json")).err().unwrap().to_string();
+    assert!(e.contains("big.csv:2: radius must be in [1e-6, 10] m (got 1e308)"), "{e}");
+}
