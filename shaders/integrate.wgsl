@@ -53,6 +53,12 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     particles[i].pos_lo = p.pos_lo;
     particles[i].vel = p.vel;
     particles[i].spin = p.spin;
+    // out of the fixed-point range (less a margin), from the integer part alone: a float
+    // comparison here could change how the compiler evaluates `moved` below
+    if (any(abs(p.pos_hi) > vec3<i32>(FAULT_POSITION_HI))) {
+        atomicMin(&ctrl.fault, i);
+        atomicMax(&ctrl.fault_kind, FAULT_OUT_OF_RANGE);
+    }
     let moved = approx_pos(p.pos_hi, p.pos_lo) - refpos[i].xyz;
     let half = 0.5 * params.skin;
     if (dot(moved, moved) > half * half) { atomicMax(&ctrl.rebuild, 1u); }

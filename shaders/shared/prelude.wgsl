@@ -136,7 +136,7 @@ struct Ctrl {
     fire_count: u32,          // FIRE: steps downhill in a row; 0: this step went uphill
     fire_mix: f32,            // FIRE: |v| / |F| over the free particles
     fault: atomic<u32>,       // lowest index of a particle gone non-finite or runaway (NO_FAULT: none)
-    fault_kind: atomic<u32>,  // FAULT_NON_FINITE or FAULT_RUNAWAY (the largest seen)
+    fault_kind: atomic<u32>,  // FAULT_*: the worst seen in the step
     fault_step: u32,          // the step it happened in
     _c0: u32,
 }

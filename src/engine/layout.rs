@@ -56,10 +56,18 @@ pub const HALT_REBUILD: u32 = 2;
 pub const HALT_FAULT: u32 = 4;
 /// `GpuCtrl::fault` when no particle is at fault.
 pub const NO_FAULT: u32 = u32::MAX;
+/// `GpuCtrl::fault_kind` (the worst kind seen in the step wins; the particle named is the
+/// lowest index at fault): a particle moved more than its radius in one step.
+pub const FAULT_RUNAWAY: u32 = 1;
 /// `GpuCtrl::fault_kind`: a velocity or spin component is NaN or infinite.
-pub const FAULT_NON_FINITE: u32 = 1;
-/// `GpuCtrl::fault_kind`: a particle moved more than its radius in one step.
-pub const FAULT_RUNAWAY: u32 = 2;
+pub const FAULT_NON_FINITE: u32 = 3;
+/// `GpuCtrl::fault_kind`: a particle left the range the fixed-point positions hold (±2048 m),
+/// less a margin: beyond `FAULT_POSITION` m from the origin on some axis.
+pub const FAULT_OUT_OF_RANGE: u32 = 2;
+/// The position beyond which a particle is out of range [m]...
+pub const FAULT_POSITION: f32 = 2000.0;
+/// ...as the high word of the fixed-point position: 2000 m × 2^52 / 2^32.
+pub const FAULT_POSITION_HI: i32 = 2000 << 20;
 pub const WALL_PLANE: u32 = 0;
 pub const WALL_CYLINDER: u32 = 1;
 /// FIRE's α_start (Bitzek et al. 2006); the kernels get it in f32.
@@ -77,7 +85,7 @@ pub const EMPTY_DT_BITS: u32 = 0x7F80_0000;
 
 /// Every integer constant the kernels share with the host, by its WGSL name. `wgsl_constants`
 /// writes them at the head of every module, so WGSL and Rust cannot disagree.
-pub const SHARED_U32: [(&str, u32); 34] = [
+pub const SHARED_U32: [(&str, u32); 35] = [
     ("WG", WG),
     ("SCAN_WG", SCAN_WG),
     ("SCAN_PER_THREAD", SCAN_PER_THREAD),
@@ -97,6 +105,7 @@ pub const SHARED_U32: [(&str, u32); 34] = [
     ("NO_FAULT", NO_FAULT),
     ("FAULT_NON_FINITE", FAULT_NON_FINITE),
     ("FAULT_RUNAWAY", FAULT_RUNAWAY),
+    ("FAULT_OUT_OF_RANGE", FAULT_OUT_OF_RANGE),
     ("MODEL_BOND_BREAKING", MODEL_BOND_BREAKING),
     ("MODEL_CRUSHING", MODEL_CRUSHING),
     ("BOND_INTACT", BOND_INTACT),
@@ -114,6 +123,9 @@ pub const SHARED_U32: [(&str, u32); 34] = [
     ("EMPTY_DT_BITS", EMPTY_DT_BITS),
 ];
 
+/// Every signed integer constant the kernels share with the host, by its WGSL name.
+pub const SHARED_I32: [(&str, i32); 1] = [("FAULT_POSITION_HI", FAULT_POSITION_HI)];
+
 /// Every float constant the kernels share with the host, by its WGSL name.
 pub const SHARED_F32: [(&str, f32); 6] = [
     ("POS_SCALE", POS_SCALE as f32),
@@ -122,14 +134,18 @@ pub const SHARED_F32: [(&str, f32); 6] = [
     ("TWO32", 4294967296.0),
     ("FIRE_ALPHA0", FIRE_ALPHA0 as f32),
     ("FIRE_F_ALPHA", FIRE_F_ALPHA as f32),
+
 ];
 
-/// The WGSL declarations of `SHARED_U32` and `SHARED_F32`, which head every module
+/// The WGSL declarations of `SHARED_U32`, `SHARED_I32` and `SHARED_F32`, which head every module
 /// (`crate::shaders`). Floats are written with enough digits to round-trip exactly.
 pub fn wgsl_constants() -> String {
     let mut s = String::from("// generated from src/engine/layout.rs (SHARED_U32, SHARED_F32): do not copy by hand\n");
     for (name, v) in SHARED_U32 {
         s += &format!("const {name}: u32 = {v}u;\n");
+    }
+    for (name, v) in SHARED_I32 {
+        s += &format!("const {name}: i32 = {v}i;\n");
     }
     for (name, v) in SHARED_F32 {
         let mut t = format!("{:?}", v as f64);

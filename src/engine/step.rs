@@ -144,10 +144,10 @@ impl Simulation {
     fn fault(&self, c: &GpuCtrl) -> Result<Error> {
         let k = c.fault as usize;
         let p = self.gpu.read_pod::<GpuParticle>(self.bufs.get(Buf::Particles), (k * size_of::<GpuParticle>()) as u64, 1)?[0];
-        let what = if c.fault_kind == FAULT_NON_FINITE {
-            "has a non-finite velocity or spin".to_string()
-        } else {
-            format!("moved more than its radius ({:.3e} m) in one step", p.radius)
+        let what = match c.fault_kind {
+            FAULT_NON_FINITE => "has a non-finite velocity or spin".to_string(),
+            FAULT_OUT_OF_RANGE => format!("left the ±{FAULT_POSITION} m that positions are held in"),
+            _ => format!("moved more than its radius ({:.3e} m) in one step", p.radius),
         };
         Ok(Error::Blowup {
             step: self.steps,

@@ -51,3 +51,18 @@ fn a_runaway_particle_stops_the_run_and_a_slow_one_does_not() {
     assert!(e.contains("blew up at step 1: particle 0 moved more than its radius (1.000e-3 m) in one step"), "{e}");
 }
 
+#[test]
+fn a_particle_leaving_the_fixed_point_range_stops_the_run() {
+    // positions are 64-bit fixed point within ±2048 m; a particle drifting out would wrap
+    let mut p = ParticleInit::new(DVec3::new(1999.95, 0.0, 0.0), 1.0);
+    p.vel = DVec3::new(1e4, 0.0, 0.0);
+    let cfg = SimConfig {
+        material: Material::linear(7e9, 1.0, 0.5, 2650.0, 0.0),
+        time_step: TimeStep::Fixed(1e-5),
+        steps_per_submit: 10,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &[p], &[], cfg).unwrap();
+    let e = sim.step(20).unwrap_err().to_string();
+    assert!(e.contains("blew up at step 1: particle 0 left the ±2000 m that positions are held in"), "{e}");
+}
