@@ -12,6 +12,12 @@ use glam::DVec3;
 #[derive(Clone, Debug)]
 pub struct Pcg32(rand_pcg::Pcg32);
 
+/// The generator of one stream of a seed (bond choice, crushing strengths, ...): seeds differ
+/// per stream by a multiple of the golden ratio.
+pub fn stream(seed: u64, which: u64) -> Pcg32 {
+    Pcg32::new(seed ^ which.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
 impl Pcg32 {
     pub fn new(seed: u64) -> Self {
         Pcg32(rand_pcg::Pcg32::new(0x853c_49e6_748f_ea9b ^ seed, seed))

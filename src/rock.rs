@@ -11,10 +11,7 @@ use std::collections::HashMap;
 pub const STREAM_BONDS: u64 = 0xB0D5;
 pub use crate::model::crushing::STREAM_CRUSH;
 
-/// Generator for one stream of a seed.
-pub fn stream(seed: u64, which: u64) -> Pcg32 {
-    Pcg32::new(seed ^ which.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
+pub use crate::pack::stream;
 
 /// Pairs (i < j) of spheres whose surfaces are at most `gap` apart (overlapping pairs included),
 /// sorted. A hash grid of cells 2 R_max + gap makes it O(N).

@@ -4,7 +4,6 @@
 //! here, on the host, from the scenario's seed.
 
 use super::Invalid;
-use crate::pack::Pcg32;
 
 /// The random stream of the crushing strengths (`rock::stream`).
 pub const STREAM_CRUSH: u64 = 0xC5A5;
@@ -55,7 +54,7 @@ impl Crushing {
         let Some(m) = self.weibull_modulus else {
             return vec![mean; radius.len()];
         };
-        let mut rng = stream(seed);
+        let mut rng = crate::pack::stream(seed, STREAM_CRUSH);
         let scale = mean / gamma(1.0 + 1.0 / m);
         let d_mean = 2.0 * radius.iter().sum::<f64>() / radius.len().max(1) as f64;
         radius
@@ -72,10 +71,6 @@ impl Crushing {
     }
 }
 
-/// The strengths' generator for a seed (the same derivation as `rock::stream`).
-fn stream(seed: u64) -> Pcg32 {
-    Pcg32::new(seed ^ STREAM_CRUSH.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
 
 /// Γ(x) for x > 0 (`libm::tgamma`, within an ulp or two).
 pub fn gamma(x: f64) -> f64 {

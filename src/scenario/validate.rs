@@ -15,27 +15,23 @@ impl Ctx<'_> {
     pub fn err(&self, field: &str, msg: impl Into<String>) -> Error {
         Error::scenario(self.file, field, msg)
     }
+    /// The model's checks (`model::Invalid`), named in this file.
+    fn named(&self, r: std::result::Result<(), crate::model::Invalid>) -> Result<()> {
+        r.map_err(|e| self.err(&e.field, e.message))
+    }
     pub fn positive(&self, field: &str, v: f64) -> Result<()> {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(self.err(field, format!("must be a finite number > 0 (got {v})")))
-        }
+        self.named(crate::model::Invalid::positive(field, v))
     }
     pub fn range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(())
-        } else {
-            Err(self.err(field, format!("must be in [{lo}, {hi}] (got {v})")))
-        }
+        self.named(crate::model::Invalid::range(field, v, lo, hi))
     }
     /// Finite, > 0 and within the kernels' range (`model::limits`).
     pub fn bounded(&self, field: &str, v: f64, range: (f64, f64)) -> Result<()> {
-        crate::model::Invalid::bounded(field, v, range).map_err(|e| self.err(&e.field, e.message))
+        self.named(crate::model::Invalid::bounded(field, v, range))
     }
     /// Three finite numbers within ±`max`.
     pub fn within3(&self, field: &str, v: [f64; 3], max: f64) -> Result<DVec3> {
-        crate::model::Invalid::within(field, v, max).map_err(|e| self.err(&e.field, e.message))?;
+        self.named(crate::model::Invalid::within(field, v, max))?;
         Ok(DVec3::from_array(v))
     }
     pub fn finite3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {

@@ -198,3 +198,29 @@ fn particles_starting_on_top_of_each_other_are_refused_unless_allowed() {
     let msg = String::from_utf8_lossy(&o.stderr);
     assert!(!msg.contains("--allow-overlap"), "{msg}");
 }
+
+#[test]
+fn a_fixed_step_over_twice_the_critical_one_is_refused_at_the_first_row() {
+    // collision.json's spheres (R 1 mm, ρ 2650, E_c 7 GPa, kn/ks 1), free: the critical step is
+    // the rotational one, sqrt(I / k_r) = sqrt(0.4 m R² / (k_s R²)) = sqrt(0.4 · 1.110e-5 kg /
+    // 2.8e7 N/m) = 3.982e-7 s; 1.5e-6 s is 3.8 times that. One step per row: the check comes
+    // after step 1, long before the spheres meet
+    let dir = temp_dir("unstable-dt");
+    let text = std::fs::read_to_string("scenarios/collision.json")
+        .unwrap()
+        .replace(r#""time_step": { "fixed": 5e-9 }"#, r#""time_step": { "fixed": 1.5e-6 }"#)
+        .replace(r#""steps_per_submit": 100"#, r#""steps_per_submit": 1"#)
+        .replace(r#""history_every": 50"#, r#""history_every": 1"#);
+    assert!(text.contains("1.5e-6") && text.contains(r#""history_every": 1,"#), "{text}");
+    let s = scenario_file(dir.path(), "dt.json", &text);
+    let out = dir.path().join("out");
+    let o = run(s.to_str().unwrap(), &out, &[]);
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("time_step.fixed: 1.5e-6 s is more than twice the critical time step 3.982e-7 s of this packing"),
+        "{msg}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!((summary["status"].as_str(), summary["steps_done"].as_u64()), (Some("failed"), Some(1)));
+}
