@@ -204,7 +204,10 @@ fn real_main(cli: Cli) -> spall::Result<()> {
         Cmd::Adapters { json } => {
             let list = spall::gpu::list_adapters();
             if json {
-                println!("{}", serde_json::to_string_pretty(&list).map_err(|e| spall::Error::Usage(e.to_string()))?);
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&list).map_err(|e| spall::Error::Usage(e.to_string()))?
+                );
             } else if list.is_empty() {
                 println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
             } else {

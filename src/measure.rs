@@ -565,4 +565,3 @@ pub fn pair_contacts(sim: &Simulation) -> Result<Vec<PairContact>> {
     }
     Ok(out)
 }
-

@@ -123,11 +123,10 @@ impl Progress {
         let now = Instant::now();
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
-            let style = indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:30}] {percent:>3}% {pos}/{len} steps  {per_sec}  ETA {eta_precise}",
-            )
-            .expect("a valid progress template")
-            .progress_chars("=> ");
+            let style =
+                indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {percent:>3}% {pos}/{len} steps  {per_sec}  ETA {eta_precise}")
+                    .expect("a valid progress template")
+                    .progress_chars("=> ");
             b.set_style(style);
             b.set_message(label.to_string());
             b

@@ -84,6 +84,10 @@ pub fn bonds_for(mat: &Material, pos: &[DVec3], radius: &[f64], seed: u64) -> Ve
         return Vec::new();
     };
     let pairs = contact_pairs(pos, radius, bond.gap);
-    choose_bonds(&pairs, bond.bonded_fraction, bond.radius_multiplier, &mut stream(seed, STREAM_BONDS))
+    choose_bonds(
+        &pairs,
+        bond.bonded_fraction,
+        bond.radius_multiplier,
+        &mut stream(seed, STREAM_BONDS),
+    )
 }
-

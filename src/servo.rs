@@ -188,9 +188,7 @@ impl CylinderServo {
     pub fn new(cylinder: usize, platens: [usize; 2], pressure: f64, axial: AxialControl, settings: ServoSettings) -> Result<CylinderServo> {
         settings.validate()?;
         if !pressure.is_finite() || pressure < 0.0 {
-            return Err(Error::Usage(format!(
-                "confining pressure must be finite and >= 0 (got {pressure})"
-            )));
+            return Err(Error::Usage(format!("confining pressure must be finite and >= 0 (got {pressure})")));
         }
         if let AxialControl::Stress(s) = axial {
             if !s.is_finite() || s < 0.0 {

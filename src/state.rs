@@ -136,8 +136,7 @@ impl State {
                 bytes.len()
             )));
         };
-        let header: Header =
-            serde_json::from_slice(&bytes[HEAD..header_end]).map_err(|e| bad(format!("unreadable header: {e}")))?;
+        let header: Header = serde_json::from_slice(&bytes[HEAD..header_end]).map_err(|e| bad(format!("unreadable header: {e}")))?;
         let sum_at = bytes.len() - SUM;
         let body = header.sections.iter().try_fold(0u64, |acc, s| acc.checked_add(s.1));
         if body.and_then(|b| b.checked_add(header_end as u64)) != Some(sum_at as u64) {

@@ -1,8 +1,8 @@
 //! Twins of bond.wgsl and crush.wgsl in f64: the loops; the laws are `cpu::laws`.
 
+use super::laws::{crushing, parallel_bond as laws};
 use super::{CpuForce, CpuParticle};
 use crate::engine::layout::*;
-use super::laws::{crushing, parallel_bond as laws};
 use glam::DVec3;
 use std::f64::consts::PI;
 

@@ -6,8 +6,8 @@ use super::{BondRefs, CpuForce, CpuParticle, CpuWall, Lists};
 use crate::engine::layout::*;
 use glam::DVec3;
 
-pub use super::laws::linear::{contact_force, series, LawOut};
 use super::laws::linear::Linear;
+pub use super::laws::linear::{contact_force, series, LawOut};
 
 /// contact_forces: per particle, in list order; returns forces and per-wall (force, stiffness).
 pub fn contact_forces(

@@ -137,7 +137,9 @@ impl Simulation {
             b.ss = shear as f32;
         }
         if !raw.is_empty() {
-            self.gpu.queue.write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
+            self.gpu
+                .queue
+                .write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
         }
         Ok(())
     }
@@ -146,5 +148,4 @@ impl Simulation {
     pub fn n_bonds(&self) -> usize {
         self.n_bonds as usize
     }
-
 }

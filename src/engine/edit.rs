@@ -22,9 +22,11 @@ impl Simulation {
     pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
         self.check_wall(w)?;
         let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, vel);
-        self.gpu
-            .queue
-            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]));
+        self.gpu.queue.write_buffer(
+            self.bufs.get(Buf::Walls),
+            off,
+            bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]),
+        );
         Ok(())
     }
 
@@ -90,7 +92,9 @@ impl Simulation {
                 p.spin = [0.0; 3];
             }
         }
-        self.gpu.queue.write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
         self.need_rebuild = true;
         Ok(())
     }
@@ -115,9 +119,11 @@ impl Simulation {
         self.write_params();
         // fire_alpha = α_start, fire_count = 0, fire_mix = 0 (consecutive fields of GpuCtrl)
         let fresh = [FIRE_ALPHA0 as f32, 0.0, 0.0];
-        self.gpu
-            .queue
-            .write_buffer(self.bufs.get(Buf::Ctrl), gpu_offset!(GpuCtrl, fire_alpha), bytemuck::cast_slice(&fresh));
+        self.gpu.queue.write_buffer(
+            self.bufs.get(Buf::Ctrl),
+            gpu_offset!(GpuCtrl, fire_alpha),
+            bytemuck::cast_slice(&fresh),
+        );
         Ok(())
     }
 
@@ -149,7 +155,9 @@ impl Simulation {
             p.vel = [0.0; 3];
             p.spin = [0.0; 3];
         }
-        self.gpu.queue.write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
         // their bonds go with them (state BOND_REMOVED, no event)
         if self.n_bonds > 0 {
             let mut bonds = self.raw_bonds()?;
@@ -158,13 +166,16 @@ impl Simulation {
                 let gone = raw[b.a as usize].flags & FLAG_REMOVED != 0 || raw[b.b as usize].flags & FLAG_REMOVED != 0;
                 if gone && b.state == BOND_INTACT {
                     b.state = BOND_REMOVED;
-                    self.gpu.queue.write_buffer(self.bufs.get(Buf::BondOut), BOND_OUT_BYTES * k as u64, &zero);
+                    self.gpu
+                        .queue
+                        .write_buffer(self.bufs.get(Buf::BondOut), BOND_OUT_BYTES * k as u64, &zero);
                 }
             }
-            self.gpu.queue.write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&bonds));
+            self.gpu
+                .queue
+                .write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&bonds));
         }
         self.need_rebuild = true;
         Ok(())
     }
-
 }

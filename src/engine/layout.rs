@@ -134,7 +134,6 @@ pub const SHARED_F32: [(&str, f32); 6] = [
     ("TWO32", 4294967296.0),
     ("FIRE_ALPHA0", FIRE_ALPHA0 as f32),
     ("FIRE_F_ALPHA", FIRE_F_ALPHA as f32),
-
 ];
 
 /// The WGSL declarations of `SHARED_U32`, `SHARED_I32` and `SHARED_F32`, which head every module

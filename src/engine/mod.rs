@@ -43,9 +43,9 @@ use glam::DVec3;
 use kernels::{BindGroups, Kernels};
 use layout::*;
 pub use readback::{energy_of, wall_overlap, BondState, ContactInfo, Event, EventKind, ParticleForce, ParticleState, WallState};
-pub use step::REBUILD_STAGES;
 use std::mem::size_of;
 use std::sync::Arc;
+pub use step::REBUILD_STAGES;
 
 /// Most particles a simulation may hold: particle indices share 30 bits with flags in the
 /// neighbour entries (`ID_MASK`).
@@ -89,7 +89,6 @@ pub struct Simulation {
     /// The critical time step (before safety) the last sums step measured; 0: none yet.
     critical_dt: f64,
 }
-
 
 /// The uniform grid of the neighbour search: cells of at least 2 R_max + skin over the particles'
 /// bounding box with a margin, coarsened when it would exceed 8 cells per particle.
@@ -378,7 +377,9 @@ impl Simulation {
 
     /// Writes the parameter block to its uniform buffer.
     fn write_params(&self) {
-        self.gpu.queue.write_buffer(self.bufs.get(Buf::Params), 0, bytemuck::bytes_of(&self.params));
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Params), 0, bytemuck::bytes_of(&self.params));
     }
 
     /// The parameter block as the kernels see it.
@@ -438,7 +439,6 @@ impl Simulation {
     pub fn grid(&self) -> ([u32; 3], f64) {
         (self.params.grid_dims, self.params.cell_size as f64)
     }
-
 }
 
 fn gpu_wall(w: &WallInit) -> GpuWall {
@@ -478,4 +478,3 @@ fn gpu_wall(w: &WallInit) -> GpuWall {
         _w2: 0,
     }
 }
-

@@ -111,7 +111,6 @@ pub struct ContactInfo {
     pub shear: DVec3,
 }
 
-
 impl Simulation {
     /// The GPU's wall array.
     pub fn raw_walls(&self) -> Result<Vec<GpuWall>> {
@@ -295,7 +294,9 @@ impl Simulation {
     /// Bond references per particle in storage order: (CSR start, bond index | B_END_BIT).
     pub fn bond_refs(&self) -> Result<(Vec<u32>, Vec<u32>)> {
         let n = self.n as usize;
-        let all: Vec<u32> = self.gpu.read_pod(self.bufs.get(Buf::BondRefs), 0, n + 1 + 2 * self.n_bonds as usize)?;
+        let all: Vec<u32> = self
+            .gpu
+            .read_pod(self.bufs.get(Buf::BondRefs), 0, n + 1 + 2 * self.n_bonds as usize)?;
         Ok((all[..=n].to_vec(), all[n + 1..].to_vec()))
     }
 
@@ -379,7 +380,6 @@ impl Simulation {
     pub fn events(&self) -> &[Event] {
         &self.events
     }
-
 }
 
 /// Kinetic (translation + rotation) and strain energy [J] of read-back states and forces.
@@ -404,4 +404,3 @@ pub fn wall_overlap(w: &GpuWall, x: DVec3, r: f64) -> f64 {
         r - (from_fixed(w.radius_hi, w.radius_lo) - radial.length())
     }
 }
-

@@ -112,8 +112,7 @@ impl Simulation {
     /// A simulation continued from a state file's contents (see `snapshot`).
     pub fn restore(gpu: Gpu, state: &impl SnapshotSource) -> Result<Simulation> {
         let bad = |m: String| Error::corrupt("state file", m);
-        let host: HostState =
-            serde_json::from_value(state.host().clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
+        let host: HostState = serde_json::from_value(state.host().clone()).map_err(|e| bad(format!("unreadable simulation state: {e}")))?;
         let pb = state.section("params")?;
         if pb.len() != size_of::<GpuParams>() {
             return Err(bad(format!(
@@ -209,7 +208,6 @@ impl Simulation {
             critical_dt: bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt_crit as f64,
         })
     }
-
 }
 
 /// Every count of a snapshot against the others and every section's length against what the
@@ -235,14 +233,26 @@ fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource
         }
     }
     let disp = super::dispatch_2d(n.div_ceil(WG));
-    let n_cells = p.grid_dims.iter().try_fold(1u32, |a, &d| a.checked_mul(d)).filter(|&c| c > 0 && c == p.n_cells);
+    let n_cells = p
+        .grid_dims
+        .iter()
+        .try_fold(1u32, |a, &d| a.checked_mul(d))
+        .filter(|&c| c > 0 && c == p.n_cells);
     let Some(n_cells) = n_cells else {
         return Err(format!("a grid of {:?} cells does not hold {} cells", p.grid_dims, p.n_cells));
     };
     let checks = [
         (host.disp, disp, "particle dispatch"),
         (host.cell_disp, super::dispatch_2d((n_cells + 1).div_ceil(WG)), "cell dispatch"),
-        (host.bond_disp, if host.n_bonds == 0 { host.bond_disp } else { super::dispatch_2d(host.n_bonds.div_ceil(WG)) }, "bond dispatch"),
+        (
+            host.bond_disp,
+            if host.n_bonds == 0 {
+                host.bond_disp
+            } else {
+                super::dispatch_2d(host.n_bonds.div_ceil(WG))
+            },
+            "bond dispatch",
+        ),
     ];
     for (got, want, what) in checks {
         if got != want {
@@ -293,7 +303,10 @@ fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource
             ));
         }
         if len > limit {
-            return Err(format!("section '{}' is {len} bytes, over the adapter's {limit} per buffer", spec.name));
+            return Err(format!(
+                "section '{}' is {len} bytes, over the adapter's {limit} per buffer",
+                spec.name
+            ));
         }
     }
     if p.event_capacity < host.events_drained {

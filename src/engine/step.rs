@@ -143,7 +143,9 @@ impl Simulation {
     /// The run guard's report of a fault the GPU flagged (`GpuCtrl::fault`).
     fn fault(&self, c: &GpuCtrl) -> Result<Error> {
         let k = c.fault as usize;
-        let p = self.gpu.read_pod::<GpuParticle>(self.bufs.get(Buf::Particles), (k * size_of::<GpuParticle>()) as u64, 1)?[0];
+        let p = self
+            .gpu
+            .read_pod::<GpuParticle>(self.bufs.get(Buf::Particles), (k * size_of::<GpuParticle>()) as u64, 1)?[0];
         let what = match c.fault_kind {
             FAULT_NON_FINITE => "has a non-finite velocity or spin".to_string(),
             FAULT_OUT_OF_RANGE => format!("left the ±{FAULT_POSITION} m that positions are held in"),
@@ -160,8 +162,12 @@ impl Simulation {
 
     fn clear_halt(&self) {
         let ctrl = self.bufs.get(Buf::Ctrl);
-        self.gpu.queue.write_buffer(ctrl, gpu_offset!(GpuCtrl, overflow), bytemuck::bytes_of(&0u32));
-        self.gpu.queue.write_buffer(ctrl, gpu_offset!(GpuCtrl, halt), bytemuck::bytes_of(&0u32));
+        self.gpu
+            .queue
+            .write_buffer(ctrl, gpu_offset!(GpuCtrl, overflow), bytemuck::bytes_of(&0u32));
+        self.gpu
+            .queue
+            .write_buffer(ctrl, gpu_offset!(GpuCtrl, halt), bytemuck::bytes_of(&0u32));
     }
 
     /// After an overflow: larger neighbour lists, keeping the saved old lists, then the
@@ -246,5 +252,4 @@ impl Simulation {
     pub fn force_rebuild(&mut self) {
         self.need_rebuild = true;
     }
-
 }

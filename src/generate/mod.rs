@@ -17,7 +17,6 @@
 
 mod phases;
 
-use phases::*;
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
 use crate::measure;
@@ -25,6 +24,7 @@ use crate::model::*;
 use crate::servo::{AxialControl, BoxServo, CylinderServo, ServoSettings, WallServo};
 use crate::Simulation;
 use glam::DVec3;
+use phases::*;
 use std::time::Instant;
 
 /// Largest radius scale the growth may reach: the porosity asked for may be a little below the
@@ -468,7 +468,10 @@ pub fn generate_from<'a>(
         ));
     }
     if !(spec.porosity > 0.0 && spec.porosity < 0.9) {
-        return Err(Error::input("generate.porosity", format!("must be in (0, 0.9) (got {})", spec.porosity)));
+        return Err(Error::input(
+            "generate.porosity",
+            format!("must be in (0, 0.9) (got {})", spec.porosity),
+        ));
     }
     if !(spec.isotropic_stress > 0.0) {
         return Err(Error::input(
@@ -485,7 +488,11 @@ pub fn generate_from<'a>(
     if ext.min_element() < 4.0 * r1 {
         return Err(Error::input(
             "generate.shape",
-            format!("the specimen ({:?} m) must be at least 4 R_max = {} m across", ext.to_array(), 4.0 * r1),
+            format!(
+                "the specimen ({:?} m) must be at least 4 R_max = {} m across",
+                ext.to_array(),
+                4.0 * r1
+            ),
         ));
     }
     let prism = ext.x * ext.y * ext.z;
@@ -601,8 +608,8 @@ struct Settled {
 /// Continues a generation from a checkpoint of the same specimen.
 fn resume_from(gpu: &Gpu, spec: &GenerateSpec, run: &mut Run, st: &crate::state::State) -> Result<(Simulation, At)> {
     let bad = |m: String| Error::corrupt("checkpoint", m);
-    let r: Resume = serde_json::from_value(st.header.info["generation"].clone())
-        .map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
+    let r: Resume =
+        serde_json::from_value(st.header.info["generation"].clone()).map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
     let same = serde_json::to_value(&r.spec).ok() == serde_json::to_value(spec).ok();
     if !same {
         return Err(bad(
@@ -618,4 +625,3 @@ fn resume_from(gpu: &Gpu, spec: &GenerateSpec, run: &mut Run, st: &crate::state:
     run.ckpt_steps = r.steps;
     Ok((Simulation::restore(gpu.clone(), st)?, r.at))
 }
-

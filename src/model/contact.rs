@@ -131,7 +131,11 @@ impl Default for LinearContact {
 impl LinearContact {
     pub fn validate(&self, path: &str) -> Result<(), Invalid> {
         Invalid::bounded(&format!("{path}.modulus"), self.modulus, super::limits::MODULUS)?;
-        Invalid::bounded(&format!("{path}.stiffness_ratio"), self.stiffness_ratio, super::limits::STIFFNESS_RATIO)?;
+        Invalid::bounded(
+            &format!("{path}.stiffness_ratio"),
+            self.stiffness_ratio,
+            super::limits::STIFFNESS_RATIO,
+        )?;
         Invalid::range(&format!("{path}.friction"), self.friction, 0.0, 100.0)
     }
 

@@ -71,7 +71,6 @@ impl Crushing {
     }
 }
 
-
 /// Γ(x) for x > 0 (`libm::tgamma`, within an ulp or two).
 pub fn gamma(x: f64) -> f64 {
     libm::tgamma(x)

@@ -78,7 +78,10 @@ impl Invalid {
     pub fn bounded(field: &str, v: f64, (lo, hi): (f64, f64)) -> Result<(), Invalid> {
         Invalid::positive(field, v)?;
         if v < lo || v > hi {
-            return Err(Invalid::new(field, format!("must be in [{}, {}] (got {})", short(lo), short(hi), short(v))));
+            return Err(Invalid::new(
+                field,
+                format!("must be in [{}, {}] (got {})", short(lo), short(hi), short(v)),
+            ));
         }
         Ok(())
     }
@@ -88,7 +91,10 @@ impl Invalid {
         if v.iter().all(|x| x.is_finite() && x.abs() <= max) {
             Ok(())
         } else {
-            Err(Invalid::new(field, format!("must be three finite numbers within ±{} (got {v:?})", short(max))))
+            Err(Invalid::new(
+                field,
+                format!("must be three finite numbers within ±{} (got {v:?})", short(max)),
+            ))
         }
     }
 

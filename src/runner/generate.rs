@@ -8,10 +8,7 @@ use crate::output::{OutDir, Progress};
 /// Runs a `generate` scenario: makes the specimen and writes specimen.spall (the state file
 /// later scenarios load with `"particles": { "specimen": ... }`), summary.json with the
 /// generation report, particles.csv and bonds.csv.
-pub fn run_generate(
-    job: &crate::scenario::GenerateJob,
-    opt: &RunOptions,
-) -> Result<crate::generate::GenerateReport> {
+pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Result<crate::generate::GenerateReport> {
     let (sc, spec, file) = (&job.scenario, &job.spec, &job.file);
     let scenario_hash = file_hash(file)?;
     // a checkpoint is read before anything in the output folder changes
@@ -91,4 +88,3 @@ pub fn run_generate(
     out.write("summary.json", summary_text(&doc)?.as_bytes())?;
     Ok(report)
 }
-

@@ -62,7 +62,11 @@ impl<'a> History<'a> {
 
     /// The header line.
     pub fn header(&self) -> String {
-        self.groups.iter().flat_map(|(n, _)| n.iter().cloned()).collect::<Vec<_>>().join(",")
+        self.groups
+            .iter()
+            .flat_map(|(n, _)| n.iter().cloned())
+            .collect::<Vec<_>>()
+            .join(",")
     }
 
     /// One row.

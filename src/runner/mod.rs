@@ -4,8 +4,8 @@
 //! - `generate`: a specimen generation (SPEC §9), writing specimen.spall.
 //! What they share lives here: options, checkpoints tied to their scenario, summary files.
 
-pub mod history;
 mod generate;
+pub mod history;
 mod run;
 
 pub use generate::run_generate;

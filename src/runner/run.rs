@@ -70,9 +70,9 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let sc = &res.scenario;
     let mut start_step = 0u64;
     let mut sim = if let Some(st) = &resume {
-        start_step = st.header.info["done"].as_u64().ok_or_else(|| {
-            crate::Error::corrupt("checkpoint", "it does not say how many steps of the run were done (\"done\")")
-        })?;
+        start_step = st.header.info["done"]
+            .as_u64()
+            .ok_or_else(|| crate::Error::corrupt("checkpoint", "it does not say how many steps of the run were done (\"done\")"))?;
         Simulation::restore(gpu, st)?
     } else if let Some(st) = &res.specimen {
         let mut sim = Simulation::restore(gpu, st)?;
@@ -115,7 +115,10 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         // the rows up to the checkpoint
         let mut lines = text.lines();
         if lines.next() != Some(header_line.as_str()) {
-            return Err(crate::Error::corrupt(old.display().to_string(), "its columns are not this scenario's"));
+            return Err(crate::Error::corrupt(
+                old.display().to_string(),
+                "its columns are not this scenario's",
+            ));
         }
         for l in lines {
             match l.split(',').next().and_then(|v| v.parse::<u64>().ok()) {
@@ -224,7 +227,6 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     Ok(summary)
 }
 
-
 /// e9 of three components (the history's and particles.csv's vectors).
 fn e9(v: DVec3) -> [String; 3] {
     [format!("{:.9e}", v.x), format!("{:.9e}", v.y), format!("{:.9e}", v.z)]
@@ -246,24 +248,39 @@ fn history_columns<'a>(res: &'a Resolved, sim: &Simulation, servo: bool) -> Hist
     if sim.n_bonds() > 0 || sim.config().material.crushing.is_some() {
         h.column(["bonds_intact", "broken_tension", "broken_shear", "crushed"], |r| {
             let (t, sh, c) = damage(r.sim);
-            Ok(vec![(r.sim.n_bonds() - t - sh).to_string(), t.to_string(), sh.to_string(), c.to_string()])
+            Ok(vec![
+                (r.sim.n_bonds() - t - sh).to_string(),
+                t.to_string(),
+                sh.to_string(),
+                c.to_string(),
+            ])
         });
     }
     for w in 0..sim.n_walls() {
-        h.prefixed(&format!("wall{w}"), &["x", "y", "z", "radius", "fx", "fy", "fz", "stiffness"], move |r| {
-            let wall = r.sim.walls()?[w];
-            let mut v = e9(wall.point).to_vec();
-            v.push(format!("{:.9e}", wall.radius));
-            v.extend(e9(wall.force));
-            v.push(format!("{:.9e}", wall.stiffness));
-            Ok(v)
-        });
+        h.prefixed(
+            &format!("wall{w}"),
+            &["x", "y", "z", "radius", "fx", "fy", "fz", "stiffness"],
+            move |r| {
+                let wall = r.sim.walls()?[w];
+                let mut v = e9(wall.point).to_vec();
+                v.push(format!("{:.9e}", wall.radius));
+                v.extend(e9(wall.force));
+                v.push(format!("{:.9e}", wall.stiffness));
+                Ok(v)
+            },
+        );
     }
     for g in &sc.output.group_forces {
         let gi = res.group_names.iter().position(|n| n == g).unwrap_or(0) as u32;
         let group_of: Vec<u32> = res.particles.iter().map(|p| p.group).collect();
         h.prefixed(&format!("group_{g}"), &["fx", "fy", "fz"], move |r| {
-            let total: DVec3 = r.forces.iter().zip(&group_of).filter(|(_, g)| **g == gi).map(|(f, _)| f.force).sum();
+            let total: DVec3 = r
+                .forces
+                .iter()
+                .zip(&group_of)
+                .filter(|(_, g)| **g == gi)
+                .map(|(f, _)| f.force)
+                .sum();
             Ok(e9(total).to_vec())
         });
     }
@@ -298,7 +315,15 @@ fn history_columns<'a>(res: &'a Resolved, sim: &Simulation, servo: bool) -> Hist
                 format!("{:.4}", m.coordination),
                 format!("{:.4}", m.mechanical_coordination),
             ];
-            for x in [s.x_axis.x, s.y_axis.y, s.z_axis.z, s.y_axis.x, s.z_axis.y, s.x_axis.z, m.unbalanced_ratio] {
+            for x in [
+                s.x_axis.x,
+                s.y_axis.y,
+                s.z_axis.z,
+                s.y_axis.x,
+                s.z_axis.y,
+                s.x_axis.z,
+                m.unbalanced_ratio,
+            ] {
                 v.push(format!("{x:.6e}"));
             }
             Ok(v)

@@ -112,8 +112,11 @@ fn from_json<T: serde::de::DeserializeOwned>(value: serde_json::Value, file: &st
     let mut track = serde_path_to_error::Track::new();
     T::deserialize(serde_path_to_error::Deserializer::new(value, &mut track)).map_err(|e| {
         let path = track.path().to_string();
-        let field = if path.is_empty() || path == "." { "(schema)".to_string() } else { path };
+        let field = if path.is_empty() || path == "." {
+            "(schema)".to_string()
+        } else {
+            path
+        };
         Error::scenario(file, field, e.to_string())
     })
 }
-

@@ -4,8 +4,8 @@
 use super::schema::*;
 use super::validate::{resolve_material, Ctx};
 use crate::error::{Error, Result};
-use crate::model::*;
 use crate::model::limits;
+use crate::model::*;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
@@ -23,7 +23,6 @@ pub struct Resolved {
     /// The specimen the particles come from (its state is restored instead of a new start).
     pub specimen: Option<crate::state::State>,
 }
-
 
 /// Particles of a state file in the caller's order (positions, radii, velocities, groups).
 pub fn state_particles(state: &crate::state::State) -> Result<Vec<ParticleInit>> {
@@ -46,7 +45,6 @@ pub fn state_particles(state: &crate::state::State) -> Result<Vec<ParticleInit>>
     }
     Ok(out)
 }
-
 
 pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     let file = path.display().to_string();
@@ -85,7 +83,10 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
                 if first_wall.checked_add(6).is_none_or(|end| end > n_walls) {
                     return Err(cx.err(
                         "servo.box.first_wall",
-                        format!("needs six walls from {first_wall} on ({n_walls} walls: at most {})", n_walls.saturating_sub(6)),
+                        format!(
+                            "needs six walls from {first_wall} on ({n_walls} walls: at most {})",
+                            n_walls.saturating_sub(6)
+                        ),
                     ));
                 }
                 for (k, v) in stress.iter().enumerate() {
@@ -146,7 +147,6 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     })
 }
 
-
 /// The groups: index 0 is the default, unnamed group; their names and motions by index.
 fn resolve_groups(cx: &Ctx, sc: &Scenario) -> Result<(Vec<String>, Vec<GroupMotion>)> {
     // groups: index 0 is the default group
@@ -195,7 +195,7 @@ fn resolve_particles(
                 .map(|i| i as u32)
                 .ok_or_else(|| cx.err(field, format!("group '{n}' is not defined under \"groups\""))),
         }
-    };    // particles
+    }; // particles
     let base = path.parent().unwrap_or(Path::new("."));
     let mut specimen = None;
     let particles: Vec<ParticleInit> = match &sc.particles {
@@ -271,7 +271,7 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
     let kp_max = particles
         .iter()
         .map(|p| material.contact.particle_normal_stiffness(p.radius))
-        .fold(0.0, f64::max);    // walls
+        .fold(0.0, f64::max); // walls
     let mut walls = Vec::new();
     for (k, w) in sc.walls.iter().enumerate() {
         let f = format!("walls[{k}]");
@@ -338,7 +338,11 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
                 if !rate.is_finite() || rate.abs().max_element() > limits::STRAIN_RATE {
                     return Err(cx.err(
                         &format!("{f}.strain_rate"),
-                        format!("must be finite and within ±{:e} 1/s (got {:?})", limits::STRAIN_RATE, rate.to_array()),
+                        format!(
+                            "must be finite and within ±{:e} 1/s (got {:?})",
+                            limits::STRAIN_RATE,
+                            rate.to_array()
+                        ),
                     ));
                 }
                 let faces = w.faces.clone().unwrap_or_else(|| "xyz".into());
@@ -371,7 +375,8 @@ fn resolve_walls(cx: &Ctx, sc: &Scenario, particles: &[ParticleInit], material: 
                 walls.len()
             ),
         ));
-    }    Ok(walls)
+    }
+    Ok(walls)
 }
 
 /// The time step: automatic (a safety factor on the critical step, SPEC §7) or fixed.
@@ -390,7 +395,8 @@ fn resolve_time_step(cx: &Ctx, sc: &Scenario) -> Result<TimeStep> {
                 max: *max,
             }
         }
-    };    Ok(time_step)
+    };
+    Ok(time_step)
 }
 
 /// The history's outputs: the skin, tracked particles, group forces, and the measurement
@@ -448,9 +454,9 @@ fn resolve_output(
             }
         };
         regions.push((r.name.clone(), region));
-    }    Ok(regions)
+    }
+    Ok(regions)
 }
-
 
 /// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units; the `csv` crate
 /// reads them, so quoted fields are fine). Errors name the file and the line.
@@ -515,13 +521,19 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
         }
         let pos = DVec3::new(num(ix)?, num(iy)?, num(iz)?);
         if pos.abs().max_element() > limits::POSITION {
-            return Err(csv_err(n, format!("position {:?} is beyond ±{} m", pos.to_array(), limits::POSITION)));
+            return Err(csv_err(
+                n,
+                format!("position {:?} is beyond ±{} m", pos.to_array(), limits::POSITION),
+            ));
         }
         let mut p = ParticleInit::new(pos, r);
         if let Some((a, b, c)) = vel {
             p.vel = DVec3::new(num(a)?, num(b)?, num(c)?);
             if p.vel.abs().max_element() > limits::SPEED {
-                return Err(csv_err(n, format!("velocity {:?} is beyond ±{:e} m/s", p.vel.to_array(), limits::SPEED)));
+                return Err(csv_err(
+                    n,
+                    format!("velocity {:?} is beyond ±{:e} m/s", p.vel.to_array(), limits::SPEED),
+                ));
             }
         }
         let g = ig.map(|k| rec[k].to_string()).filter(|s| !s.is_empty());

@@ -64,7 +64,6 @@ impl Ctx<'_> {
     }
 }
 
-
 fn named_material(cx: &Ctx, field: &str, name: &str) -> Result<Material> {
     Material::named(name).ok_or_else(|| {
         cx.err(
@@ -114,7 +113,11 @@ pub(super) fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material
             let mut track = serde_path_to_error::Track::new();
             Material::deserialize(serde_path_to_error::Deserializer::new(&merged, &mut track)).map_err(|e| {
                 let path = track.path().to_string();
-                let field = if path == "." || path.is_empty() { "material".to_string() } else { format!("material.{path}") };
+                let field = if path == "." || path.is_empty() {
+                    "material".to_string()
+                } else {
+                    format!("material.{path}")
+                };
                 cx.err(&field, e.to_string())
             })?
         }
@@ -122,7 +125,6 @@ pub(super) fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material
     m.validate("material").map_err(|e| cx.err(&e.field, e.message))?;
     Ok(m)
 }
-
 
 /// The generation settings of a `generate` scenario, validated.
 pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::generate::GenerateSpec> {

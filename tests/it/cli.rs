@@ -138,7 +138,11 @@ fn region_measurements_go_into_the_history() {
 /// Writes `text` as a scenario in `dir` (paths in it relative to the project's scenarios/).
 fn scenario_file(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let p = dir.join(name);
-    std::fs::write(&p, text.replace("data/", &format!("{}/scenarios/data/", env!("CARGO_MANIFEST_DIR")))).unwrap();
+    std::fs::write(
+        &p,
+        text.replace("data/", &format!("{}/scenarios/data/", env!("CARGO_MANIFEST_DIR"))),
+    )
+    .unwrap();
     p
 }
 
@@ -148,16 +152,20 @@ fn a_run_that_blows_up_stops_with_an_error_and_a_failed_summary() {
     // compress-box.json with a fixed step ~50x the critical one (issue: ended with exit 0 and a
     // kinetic energy of 1.2e21 J); measured on lavapipe: stopped at step 5, particle moving at
     // ~900 m/s
-    let text = std::fs::read_to_string("scenarios/compress-box.json")
-        .unwrap()
-        .replace(r#""time_step": { "auto": { "safety": 0.8, "max": 1e-6 } }"#, r#""time_step": { "fixed": 5e-7 }"#);
+    let text = std::fs::read_to_string("scenarios/compress-box.json").unwrap().replace(
+        r#""time_step": { "auto": { "safety": 0.8, "max": 1e-6 } }"#,
+        r#""time_step": { "fixed": 5e-7 }"#,
+    );
     assert!(text.contains("5e-7"));
     let s = scenario_file(dir.path(), "blowup.json", &text);
     let out = dir.path().join("out");
     let o = run(s.to_str().unwrap(), &out, &[]);
     assert!(!o.status.success(), "a blow-up must not exit 0");
     let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(msg.contains("the simulation blew up at step") && msg.contains("moved more than its radius"), "{msg}");
+    assert!(
+        msg.contains("the simulation blew up at step") && msg.contains("moved more than its radius"),
+        "{msg}"
+    );
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "failed");
     let step = summary["steps_done"].as_u64().unwrap();
@@ -167,12 +175,17 @@ fn a_run_that_blows_up_stops_with_an_error_and_a_failed_summary() {
     // a modulus the kernels' f32 turns into 0 (0/0 stiffnesses, NaN velocities: the issue's
     // case) is refused before the run; the guard's NaN path is tested from the library
     // (guard::nan_velocities_stop_the_run)
-    let text = std::fs::read_to_string("scenarios/compress-box.json").unwrap().replace("\"modulus\": 7e9", "\"modulus\": 1e-300");
+    let text = std::fs::read_to_string("scenarios/compress-box.json")
+        .unwrap()
+        .replace("\"modulus\": 7e9", "\"modulus\": 1e-300");
     let s = scenario_file(dir.path(), "nan.json", &text);
     let o = run(s.to_str().unwrap(), &dir.path().join("out-nan"), &[]);
     assert!(!o.status.success());
     let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(msg.contains("material.contact.linear.modulus: must be in [1000, 1e14] (got 1e-300)"), "{msg}");
+    assert!(
+        msg.contains("material.contact.linear.modulus: must be in [1000, 1e14] (got 1e-300)"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -222,5 +235,8 @@ fn a_fixed_step_over_twice_the_critical_one_is_refused_at_the_first_row() {
         "{msg}"
     );
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!((summary["status"].as_str(), summary["steps_done"].as_u64()), (Some("failed"), Some(1)));
+    assert_eq!(
+        (summary["status"].as_str(), summary["steps_done"].as_u64()),
+        (Some("failed"), Some(1))
+    );
 }

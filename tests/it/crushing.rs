@@ -5,8 +5,8 @@
 use crate::common::*;
 use glam::DVec3;
 use spall::engine::EventKind;
-use spall::model::*;
 use spall::model::crushing::weibull_fit;
+use spall::model::*;
 use spall::Simulation;
 
 const R: f64 = 1e-3;
@@ -122,10 +122,7 @@ fn weibull_strengths_have_the_asked_mean_and_modulus() {
     assert_eq!(s, mat.strengths(&vec![R; n], 42));
     assert_ne!(s[..10], mat.strengths(&vec![R; n], 43)[..10]);
     // size effect: σ ∝ D^(-3/m); half of the particles twice the size of the other half
-    let mat = Crushing {
-        size_effect: true,
-        ..mat
-    };
+    let mat = Crushing { size_effect: true, ..mat };
     let radii: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { R } else { 2.0 * R }).collect();
     let s = mat.strengths(&radii, 7);
     let small = s.iter().step_by(2).sum::<f64>() / (n / 2) as f64;

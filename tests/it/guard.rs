@@ -48,7 +48,10 @@ fn a_runaway_particle_stops_the_run_and_a_slow_one_does_not() {
     assert_eq!(fast(1.0).unwrap(), 30);
     // 2000 m/s × 1 µs = 2 mm per step: twice the radius
     let e = fast(2000.0).unwrap_err().to_string();
-    assert!(e.contains("blew up at step 1: particle 0 moved more than its radius (1.000e-3 m) in one step"), "{e}");
+    assert!(
+        e.contains("blew up at step 1: particle 0 moved more than its radius (1.000e-3 m) in one step"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -64,5 +67,8 @@ fn a_particle_leaving_the_fixed_point_range_stops_the_run() {
     };
     let mut sim = Simulation::new(gpu(), &[p], &[], cfg).unwrap();
     let e = sim.step(20).unwrap_err().to_string();
-    assert!(e.contains("blew up at step 1: particle 0 left the ±2000 m that positions are held in"), "{e}");
+    assert!(
+        e.contains("blew up at step 1: particle 0 left the ±2000 m that positions are held in"),
+        "{e}"
+    );
 }

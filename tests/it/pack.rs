@@ -48,7 +48,10 @@ struct ReferencePcg {
 
 impl ReferencePcg {
     fn new(initstate: u64, initseq: u64) -> Self {
-        let mut r = ReferencePcg { state: 0, inc: (initseq << 1) | 1 };
+        let mut r = ReferencePcg {
+            state: 0,
+            inc: (initseq << 1) | 1,
+        };
         r.next();
         r.state = r.state.wrapping_add(initstate);
         r.next();

@@ -40,11 +40,16 @@ fn unknown_field_is_refused() {
 fn errors_deep_in_the_file_name_the_full_path_once() {
     // a wrong type: its path, not "(schema)"
     let e = err(&with(r#", "output": { "track": [0, "a"] }"#));
-    assert!(e.contains("scenarios/test.json: output.track[1]: invalid type: string \"a\""), "{e}");
+    assert!(
+        e.contains("scenarios/test.json: output.track[1]: invalid type: string \"a\""),
+        "{e}"
+    );
     // inside a wall's geometry (a flattened object) the path ends at the wall
     let e = err(&with(r#", "walls": [ { "box": { "min": [0, 0, "a"], "max": [1, 1, 1] } } ]"#));
     assert!(e.contains("scenarios/test.json: walls[0]: invalid type: string \"a\""), "{e}");
-    let e = err(&with(r#", "output": { "regions": [ { "name": "r", "sphere": { "centre": [0, 0, 0], "radius": 1 } } ] }"#));
+    let e = err(&with(
+        r#", "output": { "regions": [ { "name": "r", "sphere": { "centre": [0, 0, 0], "radius": 1 } } ] }"#,
+    ));
     assert!(e.contains("output.regions[0]"), "{e}");
     let e = err("{ \"steps\": 10, ");
     assert_eq!(e.matches("line 1").count(), 1, "{e}");
@@ -74,7 +79,10 @@ fn negative_radius() {
 #[test]
 fn friction_out_of_range() {
     let e = err(&with(r#", "material": { "contact": { "linear": { "friction": -0.5 } } }"#));
-    assert!(e.contains("material.contact.linear.friction: must be in [0, 100] (got -0.5)"), "{e}");
+    assert!(
+        e.contains("material.contact.linear.friction: must be in [0, 100] (got -0.5)"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -194,7 +202,11 @@ fn named_material_and_overrides_resolve() {
         c.set_friction(0.8);
         c
     });
-    let r = parse(&with(r#", "material": { "base": "castlegate", "crushing": null }"#), Path::new("x.json")).unwrap();
+    let r = parse(
+        &with(r#", "material": { "base": "castlegate", "crushing": null }"#),
+        Path::new("x.json"),
+    )
+    .unwrap();
     assert_eq!(r.config.material.crushing, None);
     assert_eq!(r.config.material.bond, spall::Material::castlegate().bond);
 }
@@ -224,13 +236,17 @@ fn misspelt_material_field_is_refused() {
 fn bonded_material_needs_bond_properties() {
     let e = err(&with(r#", "material": { "bond": { "bonded_fraction": 0.3 } }"#));
     assert!(e.contains("material.bond.modulus: must be a finite number > 0 (got 0)"), "{e}");
-    let e = err(&with(r#", "material": { "base": "castlegate", "bond": { "bonded_fraction": 1.5 } }"#));
+    let e = err(&with(
+        r#", "material": { "base": "castlegate", "bond": { "bonded_fraction": 1.5 } }"#,
+    ));
     assert!(e.contains("material.bond.bonded_fraction: must be in [0, 1] (got 1.5)"), "{e}");
     let e = err(&with(
         r#", "material": { "base": "castlegate", "bond": { "radius_multiplier": [0.8, 0.5] } }"#,
     ));
     assert!(e.contains("material.bond.radius_multiplier[1]: must be in [0.8, 10]"), "{e}");
-    let e = err(&with(r#", "material": { "base": "castlegate", "crushing": { "weibull_modulus": -2 } }"#));
+    let e = err(&with(
+        r#", "material": { "base": "castlegate", "crushing": { "weibull_modulus": -2 } }"#,
+    ));
     assert!(e.contains("material.crushing.weibull_modulus: must be in [0.1, 1000]"), "{e}");
 }
 
@@ -272,17 +288,31 @@ fn bad_checkpoint_intervals_are_refused() {
 fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_check() {
     let walls = r#", "walls": [ { "box_fit": { "margin": 0 } } ]"#;
     let servo = |s: &str| with(&format!("{walls}, \"servo\": {s}"));
-    let e = err(&servo(r#"{ "box": { "first_wall": 18446744073709551615, "stress": [1e5, 1e5, 1e5] } }"#));
-    assert!(e.contains("servo.box.first_wall: needs six walls from 18446744073709551615 on (6 walls: at most 0)"), "{e}");
+    let e = err(&servo(
+        r#"{ "box": { "first_wall": 18446744073709551615, "stress": [1e5, 1e5, 1e5] } }"#,
+    ));
+    assert!(
+        e.contains("servo.box.first_wall: needs six walls from 18446744073709551615 on (6 walls: at most 0)"),
+        "{e}"
+    );
     let e = err(&servo(r#"{ "box": { "frist_wall": 6, "stress": [1e5, 1e5, 1e5] } }"#));
     assert!(e.contains("unknown field `frist_wall`"), "{e}");
     let cyl = r#", "walls": [ { "cylinder": { "point": [0, 0, 0], "axis": [0, 0, 1], "radius": 0.01 } }, { "box_fit": { "margin": 0 }, "faces": "z" } ]"#;
     let cservo = |s: &str| with(&format!("{cyl}, \"servo\": {s}"));
-    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 2], "pressure": 1e5, "axial": { "stress": -1 } } }"#));
-    assert!(e.contains("servo.cylinder.axial.stress: must be in [0, 10000000000] (got -1)"), "{e}");
-    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 1], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#));
+    let e = err(&cservo(
+        r#"{ "cylinder": { "wall": 0, "platens": [1, 2], "pressure": 1e5, "axial": { "stress": -1 } } }"#,
+    ));
+    assert!(
+        e.contains("servo.cylinder.axial.stress: must be in [0, 10000000000] (got -1)"),
+        "{e}"
+    );
+    let e = err(&cservo(
+        r#"{ "cylinder": { "wall": 0, "platens": [1, 1], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#,
+    ));
     assert!(e.contains("servo.cylinder.platens: must be two walls other than each other"), "{e}");
-    let e = err(&cservo(r#"{ "cylinder": { "wall": 0, "platens": [1, 7], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#));
+    let e = err(&cservo(
+        r#"{ "cylinder": { "wall": 0, "platens": [1, 7], "pressure": 1e5, "axial": { "stress": 1e5 } } }"#,
+    ));
     assert!(e.contains("servo.cylinder.platens[1]: wall 7 does not exist (3 walls)"), "{e}");
     let gen = |shape: &str| {
         spall::scenario::parse_job(
@@ -294,11 +324,17 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
         .unwrap_or_default()
     };
     let e = gen(r#"{ "box": { "size": [0.004, 0.02, 0.02] } }"#);
-    assert!(e.contains("generate.shape.box.size[0]: must be in [0.0052, 2000] (got 0.004)"), "{e}");
+    assert!(
+        e.contains("generate.shape.box.size[0]: must be in [0.0052, 2000] (got 0.004)"),
+        "{e}"
+    );
     let e = gen(r#"{ "box": { "size": [0.02, 0.02, 0.02], "sise": 1 } }"#);
     assert!(e.contains("unknown field `sise`"), "{e}");
     let e = gen(r#"{ "cylinder": { "radius": 0.002, "height": 0.02 } }"#);
-    assert!(e.contains("generate.shape.cylinder.radius: must be in [0.0026, 1000] (got 0.002)"), "{e}");
+    assert!(
+        e.contains("generate.shape.cylinder.radius: must be in [0.0026, 1000] (got 0.002)"),
+        "{e}"
+    );
 }
 
 /// Numbers the kernels cannot hold (f32, positions in fixed point within ±2048 m) are refused
@@ -307,28 +343,55 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
 #[test]
 fn values_beyond_what_the_kernels_hold_are_refused_by_name() {
     for (extra, want) in [
-        (r#", "material": { "contact": { "linear": { "modulus": 1e308 } } }"#, "material.contact.linear.modulus: must be in [1000, 1e14] (got 1e308)"),
-        (r#", "material": { "density": 1e308 }"#, "material.density: must be in [1, 1e5] (got 1e308)"),
+        (
+            r#", "material": { "contact": { "linear": { "modulus": 1e308 } } }"#,
+            "material.contact.linear.modulus: must be in [1000, 1e14] (got 1e308)",
+        ),
+        (
+            r#", "material": { "density": 1e308 }"#,
+            "material.density: must be in [1, 1e5] (got 1e308)",
+        ),
         (r#", "gravity": [0, 0, 1e308]"#, "gravity: must be three finite numbers within ±1e4"),
-        (r#", "time_step": { "fixed": 1e308 }"#, "time_step.fixed: must be in [1e-15, 1] (got 1e308)"),
-        (r#", "walls": [ { "box_fit": { "margin": 0 }, "stiffness": 1e308 } ]"#, "walls[0].stiffness: must be in [0.001, 1e15] (got 1e308)"),
-        (r#", "walls": [ { "box_fit": { "margin": 0 }, "strain_rate": 1e308 } ]"#, "walls[0].strain_rate: must be finite and within ±1e4 1/s"),
+        (
+            r#", "time_step": { "fixed": 1e308 }"#,
+            "time_step.fixed: must be in [1e-15, 1] (got 1e308)",
+        ),
+        (
+            r#", "walls": [ { "box_fit": { "margin": 0 }, "stiffness": 1e308 } ]"#,
+            "walls[0].stiffness: must be in [0.001, 1e15] (got 1e308)",
+        ),
+        (
+            r#", "walls": [ { "box_fit": { "margin": 0 }, "strain_rate": 1e308 } ]"#,
+            "walls[0].strain_rate: must be finite and within ±1e4 1/s",
+        ),
     ] {
         let e = err(&with(extra));
         assert!(e.contains(want), "{extra}: {e}");
     }
     let e = err(r#"{ "particles": { "list": [ { "pos": [1e6, 0, 0], "radius": 0.001 } ] }, "steps": 10 }"#);
-    assert!(e.contains("particles.list[0].pos: must be three finite numbers within ±1000 (got [1000000.0, 0.0, 0.0])"), "{e}");
+    assert!(
+        e.contains("particles.list[0].pos: must be three finite numbers within ±1000 (got [1000000.0, 0.0, 0.0])"),
+        "{e}"
+    );
     let e = err(r#"{ "particles": { "list": [ { "pos": [0, 0, 0], "radius": 0.001, "vel": [1e308, 0, 0] } ] }, "steps": 10 }"#);
     assert!(e.contains("particles.list[0].vel: must be three finite numbers within ±1e4"), "{e}");
     let e = err(r#"{ "particles": { "dense_box": { "count": 100, "radius": [4e-4, 1e308] } }, "steps": 10 }"#);
-    assert!(e.contains("particles.dense_box.radius[1]: must be in [1e-6, 10] (got 1e308)"), "{e}");
+    assert!(
+        e.contains("particles.dense_box.radius[1]: must be in [1e-6, 10] (got 1e308)"),
+        "{e}"
+    );
     let scratch = crate::common::temp_dir("csv-range");
     let dir = scratch.path();
     std::fs::write(dir.join("far.csv"), "x,y,z,radius\n3000,0,0,0.001\n").unwrap();
-    let e = parse(r#"{ "particles": { "csv": "far.csv" }, "steps": 10 }"#, &dir.join("s.json")).err().unwrap().to_string();
+    let e = parse(r#"{ "particles": { "csv": "far.csv" }, "steps": 10 }"#, &dir.join("s.json"))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("far.csv:2: position [3000.0, 0.0, 0.0] is beyond ±1000 m"), "{e}");
     std::fs::write(dir.join("big.csv"), "x,y,z,radius\n0,0,0,1e308\n").unwrap();
-    let e = parse(r#"{ "particles": { "csv": "big.csv" }, "steps": 10 }"#, &dir.join("s.json")).err().unwrap().to_string();
+    let e = parse(r#"{ "particles": { "csv": "big.csv" }, "steps": 10 }"#, &dir.join("s.json"))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("big.csv:2: radius must be in [1e-6, 10] m (got 1e308)"), "{e}");
 }

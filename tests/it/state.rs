@@ -75,7 +75,9 @@ fn resumed_run_is_bitwise_identical() {
 
     let mut b = bonded_block();
     b.step(350).unwrap();
-    let bytes = spall::state::State::of(&b, "checkpoint", serde_json::json!({ "note": "test" })).unwrap().to_bytes();
+    let bytes = spall::state::State::of(&b, "checkpoint", serde_json::json!({ "note": "test" }))
+        .unwrap()
+        .to_bytes();
     drop(b);
     let state = State::from_bytes(&bytes, "mem").unwrap();
     assert_eq!(state.header.kind, "checkpoint");
@@ -117,7 +119,9 @@ fn resumed_run_is_bitwise_identical() {
 fn damaged_state_files_are_refused() {
     let mut sim = bonded_block();
     sim.step(10).unwrap();
-    let bytes = spall::state::State::of(&sim, "specimen", serde_json::Value::Null).unwrap().to_bytes();
+    let bytes = spall::state::State::of(&sim, "specimen", serde_json::Value::Null)
+        .unwrap()
+        .to_bytes();
     assert!(State::from_bytes(&bytes, "ok.spall").is_ok());
     let err = |b: &[u8]| State::from_bytes(b, "f.spall").unwrap_err().to_string();
     let e = err(&bytes[..bytes.len() - 100]);
@@ -225,7 +229,11 @@ fn mutated_state_files_are_refused_without_a_panic() {
                 let mut st = original.clone();
                 let k = pick(&mut rng, st.data.len());
                 let len = st.data[k].len();
-                let new_len = if rng.next_f64() < 0.5 { pick(&mut rng, len + 1) } else { len + 1 + pick(&mut rng, 64) };
+                let new_len = if rng.next_f64() < 0.5 {
+                    pick(&mut rng, len + 1)
+                } else {
+                    len + 1 + pick(&mut rng, 64)
+                };
                 st.data[k].resize(new_len, 0xAB);
                 st.to_bytes()
             }
