@@ -65,6 +65,9 @@ enum Cmd {
     Check {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
+        /// Accept particles that start overlapping by more than a quarter of a radius (as `run`)
+        #[arg(long)]
+        allow_overlap: bool,
     },
 }
 
@@ -233,11 +236,18 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 }
             }
         }
-        Cmd::Check { scenarios } => {
-            // every file is checked, each error printed; any error fails the command
+        Cmd::Check { scenarios, allow_overlap } => {
+            // every file is checked, each error printed; any error fails the command. The
+            // checks are the ones `run` makes before it writes anything
             let mut failed = 0;
             for s in &scenarios {
-                match spall::scenario::load_job(s) {
+                let job = spall::scenario::load_job(s).and_then(|j| match j {
+                    spall::scenario::Job::Run(r) if !allow_overlap => {
+                        spall::runner::check_packing(&r).map(|_| spall::scenario::Job::Run(r))
+                    }
+                    j => Ok(j),
+                });
+                match job {
                     Ok(spall::scenario::Job::Run(r)) => println!(
                         "{}: ok ({} particles, {} walls, {} steps)",
                         s.display(),

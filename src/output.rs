@@ -10,9 +10,25 @@ use std::time::Instant;
 /// Files a run writes; an output folder holding any of them holds earlier results.
 pub const RESULT_FILES: &[&str] = &["summary.json", "history.csv", "particles.csv", "specimen.spall"];
 
+/// Every result file a run or a generation may write (the checkpoint aside, which is checked
+/// against its scenario when resumed).
+pub const OUTPUT_FILES: &[&str] = &[
+    "summary.json",
+    "history.csv",
+    "particles.csv",
+    "bonds.csv",
+    "events.csv",
+    "specimen.spall",
+];
+
+/// The marker of a folder whose run has not ended: while it is there, results beside it may be
+/// an earlier run's (after `--force`) or missing.
+pub const INCOMPLETE: &str = "INCOMPLETE";
+
 /// An output folder opened for a run.
 pub struct OutDir {
     pub path: PathBuf,
+    written: std::cell::RefCell<Vec<String>>,
 }
 
 impl OutDir {
@@ -32,13 +48,44 @@ impl OutDir {
         } else {
             std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
         }
-        Ok(OutDir { path: path.to_path_buf() })
+        let marker = path.join(INCOMPLETE);
+        let text = format!(
+            "spall {} started a run here (process {}); until it ends and removes this file, the results \
+             beside it are incomplete or an earlier run's.\n",
+            env!("CARGO_PKG_VERSION"),
+            std::process::id()
+        );
+        write_atomic(&marker, text.as_bytes())?;
+        Ok(OutDir {
+            path: path.to_path_buf(),
+            written: Default::default(),
+        })
+    }
+
+    /// Ends the run (completed or failed, its summary.json written): result files an earlier run
+    /// left that this one did not write are removed, then the INCOMPLETE marker.
+    pub fn close(self) -> Result<()> {
+        let written = self.written.borrow();
+        for f in OUTPUT_FILES.iter().filter(|f| !written.iter().any(|w| w == *f)) {
+            let p = self.path.join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
+        let marker = self.path.join(INCOMPLETE);
+        std::fs::remove_file(&marker).map_err(|e| Error::io(&marker, e))
+    }
+
+    /// Notes `name` as written by this run (files saved other than through `create`).
+    pub fn wrote(&self, name: &str) {
+        self.written.borrow_mut().push(name.to_string());
     }
 
     /// A file being written under the temporary name `.NAME.tmp` (which an interrupted run
     /// leaves for `--resume` to read), renamed into place by `finish`; dropped unfinished (an
     /// error), the temporary file is removed.
     pub fn create(&self, name: &str) -> Result<AtomicFile> {
+        self.wrote(name);
         let fin = self.path.join(name);
         let tmp = self.path.join(format!(".{name}.tmp"));
         // a killed run's: whoever needs it has read it by now

@@ -103,6 +103,7 @@ impl Simulation {
             let buf = self.bufs.get(spec.buf);
             sections.push((spec.name.to_string(), self.gpu.read_bytes(buf, 0, buf.size())?));
         }
+        canonical_cell_order(&mut sections);
         Ok(Snapshot {
             host: serde_json::to_value(&host).map_err(|e| Error::corrupt("simulation state", e.to_string()))?,
             sections,
@@ -313,4 +314,29 @@ fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource
         return Err(format!("{} events drained of a log of {}", host.events_drained, p.event_capacity));
     }
     Ok(())
+}
+
+/// Puts each cell's run of the cell-sorted positions in id order. The scatter places a cell's
+/// particles in an order set by atomics; nothing read from the buffer depends on that order
+/// (neighbour lists are sorted by id, porosity sums are integers), so the canonical order is as
+/// good a state to continue from and makes two bitwise-equal runs write bitwise-equal files.
+fn canonical_cell_order(sections: &mut [(String, Vec<u8>)]) {
+    let find = |sections: &[(String, Vec<u8>)], name: &str| sections.iter().position(|(n, _)| n == name);
+    let (Some(cs), Some(so)) = (find(sections, "cell_start"), find(sections, "sorted")) else {
+        return;
+    };
+    let start: Vec<u32> = u32s(&sections[cs].1);
+    let sorted = &mut sections[so].1;
+    let entries = sorted.len() / 16;
+    for w in start.windows(2) {
+        let (a, b) = (w[0] as usize, w[1] as usize);
+        if a >= b || b > entries {
+            continue;
+        }
+        let mut run: Vec<[u8; 16]> = sorted[16 * a..16 * b].chunks_exact(16).map(|c| c.try_into().unwrap()).collect();
+        run.sort_by_key(|e| u32::from_le_bytes([e[12], e[13], e[14], e[15]]));
+        for (k, e) in run.iter().enumerate() {
+            sorted[16 * (a + k)..16 * (a + k + 1)].copy_from_slice(e);
+        }
+    }
 }

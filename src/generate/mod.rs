@@ -108,7 +108,11 @@ pub struct GenerateReport {
     pub particles: usize,
     pub floaters_removed: usize,
     pub contacts: usize,
+    /// Bonds of the specimen's particles (as in bonds.csv).
     pub bonds: usize,
+    /// Bonds installed that went with a late floater removed after bonding.
+    pub bonds_removed: usize,
+    /// λ: bonds installed over the contacts at bonding.
     pub bonded_fraction: f64,
     /// Porosity of the specimen (its box or cylinder, overlaps subtracted).
     pub porosity: f64,

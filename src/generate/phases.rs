@@ -430,6 +430,11 @@ pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<Ge
         Shape::Cylinder { .. } => (measure::Region::cylinder(a, rc, b.z - a.z), [rc, b.z - a.z, 0.0]),
     };
     let grains = crate::measure::grains(sim)?;
+    let bonds_removed = sim
+        .bonds()?
+        .iter()
+        .filter(|b| b.state == crate::engine::layout::BOND_REMOVED)
+        .count();
     let contacts = crate::measure::pair_contacts(sim)?;
     let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let porosity = measure::porosity(&region, &grains, &cp);
@@ -459,7 +464,8 @@ pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<Ge
         particles: grains.iter().filter(|g| !g.removed).count(),
         floaters_removed: removed,
         contacts: cp.len(),
-        bonds: sim.n_bonds(),
+        bonds: sim.n_bonds() - bonds_removed,
+        bonds_removed,
         bonded_fraction: if pairs == 0 { 0.0 } else { sim.n_bonds() as f64 / pairs as f64 },
         porosity,
         coordination,

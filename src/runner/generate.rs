@@ -13,8 +13,9 @@ pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Res
     let scenario_hash = file_hash(file)?;
     // a checkpoint is read before anything in the output folder changes
     let resume = opt.resume.map(|p| load_checkpoint(p, file, &scenario_hash, true)).transpose()?;
-    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
+    // the adapter first: a machine without one leaves the folder as it was
     let gpu = Gpu::new(opt.adapter)?;
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let adapter = gpu.describe();
     let name = if sc.name.is_empty() {
         "generate".to_string()
@@ -58,21 +59,30 @@ pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Res
                 "adapter": adapter,
             });
             out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+            out.close()?;
             return Err(e);
         }
     };
     let info = serde_json::json!({ "scenario": file.display().to_string(), "generation": report, "inputs": sc });
     crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("specimen.spall"))?;
+    out.wrote("specimen.spall");
     let ps = sim.particles()?;
     let mut f = out.create("particles.csv")?;
     f.line("id,x,y,z,radius")?;
-    for (i, p) in ps.iter().enumerate() {
+    // the floaters removed are not part of the specimen (nor of the report's count): left out;
+    // ids stay the particles' indices, as bonds.csv names them
+    for (i, p) in ps.iter().enumerate().filter(|(_, p)| !p.removed) {
         f.line(&format!("{i},{},{:.9e}", f3(p.pos), p.radius))?;
     }
     f.finish()?;
     let mut f = out.create("bonds.csv")?;
     f.line("bond,i,j,radius")?;
-    for (k, b) in sim.bonds()?.iter().enumerate() {
+    for (k, b) in sim
+        .bonds()?
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.state != crate::engine::layout::BOND_REMOVED)
+    {
         f.line(&format!("{k},{},{},{:.6e}", b.i, b.j, b.radius))?;
     }
     f.finish()?;
@@ -86,5 +96,6 @@ pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Res
         "results": report,
     });
     out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    out.close()?;
     Ok(report)
 }

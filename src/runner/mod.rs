@@ -33,9 +33,7 @@ pub const MAX_START_OVERLAP: f64 = 0.25;
 
 /// Refuses a packing whose particles overlap by more than `MAX_START_OVERLAP` of the smaller
 /// radius, naming the worst pair.
-pub(crate) fn check_start_overlaps(particles: &[crate::model::ParticleInit]) -> Result<()> {
-    let pos: Vec<DVec3> = particles.iter().map(|p| p.pos).collect();
-    let rad: Vec<f64> = particles.iter().map(|p| p.radius).collect();
+fn check_start_overlaps(pos: &[DVec3], rad: &[f64]) -> Result<()> {
     let worst = crate::rock::contact_pairs(&pos, &rad, 0.0)
         .into_iter()
         .map(|(i, j)| {
@@ -55,6 +53,89 @@ pub(crate) fn check_start_overlaps(particles: &[crate::model::ParticleInit]) -> 
         )),
         _ => Ok(()),
     }
+}
+
+/// The start-overlap check of a run's packing (a scenario's particles, or a specimen's live
+/// ones: a generated specimen overlaps by a few percent of a radius at most); `check` and `run`
+/// both make it.
+pub fn check_packing(res: &crate::scenario::Resolved) -> Result<()> {
+    let live: Vec<&crate::model::ParticleInit> = match &res.specimen {
+        None => res.particles.iter().collect(),
+        Some(st) => {
+            let raw: Vec<crate::engine::layout::GpuParticle> = bytemuck::pod_collect_to_vec(st.section("particles")?);
+            let order: Vec<u32> = bytemuck::pod_collect_to_vec(st.section("order")?);
+            let mut gone = vec![false; res.particles.len()];
+            for (k, &u) in order.iter().enumerate() {
+                if let (Some(g), Some(p)) = (gone.get_mut(u as usize), raw.get(k)) {
+                    *g = p.flags & crate::engine::layout::FLAG_REMOVED != 0;
+                }
+            }
+            res.particles.iter().zip(&gone).filter(|(_, g)| !**g).map(|(p, _)| p).collect()
+        }
+    };
+    let pos: Vec<DVec3> = live.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = live.iter().map(|p| p.radius).collect();
+    check_start_overlaps(&pos, &rad)
+}
+
+/// The kinetic energy no run of this start can reach without blowing up, and the speed it is
+/// built on. Every speed the scenario puts in (the fastest particle's translation plus its spin
+/// at the surface, driven walls and groups, the servo's wall speed limit, a fall through the
+/// whole ±2048 m position range) plus three times the elastic rebound speed v_e = R √(k_n / m)
+/// of the stiffest particle: the speed a full radius of overlap gives back as it springs apart
+/// (two spheres started at one spot leave at v_e), three times over for a grain pressed by
+/// several neighbours at once. Every particle at that speed, spinning at it too (I ≤ 0.4 m R²):
+/// KE ≤ 1.4 · ½ M v_b².
+pub fn kinetic_energy_bound(sim: &crate::Simulation, res: &crate::scenario::Resolved) -> Result<(f64, f64)> {
+    let mat = &sim.config().material;
+    let ps = sim.particles()?;
+    let live = || ps.iter().filter(|p| !p.removed);
+    let v_e = live()
+        .map(|p| p.radius * (mat.contact.particle_normal_stiffness(p.radius) / p.mass).sqrt())
+        .fold(0.0, f64::max);
+    let mut v_in = live().map(|p| p.vel.length() + p.spin.length() * p.radius).fold(0.0, f64::max);
+    for w in sim.raw_walls()? {
+        let v = DVec3::from_array(w.vel.map(|v| v as f64)).length() + (w.radial_vel as f64).abs();
+        v_in = v_in.max(v);
+    }
+    for g in res.scenario.groups.values() {
+        if let Some(v) = g.velocity {
+            v_in = v_in.max(DVec3::from_array(v).length());
+        }
+    }
+    if let Some(s) = &res.scenario.servo {
+        v_in = v_in.max(s.settings.max_speed);
+    }
+    let fall = (2.0 * sim.config().gravity.length() * 2.0 * crate::engine::layout::FAULT_POSITION as f64).sqrt();
+    let v_b = v_in + fall + 3.0 * v_e;
+    let mass: f64 = live().map(|p| p.mass).sum();
+    Ok((1.4 * 0.5 * mass * v_b * v_b, v_b))
+}
+
+/// The run guard's energy check: with kinetic energy `ke` at `step` beyond `bound` (from
+/// `kinetic_energy_bound`: every particle below its one-radius-per-step limit and still more
+/// energy than the scenario can give), the run has gone unstable; the error names the fastest
+/// particle.
+pub fn kinetic_energy_fault(sim: &crate::Simulation, ke: f64, (bound, v_b): (f64, f64), step: u64) -> Result<Option<crate::Error>> {
+    if ke <= bound {
+        return Ok(None);
+    }
+    let fastest = sim
+        .particles()?
+        .into_iter()
+        .enumerate()
+        .max_by(|a, b| a.1.vel.length().total_cmp(&b.1.vel.length()))
+        .map(|(i, p)| (i, p.pos.to_array(), p.vel.to_array()))
+        .unwrap_or_default();
+    Ok(Some(crate::Error::Blowup {
+        step,
+        particle: fastest.0,
+        what: format!(
+            "is the fastest of particles whose kinetic energy {ke:.3e} J is beyond the {bound:.3e} J this scenario can give them (every particle at {v_b:.3e} m/s)"
+        ),
+        position: fastest.1,
+        velocity: fastest.2,
+    }))
 }
 
 /// CRC-32 of a file's bytes and its length: ties a checkpoint to the scenario text that wrote it.

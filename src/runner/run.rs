@@ -3,8 +3,10 @@
 //! checkpoints, and the final particles, bonds and events.
 
 use super::history::{History, Row};
-use super::{check_start_overlaps, damage, f3, file_hash, load_checkpoint, summary_text, tag, RunOptions};
-use crate::engine::layout::WALL_BIT;
+use super::{
+    check_packing, damage, f3, file_hash, kinetic_energy_bound, kinetic_energy_fault, load_checkpoint, summary_text, tag, RunOptions,
+};
+use crate::engine::layout::{BOND_REMOVED, WALL_BIT};
 use crate::error::Result;
 use crate::gpu::Gpu;
 use crate::output::{OutDir, Progress};
@@ -33,7 +35,9 @@ fn servo_of(spec: &crate::scenario::ServoSpec) -> Result<crate::servo::WallServo
 pub struct RunSummary {
     pub scenario: String,
     pub adapter: String,
+    /// Live particles (removed ones are left out here and in particles.csv).
     pub particles: usize,
+    pub particles_removed: usize,
     pub walls: usize,
     pub steps: u64,
     pub simulated_time_s: f64,
@@ -49,6 +53,8 @@ pub struct RunSummary {
     pub gpu_bytes: u64,
     pub gpu_bytes_per_particle: f64,
     pub kinetic_energy_final_j: f64,
+    /// The run guard's bound (`kinetic_energy_bound`).
+    pub kinetic_energy_bound_j: f64,
     pub strain_energy_final_j: f64,
     pub bonds_installed: usize,
     pub bonds_broken_tension: usize,
@@ -64,8 +70,14 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         .resume
         .map(|p| load_checkpoint(p, &res.file, &scenario_hash, false))
         .transpose()?;
-    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
+    // a packing that would blow apart is refused before anything is written (a specimen file
+    // is checked as a scenario's packing is: a generated one overlaps by a few percent at most)
+    if resume.is_none() && !opt.allow_overlap {
+        check_packing(res)?;
+    }
+    // the adapter first: a machine without one leaves the folder as it was
     let gpu = Gpu::new(opt.adapter)?;
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let adapter = gpu.describe();
     let sc = &res.scenario;
     let mut start_step = 0u64;
@@ -79,10 +91,16 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         sim.set_steps_per_submit(sc.steps_per_submit);
         sim
     } else {
-        if !opt.allow_overlap {
-            check_start_overlaps(&res.particles)?;
-        }
         Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?
+    };
+    // where this run began on the simulation's clock (a specimen carries its generation's
+    // steps and time; a checkpoint says where its run began)
+    let origin = match &resume {
+        Some(st) => (
+            st.header.info["origin_step"].as_u64().unwrap_or(0),
+            st.header.info["origin_time"].as_f64().unwrap_or(0.0),
+        ),
+        None => (sim.steps_done(), sim.time()?),
     };
     let dt0 = sim.ctrl()?.dt as f64;
     let mat = sim.config().material.clone();
@@ -94,6 +112,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         sim.install_bonds(&bonds)?;
     }
     let servo = sc.servo.as_ref().map(servo_of).transpose()?;
+    let (ke_bound, v_bound) = kinetic_energy_bound(&sim, res)?;
 
     // the history an interrupted run left (read before the new one is opened)
     let old_history = match &resume {
@@ -108,7 +127,13 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         }
     };
     let mut hist = out.create("history.csv")?;
-    let history = history_columns(res, &sim, servo.is_some());
+    // bonds that went with particles removed before the run (a specimen's late floaters)
+    let bonds_gone = if sim.n_bonds() == 0 {
+        0
+    } else {
+        sim.bonds()?.iter().filter(|b| b.state == BOND_REMOVED).count()
+    };
+    let history = history_columns(res, &sim, servo.is_some(), (origin.1, bonds_gone));
     let header_line = history.header();
     hist.line(&header_line)?;
     if let Some((text, old)) = &old_history {
@@ -127,8 +152,11 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             }
         }
     }
-    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64, servo_reading: Option<[f64; 3]>| -> Result<()> {
-        hist.line(&history.row(&Row::read(sim, step, servo_reading)?)?)
+    // a row, and the kinetic energy it read
+    let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64, servo_reading: Option<[f64; 3]>| -> Result<f64> {
+        let row = Row::read(sim, step, servo_reading)?;
+        hist.line(&history.row(&row)?)?;
+        Ok(crate::engine::energy_of(&row.particles, &row.forces).0)
     };
     if resume.is_none() {
         write_row(&mut hist, &sim, 0, None)?;
@@ -149,7 +177,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
             // the run guard (or anything else) stopped it: what it has is a failed result
             Err(e) => {
                 hist.finish()?;
-                write_failed(&out, &e, &sim, done, sc, &mat, start_step)?;
+                write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
+                out.close()?;
                 return Err(e);
             }
         };
@@ -163,19 +192,26 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
                     "time_step.fixed",
                     format!("{dt:e} s is more than twice the critical time step {crit:.3e} s of this packing (SPEC §7): use {{\"auto\": ..}} or at most {crit:.3e} s"),
                 );
-                write_failed(&out, &e, &sim, done, sc, &mat, start_step)?;
+                write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
+                out.close()?;
                 return Err(e);
             }
         }
-        write_row(&mut hist, &sim, done, reading)?;
+        let ke = write_row(&mut hist, &sim, done, reading)?;
         hist.flush()?;
+        if let Some(e) = kinetic_energy_fault(&sim, ke, (ke_bound, v_bound), sim.steps_done() - origin.0)? {
+            hist.finish()?;
+            write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
+            out.close()?;
+            return Err(e);
+        }
         let by_steps = sc.checkpoint_every.is_some_and(|every| done % every == 0);
         let by_time = sc
             .checkpoint_minutes
             .is_some_and(|m| m > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m);
         if (by_steps || by_time) && done < sc.steps {
             last_checkpoint = Instant::now();
-            let mut info = serde_json::json!({ "done": done });
+            let mut info = serde_json::json!({ "done": done, "origin_step": origin.0, "origin_time": origin.1 });
             tag(&mut info, &res.file, &scenario_hash);
             crate::state::State::of(&sim, "checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
         }
@@ -190,13 +226,15 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     write_final_state(&out, &sim, res)?;
     let (broken_t, broken_s, crushed) = damage(&sim);
     let n = sim.n_particles();
+    let removed = sim.particles()?.iter().filter(|p| p.removed).count();
     let summary = RunSummary {
         scenario: res.file.display().to_string(),
         adapter,
-        particles: n,
+        particles: n - removed,
+        particles_removed: removed,
         walls: sim.n_walls(),
-        steps: sim.steps_done(),
-        simulated_time_s: sim.time()?,
+        steps: sim.steps_done() - origin.0,
+        simulated_time_s: sim.time()? - origin.1,
         time_step_initial_s: dt0,
         time_step_final_s: ctrl.dt_prev as f64,
         critical_time_step_s: ctrl.dt_crit as f64,
@@ -209,8 +247,9 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         gpu_bytes: sim.gpu_bytes(),
         gpu_bytes_per_particle: sim.gpu_bytes() as f64 / n as f64,
         kinetic_energy_final_j: ke,
+        kinetic_energy_bound_j: ke_bound,
         strain_energy_final_j: se,
-        bonds_installed: sim.n_bonds(),
+        bonds_installed: sim.n_bonds() - bonds_gone,
         bonds_broken_tension: broken_t,
         bonds_broken_shear: broken_s,
         particles_crushed: crushed,
@@ -224,6 +263,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         "results": summary,
     });
     out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    out.close()?;
     Ok(summary)
 }
 
@@ -233,23 +273,25 @@ fn e9(v: DVec3) -> [String; 3] {
 }
 
 /// The columns of a run's history.csv, each with what it reads.
-fn history_columns<'a>(res: &'a Resolved, sim: &Simulation, servo: bool) -> History<'a> {
+/// `t0` is the simulated time the run began at (a specimen's generation took the time before),
+/// `gone` the bonds removed with their particles before it.
+fn history_columns<'a>(res: &'a Resolved, sim: &Simulation, servo: bool, (t0, gone): (f64, usize)) -> History<'a> {
     let sc = &res.scenario;
     let mut h = History::default();
-    h.column(["step", "time", "kinetic_energy", "strain_energy"], |r| {
+    h.column(["step", "time", "kinetic_energy", "strain_energy"], move |r| {
         let (ke, se) = crate::engine::energy_of(&r.particles, &r.forces);
         Ok(vec![
             r.step.to_string(),
-            format!("{:.9e}", r.sim.time()?),
+            format!("{:.9e}", r.sim.time()? - t0),
             format!("{ke:.9e}"),
             format!("{:.9e}", se + r.sim.bond_energy()?),
         ])
     });
     if sim.n_bonds() > 0 || sim.config().material.crushing.is_some() {
-        h.column(["bonds_intact", "broken_tension", "broken_shear", "crushed"], |r| {
+        h.column(["bonds_intact", "broken_tension", "broken_shear", "crushed"], move |r| {
             let (t, sh, c) = damage(r.sim);
             Ok(vec![
-                (r.sim.n_bonds() - t - sh).to_string(),
+                (r.sim.n_bonds() - gone - t - sh).to_string(),
                 t.to_string(),
                 sh.to_string(),
                 c.to_string(),
@@ -348,13 +390,13 @@ fn write_failed(
     history_to: u64,
     sc: &crate::scenario::Scenario,
     mat: &crate::model::Material,
-    start_step: u64,
+    (start_step, origin_step): (u64, u64),
 ) -> Result<()> {
     let doc = serde_json::json!({
         "spall_version": env!("CARGO_PKG_VERSION"),
         "status": "failed",
         "error": e.to_string(),
-        "steps_done": sim.steps_done(),
+        "steps_done": sim.steps_done() - origin_step,
         "history_rows_to_step": history_to,
         "inputs": sc,
         "material": mat,
@@ -372,7 +414,9 @@ fn write_final_state(out: &OutDir, sim: &Simulation, res: &Resolved) -> Result<(
         let ps = sim.particles()?;
         let mut f = out.create("particles.csv")?;
         f.line("id,x,y,z,radius,vx,vy,vz,wx,wy,wz,group,crushed,stiffness_factor")?;
-        for (i, p) in ps.iter().enumerate() {
+        // removed particles (floaters, cut-outs) are not part of the specimen: left out, as in
+        // the summary's count; ids stay the particles' indices, as bonds and events name them
+        for (i, p) in ps.iter().enumerate().filter(|(_, p)| !p.removed) {
             f.line(&format!(
                 "{i},{},{:.9e},{},{},{},{},{}",
                 f3(p.pos),
@@ -412,8 +456,9 @@ fn write_final_state(out: &OutDir, sim: &Simulation, res: &Resolved) -> Result<(
         if sim.n_bonds() > 0 {
             let mut f = out.create("bonds.csv")?;
             f.line("bond,i,j,state,radius,normal_force,sx,sy,sz,twisting_moment,mx,my,mz,broke_at")?;
-            for (k, b) in sim.bonds()?.iter().enumerate() {
-                let state = ["intact", "tension", "shear", "removed"][b.state.min(3) as usize];
+            // a bond that went with a removed particle is left out with it
+            for (k, b) in sim.bonds()?.iter().enumerate().filter(|(_, b)| b.state != BOND_REMOVED) {
+                let state = ["intact", "tension", "shear"][b.state.min(2) as usize];
                 f.line(&format!(
                     "{k},{},{},{state},{:.6e},{:.6e},{},{:.6e},{},{}",
                     b.i,

@@ -240,3 +240,68 @@ fn a_fixed_step_over_twice_the_critical_one_is_refused_at_the_first_row() {
         (Some("failed"), Some(1))
     );
 }
+
+#[test]
+fn a_forced_run_marks_the_folder_incomplete_until_it_ends() {
+    let dir = temp_dir("stale");
+    let out = dir.path().join("out");
+    let o = run("scenarios/collision.json", &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out.join("INCOMPLETE").exists(), "a finished run leaves no marker");
+    // a second run over it with --force, killed as soon as it has started: the earlier results
+    // are still there, and marked
+    let mut child = spall()
+        .args(["run", "scenarios/compress-box.json", "--quiet", "--force", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !out.join("INCOMPLETE").exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let marker = std::fs::read_to_string(out.join("INCOMPLETE")).expect("the marker stays after a kill");
+    assert!(marker.contains("incomplete or an earlier run's"), "{marker}");
+    assert!(out.join("summary.json").exists());
+    // the next run that ends clears the marker and the files it did not write (an events.csv of
+    // an earlier bonded run here)
+    std::fs::write(out.join("events.csv"), "step,time,kind\n").unwrap();
+    let o = run("scenarios/collision.json", &out, &["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out.join("INCOMPLETE").exists());
+    assert!(!out.join("events.csv").exists(), "a stale result file is left beside new ones");
+    assert!(out.join("particles.csv").exists() && out.join("history.csv").exists());
+}
+
+#[test]
+fn a_specimen_file_with_particles_on_top_of_each_other_is_refused() {
+    // a state file (of kind specimen) holding two spheres 0.1 mm apart, R 1 mm
+    let dir = temp_dir("spec-overlap");
+    let ps = [
+        spall::ParticleInit::new(glam::DVec3::ZERO, 1e-3),
+        spall::ParticleInit::new(glam::DVec3::new(1e-4, 0.0, 0.0), 1e-3),
+    ];
+    let cfg = spall::SimConfig {
+        material: spall::Material::linear(7e9, 1.0, 0.5, 2650.0, 0.7),
+        time_step: spall::TimeStep::Fixed(1e-9),
+        ..Default::default()
+    };
+    let sim = spall::Simulation::new(crate::common::gpu(), &ps, &[], cfg).unwrap();
+    let spec = dir.path().join("spec.spall");
+    spall::state::State::of(&sim, "specimen", serde_json::json!({}))
+        .unwrap()
+        .save(&spec)
+        .unwrap();
+    let text = format!(r#"{{ "particles": {{ "specimen": "{}" }}, "steps": 10 }}"#, spec.display());
+    let s = scenario_file(dir.path(), "run.json", &text);
+    let o = run(s.to_str().unwrap(), &dir.path().join("out"), &[]);
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("particles 0 and 1 overlap by 1.900e-3 m at the start") && msg.contains("--allow-overlap"),
+        "{msg}"
+    );
+    assert!(!dir.path().join("out").join("summary.json").exists());
+}

@@ -3,7 +3,7 @@
 //! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
 //! touching the results.
 
-use crate::common::{sections_but_scratch, spall_cmd, temp_dir};
+use crate::common::{sections, spall_cmd, temp_dir};
 use std::path::Path;
 use std::process::Output;
 
@@ -40,8 +40,17 @@ fn generate_load_checkpoint_resume() {
     let specimen = gout.join("specimen.spall");
     assert!(specimen.exists());
     // the generation resumed from its last checkpoint ends with the same specimen
-    let sections = |p: &Path| sections_but_scratch(spall::state::State::load(p).unwrap());
-    let first = sections(&specimen);
+    let state_of = |p: &Path| sections(spall::state::State::load(p).unwrap());
+    let first = state_of(&specimen);
+    // the particles the summary counts are the rows of particles.csv (removed floaters are in
+    // neither), and nothing is marked incomplete
+    let rows = std::fs::read_to_string(gout.join("particles.csv")).unwrap().lines().count() - 1;
+    assert_eq!(
+        rows as u64,
+        r["particles"].as_u64().unwrap(),
+        "particles.csv rows against the summary"
+    );
+    assert!(!gout.join("INCOMPLETE").exists());
     let csvs: Vec<Vec<u8>> = ["particles.csv", "bonds.csv"]
         .iter()
         .map(|f| std::fs::read(gout.join(f)).unwrap())
@@ -54,7 +63,7 @@ fn generate_load_checkpoint_resume() {
     );
     let o = run(&["--resume", gck.to_str().unwrap()], &gen, &gout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(sections(&specimen) == first, "the resumed generation's specimen differs");
+    assert!(state_of(&specimen) == first, "the resumed generation's specimen differs");
     for (f, want) in ["particles.csv", "bonds.csv"].iter().zip(&csvs) {
         assert!(
             &std::fs::read(gout.join(f)).unwrap() == want,
@@ -80,6 +89,17 @@ fn generate_load_checkpoint_resume() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let ck = b.join("checkpoint.spall");
+    // two identical runs write byte-identical checkpoints
+    assert!(
+        std::fs::read(a.join("checkpoint.spall")).unwrap() == std::fs::read(&ck).unwrap(),
+        "two identical runs wrote different checkpoints"
+    );
+    // the run counts its own steps and time, not the generation's before it
+    let sa: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(sa["results"]["steps"], 1000);
+    let t = sa["results"]["simulated_time_s"].as_f64().unwrap();
+    let dt = sa["results"]["time_step_final_s"].as_f64().unwrap();
+    assert!(t > 900.0 * dt && t < 1100.0 * dt, "simulated time {t} s for 1000 steps of {dt} s");
     let header = spall::state::State::load(&ck).unwrap().header;
     assert_eq!(header.kind, "checkpoint");
     assert_eq!(header.info["done"], 800);

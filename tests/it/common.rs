@@ -31,12 +31,11 @@ pub fn quartz(friction: f64) -> spall::model::Material {
     spall::model::Material::linear(7e9, 2.5, friction, 2650.0, 0.7)
 }
 
-/// A state file's sections, all but the cell-sorted scratch copy of the positions: its order
-/// within a cell is set by atomics and nothing depends on it (the neighbour lists are sorted by
-/// id), so two runs that are bitwise one agree on the rest.
-pub fn sections_but_scratch(st: spall::state::State) -> Vec<(String, Vec<u8>)> {
+/// A state file's sections (every GPU buffer and the host's), in file order: two runs that are
+/// bitwise one give equal sections (the cell-sorted scratch copy is saved in canonical order).
+pub fn sections(st: spall::state::State) -> Vec<(String, Vec<u8>)> {
     let names = st.header.sections.iter().map(|s| s.0.clone());
-    names.zip(st.data).filter(|(n, _)| n != "sorted").collect()
+    names.zip(st.data).collect()
 }
 
 pub fn rel(a: f64, b: f64) -> f64 {

@@ -177,11 +177,11 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     }
 }
 
-/// Every GPU buffer (but the scratch copy, see `sections_but_scratch`) and the host state of a
+/// Every GPU buffer and the host state of a
 /// simulation: equal for two runs that are bitwise one.
 fn fingerprint(sim: &spall::Simulation) -> (String, Vec<(String, Vec<u8>)>) {
     let st = spall::state::State::of(&sim, "specimen", serde_json::Value::Null).unwrap();
-    (st.header.sim.to_string(), sections_but_scratch(st))
+    (st.header.sim.to_string(), sections(st))
 }
 
 #[test]

@@ -72,3 +72,34 @@ fn a_particle_leaving_the_fixed_point_range_stops_the_run() {
         "{e}"
     );
 }
+
+#[test]
+fn the_kinetic_energy_bound_is_the_scenarios_speeds_plus_three_rebounds() {
+    // collision.json: two spheres R 1 mm, ρ 2650 kg/m³, E_c 7 GPa at ±0.05 m/s, no walls, no
+    // gravity. k_n = 4 R E_c, m = 4/3 π R³ ρ: v_e = R √(k_n/m) = √(3 E_c / (π ρ)) = 1588.2 m/s,
+    // v_b = 0.05 + 3 v_e, KE ≤ 1.4 · ½ (2m) v_b²
+    let res = spall::scenario::load(std::path::Path::new("scenarios/collision.json")).unwrap();
+    let sim = Simulation::new(gpu(), &res.particles, &res.walls, res.config.clone()).unwrap();
+    let (bound, v_b) = spall::runner::kinetic_energy_bound(&sim, &res).unwrap();
+    let v_e = (3.0 * 7e9 / (std::f64::consts::PI * 2650.0)).sqrt();
+    let m = 4.0 / 3.0 * std::f64::consts::PI * 1e-9 * 2650.0;
+    let want_v = 0.05 + 3.0 * v_e;
+    // f32 masses and velocities on the GPU: a relative 1e-6 is 10x their rounding
+    assert!(rel(v_b, want_v) < 1e-6, "{v_b} vs {want_v}");
+    assert!(rel(bound, 1.4 * 0.5 * 2.0 * m * want_v * want_v) < 1e-5, "{bound}");
+    // below the bound nothing is said; above it the run stops, naming the fastest particle
+    let guard = |ke| spall::runner::kinetic_energy_fault(&sim, ke, (bound, v_b), 7).unwrap();
+    assert!(guard(0.999 * bound).is_none());
+    let e = guard(1.001 * bound).expect("a kinetic energy over the bound stops the run");
+    let msg = e.to_string();
+    assert!(matches!(e, spall::Error::Blowup { step: 7, .. }), "{msg}");
+    assert!(msg.contains("beyond the") && msg.contains("this scenario can give them"), "{msg}");
+    // a driven wall's speed raises it: a platen at 3 m/s
+    let mut walls = res.walls.clone();
+    let mut platen = spall::WallInit::plane(DVec3::new(0.2, 0.0, 0.0), DVec3::X, 1e7);
+    platen.velocity = DVec3::new(-3.0, 0.0, 0.0);
+    walls.push(platen);
+    let sim = Simulation::new(gpu(), &res.particles, &walls, res.config.clone()).unwrap();
+    let (_, v_w) = spall::runner::kinetic_energy_bound(&sim, &res).unwrap();
+    assert!(rel(v_w, 3.0 + 3.0 * v_e) < 1e-6, "{v_w}");
+}
