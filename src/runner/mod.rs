@@ -75,7 +75,40 @@ pub fn check_packing(res: &crate::scenario::Resolved) -> Result<()> {
     };
     let pos: Vec<DVec3> = live.iter().map(|p| p.pos).collect();
     let rad: Vec<f64> = live.iter().map(|p| p.radius).collect();
-    check_start_overlaps(&pos, &rad)
+    check_start_overlaps(&pos, &rad).map_err(|e| match e {
+        crate::Error::Input { field, message } => crate::Error::scenario(res.file.display().to_string(), field, message),
+        e => e,
+    })?;
+    // a wall facing the wrong way or set inside the packing: the particles behind it would be
+    // thrown out at once (a specimen's walls are its own, checked when it was made)
+    if res.specimen.is_none() {
+        for (k, w) in res.walls.iter().enumerate() {
+            let overlap = |x: DVec3, r: f64| match w.shape {
+                crate::model::WallShape::Plane { point, normal } => r - (point - x).dot(normal),
+                crate::model::WallShape::Cylinder { point, axis, radius } => {
+                    let q = x - point;
+                    r - (radius - (q - q.dot(axis) * axis).length())
+                }
+            };
+            let worst = live
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (overlap(p.pos, p.radius) / p.radius, i))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((frac, i)) = worst.filter(|w| w.0 > MAX_START_OVERLAP) {
+                return Err(crate::Error::scenario(
+                    res.file.display().to_string(),
+                    format!("walls[{k}]"),
+                    format!(
+                        "particle {i} starts {:.0}% of its radius into this wall (at most {:.0}%): is the wall inside the packing or its normal the wrong way round (it points away from the particles)? Pass --allow-overlap if you mean it",
+                        100.0 * frac,
+                        100.0 * MAX_START_OVERLAP
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The kinetic energy no run of this start can reach without blowing up, and the speed it is

@@ -108,15 +108,143 @@ fn json_of(text: &str, file: &str) -> Result<serde_json::Value> {
 }
 
 /// JSON into a schema type, an error naming the full path of the field it is about.
-fn from_json<T: serde::de::DeserializeOwned>(value: serde_json::Value, file: &str) -> Result<T> {
+fn from_json<T: serde::de::DeserializeOwned + serde::Serialize>(value: serde_json::Value, file: &str) -> Result<T> {
     let mut track = serde_path_to_error::Track::new();
-    T::deserialize(serde_path_to_error::Deserializer::new(value, &mut track)).map_err(|e| {
+    let parsed = T::deserialize(serde_path_to_error::Deserializer::new(&value, &mut track)).map_err(|e| {
         let path = track.path().to_string();
-        let field = if path.is_empty() || path == "." {
-            "(schema)".to_string()
-        } else {
-            path
+        let msg = e.to_string();
+        let path = if path.is_empty() || path == "." { String::new() } else { path };
+        let field = match msg.strip_prefix("missing field `").and_then(|m| m.split_once('`')) {
+            // the missing field's own path
+            Some((name, _)) if path.is_empty() => name.to_string(),
+            Some((name, _)) => match value_at(&value, &path).and_then(|v| v.as_object()) {
+                // within a flattened object (a wall's geometry, a servo's kind, a region's
+                // shape) the field is its one object's when not one the outer object requires
+                Some(m) if flattened_outer_fields(&path).is_some_and(|own| !own.contains(&name)) => {
+                    let objects: Vec<(&String, &serde_json::Value)> = m.iter().filter(|(_, v)| v.is_object()).collect();
+                    match objects.as_slice() {
+                        [(k, v)] if v.get(name).is_none() && m.get(name).is_none() => format!("{path}.{k}.{name}"),
+                        _ => format!("{path}.{name}"),
+                    }
+                }
+                _ => format!("{path}.{name}"),
+            },
+            None => refine_path(&value, &path, &msg),
         };
-        Error::scenario(file, field, e.to_string())
-    })
+        Error::scenario(file, if field.is_empty() { "(schema)".to_string() } else { field }, msg)
+    })?;
+    // serde reads a struct from an array of its fields in order too (`"output": []` would be
+    // the defaults): an object of the schema's must be written as one
+    let back = serde_json::to_value(&parsed).map_err(|e| Error::scenario(file, "(schema)", e.to_string()))?;
+    if let Some(path) = array_for_object(&value, &back, String::new()) {
+        return Err(Error::scenario(file, path, "expected an object { .. }, found an array".to_string()));
+    }
+    Ok(parsed)
+}
+
+/// The required fields of the outer object at `path` when it is one with a flattened inner
+/// object (its geometry, kind or shape); `None` for any other path.
+fn flattened_outer_fields(path: &str) -> Option<&'static [&'static str]> {
+    let last = path.rsplit('.').next().unwrap_or(path);
+    let indexed = |name: &str| last.starts_with(&format!("{name}[")) && last.ends_with(']');
+    if path == "servo" || indexed("walls") && !path.contains('.') {
+        Some(&[])
+    } else if indexed("regions") && path.starts_with("output.") {
+        Some(&["name"])
+    } else {
+        None
+    }
+}
+
+/// The path of an object (`{..}`) of the schema written in `input` as an array.
+fn array_for_object(input: &serde_json::Value, parsed: &serde_json::Value, path: String) -> Option<String> {
+    use serde_json::Value;
+    let join = |k: &str| if path.is_empty() { k.to_string() } else { format!("{path}.{k}") };
+    match (input, parsed) {
+        (Value::Array(_), Value::Object(_)) => Some(if path.is_empty() { "(schema)".to_string() } else { path }),
+        (Value::Object(a), Value::Object(b)) => a.iter().find_map(|(k, v)| b.get(k).and_then(|w| array_for_object(v, w, join(k)))),
+        (Value::Array(a), Value::Array(b)) => a
+            .iter()
+            .zip(b)
+            .enumerate()
+            .find_map(|(i, (v, w))| array_for_object(v, w, format!("{path}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// A type error's path made exact. Within a flattened object (a wall's geometry, a servo's
+/// kind) serde knows only the object's path: when exactly one value under it is the one the
+/// message names ("invalid type: string \"x\"", "invalid length 2"), that value's path is the
+/// field's.
+fn refine_path(root: &serde_json::Value, path: &str, msg: &str) -> String {
+    use serde_json::Value;
+    let Some(at) = value_at(root, path) else { return path.to_string() };
+    if !matches!(at, Value::Object(_)) {
+        return path.to_string();
+    }
+    let describe = |v: &Value| -> Vec<String> {
+        match v {
+            Value::String(s) => vec![format!("invalid type: string {s:?}")],
+            Value::Bool(b) => vec![format!("invalid type: boolean `{b}`")],
+            Value::Null => vec!["invalid type: null".to_string(), "invalid type: unit".to_string()],
+            Value::Number(n) => {
+                let mut d = vec![
+                    format!("invalid type: floating point `{n}`"),
+                    format!("invalid type: integer `{n}`"),
+                ];
+                if let Some(f) = n.as_f64() {
+                    d.push(format!("invalid type: floating point `{f}`"));
+                    d.push(format!("invalid value: floating point `{f}`"));
+                }
+                d.push(format!("invalid value: integer `{n}`"));
+                d
+            }
+            Value::Array(a) => vec![format!("invalid length {}", a.len()), "invalid type: sequence".to_string()],
+            Value::Object(_) => vec!["invalid type: map".to_string()],
+        }
+    };
+    let mut hits = Vec::new();
+    fn walk(v: &Value, p: String, f: &dyn Fn(&Value) -> Vec<String>, msg: &str, hits: &mut Vec<String>) {
+        if f(v).iter().any(|d| msg.starts_with(d.as_str())) {
+            hits.push(p.clone());
+        }
+        match v {
+            Value::Object(m) => m.iter().for_each(|(k, w)| walk(w, format!("{p}.{k}"), f, msg, hits)),
+            Value::Array(a) => a.iter().enumerate().for_each(|(i, w)| walk(w, format!("{p}[{i}]"), f, msg, hits)),
+            _ => {}
+        }
+    }
+    if let Value::Object(m) = at {
+        for (k, w) in m {
+            let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+            walk(w, p, &describe, msg, &mut hits);
+        }
+    }
+    match hits.as_slice() {
+        [one] => one.clone(),
+        _ => path.to_string(),
+    }
+}
+
+/// The value at a path as serde_path_to_error writes it (`a.b[2].c`).
+fn value_at<'v>(root: &'v serde_json::Value, path: &str) -> Option<&'v serde_json::Value> {
+    let mut v = root;
+    if path.is_empty() {
+        return Some(v);
+    }
+    for part in path.split('.') {
+        let (key, idx) = match part.find('[') {
+            Some(k) => (&part[..k], Some(&part[k..])),
+            None => (part, None),
+        };
+        if !key.is_empty() {
+            v = v.get(key)?;
+        }
+        if let Some(idx) = idx {
+            for i in idx.split(['[', ']']).filter(|s| !s.is_empty()) {
+                v = v.get(i.parse::<usize>().ok()?)?;
+            }
+        }
+    }
+    Some(v)
 }

@@ -160,7 +160,7 @@ fn resolve_groups(cx: &Ctx, sc: &Scenario) -> Result<(Vec<String>, Vec<GroupMoti
         let motion = match (g.fixed, g.velocity) {
             (true, Some(_)) => return Err(cx.err(&field, "give either \"fixed\": true or a \"velocity\", not both")),
             (true, None) => GroupMotion::Driven(DVec3::ZERO),
-            (false, Some(v)) => GroupMotion::Driven(cx.finite3(&format!("{field}.velocity"), v)?),
+            (false, Some(v)) => GroupMotion::Driven(cx.within3(&format!("{field}.velocity"), v, limits::SPEED)?),
             (false, None) => GroupMotion::Free,
         };
         group_names.push(name.clone());
@@ -201,7 +201,10 @@ fn resolve_particles(
     let particles: Vec<ParticleInit> = match &sc.particles {
         ParticleSource::Specimen(p) => {
             let full = if p.is_absolute() { p.clone() } else { base.join(p) };
-            let st = crate::state::State::load(&full)?;
+            let st = crate::state::State::load(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("particles.specimen", e.to_string()),
+                e => e,
+            })?;
             if !sc.walls.is_empty() {
                 return Err(cx.err("walls", "a specimen brings its own walls: leave \"walls\" out"));
             }
@@ -217,10 +220,27 @@ fn resolve_particles(
         }
         ParticleSource::Csv(p) => {
             let full = if p.is_absolute() { p.clone() } else { base.join(p) };
-            let rows = read_particle_csv(&full)?;
+            let rows = read_particle_csv(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("particles.csv", e.to_string()),
+                e => e,
+            })?;
             let mut out = Vec::with_capacity(rows.len());
-            for (k, (mut pi, gname)) in rows.into_iter().enumerate() {
-                pi.group = group_index(&gname, &format!("particles.csv row {}", k + 1))?;
+            for (mut pi, group) in rows {
+                if let Some((g, line)) = group {
+                    pi.group = group_names.iter().position(|n| *n == g).ok_or_else(|| Error::Csv {
+                        path: full.clone(),
+                        line,
+                        message: format!(
+                            "group '{g}' is not defined under \"groups\" in {} (defined: {})",
+                            cx.file,
+                            if group_names.len() > 1 {
+                                group_names[1..].join(", ")
+                            } else {
+                                "none".into()
+                            }
+                        ),
+                    })? as u32;
+                }
                 out.push(pi);
             }
             out
@@ -460,7 +480,7 @@ fn resolve_output(
 
 /// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units; the `csv` crate
 /// reads them, so quoted fields are fine). Errors name the file and the line.
-pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String>)>> {
+pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<(String, usize)>)>> {
     let csv_err = |line: u64, message: String| Error::Csv {
         path: path.to_path_buf(),
         line: line as usize,
@@ -537,7 +557,7 @@ pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<String
             }
         }
         let g = ig.map(|k| rec[k].to_string()).filter(|s| !s.is_empty());
-        out.push((p, g));
+        out.push((p, g.map(|g| (g, n as usize))));
     }
     if out.is_empty() {
         return Err(csv_err(header_line + 1, "no particle rows".into()));

@@ -42,11 +42,23 @@ pub struct Scenario {
 
 /// `"material": "castlegate"`, or an object of `Material` fields, optionally with
 /// `"base": "castlegate"` whose fields it overrides.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 #[serde(untagged)]
 pub enum MaterialSpec {
     Named(String),
     Fields(serde_json::Map<String, serde_json::Value>),
+}
+
+impl<'de> Deserialize<'de> for MaterialSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::String(s) => Ok(MaterialSpec::Named(s)),
+            serde_json::Value::Object(m) => Ok(MaterialSpec::Fields(m)),
+            v => Err(serde::de::Error::custom(format!(
+                "expected a material's name (\"castlegate\") or an object of its fields, found {v}"
+            ))),
+        }
+    }
 }
 
 impl Default for MaterialSpec {
@@ -220,11 +232,28 @@ pub struct WallSpec {
     pub friction: f64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 #[serde(untagged)]
 pub enum StrainRate {
     Same(f64),
     PerAxis([f64; 3]),
+}
+
+impl<'de> Deserialize<'de> for StrainRate {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = serde_json::Value::deserialize(d)?;
+        let axes = v.as_array().filter(|a| a.len() == 3).and_then(|a| {
+            let f: Vec<f64> = a.iter().filter_map(|x| x.as_f64()).collect();
+            (f.len() == 3).then(|| [f[0], f[1], f[2]])
+        });
+        match (v.as_f64(), axes) {
+            (Some(r), _) => Ok(StrainRate::Same(r)),
+            (_, Some(a)) => Ok(StrainRate::PerAxis(a)),
+            _ => Err(serde::de::Error::custom(format!(
+                "expected a strain rate [1/s]: one number, or one per axis [x, y, z]; found {v}"
+            ))),
+        }
+    }
 }
 
 impl Default for StrainRate {

@@ -57,10 +57,13 @@ impl Ctx<'_> {
     }
     pub fn unit3(&self, field: &str, v: [f64; 3]) -> Result<DVec3> {
         let d = self.finite3(field, v)?;
-        if d.length() < 1e-12 {
+        // scaled by its largest component first: [1e308, 0, 0] is a direction too, and its
+        // length would overflow
+        let big = d.abs().max_element();
+        if !(big > 0.0) || (d / big).length() * big < 1e-12 {
             return Err(self.err(field, "must be a non-zero direction"));
         }
-        Ok(d.normalize())
+        Ok((d / big).normalize())
     }
 }
 

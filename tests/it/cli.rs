@@ -130,7 +130,11 @@ fn region_measurements_go_into_the_history() {
         for s in ["sxx", "syy", "szz"] {
             assert!(col(&format!("{region}_{s}")) > 0.0, "{region} {s}");
         }
-        assert!(col(&format!("{region}_unbalanced")) >= 0.0);
+        // still being compressed at 20/s: out of balance by about a tenth (measured on
+        // lavapipe: core 0.113, inner 0.148); half to twice that, where a ratio that lost its
+        // contact forces (0, or infinite) or its residuals (0) falls outside
+        let u = col(&format!("{region}_unbalanced"));
+        assert!(u > 0.05 && u < 0.3, "{region} unbalanced ratio {u}");
     }
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -114,3 +114,44 @@ pub fn run_prelude_kernel(gpu: &Gpu, body: &str, input: &[f32], n: u32, out_len:
     gpu.queue.submit([enc.finish()]);
     gpu.read_pod(&ob, 0, out_len).unwrap()
 }
+
+/// Every overlapping pair (and particle-wall contact) found by brute force, O(N²) in f64 from
+/// the particles' positions, is in the GPU's neighbour lists: the binning and the rebuild
+/// trigger lost none. Returns the number of pairs checked.
+pub fn assert_lists_complete(sim: &spall::Simulation) -> usize {
+    use std::collections::HashSet;
+    let ps = sim.particles().unwrap();
+    let walls = sim.raw_walls().unwrap();
+    let listed: HashSet<(u32, u32)> = sim
+        .contacts()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            if c.j & spall::engine::layout::WALL_BIT == 0 {
+                (c.i.min(c.j), c.i.max(c.j))
+            } else {
+                (c.i, c.j)
+            }
+        })
+        .collect();
+    let mut found = 0;
+    for i in 0..ps.len() {
+        for j in i + 1..ps.len() {
+            if ps[i].radius + ps[j].radius - (ps[j].pos - ps[i].pos).length() > 0.0 {
+                found += 1;
+                assert!(
+                    listed.contains(&(i as u32, j as u32)),
+                    "particles {i} and {j} overlap but are not listed"
+                );
+            }
+        }
+        for (k, w) in walls.iter().enumerate() {
+            if spall::engine::wall_overlap(w, ps[i].pos, ps[i].radius) > 0.0 {
+                found += 1;
+                let id = spall::engine::layout::WALL_BIT | k as u32;
+                assert!(listed.contains(&(i as u32, id)), "particle {i} touches wall {k} but is not listed");
+            }
+        }
+    }
+    found
+}

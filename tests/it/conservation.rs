@@ -45,6 +45,11 @@ fn elastic_gas_conserves_energy_and_momentum() {
     assert!((p1 - p0).length() < 1e-6 * scale, "momentum drift {:e}", (p1 - p0).length());
 
     sim.step(9800).unwrap();
+    // 10,000 steps at 3 m/s: the lists were rebuilt many times, and none lost a contact
+    let rebuilds = sim.ctrl().unwrap().rebuilds;
+    let pairs = assert_lists_complete(&sim);
+    eprintln!("{rebuilds} rebuilds; {pairs} overlapping pairs and wall contacts all listed");
+    assert!(rebuilds >= 5 && pairs > 20, "{rebuilds} rebuilds, {pairs} contacts");
     let (k1, s1) = sim.energy().unwrap();
     let e0 = k0 + s0;
     let e1 = k1 + s1;

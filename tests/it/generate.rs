@@ -15,7 +15,8 @@ fn side() -> f64 {
 
 /// At least `min` particles, in equilibrium (ratio ≤ 0.01) at σ0 = 0.2 MPa within 1%, bonded
 /// fraction 0.3 within 1%, and no floaters (every particle has at least 3 contacts; walls and
-/// bonds count).
+/// bonds count). The report's figures are what the generator loops on: each acceptance is also
+/// recomputed here from the particles, walls and bonds alone, in f64, by brute force.
 fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport, min: usize) {
     assert!(r.particles >= min, "{} particles", r.particles);
     assert!(r.unbalanced_ratio <= 0.01, "unbalanced ratio {}", r.unbalanced_ratio);
@@ -27,8 +28,100 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
         "bonded fraction {}",
         r.bonded_fraction
     );
-    let floaters = spall::generate::floaters(sim).unwrap().len();
-    assert_eq!(floaters, 0, "{floaters} floaters");
+    assert_eq!(
+        spall::generate::floaters(sim).unwrap().len(),
+        0,
+        "floaters by the generator's count"
+    );
+
+    use spall::engine::layout::{BOND_INTACT, WALL_CYLINDER};
+    let ps = sim.particles().unwrap();
+    let walls = sim.raw_walls().unwrap();
+    let bonds = sim.bonds().unwrap();
+    let live: Vec<usize> = (0..ps.len()).filter(|&i| !ps[i].removed).collect();
+    assert_eq!(live.len(), r.particles, "live particles against the report");
+    // floaters: distinct touching or bonded neighbours, plus walls touched, at least 3 each
+    let mut partners: Vec<std::collections::BTreeSet<usize>> = vec![Default::default(); ps.len()];
+    let mut pairs = 0;
+    for (a, &i) in live.iter().enumerate() {
+        for &j in &live[a + 1..] {
+            if ps[i].radius + ps[j].radius - (ps[j].pos - ps[i].pos).length() > 0.0 {
+                partners[i].insert(j);
+                partners[j].insert(i);
+                pairs += 1;
+            }
+        }
+    }
+    let intact: Vec<_> = bonds.iter().filter(|b| b.state == BOND_INTACT).collect();
+    assert_eq!(intact.len(), r.bonds, "intact bonds against the report");
+    for b in &intact {
+        assert!(
+            !ps[b.i as usize].removed && !ps[b.j as usize].removed,
+            "a bond to a removed particle"
+        );
+        partners[b.i as usize].insert(b.j as usize);
+        partners[b.j as usize].insert(b.i as usize);
+    }
+    let lone: Vec<usize> = live
+        .iter()
+        .copied()
+        .filter(|&i| {
+            let touched = walls
+                .iter()
+                .filter(|w| spall::engine::wall_overlap(w, ps[i].pos, ps[i].radius) > 0.0)
+                .count();
+            partners[i].len() + touched < 3
+        })
+        .collect();
+    assert!(
+        lone.is_empty(),
+        "{} particles with fewer than 3 contacts by brute force: {lone:?}",
+        lone.len()
+    );
+    // λ: bonds over the contacts, counted here (the generator bonds λ of the contacts it counts
+    // at bonding; the packing settles after, so the pairs touching now differ by a few percent)
+    let lambda = intact.len() as f64 / pairs.max(1) as f64;
+    eprintln!("brute force: {pairs} touching pairs, λ = {lambda:.4} over them");
+    assert!((lambda - 0.3).abs() < 0.05 * 0.3, "bonds over touching pairs {lambda}");
+    // the walls' stresses from the overlaps: F = Σ k δ, k_n = 4 E_c R f in series with the wall's
+    let e_c = match sim.config().material.contact {
+        spall::model::ContactLaw::Linear(l) => l.modulus,
+    };
+    let force = |w: &spall::engine::layout::GpuWall| -> f64 {
+        live.iter()
+            .map(|&i| {
+                let d = spall::engine::wall_overlap(w, ps[i].pos, ps[i].radius);
+                let kp = 4.0 * e_c * ps[i].radius * ps[i].stiffness_factor;
+                let kw = w.normal_stiffness as f64;
+                if d > 0.0 {
+                    kp * kw / (kp + kw) * d
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    };
+    let ws = sim.walls().unwrap();
+    let sigma: Vec<f64> = if walls[0].kind == WALL_CYLINDER {
+        // the cylinder (radius a) and two platens (lowest and highest along the axis)
+        let a = ws[0].radius;
+        let h = (ws[2].point - ws[1].point).dot(ws[1].normal).abs();
+        let pi = std::f64::consts::PI;
+        vec![
+            force(&walls[0]) / (2.0 * pi * a * h),
+            force(&walls[1]) / (pi * a * a),
+            force(&walls[2]) / (pi * a * a),
+        ]
+    } else {
+        let span = |k: usize| (ws[2 * k + 1].point - ws[2 * k].point)[k].abs();
+        (0..6)
+            .map(|k| force(&walls[k]) / (span((k / 2 + 1) % 3) * span((k / 2 + 2) % 3)))
+            .collect()
+    };
+    eprintln!("wall stresses from the overlaps: {sigma:.5e?}");
+    for s in &sigma {
+        assert!(rel(*s, 0.2e6) <= 0.01, "a wall's stress from its overlaps: {sigma:?}");
+    }
 }
 
 #[test]

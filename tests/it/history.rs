@@ -94,13 +94,12 @@ fn small_buffers_overflow_and_give_the_same_result() {
 
 #[test]
 fn a_buffer_beyond_the_adapter_limit_is_refused_by_name() {
-    let g = gpu();
+    // an adapter that allows 1 MiB per binding (lavapipe allows 128 MiB, real GPUs more: the
+    // limit is lowered so that the check runs everywhere, on 13,108 particles)
+    let mut g = gpu();
+    g.limits.max_storage_buffer_binding_size = 1 << 20;
     let limit = g.limits.max_storage_buffer_binding_size;
     let n = (limit / 80 + 1) as usize; // the particle array is 80 B per particle
-    if n > 4_000_000 {
-        eprintln!("skipped: this adapter allows {limit} B per binding");
-        return;
-    }
     let side = (n as f64).cbrt().ceil() as usize;
     let ps: Vec<ParticleInit> = (0..n)
         .map(|k| {

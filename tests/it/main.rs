@@ -10,6 +10,7 @@ mod cli_bonded;
 mod cli_specimen;
 mod collision;
 mod conservation;
+mod corpus;
 mod crushing;
 mod fire;
 mod full_size;

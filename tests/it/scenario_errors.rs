@@ -44,9 +44,25 @@ fn errors_deep_in_the_file_name_the_full_path_once() {
         e.contains("scenarios/test.json: output.track[1]: invalid type: string \"a\""),
         "{e}"
     );
-    // inside a wall's geometry (a flattened object) the path ends at the wall
+    // inside a wall's geometry (a flattened object, where serde knows only the wall's path)
     let e = err(&with(r#", "walls": [ { "box": { "min": [0, 0, "a"], "max": [1, 1, 1] } } ]"#));
-    assert!(e.contains("scenarios/test.json: walls[0]: invalid type: string \"a\""), "{e}");
+    assert!(
+        e.contains("scenarios/test.json: walls[0].box.min[2]: invalid type: string \"a\""),
+        "{e}"
+    );
+    let e = err(&with(r#", "walls": [ { "box_fit": { } } ]"#));
+    assert!(e.contains("walls[0].box_fit.margin: missing field `margin`"), "{e}");
+    let e = err(&with(r#", "servo": { "box": { "stress": [1, 2] } }"#));
+    assert!(e.contains("servo.box.stress: invalid length 2"), "{e}");
+    // an object written as an array (serde would read its fields in order)
+    let e = err(&with(r#", "output": []"#));
+    assert!(e.contains("output: expected an object { .. }, found an array"), "{e}");
+    // a one-of-two type says what it takes
+    let e = err(&with(r#", "walls": [ { "box_fit": { "margin": 0 }, "strain_rate": [1, 2] } ]"#));
+    assert!(
+        e.contains("walls[0].strain_rate: expected a strain rate [1/s]: one number, or one per axis [x, y, z]; found [1,2]"),
+        "{e}"
+    );
     let e = err(&with(
         r#", "output": { "regions": [ { "name": "r", "sphere": { "centre": [0, 0, 0], "radius": 1 } } ] }"#,
     ));

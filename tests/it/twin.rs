@@ -68,10 +68,22 @@ fn gpu_matches_cpu_twin() {
 
     // wall sums
     let ws = sim.walls().unwrap();
+    // the packing touches its walls: a twin that lost the wall contacts (stiffness 0) fails
+    assert!(
+        twin.wall_sums.iter().filter(|c| c[3] > 0.0).count() >= 2,
+        "walls in contact: {:?}",
+        twin.wall_sums
+    );
     for (g, c) in ws.iter().zip(&twin.wall_sums) {
         let scale = (c[0].abs() + c[1].abs() + c[2].abs()).max(1e-9);
         assert!((g.force - DVec3::new(c[0], c[1], c[2])).length() / scale < 1e-5);
-        assert!(rel(g.stiffness, c[3].max(1e-30)) < 1e-5 || c[3] == 0.0);
+        // both zero (a wall no particle touches) or equal within f32 summation
+        assert!(
+            (g.stiffness == 0.0 && c[3] == 0.0) || rel(g.stiffness, c[3]) < 1e-5,
+            "wall stiffness {} on the GPU, {} in the twin",
+            g.stiffness,
+            c[3]
+        );
     }
 
     // 100 steps: trajectories stay close
