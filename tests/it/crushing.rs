@@ -143,3 +143,112 @@ fn gamma_function_is_right() {
     assert!(rel(gamma(0.5), std::f64::consts::PI.sqrt()) < 1e-12);
     assert!(rel(gamma(1.0 + 1.0 / 3.0), 0.892_979_511_569_249_2) < 1e-12);
 }
+
+/// Volume of a sphere of radius `a` at distance `d` from the centre inside a sphere of radius
+/// `rs` (the lens of two spheres, e.g. Weisstein, "Sphere-Sphere Intersection").
+fn inside(rs: f64, a: f64, d: f64) -> f64 {
+    use std::f64::consts::PI;
+    if d >= rs + a {
+        0.0
+    } else if d <= (rs - a).abs() {
+        4.0 / 3.0 * PI * rs.min(a).powi(3)
+    } else {
+        PI * (rs + a - d).powi(2) * (d * d + 2.0 * d * a - 3.0 * a * a + 2.0 * d * rs + 6.0 * a * rs - 3.0 * rs * rs) / (12.0 * d)
+    }
+}
+
+/// The squeezed grain of `squeeze` with six small fixed neighbours in its mid-plane (out of reach
+/// of the walls and of the grain: no contacts), four wholly inside its porosity sphere (3R) and
+/// two cut by it; crushed, the walls stopped.
+fn crushed_with_neighbours(porosity_min: f64) -> (Simulation, Vec<DVec3>, DVec3) {
+    let x = DVec3::new(0.1, 0.2, 0.3);
+    let mut ps = vec![ParticleInit::new(x, R)];
+    let mut at = Vec::new();
+    for (k, d) in [2.0, 2.0, 2.0, 2.0, 2.8, 2.8].iter().enumerate() {
+        let a = 0.7 + k as f64 * std::f64::consts::FRAC_PI_3;
+        at.push(x + d * R * DVec3::new(0.0, a.cos(), a.sin()));
+    }
+    for &p in &at {
+        ps.push(ParticleInit::new(p, 0.5 * R));
+    }
+    for p in ps.iter_mut() {
+        p.group = 1;
+    }
+    let mut lo = WallInit::plane(x - R * DVec3::X, -DVec3::X, KW);
+    lo.velocity = V * DVec3::X;
+    let mut hi = WallInit::plane(x + R * DVec3::X, DVec3::X, KW);
+    hi.velocity = -V * DVec3::X;
+    let cfg = SimConfig {
+        material: Material {
+            crushing: Some(Crushing {
+                strength: STRENGTH,
+                porosity_min,
+                ..Crushing::default()
+            }),
+            ..Material::linear(E_C, 1.0, 0.5, 2650.0, 0.7)
+        },
+        time_step: TimeStep::Fixed(DT),
+        steps_per_submit: 50,
+        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &[lo, hi], cfg).unwrap();
+    sim.step(1000).unwrap();
+    assert_eq!(sim.events().len(), 1, "the grain crushed (and only it)");
+    assert_eq!(sim.events()[0].particles.0, 0);
+    sim.set_wall_velocity(0, DVec3::ZERO).unwrap();
+    sim.set_wall_velocity(1, DVec3::ZERO).unwrap();
+    (sim, at, x)
+}
+
+/// n = 1 - Σ V_inside / V_sphere around the grain, for neighbours of radius `a` at `at`.
+fn porosity(x: DVec3, at: &[DVec3], a: f64) -> f64 {
+    let rs = 1.5 * 2.0 * R;
+    let vs = 4.0 / 3.0 * std::f64::consts::PI * rs.powi(3);
+    let solid = inside(rs, R, 0.0) + at.iter().map(|p| inside(rs, a, (*p - x).length())).sum::<f64>();
+    1.0 - solid / vs
+}
+
+#[test]
+fn a_crushed_grain_recovers_its_stiffness_as_its_neighbourhood_densifies() {
+    // n_min 0.80: the recovery law, factor = 0.5 + 0.5 clamp((n0 - n) / (n0 - n_min), 0, 1)
+    let n_min = 0.80;
+    let (mut sim, at, x) = crushed_with_neighbours(n_min);
+    let n0 = porosity(x, &at, 0.5 * R);
+    sim.step(50).unwrap();
+    let f = sim.particles().unwrap()[0].stiffness_factor;
+    eprintln!("crushed at n0 = {n0:.5}: factor {f}");
+    assert_eq!(f, 0.5, "nothing moved since the crush: no recovery yet");
+    // the neighbours grow (0.5 R -> 0.75 R, then 1 R): the grain's neighbourhood densifies
+    for (a, step) in [(0.75 * R, 1), (R, 2)] {
+        let mut radii = vec![R; 7];
+        for r in radii.iter_mut().skip(1) {
+            *r = a;
+        }
+        sim.set_radii(&radii, true).unwrap();
+        sim.step(50).unwrap();
+        let n = porosity(x, &at, a);
+        let want = 0.5 + 0.5 * ((n0 - n) / (n0 - n_min)).clamp(0.0, 1.0);
+        let got = sim.particles().unwrap()[0].stiffness_factor;
+        eprintln!("growth {step}: n = {n:.5}, factor {got:.6} against the law's {want:.6}");
+        // f32 volumes and the 2^-24 integer sum: 1e-5 in n, 1e-4 in the factor (the span is 0.14)
+        assert!((got - want).abs() < 1e-4, "factor {got} against {want}");
+        assert!(got > 0.5 && (step == 1) == (got < 1.0), "partly recovered, then fully: {got}");
+    }
+    // and the neighbours taken away: looser than at the crush, the factor falls back to 0.5
+    sim.remove_particles(&[1, 2, 3, 4, 5, 6]).unwrap();
+    sim.step(50).unwrap();
+    let p = &sim.particles().unwrap();
+    assert!(p[1..].iter().all(|q| q.removed));
+    assert_eq!(p[0].stiffness_factor, 0.5, "looser than at the crush: no recovery");
+}
+
+#[test]
+fn a_grain_crushed_at_or_below_the_recovered_porosity_recovers_at_once() {
+    // n0 (0.94) below n_min (0.99): the span is empty and the law gives full stiffness
+    let (mut sim, at, x) = crushed_with_neighbours(0.99);
+    assert!(porosity(x, &at, 0.5 * R) < 0.99);
+    sim.step(50).unwrap();
+    assert_eq!(sim.particles().unwrap()[0].stiffness_factor, 1.0);
+    assert_eq!(sim.events().len(), 1, "and it does not crush again");
+}

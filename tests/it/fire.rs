@@ -132,10 +132,14 @@ fn fire_brings_a_jammed_packing_to_its_minimum() {
         runs.push((r, k, e));
     }
     let (fire, k, e) = runs[1];
+    let damped = runs[0].0;
     // measured (lavapipe): FIRE at the f32 floor, 1.2e-7, from step 7,500 on, with 2e-9 J of
     // kinetic energy. Local damping gets there too on this well-jammed packing (ratio 5e-6 after
     // 8,000 steps; 2e-4 to 1e-2 between 5,000 and 10,000 when stepped 500 at a time), but not on
     // packings near jamming, where generation needs FIRE (src/generate.rs).
-    assert!(fire <= 1e-5, "FIRE reached its minimum: ratio {fire:e} after {steps} steps");
+    // so the threshold sits below what damping reaches: 1e-6, 8x FIRE's measured floor and 5x
+    // below damping's 5e-6; and FIRE must beat damping on the same packing by 5x (measured 40x)
+    assert!(fire <= 1e-6, "FIRE reached its minimum: ratio {fire:e} after {steps} steps");
+    assert!(fire < 0.2 * damped, "FIRE {fire:e} against local damping {damped:e}");
     assert!(k <= 1e-9 * e, "FIRE at rest: kinetic {k:e} J against {e:e} J strained");
 }

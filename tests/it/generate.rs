@@ -118,7 +118,7 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
             .map(|k| force(&walls[k]) / (span((k / 2 + 1) % 3) * span((k / 2 + 2) % 3)))
             .collect()
     };
-    eprintln!("wall stresses from the overlaps: {sigma:.5e?}");
+    eprintln!("wall stresses from the overlaps: {sigma:.5?}");
     for s in &sigma {
         assert!(rel(*s, 0.2e6) <= 0.01, "a wall's stress from its overlaps: {sigma:?}");
     }
@@ -198,7 +198,9 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         );
         let deficit = 1.0 - in_layer / r.stress[a];
         assert!(
-            (0.05..=0.30).contains(&deficit),
+            // measured 12% to 16% on the three axes (seed 3, lavapipe): 9% to 20% holds another
+            // seed's or adapter's fabric; a layer carrying the full stress (0) or none fails
+            (0.09..=0.20).contains(&deficit),
             "axis {a}: the wall layer carries {in_layer} against {} at the walls",
             r.stress[a]
         );

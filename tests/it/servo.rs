@@ -166,7 +166,12 @@ fn stress_inside_equals_the_wall_stress_and_uniaxial_strain_has_the_right_ratios
         sz > 2.0 * p && sx > 0.0 && sy > 0.0,
         "compression positive, largest along the strain"
     );
-    assert!(k0 > 0.05 && k0 < 0.95, "K0 {k0}");
+    // measured on lavapipe 0.374 (ν = K0 / (1 + K0) = 0.27). No closed form pins a bonded
+    // packing's ν; the affine (uniform strain) estimate for k_s/k_n = 0.4, ν = (1 - 0.4)/(4 + 0.4)
+    // = 0.136, K0 = 0.158, is a lower bound that relaxation raises. ±20% of the measurement
+    // (0.30 to 0.45) holds a settled fabric that differs by adapter; an axis mix-up (1/K0 = 2.7),
+    // a lateral wall that gave way (K0 near 0) or a hydrostatic response (K0 = 1) falls outside
+    assert!(k0 > 0.30 && k0 < 0.45, "K0 {k0}");
     assert!(rel(sx, sy) < 0.15, "σx ≈ σy: {sx} vs {sy}");
     for t in [s.x_axis.y, s.y_axis.z, s.z_axis.x] {
         assert!(t.abs() < 0.05 * sz, "shear {t} vs σz {sz}");
