@@ -118,7 +118,7 @@ impl Simulation {
         self.bufs.replace(Buf::BondRefs, bond_refs);
         self.bufs.replace(Buf::Events, events);
         self.n_bonds = nb as u32;
-        self.bond_disp = dispatch_2d((nb as u32).div_ceil(WG));
+        self.bond_disp = dispatch_2d((nb as u32).div_ceil(WG), self.gpu.limits.max_compute_workgroups_per_dimension);
         self.bond_user = list.iter().map(|e| e.2 as u32).collect();
         self.bond_pairs = list.iter().map(|e| (self.order[e.0 as usize], self.order[e.1 as usize])).collect();
         self.params.n_bonds = nb as u32;

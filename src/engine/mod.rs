@@ -157,12 +157,22 @@ fn morton_order(particles: &[ParticleInit], grid: &Grid) -> Vec<u32> {
     keys.into_iter().map(|(_, i)| i).collect()
 }
 
-pub(crate) fn dispatch_2d(groups: u32) -> (u32, u32) {
-    if groups <= 65535 {
+pub(crate) fn dispatch_2d(groups: u32, max: u32) -> (u32, u32) {
+    let max = max.max(1);
+    if groups <= max {
         (groups.max(1), 1)
     } else {
-        (65535, groups.div_ceil(65535))
+        (max, groups.div_ceil(max))
     }
+}
+
+/// `got` is a 2-D dispatch of `groups` workgroups an adapter allowing `max` per dimension can
+/// run: it covers them, without a row to spare (a state file written on another adapter may
+/// split them differently).
+pub(crate) fn dispatch_fits(got: (u32, u32), groups: u32, max: u32) -> bool {
+    let (x, y) = (got.0 as u64, got.1 as u64);
+    let g = groups.max(1) as u64;
+    x >= 1 && y >= 1 && x <= max as u64 && y <= max as u64 && x * y >= g && x * (y - 1) < g
 }
 
 impl Simulation {
@@ -196,8 +206,9 @@ impl Simulation {
         let grid_dims = dims;
         let n_cells = grid_dims[0] * grid_dims[1] * grid_dims[2];
         let particle_groups = n.div_ceil(WG);
-        let disp = dispatch_2d(particle_groups);
-        let cell_disp = dispatch_2d((n_cells + 1).div_ceil(WG));
+        let max_groups = gpu.limits.max_compute_workgroups_per_dimension;
+        let disp = dispatch_2d(particle_groups, max_groups);
+        let cell_disp = dispatch_2d((n_cells + 1).div_ceil(WG), max_groups);
         let n_blocks_cells = n_cells.div_ceil(SCAN_BLOCK);
         let n_blocks_nbr = n.div_ceil(SCAN_BLOCK);
         let force_groups = disp.0 * disp.1;

@@ -123,7 +123,16 @@ impl Simulation {
             )));
         }
         let params: GpuParams = bytemuck::pod_read_unaligned(pb);
-        check_consistent(&host, &params, state, gpu.limits.max_storage_buffer_binding_size).map_err(bad)?;
+        check_consistent(
+            &host,
+            &params,
+            state,
+            (
+                gpu.limits.max_storage_buffer_binding_size,
+                gpu.limits.max_compute_workgroups_per_dimension,
+            ),
+        )
+        .map_err(bad)?;
         let order = u32s(state.section("order")?);
         if order.len() != host.n as usize {
             return Err(bad(format!("{} particles in the order map, {} in the state", order.len(), host.n)));
@@ -214,7 +223,12 @@ impl Simulation {
 /// Every count of a snapshot against the others and every section's length against what the
 /// counts need, before anything is allocated or indexed: a state file edited or damaged so that
 /// it still parses is refused with what is wrong, never a panic or a device error.
-fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource, limit: u64) -> std::result::Result<(), String> {
+fn check_consistent(
+    host: &HostState,
+    p: &GpuParams,
+    state: &impl SnapshotSource,
+    (limit, max_groups): (u64, u32),
+) -> std::result::Result<(), String> {
     let n = host.n;
     if n == 0 || n as u64 > crate::engine::MAX_PARTICLES {
         return Err(format!("{n} particles (1 to {} allowed)", crate::engine::MAX_PARTICLES));
@@ -233,7 +247,6 @@ fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource
             return Err(format!("its parameters say {a} {what}, its host state {b}"));
         }
     }
-    let disp = super::dispatch_2d(n.div_ceil(WG));
     let n_cells = p
         .grid_dims
         .iter()
@@ -243,23 +256,18 @@ fn check_consistent(host: &HostState, p: &GpuParams, state: &impl SnapshotSource
         return Err(format!("a grid of {:?} cells does not hold {} cells", p.grid_dims, p.n_cells));
     };
     let checks = [
-        (host.disp, disp, "particle dispatch"),
-        (host.cell_disp, super::dispatch_2d((n_cells + 1).div_ceil(WG)), "cell dispatch"),
-        (
-            host.bond_disp,
-            if host.n_bonds == 0 {
-                host.bond_disp
-            } else {
-                super::dispatch_2d(host.n_bonds.div_ceil(WG))
-            },
-            "bond dispatch",
-        ),
+        (host.disp, n.div_ceil(WG), "particle dispatch"),
+        (host.cell_disp, (n_cells + 1).div_ceil(WG), "cell dispatch"),
+        (host.bond_disp, host.n_bonds.div_ceil(WG), "bond dispatch"),
     ];
-    for (got, want, what) in checks {
-        if got != want {
-            return Err(format!("{what} {got:?}, the counts give {want:?}"));
+    for (got, groups, what) in checks {
+        if !(what == "bond dispatch" && host.n_bonds == 0) && !super::dispatch_fits(got, groups, max_groups) {
+            return Err(format!(
+                "{what} {got:?} does not cover {groups} workgroups within this adapter's {max_groups} per dimension"
+            ));
         }
     }
+    let disp = host.disp;
     if p.dispatch_x != disp.0 || p.n_blocks_cells != n_cells.div_ceil(SCAN_BLOCK) || p.n_blocks_nbr != n.div_ceil(SCAN_BLOCK) {
         return Err("its dispatch and scan sizes do not match its counts".into());
     }

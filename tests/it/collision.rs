@@ -114,3 +114,90 @@ fn sliding_sphere_starts_rolling_at_five_sevenths() {
     assert!(rel(s.vel.x, v0 * 5.0 / 7.0) < 0.02, "v {} vs {}", s.vel.x, v0 * 5.0 / 7.0);
     assert!(rel(s.spin.y * r, v0 * 5.0 / 7.0) < 0.02, "rolling without slip");
 }
+
+#[test]
+fn a_contacts_shear_force_turns_with_a_rigidly_rotating_pair() {
+    use std::f64::consts::FRAC_PI_2;
+    // two spheres R 1 mm overlapping by 10 µm along x, each in a group of its own; B is first
+    // slid 0.1 µm along y (a shear force of k_s · 0.1 µm, 1% of the normal force, well within
+    // friction), then the pair turns rigidly by 90° about z in 1,000 steps: prescribed
+    // velocities (the chord of each step's arc) and spins. The relative velocity at the
+    // contact point is then zero, so the shear force may only turn with the pair (3.7), keeping
+    // its magnitude: from -y it ends along +x
+    let (r, u, dt) = (1e-3, 1e-5, 1e-7);
+    let c = DVec3::new(0.1, 0.2, 0.3);
+    let d = 2.0 * r - u;
+    let mut a = ParticleInit::new(c - 0.5 * d * DVec3::X, r);
+    a.group = 1;
+    let mut b = ParticleInit::new(c + 0.5 * d * DVec3::X, r);
+    b.group = 2;
+    let cfg = SimConfig {
+        material: Material::linear(7e9, 1.0, 1.0, 2650.0, 0.0),
+        time_step: TimeStep::Fixed(dt),
+        steps_per_submit: 1,
+        groups: vec![
+            GroupMotion::Free,
+            GroupMotion::Driven(DVec3::ZERO),
+            GroupMotion::Driven(DVec3::ZERO),
+        ],
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &[a, b], &[], cfg).unwrap();
+    let v_slide = 0.01;
+    sim.set_group_velocity(2, DVec3::new(0.0, v_slide, 0.0)).unwrap();
+    sim.step(100).unwrap();
+    sim.set_group_velocity(2, DVec3::ZERO).unwrap();
+    sim.step(1).unwrap();
+    let s0 = sim.contacts().unwrap()[0].shear;
+    let ks = 0.5 * 4.0 * r * 7e9;
+    eprintln!("shear after the slide: {s0:?} (k_s · 0.1 µm = {:.4e} N)", ks * 1e-7);
+    assert!(rel(s0.length(), ks * 1e-7) < 1e-3 && s0.y < 0.0, "{s0:?}");
+
+    let steps = 1000;
+    let theta = FRAC_PI_2 / steps as f64;
+    // each step moves along a chord of its arc, whose part along the tangent is sin θ of the arm:
+    // the spin that matches it is sin θ / Δt (θ / Δt would leave a tangential slip of θ³/6 per
+    // step, 1.3% of this shear force over the turn)
+    let w = DVec3::new(0.0, 0.0, theta.sin() / dt);
+    // positions as they now are (B moved 0.1 µm along y): turn about their midpoint
+    let ps = sim.particles().unwrap();
+    let mid = 0.5 * (ps[0].pos + ps[1].pos);
+    let arm = [ps[0].pos - mid, ps[1].pos - mid];
+    let rot = |k: u64, v: DVec3| glam::DQuat::from_rotation_z(theta * k as f64) * v;
+    for k in 0..steps {
+        for g in 0..2 {
+            let v = (rot(k + 1, arm[g]) - rot(k, arm[g])) / dt;
+            sim.set_group_motion(g + 1, v, w).unwrap();
+        }
+        sim.step(1).unwrap();
+    }
+    let ps = sim.particles().unwrap();
+    let n = (ps[1].pos - ps[0].pos).normalize();
+    assert!((n - DVec3::Y).length() < 1e-4, "the pair turned by 90°: normal {n:?}");
+    // the shear read back is the last step's, computed before its move: at (steps - 1) θ
+    let s = sim.contacts().unwrap()[0].shear;
+    let want = rot(steps - 1, s0);
+    eprintln!("shear after the quarter turn: {s:?}, the turned initial one {want:?}");
+    // measured 8e-4 of the magnitude: the prescribed velocities (16 m/s) are f32, 1e-6 m/s
+    // apart, a slip of k_s · 1e-6 m/s · Δt per step, at most 1.4e-3 N (1e-3) over the turn;
+    // allowed 3e-3. A law that did not turn the shear would leave it along the new normal,
+    // projected out (an error of 1)
+    assert!((s - want).length() < 3e-3 * s0.length(), "{s:?} against {want:?}");
+
+    // friction lowered (set_friction) to 0.002: the next step slips the shear force down to
+    // μ F_n = 0.002 · k_n u = 0.28 N
+    sim.set_group_motion(1, DVec3::ZERO, DVec3::ZERO).unwrap();
+    sim.set_group_motion(2, DVec3::ZERO, DVec3::ZERO).unwrap();
+    sim.set_friction(0.002).unwrap();
+    sim.step(1).unwrap();
+    let c = sim.contacts().unwrap()[0];
+    let f_n = ks * c.overlap;
+    eprintln!(
+        "after set_friction(0.002): |shear| {:.6e} N against μ F_n {:.6e} N",
+        c.shear.length(),
+        0.002 * f_n
+    );
+    assert!(rel(c.shear.length(), 0.002 * f_n) < 1e-4, "{}", c.shear.length());
+    // along the turned shear, now at the full 90° (1e-5: f32 directions)
+    assert!(c.shear.normalize().dot(rot(steps, s0).normalize()) > 1.0 - 1e-5);
+}

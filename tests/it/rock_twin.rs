@@ -1,6 +1,7 @@
 //! The bond and crushing kernels against their CPU f64 twins on a bonded block of 2,500
-//! particles: forces and moments after one step, and the sets of broken bonds and crushed
-//! particles after 50 steps in which hundreds of bonds break.
+//! particles, the twin started with the GPU at step 0 (its own lists and histories): lists after
+//! 20 steps, forces and moments after 21, and the sets of broken bonds and crushed particles
+//! after 70 steps in which hundreds of bonds break.
 
 use crate::common::*;
 use glam::DVec3;
@@ -66,14 +67,25 @@ fn bonded_block_matches_cpu_twin() {
     let mut sim = Simulation::new(gpu(), &ps, &walls, cfg).unwrap();
     sim.install_bonds(&bonds).unwrap();
     assert!(bonds.len() > 2000, "{} bonds", bonds.len());
-    // load the bonds without breaking them, then set strengths that the growing stresses reach
+    // load the bonds without breaking them, then set strengths that the growing stresses reach.
+    // The twin starts here, at step 0: it builds its own neighbour lists and shear histories
     sim.set_bond_strengths(1e30, 1e30).unwrap();
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
+    assert!(twin.rebuild, "no lists yet: the twin builds its own");
     sim.step(20).unwrap();
+    for k in 0..20 {
+        twin.step_with(k == 19);
+    }
+    let (start, entries) = sim.neighbor_lists().unwrap();
+    assert_eq!(start, twin.lists.start, "neighbour offsets after 20 steps");
+    assert_eq!(entries.iter().map(|e| e.id).collect::<Vec<_>>(), twin.lists.id, "neighbour ids");
     let (sig, tau): (Vec<f64>, Vec<f64>) = sim.raw_bonds().unwrap().iter().map(peak_stresses).unzip();
     let (sn, ss) = (percentile(sig, 0.9), percentile(tau, 0.9));
     sim.set_bond_strengths(2.0 * sn, 2.0 * ss).unwrap();
+    for b in twin.bonds.iter_mut() {
+        (b.sn, b.ss) = ((2.0 * sn) as f32 as f64, (2.0 * ss) as f32 as f64);
+    }
 
-    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     let crushed0 = twin.particles.iter().filter(|p| p.flags & FLAG_CRUSHED != 0).count();
     sim.step(1).unwrap();
     twin.step_with(true);

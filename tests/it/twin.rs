@@ -106,3 +106,66 @@ fn gpu_matches_cpu_twin() {
     assert!(worst_x < 2e-9, "positions differ by {worst_x:e} m");
     assert!(worst_v < 1e-4 * vmax, "velocities differ by {worst_v:e} m/s");
 }
+
+/// 5,000 pairs of touching spheres scattered through a 0.4 m box: a grid of 80,000 cells (8 per
+/// particle, the most the grid takes), whose scan takes the path for more than 65,536 entries
+/// (each thread of the block-offset pass sums several blocks).
+fn scattered_pairs() -> Vec<ParticleInit> {
+    let mut rng = Pcg32::new(31);
+    let mut ps = Vec::new();
+    for _ in 0..5000 {
+        let c = DVec3::new(rng.range(0.1, 0.5), rng.range(0.1, 0.5), rng.range(0.1, 0.5));
+        let d = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize();
+        for s in [-1.0, 1.0] {
+            let mut p = ParticleInit::new(c + s * 0.99e-3 * d, 1e-3);
+            p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.5;
+            ps.push(p);
+        }
+    }
+    ps
+}
+
+#[test]
+fn a_grid_of_many_cells_and_a_two_dimensional_dispatch_give_the_same_lists_and_run() {
+    let ps = scattered_pairs();
+    let cfg = SimConfig {
+        material: quartz(0.3),
+        time_step: TimeStep::Fixed(2e-8),
+        steps_per_submit: 50,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &[], cfg.clone()).unwrap();
+    let n_cells: u32 = sim.grid().0.iter().product();
+    assert!(n_cells > 65_536, "{n_cells} cells");
+    let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
+    sim.step(1).unwrap();
+    twin.step();
+    let (start, entries) = sim.neighbor_lists().unwrap();
+    assert_eq!(start, twin.lists.start, "neighbour offsets over {n_cells} cells");
+    assert_eq!(entries.iter().map(|e| e.id).collect::<Vec<_>>(), twin.lists.id, "neighbour ids");
+    assert!(assert_lists_complete(&sim) >= 5000, "every pair touches and is listed");
+
+    // the same run with at most 64 workgroups per dimension: the particle kernels run as 64 x 3
+    // and the cell kernels as 64 x 20 workgroups, the index taken from both dimensions
+    let mut g = gpu();
+    g.limits.max_compute_workgroups_per_dimension = 64;
+    let mut two_d = Simulation::new(g, &ps, &[], cfg).unwrap();
+    two_d.step(1).unwrap();
+    sim.step(499).unwrap();
+    two_d.step(499).unwrap();
+    let (a, b) = (sim.particles().unwrap(), two_d.particles().unwrap());
+    let bits = |p: &spall::engine::ParticleState| {
+        (
+            p.pos.to_array().map(f64::to_bits),
+            p.vel.to_array().map(f64::to_bits),
+            p.spin.to_array().map(f64::to_bits),
+        )
+    };
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| bits(x) == bits(y)),
+        "the 2-D dispatch changed the run"
+    );
+    assert_eq!(sim.contacts().unwrap(), two_d.contacts().unwrap());
+    let moved = a.iter().zip(&ps).map(|(p, q)| (p.pos - q.pos).length()).fold(0.0, f64::max);
+    assert!(moved > 1e-6, "the pairs moved apart: {moved}");
+}
