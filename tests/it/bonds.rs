@@ -289,3 +289,76 @@ fn rigid_motion_of_a_bonded_cluster_loads_no_bond() {
     assert!(turned > 0.25);
     assert!(f < 1e-4 && m < 1e-4, "force {f:.3e}, moment {m:.3e}");
 }
+
+#[test]
+fn the_event_log_holds_every_break_and_crush_when_all_happen_at_once() {
+    // the log's capacity is one event per bond and per particle (each breaks or crushes once):
+    // a block whose every bond breaks and every grain crushes in the first step fills it exactly
+    // a simple cubic lattice of 8 x 8 x 6 spheres overlapping their neighbours by 5% of R: every
+    // grain in contact
+    let r = 1e-3;
+    let mut ps = Vec::new();
+    let mut rng = spall::pack::Pcg32::new(4);
+    for k in 0..8 * 8 * 6 {
+        let at = DVec3::new((k % 8) as f64, ((k / 8) % 8) as f64, (k / 64) as f64);
+        let mut p = ParticleInit::new(DVec3::splat(0.05) + at * 1.95 * r, r);
+        // random velocities: every bond is stretched, sheared or bent at once
+        p.vel = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        ps.push(p);
+    }
+    let base = Material::castlegate();
+    let mat = Material {
+        bond: Some(ParallelBond {
+            gap: 5e-5,
+            bonded_fraction: 1.0,
+            ..base.bond.unwrap()
+        }),
+        crushing: Some(Crushing {
+            strength: 1.0,
+            ..base.crushing.unwrap()
+        }),
+        ..base
+    };
+    let pos: Vec<DVec3> = ps.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = ps.iter().map(|p| p.radius).collect();
+    let bonds = spall::rock::bonds_for(&mat, &pos, &rad, 3);
+    let cfg = SimConfig {
+        material: mat,
+        time_step: TimeStep::Fixed(1e-8),
+        steps_per_submit: 10,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &[], cfg).unwrap();
+    sim.install_bonds(&bonds).unwrap();
+    sim.set_bond_strengths(1.0, 1.0).unwrap();
+    let capacity = sim.params().event_capacity as usize;
+    assert_eq!(capacity, ps.len() + bonds.len());
+    sim.step(20).unwrap();
+    let crushed = sim.particles().unwrap().iter().filter(|p| p.crushed).count();
+    let broken = sim
+        .bonds()
+        .unwrap()
+        .iter()
+        .filter(|b| b.state != spall::engine::layout::BOND_INTACT)
+        .count();
+    let ev = sim.events();
+    eprintln!(
+        "{} events: {broken} of {} bonds broke, {crushed} of {} grains crushed (capacity {capacity})",
+        ev.len(),
+        bonds.len(),
+        ps.len()
+    );
+    assert_eq!(
+        (broken, crushed),
+        (bonds.len(), ps.len()),
+        "every bond broke and every grain crushed"
+    );
+    assert_eq!(ev.len(), capacity, "the log is full and lost nothing");
+    let mut ids: Vec<(bool, u32)> = ev.iter().map(|e| (e.kind == spall::engine::EventKind::Crush, e.id)).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), capacity, "each bond and grain once");
+    // and nothing more comes: stepping on adds no event
+    sim.step(20).unwrap();
+    assert_eq!(sim.events().len(), capacity);
+}

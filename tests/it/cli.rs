@@ -309,3 +309,48 @@ fn a_specimen_file_with_particles_on_top_of_each_other_is_refused() {
     );
     assert!(!dir.path().join("out").join("summary.json").exists());
 }
+
+#[test]
+fn every_shipped_scenario_passes_the_check_and_the_bonded_one_runs() {
+    let shipped: Vec<_> = std::fs::read_dir("scenarios")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    assert!(shipped.len() >= 8, "{shipped:?}");
+    for s in &shipped {
+        let o = spall().arg("check").arg(s).output().unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && out.contains(": ok ("),
+            "{}: {out}{}",
+            s.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    // bonded-ucs.json as shipped, its first 3,000 steps (of 12,000): the platens load the block
+    // along z, equal and opposite, and the bonds are all accounted for
+    let dir = temp_dir("shipped-ucs");
+    let text = std::fs::read_to_string("scenarios/bonded-ucs.json")
+        .unwrap()
+        .replace("\"steps\": 12000", "\"steps\": 3000");
+    assert!(text.contains("\"steps\": 3000"));
+    let s = scenario_file(dir.path(), "ucs.json", &text);
+    let out = dir.path().join("out");
+    let o = run(s.to_str().unwrap(), &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let header: Vec<&str> = hist.lines().next().unwrap().split(',').collect();
+    let row = |line: &str| -> Vec<f64> { line.split(',').map(|v| v.parse().unwrap()).collect() };
+    let (first, last) = (row(hist.lines().nth(1).unwrap()), row(hist.lines().last().unwrap()));
+    let col = |r: &[f64], name: &str| r[header.iter().position(|h| *h == name).unwrap()];
+    let (f0, f1) = (col(&last, "wall0_fz"), col(&last, "wall1_fz"));
+    // measured on lavapipe: -533 N and +487 N (still loading: the platens' forces differ by
+    // the block's inertia, 9%); equal within 25%
+    eprintln!("platen forces after 3,000 steps: {f0:.1} N, {f1:.1} N");
+    assert!(f0 < -100.0 && f1 > 100.0 && crate::common::rel(-f0, f1) < 0.25, "{f0}, {f1}");
+    assert!(col(&last, "core_szz") > 5.0 * col(&last, "core_sxx").abs(), "loaded along z");
+    let bonds = |r: &[f64]| col(r, "bonds_intact") + col(r, "broken_tension") + col(r, "broken_shear");
+    assert_eq!(bonds(&first), bonds(&last));
+    assert!(col(&first, "bonds_intact") > 2000.0);
+}

@@ -201,3 +201,40 @@ fn a_contacts_shear_force_turns_with_a_rigidly_rotating_pair() {
     // along the turned shear, now at the full 90° (1e-5: f32 directions)
     assert!(c.shear.normalize().dot(rot(steps, s0).normalize()) > 1.0 - 1e-5);
 }
+
+#[test]
+fn particles_far_beyond_the_grid_still_collide() {
+    // the grid is sized for the start (here 2.5 mm of packing): particles that leave it are
+    // binned into its edge cells. Two spheres fly out along x at 40 and 41 m/s and meet 20 mm
+    // beyond the grid's last cell; undamped linear contacts between equal masses swap their
+    // velocities (restitution 1), which they only do if the edge cells found the contact
+    let r = 1e-3;
+    let mut fast = ParticleInit::new(DVec3::new(0.0, 0.01, 0.01), r);
+    fast.vel = DVec3::new(41.0, 0.0, 0.0);
+    let mut slow = ParticleInit::new(DVec3::new(2.5e-3, 0.01, 0.01), r);
+    slow.vel = DVec3::new(40.0, 0.0, 0.0);
+    let cfg = SimConfig {
+        material: Material::linear(7e9, 1.0, 0.0, 2650.0, 0.0),
+        time_step: TimeStep::Fixed(1e-7),
+        steps_per_submit: 100,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &[fast, slow], &[], cfg).unwrap();
+    let (dims, cell) = sim.grid();
+    let edge = sim.params().grid_origin[0] as f64 + dims[0] as f64 * cell;
+    sim.step(6000).unwrap();
+    let ps = sim.particles().unwrap();
+    let (v0, v1) = (ps[0].vel.x, ps[1].vel.x);
+    eprintln!(
+        "grid ends at x = {edge:.4} m; after: x = {:.4}, {:.4} m, v = {v0:.6}, {v1:.6} m/s",
+        ps[0].pos.x, ps[1].pos.x
+    );
+    // they met at about x = 2.5 mm + 40 m/s · 0.5 mm / (1 m/s) = 22.5 mm
+    assert!(ps[0].pos.x > edge + 0.015, "the collision was beyond the grid");
+    // the contact lasts ~20 steps, its start and end between steps: measured 1.1e-3 m/s off a
+    // full swap (0.1% of the 1 m/s closing speed), allowed 3e-3; a missed contact is 1 m/s off
+    assert!(
+        (v0 - 40.0).abs() < 3e-3 && (v1 - 41.0).abs() < 3e-3,
+        "velocities swapped: {v0}, {v1}"
+    );
+}

@@ -320,6 +320,58 @@ fn host_contact_forces_add_up_to_the_gpu_gather() {
 }
 
 #[test]
+fn average_stress_in_an_annular_sector_across_the_theta_seam() {
+    // the cubic packing loaded unequally along its axes (F 10, 20 and 5 N) and through a shear
+    // pair (each x contact also carries 3 N along y, each y contact 3 N along x): σ = F / (2R)²
+    // per component, in a sector around the -x axis from θ = 2.5 to 4.0 rad (crossing ±π)
+    let r: f64 = 1e-3;
+    let grains = lattice(&[DVec3::ZERO], 2.0 * r, 6, r);
+    let idx = |p: DVec3| grains.iter().position(|g| (g.pos - p).length() < 1e-9);
+    let (fx, fy, fz, t) = (10.0, 20.0, 5.0, 3.0);
+    let mut contacts = Vec::new();
+    for (i, g) in grains.iter().enumerate() {
+        for (ax, f) in [
+            (DVec3::X, DVec3::new(fx, t, 0.0)),
+            (DVec3::Y, DVec3::new(t, fy, 0.0)),
+            (DVec3::Z, DVec3::new(0.0, 0.0, fz)),
+        ] {
+            if let Some(j) = idx(g.pos + 2.0 * r * ax) {
+                contacts.push(PairContact {
+                    i,
+                    j,
+                    point: g.pos + r * ax,
+                    force_on_j: f,
+                });
+            }
+        }
+    }
+    let sector = Region::Annulus {
+        center: DVec3::new(1e-4, 1e-4, 0.0),
+        r_in: 3e-3,
+        r_out: 9e-3,
+        theta: [2.5, 4.0],
+        z: [-4e-3, 4e-3],
+    };
+    let inside = grains.iter().filter(|g| sector.contains(g.pos)).count();
+    assert!(inside > 30, "{inside} grains in the sector");
+    let n = 1.0 - PI / 6.0;
+    let s = average_stress(&sector, &grains, &contacts, n);
+    let a = (2.0 * r).powi(2);
+    // σ_ij = Σ (contact vector)_i f_j / V: x contacts give σ_xx, σ_xy; y contacts σ_yx, σ_yy
+    let want = DMat3::from_cols(DVec3::new(fx, t, 0.0), DVec3::new(t, fy, 0.0), DVec3::new(0.0, 0.0, fz)) * (1.0 / a);
+    for k in 0..3 {
+        for l in 0..3 {
+            assert!(
+                (s.col(k)[l] - want.col(k)[l]).abs() < 1e-9 * fy / a,
+                "σ[{k}][{l}] {} against {}",
+                s.col(k)[l],
+                want.col(k)[l]
+            );
+        }
+    }
+}
+
+#[test]
 fn annular_sector_volumes_are_exact() {
     let r: f64 = 1e-3;
     let full = 4.0 / 3.0 * PI * (r as f64).powi(3);
