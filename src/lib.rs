@@ -2,12 +2,14 @@
 //!
 //! Data flows one way: scenario -> runner -> engine -> kernels; results come back as readbacks.
 
+pub mod analytic;
 pub mod bench;
 pub mod cpu;
 pub mod engine;
 pub mod error;
 pub mod generate;
 pub mod gpu;
+pub mod macroprops;
 pub mod measure;
 pub mod model;
 pub mod output;

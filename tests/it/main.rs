@@ -4,6 +4,7 @@
 
 mod common;
 
+mod analytic;
 mod bonds;
 mod cli;
 mod cli_bonded;
