@@ -141,6 +141,40 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                     }
                     return Ok(());
                 }
+                spall::scenario::Job::Triaxial(t) => {
+                    let s = spall::runner::run_triaxial(&t, &opt)?;
+                    for r in &s.tests {
+                        match &r.properties {
+                            Some(p) => println!(
+                                "σ3 {:7.3} MPa: peak σ1 {:8.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, residual {}",
+                                r.confinement / 1e6,
+                                p.peak / 1e6,
+                                p.peak_strain,
+                                p.young / 1e9,
+                                p.poisson,
+                                p.residual.map_or("not reached".to_string(), |v| format!("{:.3} MPa", v / 1e6))
+                            ),
+                            None => println!("σ3 {:7.3} MPa: no peak", r.confinement / 1e6),
+                        }
+                    }
+                    if let Some(mc) = &s.mohr_coulomb {
+                        println!(
+                            "Mohr-Coulomb over {} tests: φ {:.1}°, c {:.3} MPa (R² {:.4})",
+                            s.tests.len(),
+                            mc.friction_angle,
+                            mc.cohesion / 1e6,
+                            mc.r_squared
+                        );
+                    }
+                    println!(
+                        "{}: {:.1} s on {}; results in {}",
+                        scenario.display(),
+                        s.wall_clock_s,
+                        s.adapter,
+                        out.display()
+                    );
+                    return Ok(());
+                }
             };
             let s = spall::runner::run(&res, &opt)?;
             println!(
@@ -256,6 +290,16 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         r.scenario.steps
                     ),
                     Ok(spall::scenario::Job::Generate(g)) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.spec.shape),
+                    Ok(spall::scenario::Job::Triaxial(t)) => println!(
+                        "{}: ok (triaxial at σ3 = {:?} Pa on {})",
+                        s.display(),
+                        t.scenario.triaxial.confining,
+                        match &t.source {
+                            spall::scenario::SpecimenSource::File { state, .. } =>
+                                format!("a specimen of {} particles", state.header.particles),
+                            spall::scenario::SpecimenSource::Generate(g) => format!("a generated {:?}", g.spec.shape),
+                        }
+                    ),
                     Err(e) => {
                         eprintln!("error: {e}");
                         failed += 1;

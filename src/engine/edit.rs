@@ -30,6 +30,18 @@ impl Simulation {
         Ok(())
     }
 
+    /// Takes a wall out of (or back into) every contact from the next step: a UCS has no
+    /// lateral wall. Its contacts end at the rebuild this asks for.
+    pub fn set_wall_enabled(&mut self, w: usize, on: bool) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, enabled);
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[on as u32]));
+        self.need_rebuild = true;
+        Ok(())
+    }
+
     /// Sets a cylinder wall's radial velocity (applies from the next step).
     pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
         self.check_wall(w)?;

@@ -1,21 +1,25 @@
 //! Runners: one per kind of scenario, each running a resolved scenario on the engine and writing
 //! its results into an output folder (summary.json, history.csv, particles.csv, ...).
 //! - `run`: particles and walls, optionally bonded, stepped with or without a wall servo;
-//! - `generate`: a specimen generation (SPEC §9), writing specimen.spall.
+//! - `generate`: a specimen generation (SPEC §9), writing specimen.spall;
+//! - `triaxial`: the compression programme on a cylinder specimen (SPEC §11).
 //! What they share lives here: options, checkpoints tied to their scenario, summary files.
 
 mod generate;
 pub mod history;
 mod run;
+mod triaxial;
 
 pub use generate::run_generate;
 pub use run::{run, RunSummary};
+pub use triaxial::{run_triaxial, TestResult, TriaxialSummary, QUASI_STATIC_RATIO};
 
 use crate::error::Result;
 use crate::Simulation;
 use glam::DVec3;
 use std::path::Path;
 
+#[derive(Clone, Copy)]
 pub struct RunOptions<'a> {
     pub out: &'a Path,
     pub force: bool,

@@ -35,6 +35,7 @@ mod validate;
 
 pub use resolve::{read_particle_csv, state_particles, Resolved};
 pub use schema::*;
+pub use validate::cylinder_walls;
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -48,11 +49,30 @@ pub struct GenerateJob {
     pub file: PathBuf,
 }
 
-/// What a scenario file asks for: a file with a `generate` section makes a specimen, any other
-/// runs particles and walls.
+/// A `triaxial` scenario with its specimen read and checked, or the generation that makes it.
+pub struct TriaxialJob {
+    pub scenario: TriaxialScenario,
+    pub source: SpecimenSource,
+    pub file: PathBuf,
+}
+
+pub enum SpecimenSource {
+    /// A specimen file, with its cylinder wall and two platens (bottom, top) among its walls.
+    File {
+        state: Box<crate::state::State>,
+        cylinder: usize,
+        platens: [usize; 2],
+    },
+    /// A cylinder generation to run first.
+    Generate(Box<GenerateJob>),
+}
+
+/// What a scenario file asks for: a file with a `generate` section makes a specimen, one with a
+/// `triaxial` section runs the compression programme on one, any other runs particles and walls.
 pub enum Job {
     Run(Box<Resolved>),
     Generate(Box<GenerateJob>),
+    Triaxial(Box<TriaxialJob>),
 }
 
 /// Reads and validates a scenario file of either kind.
@@ -74,6 +94,10 @@ pub fn parse_job(text: &str, path: &Path) -> Result<Job> {
             spec,
             file: path.to_path_buf(),
         })));
+    }
+    if value.get("triaxial").is_some() {
+        let t: TriaxialScenario = from_json(value, &file)?;
+        return Ok(Job::Triaxial(Box::new(validate::triaxial(&Ctx { file: &file }, t, path)?)));
     }
     let scenario: Scenario = from_json(value, &file)?;
     Ok(Job::Run(Box::new(resolve::resolve(scenario, path)?)))

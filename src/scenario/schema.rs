@@ -322,3 +322,87 @@ impl Default for OutputSpec {
         }
     }
 }
+
+/// A triaxial (or, at σ3 = 0, unconfined) compression programme on a cylinder specimen (SPEC
+/// §11; thesis 4.3, B.2): for each confinement, the specimen is consolidated to σ3 by the
+/// cylinder wall's servo and the platens, then loaded by the platens at a constant axial strain
+/// rate while the wall holds σ3. At σ3 = 0 the lateral wall is taken away: a UCS has none.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TriaxialScenario {
+    #[serde(default)]
+    pub name: String,
+    pub triaxial: TriaxialSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TriaxialSpec {
+    /// The cylinder specimen: a file (`spall run` of a `generate` scenario with a cylinder
+    /// shape writes one), or `{"generate": "file.json"}` to make it first; paths relative to the
+    /// scenario file.
+    pub specimen: SpecimenSpec,
+    /// σ3 [Pa] of each test, run in this order; 0 is a UCS.
+    pub confining: Vec<f64>,
+    /// Axial strain rate of the platens [1/s], of the height after consolidation.
+    #[serde(default = "default_axial_rate")]
+    pub strain_rate: f64,
+    /// The test ends at this axial strain...
+    #[serde(default = "default_axial_max")]
+    pub axial_strain_max: f64,
+    /// ...or once the deviator σ1 - σ3 has fallen this fraction below its peak (the residual
+    /// reached).
+    #[serde(default = "default_drop")]
+    pub stop_after_drop: f64,
+    /// Consolidation to σ3: the stresses within this fraction of σ3 (and 1 kPa)...
+    #[serde(default = "default_consolidation_tolerance")]
+    pub consolidation_tolerance: f64,
+    /// ...within this many steps, or the test stops with an error.
+    #[serde(default = "default_consolidation_steps")]
+    pub consolidation_steps: u64,
+    /// Steps between history rows (and platen updates).
+    #[serde(default = "default_triaxial_rows")]
+    pub history_every: u64,
+    #[serde(default = "default_steps_per_submit")]
+    pub steps_per_submit: u32,
+    /// The cylinder wall's servo.
+    #[serde(default)]
+    pub servo: crate::servo::ServoSettings,
+}
+
+fn default_axial_rate() -> f64 {
+    1.0
+}
+fn default_axial_max() -> f64 {
+    0.02
+}
+fn default_drop() -> f64 {
+    0.3
+}
+fn default_consolidation_tolerance() -> f64 {
+    0.02
+}
+fn default_consolidation_steps() -> u64 {
+    200_000
+}
+fn default_triaxial_rows() -> u64 {
+    200
+}
+fn default_steps_per_submit() -> u32 {
+    100
+}
+
+/// Where a programme's specimen comes from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SpecimenSpec {
+    File(PathBuf),
+    Generate(GenerateRef),
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateRef {
+    /// A `generate` scenario with a cylinder shape, run into OUT/specimen first.
+    pub generate: PathBuf,
+}

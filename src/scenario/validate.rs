@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::model::Material;
 use glam::DVec3;
 use serde::Deserialize;
+use std::path::Path;
 
 pub(super) struct Ctx<'a> {
     pub file: &'a str,
@@ -177,4 +178,85 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
         spec.wall_stiffness = Some(k);
     }
     Ok(spec)
+}
+
+/// A triaxial programme's settings in range and its specimen a cylinder with two platens.
+pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<super::TriaxialJob> {
+    let t = &sc.triaxial;
+    if t.confining.is_empty() {
+        return Err(cx.err("triaxial.confining", "give at least one confining stress σ3 [Pa] (0 for a UCS)"));
+    }
+    for (k, &s3) in t.confining.iter().enumerate() {
+        cx.range(&format!("triaxial.confining[{k}]"), s3, 0.0, 1e9)?;
+    }
+    cx.range("triaxial.strain_rate", t.strain_rate, 1e-6, crate::model::limits::STRAIN_RATE)?;
+    cx.range("triaxial.axial_strain_max", t.axial_strain_max, 1e-5, 0.5)?;
+    cx.range("triaxial.stop_after_drop", t.stop_after_drop, 0.01, 1.0)?;
+    cx.range("triaxial.consolidation_tolerance", t.consolidation_tolerance, 1e-4, 0.5)?;
+    cx.range("triaxial.consolidation_steps", t.consolidation_steps as f64, 1.0, 1e9)?;
+    cx.range("triaxial.history_every", t.history_every as f64, 1.0, 1e7)?;
+    cx.range("triaxial.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;
+    t.servo.validate().map_err(|e| cx.err("triaxial.servo", e.to_string()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let rel = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+    let source = match &t.specimen {
+        SpecimenSpec::Generate(g) => {
+            let full = rel(&g.generate);
+            match super::load_job(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("triaxial.specimen.generate", e.to_string()),
+                e => e,
+            })? {
+                super::Job::Generate(job) if matches!(job.spec.shape, crate::generate::Shape::Cylinder { .. }) => {
+                    super::SpecimenSource::Generate(job)
+                }
+                _ => {
+                    return Err(cx.err(
+                        "triaxial.specimen.generate",
+                        format!("{} is not a generate scenario with a cylinder shape", full.display()),
+                    ))
+                }
+            }
+        }
+        SpecimenSpec::File(p) => {
+            let full = rel(p);
+            let st = crate::state::State::load(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("triaxial.specimen", e.to_string()),
+                e => e,
+            })?;
+            let (cylinder, platens) = cylinder_walls(&st).ok_or_else(|| {
+                cx.err(
+                    "triaxial.specimen",
+                    format!(
+                        "{} is not a cylinder specimen: it needs one cylinder wall and two platens across its axis (a generate scenario with a cylinder shape makes one); it has {} walls",
+                        full.display(),
+                        st.header.walls
+                    ),
+                )
+            })?;
+            super::SpecimenSource::File {
+                state: Box::new(st),
+                cylinder,
+                platens,
+            }
+        }
+    };
+    Ok(super::TriaxialJob {
+        scenario: sc,
+        source,
+        file: path.to_path_buf(),
+    })
+}
+
+/// A specimen's cylinder wall and its two platens (bottom: normal against the axis, top: along).
+pub fn cylinder_walls(st: &crate::state::State) -> Option<(usize, [usize; 2])> {
+    use crate::engine::layout::{GpuWall, WALL_CYLINDER};
+    let walls: Vec<GpuWall> = bytemuck::pod_collect_to_vec(st.section("walls").ok()?);
+    let walls = &walls[..st.header.walls.min(walls.len())];
+    let cylinders: Vec<usize> = (0..walls.len()).filter(|&k| walls[k].kind == WALL_CYLINDER).collect();
+    let [c] = cylinders[..] else { return None };
+    let axis = glam::Vec3::from_array(walls[c].n);
+    let along = |k: usize| glam::Vec3::from_array(walls[k].n).dot(axis);
+    let bottom = (0..walls.len()).find(|&k| k != c && along(k) < -0.999)?;
+    let top = (0..walls.len()).find(|&k| k != c && along(k) > 0.999)?;
+    Some((c, [bottom, top]))
 }

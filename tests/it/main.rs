@@ -27,5 +27,6 @@ mod scenario_errors;
 mod servo;
 mod shaders;
 mod state;
+mod triaxial;
 mod twin;
 mod walls;

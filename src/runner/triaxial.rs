@@ -1,0 +1,403 @@
+//! The `triaxial` kind (SPEC §11; thesis 4.3, B.2, Appendix C): a cylinder specimen
+//! consolidated to each confinement σ3 and loaded by its platens at a constant axial strain rate
+//! while the cylinder wall's servo holds σ3 (at σ3 = 0 the wall is taken away: a UCS). Each test
+//! writes its history into a folder of its own; the programme's summary.json holds every test's
+//! macro-properties (Appendix C) and, over two or more confinements, the Mohr–Coulomb fit.
+
+use super::{damage, summary_text, RunOptions};
+use crate::error::{Error, Result};
+use crate::gpu::Gpu;
+use crate::macroprops::{mohr_coulomb, Curve, MohrCoulomb, Properties};
+use crate::output::{OutDir, Progress};
+use crate::scenario::{SpecimenSource, TriaxialJob};
+use crate::servo::{AxialControl, CylinderServo};
+use crate::Simulation;
+use glam::DVec3;
+use std::f64::consts::PI;
+use std::time::Instant;
+
+/// The kinetic energy a quasi-static test may carry, as a fraction of its strain energy.
+pub const QUASI_STATIC_RATIO: f64 = 0.01;
+
+/// One test of the programme.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TestResult {
+    pub confinement: f64,
+    pub folder: String,
+    pub consolidation_steps: u64,
+    pub loading_steps: u64,
+    pub wall_clock_s: f64,
+    /// Why the loading ended: "axial strain" (the set maximum) or "residual" (the deviator
+    /// fell `stop_after_drop` below its peak).
+    pub stopped_at: String,
+    pub axial_strain_final: f64,
+    /// Appendix C's properties of the curve; `None` when it has no peak above its start.
+    pub properties: Option<Properties>,
+    /// The largest kinetic over strain energy while loading (after the first tenth of the
+    /// strain to the peak), and whether it stayed under `QUASI_STATIC_RATIO`.
+    pub kinetic_to_strain_max: f64,
+    pub quasi_static: bool,
+    /// The largest |σ_lateral - σ3| / σ3 while loading: how well the wall's servo held the
+    /// confinement (it lags when the specimen dilates fast); 0 for a UCS.
+    pub lateral_stress_error_max: f64,
+    pub bonds_broken_tension: usize,
+    pub bonds_broken_shear: usize,
+    pub particles_crushed: usize,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TriaxialSummary {
+    pub scenario: String,
+    pub adapter: String,
+    pub particles: usize,
+    pub specimen_radius_m: f64,
+    pub specimen_height_m: f64,
+    pub tests: Vec<TestResult>,
+    /// Over the tests' peaks, with at least two confinements.
+    pub mohr_coulomb: Option<MohrCoulomb>,
+    pub wall_clock_s: f64,
+}
+
+/// Radial strain from the particles (compression positive): the least-squares u_r = -ε_r r of
+/// the radial displacements from the start `p0` about the axis through `c` along z, over the
+/// grains of the core (`core`: within 85% of the radius and the middle 60% of the height at the
+/// start), as a strain gauge away from the platens would read it; the grains of the surface of
+/// an unconfined specimen come loose and would read the spalling, not the strain.
+fn particle_radial_strain(ps: &[crate::engine::ParticleState], p0: &[DVec3], c: DVec3, core: &[bool]) -> f64 {
+    let rho = |p: DVec3| ((p.x - c.x).powi(2) + (p.y - c.y).powi(2)).sqrt();
+    let (mut num, mut den) = (0.0, 0.0);
+    for ((p, q), _) in ps.iter().zip(p0).zip(core).filter(|((p, _), k)| !p.removed && **k) {
+        let r0 = rho(*q);
+        num += (rho(p.pos) - r0) * r0;
+        den += r0 * r0;
+    }
+    if den > 0.0 {
+        -num / den
+    } else {
+        0.0
+    }
+}
+
+/// Runs the programme; writes OUT/summary.json, OUT/peaks.csv and OUT/<test>/history.csv.
+pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSummary> {
+    if opt.resume.is_some() {
+        return Err(Error::Usage(
+            "a triaxial programme does not resume from a checkpoint yet: run it again (each test is minutes at the shipped sizes)".into(),
+        ));
+    }
+    let t = &job.scenario.triaxial;
+    let gpu = Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force)?;
+    let start = Instant::now();
+    // the specimen: the file named, or made first into OUT/specimen
+    let generated;
+    let (specimen, cylinder, platens) = match &job.source {
+        SpecimenSource::File { state, cylinder, platens } => (state.as_ref(), *cylinder, *platens),
+        SpecimenSource::Generate(g) => {
+            let dir = out.path.join("specimen");
+            let gopt = RunOptions {
+                out: &dir,
+                resume: None,
+                ..*opt
+            };
+            crate::runner::run_generate(g, &gopt)?;
+            generated = crate::state::State::load(&dir.join("specimen.spall"))?;
+            let (c, p) = crate::scenario::cylinder_walls(&generated)
+                .ok_or_else(|| Error::corrupt("the generated specimen", "it has no cylinder wall and two platens"))?;
+            (&generated, c, p)
+        }
+    };
+    let spec = Specimen {
+        state: specimen,
+        cylinder,
+        platens,
+    };
+    let mut tests = Vec::new();
+    let mut geometry = (0usize, 0.0, 0.0);
+    for (k, &s3) in t.confining.iter().enumerate() {
+        let folder = format!("test{k}-s3-{:.3}MPa", s3 / 1e6);
+        let dir = OutDir::open(&out.path.join(&folder), opt.force)?;
+        let r = run_one(job, &spec, &gpu, s3, &dir, opt.quiet, &folder, &mut geometry)?;
+        dir.close()?;
+        if !opt.quiet {
+            match &r.properties {
+                Some(p) => eprintln!(
+                    "σ3 {:.3} MPa: peak σ1 {:.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, stopped at {} ({} steps)",
+                    s3 / 1e6,
+                    p.peak / 1e6,
+                    p.peak_strain,
+                    p.young / 1e9,
+                    p.poisson,
+                    r.stopped_at,
+                    r.loading_steps
+                ),
+                None => eprintln!("σ3 {:.3} MPa: no peak above the start", s3 / 1e6),
+            }
+            if r.lateral_stress_error_max > 0.05 {
+                eprintln!(
+                    "warning: σ3 {:.3} MPa: the wall's servo let the confinement stray by up to {:.1}% while loading (the specimen dilating faster than it follows); lower triaxial.strain_rate",
+                    s3 / 1e6,
+                    100.0 * r.lateral_stress_error_max
+                );
+            }
+            if !r.quasi_static {
+                eprintln!(
+                    "warning: σ3 {:.3} MPa was not quasi-static: kinetic energy reached {:.3} of the strain energy (at most {QUASI_STATIC_RATIO}); lower triaxial.strain_rate",
+                    s3 / 1e6,
+                    r.kinetic_to_strain_max
+                );
+            }
+        }
+        tests.push(r);
+    }
+    let peaks: Vec<(f64, f64)> = tests.iter().filter_map(|r| r.properties.map(|p| (r.confinement, p.peak))).collect();
+    let mc = mohr_coulomb(&peaks);
+    let mut f = out.create("peaks.csv")?;
+    f.line("confinement,peak,peak_strain,young,poisson,residual,post_peak_modulus,dilation_angle")?;
+    for r in &tests {
+        let opt_f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
+        match &r.properties {
+            Some(p) => f.line(&format!(
+                "{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{:.4}",
+                r.confinement,
+                p.peak,
+                p.peak_strain,
+                p.young,
+                p.poisson,
+                opt_f(p.residual),
+                opt_f(p.post_peak_modulus),
+                p.dilation_angle
+            ))?,
+            None => f.line(&format!("{:.6e},,,,,,,", r.confinement))?,
+        }
+    }
+    f.finish()?;
+    let summary = TriaxialSummary {
+        scenario: job.file.display().to_string(),
+        adapter,
+        particles: geometry.0,
+        specimen_radius_m: geometry.1,
+        specimen_height_m: geometry.2,
+        tests,
+        mohr_coulomb: mc,
+        wall_clock_s: start.elapsed().as_secs_f64(),
+    };
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": "completed",
+        "inputs": job.scenario,
+        "results": summary,
+    });
+    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    out.close()?;
+    Ok(summary)
+}
+
+/// The specimen a programme tests, and its walls.
+struct Specimen<'a> {
+    state: &'a crate::state::State,
+    cylinder: usize,
+    platens: [usize; 2],
+}
+
+/// One test at σ3 into `dir`; `geometry` gets the specimen's particles, radius and height.
+#[allow(clippy::too_many_arguments)]
+fn run_one(
+    job: &TriaxialJob,
+    spec: &Specimen,
+    gpu: &Gpu,
+    s3: f64,
+    dir: &OutDir,
+    quiet: bool,
+    label: &str,
+    geometry: &mut (usize, f64, f64),
+) -> Result<TestResult> {
+    let t = &job.scenario.triaxial;
+    let t0 = Instant::now();
+    let mut sim = Simulation::restore(gpu.clone(), spec.state)?;
+    sim.set_steps_per_submit(t.steps_per_submit);
+    let (c, [b, top]) = (spec.cylinder, spec.platens);
+    let height = |w: &[crate::engine::WallState]| (w[top].point - w[b].point).dot(w[top].normal).abs();
+    let w = sim.walls()?;
+    let r_spec = w[c].radius;
+    let axis_point = w[c].point;
+    *geometry = (sim.particles()?.iter().filter(|p| !p.removed).count(), r_spec, height(&w));
+
+    // consolidation to σ3 all round (a UCS starts from the specimen as made, its wall gone)
+    let mut consolidation_steps = 0;
+    if s3 > 0.0 {
+        let servo = CylinderServo::new(c, [b, top], s3, AxialControl::Stress(s3), t.servo)?;
+        let chunk = 10 * t.servo.interval as u64;
+        loop {
+            let r = servo.run(&mut sim, chunk)?;
+            consolidation_steps += chunk;
+            let tol = (t.consolidation_tolerance * s3).max(1e3);
+            let ok = (r.radial_stress - s3).abs() <= tol && r.platen_stress.iter().all(|p| (p - s3).abs() <= tol);
+            if ok {
+                break;
+            }
+            if consolidation_steps >= t.consolidation_steps {
+                return Err(Error::NotConverged {
+                    stage: format!("triaxial consolidation to σ3 = {s3:e} Pa"),
+                    message: format!(
+                        "after {consolidation_steps} steps the wall holds {:.4e} Pa and the platens {:.4e}, {:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps or the servo's max_speed",
+                        r.radial_stress, r.platen_stress[0], r.platen_stress[1]
+                    ),
+                });
+            }
+        }
+    } else {
+        // a UCS has no lateral wall: it goes, and the platens let the specimen relax from its
+        // generation stress to (nearly) none before the loading starts
+        sim.set_wall_enabled(c, false)?;
+        let servo = CylinderServo::new(c, [b, top], 0.0, AxialControl::Stress(0.0), t.servo)?;
+        let chunk = 10 * t.servo.interval as u64;
+        let tol = 1e3_f64.max(t.consolidation_tolerance * 1e5);
+        loop {
+            // the platen stresses over the specimen's own cross-section (the wall's radius is
+            // not the specimen's once the wall has gone)
+            servo.run(&mut sim, chunk)?;
+            sim.set_wall_radial_velocity(c, 0.0)?;
+            consolidation_steps += chunk;
+            let w = sim.walls()?;
+            let cap = PI * r_spec * r_spec;
+            let worst = [b, top].iter().map(|&p| (w[p].normal_force / cap).abs()).fold(0.0, f64::max);
+            if worst <= tol {
+                break;
+            }
+            if consolidation_steps >= t.consolidation_steps {
+                return Err(Error::NotConverged {
+                    stage: "UCS: relaxing the platens".into(),
+                    message: format!(
+                        "after {consolidation_steps} steps the platens still carry {worst:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps"
+                    ),
+                });
+            }
+        }
+        for p in [b, top] {
+            sim.set_wall_velocity(p, DVec3::ZERO)?;
+        }
+    }
+
+    // loading
+    let w = sim.walls()?;
+    let (h0, rc0) = (height(&w), w[c].radius);
+    let p0: Vec<DVec3> = sim.particles()?.iter().map(|p| p.pos).collect();
+    let (zb, zt) = (w[b].point.z.min(w[top].point.z), w[b].point.z.max(w[top].point.z));
+    let core: Vec<bool> = p0
+        .iter()
+        .map(|p| {
+            let rho = ((p.x - axis_point.x).powi(2) + (p.y - axis_point.y).powi(2)).sqrt();
+            rho <= 0.85 * r_spec && (p.z - 0.5 * (zb + zt)).abs() <= 0.3 * (zt - zb)
+        })
+        .collect();
+    let area_ucs = PI * r_spec * r_spec;
+    let servo = CylinderServo::new(c, [b, top], s3, AxialControl::StrainRate(t.strain_rate), t.servo)?;
+    let mut hist = dir.create("history.csv")?;
+    hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy")?;
+    let mut curve = Curve {
+        confinement: s3,
+        ..Default::default()
+    };
+    let mut energies = Vec::new();
+    let mut lateral_error: f64 = 0.0;
+    let (mut steps, mut peak_dev, mut peak_strain) = (0u64, f64::MIN, 0.0);
+    let time0 = sim.time()?;
+    // the loading takes axial_strain_max / rate of simulated time: a budget of 3x that in steps
+    let dt = sim.ctrl()?.dt as f64;
+    let budget = (3.0 * t.axial_strain_max / t.strain_rate / dt).ceil() as u64 + t.history_every;
+    let mut progress = Progress::new(label, budget, quiet);
+    let stopped_at = loop {
+        if s3 > 0.0 {
+            servo.run(&mut sim, t.history_every)?;
+        } else {
+            let w = sim.walls()?;
+            let h = height(&w);
+            for p in [b, top] {
+                sim.set_wall_velocity(p, w[p].normal * (-t.strain_rate * 0.5 * h))?;
+            }
+            sim.step(t.history_every)?;
+        }
+        steps += t.history_every;
+        let w = sim.walls()?;
+        let h = height(&w);
+        let ea = (h0 - h) / h0;
+        let er_wall = -(w[c].radius - rc0) / rc0;
+        let ps = sim.particles()?;
+        let er_p = particle_radial_strain(&ps, &p0, axis_point, &core);
+        let er = if s3 > 0.0 { er_wall } else { er_p };
+        let area = if s3 > 0.0 { PI * w[c].radius * w[c].radius } else { area_ucs };
+        let sa = 0.5 * (w[b].normal_force + w[top].normal_force) / area;
+        let sl = if s3 > 0.0 {
+            w[c].normal_force / (2.0 * PI * w[c].radius * h)
+        } else {
+            0.0
+        };
+        if s3 > 0.0 {
+            lateral_error = lateral_error.max((sl - s3).abs() / s3);
+        }
+        let (ke, se) = sim.energy()?;
+        let se = se + sim.bond_energy()?;
+        let (bt, bs, cr) = damage(&sim);
+        hist.line(&format!(
+            "{steps},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e}",
+            sim.time()? - time0,
+            ea + 2.0 * er,
+            sa - s3
+        ))?;
+        hist.flush()?;
+        curve.axial_strain.push(ea);
+        curve.radial_strain.push(er);
+        curve.axial_stress.push(sa);
+        energies.push((ea, ke, se));
+        if sa - s3 > peak_dev {
+            peak_dev = sa - s3;
+            peak_strain = ea;
+        }
+        progress.update(steps.min(budget));
+        if ea >= t.axial_strain_max {
+            break "axial strain";
+        }
+        // past a peak (one clear of the start: the first rows may settle) the deviator has
+        // fallen by the set fraction: the residual is reached
+        let clear = peak_strain >= 0.05 * t.axial_strain_max;
+        if clear && ea > peak_strain && peak_dev > 0.0 && sa - s3 <= (1.0 - t.stop_after_drop) * peak_dev {
+            break "residual";
+        }
+        if steps >= budget {
+            return Err(Error::NotConverged {
+                stage: format!("triaxial loading at σ3 = {s3:e} Pa"),
+                message: format!(
+                    "{steps} steps reached an axial strain of {ea:.4e} of {:.4e}: the platens are not shortening the specimen",
+                    t.axial_strain_max
+                ),
+            });
+        }
+    };
+    hist.finish()?;
+    let properties = curve.properties();
+    let from = 0.1 * peak_strain;
+    let ratio = energies
+        .iter()
+        .filter(|(ea, _, se)| *ea >= from && *ea <= peak_strain && *se > 0.0)
+        .map(|(_, ke, se)| ke / se)
+        .fold(0.0, f64::max);
+    let (bt, bs, cr) = damage(&sim);
+    Ok(TestResult {
+        confinement: s3,
+        folder: label.to_string(),
+        consolidation_steps,
+        loading_steps: steps,
+        wall_clock_s: t0.elapsed().as_secs_f64(),
+        stopped_at: stopped_at.to_string(),
+        axial_strain_final: *curve.axial_strain.last().unwrap_or(&0.0),
+        properties,
+        kinetic_to_strain_max: ratio,
+        quasi_static: ratio <= QUASI_STATIC_RATIO,
+        lateral_stress_error_max: lateral_error,
+        bonds_broken_tension: bt,
+        bonds_broken_shear: bs,
+        particles_crushed: cr,
+    })
+}
