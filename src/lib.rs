@@ -20,6 +20,7 @@ pub mod scenario;
 pub mod servo;
 pub mod shaders;
 pub mod state;
+pub mod sweep;
 
 pub use engine::Simulation;
 pub use error::{Error, Result};

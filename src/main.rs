@@ -61,6 +61,26 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Run a sweep: a base scenario and variations of its fields, a folder per point, one table
+    Sweep {
+        /// The sweep file (omit with --gather)
+        sweep: Option<PathBuf>,
+        /// Output folder (default: out/<sweep name>)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Points run at a time (child processes)
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Write the points and a Slurm job-array script into this folder instead of running
+        #[arg(long)]
+        emit_slurm: Option<PathBuf>,
+        /// Only gather the table of the points already run under this folder
+        #[arg(long)]
+        gather: Option<PathBuf>,
+        /// Overwrite an earlier sweep's table and points
+        #[arg(long)]
+        force: bool,
+    },
     /// Validate scenario files without running them
     Check {
         #[arg(required = true)]
@@ -268,6 +288,55 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         if a.usable { "" } else { "  (too few storage buffers: unusable)" }
                     );
                 }
+            }
+        }
+        Cmd::Sweep {
+            sweep,
+            out,
+            jobs,
+            emit_slurm,
+            gather,
+            force,
+        } => {
+            if let Some(dir) = gather {
+                let n = spall::sweep::gather(&dir, &[])?;
+                println!("{n} points gathered into {}", dir.join("table.csv").display());
+                return Ok(());
+            }
+            let sweep = sweep.ok_or_else(|| spall::Error::input("sweep", "give a sweep file (or --gather FOLDER)"))?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(sweep.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "sweep".into()))
+            });
+            let plan = spall::sweep::plan(&sweep, &out, force)?;
+            spall::sweep::write_fields(&plan)?;
+            let exe = std::env::current_exe().map_err(|e| spall::Error::io("spall", e))?;
+            if let Some(dir) = emit_slurm {
+                spall::sweep::emit_slurm(&plan, &exe, &dir)?;
+                println!(
+                    "{} points written under {}; submit with {}",
+                    plan.points.len(),
+                    out.display(),
+                    dir.join("submit.sh").display()
+                );
+                return Ok(());
+            }
+            let mut extra = Vec::new();
+            if let Some(a) = &cli.adapter {
+                extra.extend(["--adapter".to_string(), a.clone()]);
+            }
+            let failed = spall::sweep::run(&plan, &exe, jobs, &extra)?;
+            let n = spall::sweep::gather(&out, &plan.fields)?;
+            println!("{n} points; table in {} and table.md", out.join("table.csv").display());
+            if !failed.is_empty() {
+                return Err(spall::Error::input(
+                    "sweep",
+                    format!(
+                        "{} of {} points failed: {}",
+                        failed.len(),
+                        n,
+                        failed.iter().map(|f| f.0.as_str()).collect::<Vec<_>>().join(", ")
+                    ),
+                ));
             }
         }
         Cmd::Check { scenarios, allow_overlap } => {

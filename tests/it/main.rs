@@ -27,6 +27,7 @@ mod scenario_errors;
 mod servo;
 mod shaders;
 mod state;
+mod sweep;
 mod triaxial;
 mod twin;
 mod walls;
