@@ -161,6 +161,28 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                     }
                     return Ok(());
                 }
+                spall::scenario::Job::Wellbore(w) => {
+                    let s = spall::runner::run_wellbore(&w, &opt)?;
+                    let f = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
+                    println!(
+                        "elastic wellbore: {} particles, {} drilled; far field {:.4}, {:.4}, {:.4} of the applied; σθθ / Kirsch by ring at 0°: {}; at 90°: {}",
+                        s.particles,
+                        s.drilled,
+                        s.far_field_ratio[0],
+                        s.far_field_ratio[1],
+                        s.far_field_ratio[2],
+                        f(&s.ratio_tt_0deg),
+                        f(&s.ratio_tt_90deg)
+                    );
+                    println!(
+                        "{}: {:.1} s on {}; results in {}",
+                        scenario.display(),
+                        s.wall_clock_s,
+                        s.adapter,
+                        out.display()
+                    );
+                    return Ok(());
+                }
                 spall::scenario::Job::Triaxial(t) => {
                     let s = spall::runner::run_triaxial(&t, &opt)?;
                     for r in &s.tests {
@@ -359,6 +381,12 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         r.scenario.steps
                     ),
                     Ok(spall::scenario::Job::Generate(g)) => println!("{}: ok (generates a {:?} specimen)", s.display(), g.spec.shape),
+                    Ok(spall::scenario::Job::Wellbore(w)) => println!(
+                        "{}: ok (elastic wellbore, hole radius {} m, σH σh σv {:?} Pa)",
+                        s.display(),
+                        w.scenario.wellbore.hole_radius,
+                        w.scenario.wellbore.stress
+                    ),
                     Ok(spall::scenario::Job::Triaxial(t)) => println!(
                         "{}: ok (triaxial at σ3 = {:?} Pa on {})",
                         s.display(),

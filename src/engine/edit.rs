@@ -42,6 +42,22 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sets every particle's crushing strength [Pa] (1e30: crushing off, as for an elastic
+    /// wellbore; a particle crushed already stays crushed).
+    pub fn set_crush_strengths(&mut self, strength: f64) -> Result<()> {
+        if !(strength > 0.0 && strength <= 1e30) {
+            return Err(Error::Usage(format!("crushing strength must be in (0, 1e30] Pa (got {strength})")));
+        }
+        let mut raw = self.raw_particles()?;
+        for p in raw.iter_mut() {
+            p.crush_strength = strength as f32;
+        }
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        Ok(())
+    }
+
     /// Sets a cylinder wall's radial velocity (applies from the next step).
     pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
         self.check_wall(w)?;

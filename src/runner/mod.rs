@@ -9,10 +9,12 @@ mod generate;
 pub mod history;
 mod run;
 mod triaxial;
+mod wellbore;
 
 pub use generate::run_generate;
 pub use run::{run, RunSummary};
 pub use triaxial::{run_triaxial, TestResult, TriaxialSummary, QUASI_STATIC_RATIO};
+pub use wellbore::{run_wellbore, RingSector, WellboreSummary};
 
 use crate::error::Result;
 use crate::Simulation;

@@ -35,7 +35,7 @@ mod validate;
 
 pub use resolve::{read_particle_csv, state_particles, Resolved};
 pub use schema::*;
-pub use validate::cylinder_walls;
+pub use validate::{box_extent, cylinder_walls};
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -67,12 +67,22 @@ pub enum SpecimenSource {
     Generate(Box<GenerateJob>),
 }
 
+/// A `wellbore` scenario with its slab specimen read, or the generation that makes it.
+pub struct WellboreJob {
+    pub scenario: WellboreScenario,
+    /// The specimen file's state, or the box generation to run first.
+    pub specimen: std::result::Result<Box<crate::state::State>, Box<GenerateJob>>,
+    pub file: PathBuf,
+}
+
 /// What a scenario file asks for: a file with a `generate` section makes a specimen, one with a
-/// `triaxial` section runs the compression programme on one, any other runs particles and walls.
+/// `triaxial` section runs the compression programme on one, one with a `wellbore` section the
+/// elastic wellbore, any other runs particles and walls.
 pub enum Job {
     Run(Box<Resolved>),
     Generate(Box<GenerateJob>),
     Triaxial(Box<TriaxialJob>),
+    Wellbore(Box<WellboreJob>),
 }
 
 /// Reads and validates a scenario file of either kind.
@@ -94,6 +104,10 @@ pub fn parse_job(text: &str, path: &Path) -> Result<Job> {
             spec,
             file: path.to_path_buf(),
         })));
+    }
+    if value.get("wellbore").is_some() {
+        let w: WellboreScenario = from_json(value, &file)?;
+        return Ok(Job::Wellbore(Box::new(validate::wellbore(&Ctx { file: &file }, w, path)?)));
     }
     if value.get("triaxial").is_some() {
         let t: TriaxialScenario = from_json(value, &file)?;

@@ -406,3 +406,65 @@ pub struct GenerateRef {
     /// A `generate` scenario with a cylinder shape, run into OUT/specimen first.
     pub generate: PathBuf,
 }
+
+/// The elastic wellbore (SPEC §11; thesis 5.3.1): a slab specimen under σH (x), σh (y) and σv
+/// (z, along the hole) held by the box servo, its bonds made unbreakable and crushing off, a hole
+/// drilled along z through its centre; once in equilibrium the stresses on rings of sectors
+/// around the hole against Kirsch's field (Appendix A).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WellboreScenario {
+    #[serde(default)]
+    pub name: String,
+    pub wellbore: WellboreSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WellboreSpec {
+    /// A box (slab) specimen, or `{"generate": "file.json"}` with a box shape.
+    pub specimen: SpecimenSpec,
+    /// σH, σh, σv [Pa], along x, y and z (the hole's axis).
+    pub stress: [f64; 3],
+    /// The hole's radius [m]; at most a quarter of the slab's smaller side.
+    pub hole_radius: f64,
+    /// Width of each measurement ring [m] (default: the largest particle diameter)...
+    #[serde(default)]
+    pub ring_width: Option<f64>,
+    /// ...and how many, from the hole's wall outward.
+    #[serde(default = "default_rings")]
+    pub rings: usize,
+    /// Angular width of each ring's sectors [degrees], centred on 0°, 45°, ... 315°.
+    #[serde(default = "default_sector")]
+    pub sector_deg: f64,
+    /// Poisson's ratio for Kirsch's σzz only (σrr, σθθ do not depend on it): Table 6.1's 0.17
+    /// for Castlegate by default.
+    #[serde(default = "default_poisson")]
+    pub poisson: f64,
+    /// Equilibrium: the unbalanced-force ratio at most this, and the wall stresses within 1%.
+    #[serde(default = "default_eq_ratio")]
+    pub equilibrium_ratio: f64,
+    /// Steps allowed for each equilibrium (before and after drilling).
+    #[serde(default = "default_wellbore_steps")]
+    pub max_steps: u64,
+    #[serde(default = "default_steps_per_submit")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub servo: crate::servo::ServoSettings,
+}
+
+fn default_rings() -> usize {
+    4
+}
+fn default_sector() -> f64 {
+    30.0
+}
+fn default_eq_ratio() -> f64 {
+    0.01
+}
+fn default_wellbore_steps() -> u64 {
+    300_000
+}
+fn default_poisson() -> f64 {
+    0.17
+}

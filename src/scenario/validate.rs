@@ -260,3 +260,105 @@ pub fn cylinder_walls(st: &crate::state::State) -> Option<(usize, [usize; 2])> {
     let top = (0..walls.len()).find(|&k| k != c && along(k) > 0.999)?;
     Some((c, [bottom, top]))
 }
+
+/// The slab's six box walls from a specimen's state: (min corner, max corner), `None` unless it
+/// has six planes in the order x-, x+, y-, y+, z-, z+.
+pub fn box_extent(st: &crate::state::State) -> Option<(DVec3, DVec3)> {
+    use crate::engine::layout::{GpuWall, WALL_PLANE};
+    let walls: Vec<GpuWall> = bytemuck::pod_collect_to_vec(st.section("walls").ok()?);
+    if st.header.walls != 6 || walls.len() < 6 || walls[..6].iter().any(|w| w.kind != WALL_PLANE) {
+        return None;
+    }
+    let p = |k: usize| crate::engine::layout::from_fixed3(walls[k].p_hi, walls[k].p_lo);
+    for (k, w) in walls[..6].iter().enumerate() {
+        let want = [-1.0f32, 1.0][k % 2];
+        if (w.n[k / 2] - want).abs() > 1e-6 {
+            return None;
+        }
+    }
+    Some((DVec3::new(p(0).x, p(2).y, p(4).z), DVec3::new(p(1).x, p(3).y, p(5).z)))
+}
+
+/// An elastic wellbore's settings in range; its specimen a box whose hole fits.
+pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<super::WellboreJob> {
+    let w = &sc.wellbore;
+    for (k, name) in ["σH", "σh", "σv"].iter().enumerate() {
+        cx.range(&format!("wellbore.stress[{k}]"), w.stress[k], 0.0, 1e9)
+            .map_err(|e| match e {
+                Error::Scenario { file, field, message } => Error::Scenario {
+                    file,
+                    field,
+                    message: format!("{message} ({name})"),
+                },
+                e => e,
+            })?;
+    }
+    cx.bounded("wellbore.hole_radius", w.hole_radius, crate::model::limits::RADIUS)?;
+    if let Some(rw) = w.ring_width {
+        cx.bounded("wellbore.ring_width", rw, crate::model::limits::RADIUS)?;
+    }
+    cx.range("wellbore.rings", w.rings as f64, 1.0, 50.0)?;
+    cx.range("wellbore.sector_deg", w.sector_deg, 1.0, 45.0)?;
+    cx.range("wellbore.poisson", w.poisson, 0.0, 0.5)?;
+    cx.range("wellbore.equilibrium_ratio", w.equilibrium_ratio, 1e-5, 0.5)?;
+    cx.range("wellbore.max_steps", w.max_steps as f64, 1.0, 1e9)?;
+    cx.range("wellbore.steps_per_submit", w.steps_per_submit as f64, 1.0, 10_000.0)?;
+    w.servo.validate().map_err(|e| cx.err("wellbore.servo", e.to_string()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let rel = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+    // the slab's smaller side across the hole, to check the hole against
+    let (specimen, side) = match &w.specimen {
+        SpecimenSpec::Generate(g) => {
+            let full = rel(&g.generate);
+            match super::load_job(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("wellbore.specimen.generate", e.to_string()),
+                e => e,
+            })? {
+                super::Job::Generate(job) => match job.spec.shape {
+                    crate::generate::Shape::Box { size } => (Err(job), size[0].min(size[1])),
+                    _ => {
+                        return Err(cx.err(
+                            "wellbore.specimen.generate",
+                            format!("{} does not generate a box (slab)", full.display()),
+                        ))
+                    }
+                },
+                _ => {
+                    return Err(cx.err(
+                        "wellbore.specimen.generate",
+                        format!("{} is not a generate scenario", full.display()),
+                    ))
+                }
+            }
+        }
+        SpecimenSpec::File(p) => {
+            let full = rel(p);
+            let st = crate::state::State::load(&full).map_err(|e| match e {
+                Error::Io { .. } => cx.err("wellbore.specimen", e.to_string()),
+                e => e,
+            })?;
+            let (lo, hi) = box_extent(&st).ok_or_else(|| {
+                cx.err(
+                    "wellbore.specimen",
+                    format!("{} is not a box specimen (six walls x-, x+, y-, y+, z-, z+)", full.display()),
+                )
+            })?;
+            let side = (hi.x - lo.x).min(hi.y - lo.y);
+            (Ok(Box::new(st)), side)
+        }
+    };
+    if w.hole_radius > 0.25 * side {
+        return Err(cx.err(
+            "wellbore.hole_radius",
+            format!(
+                "{} m is more than a quarter of the slab's smaller side {side} m: the walls would sit within 2 hole radii of the axis, where Kirsch's field has not decayed",
+                w.hole_radius
+            ),
+        ));
+    }
+    Ok(super::WellboreJob {
+        scenario: sc,
+        specimen,
+        file: path.to_path_buf(),
+    })
+}

@@ -1,6 +1,7 @@
-//! The triaxial programme as a user runs it: a small Castlegate cylinder generated first, a UCS
-//! and a confined test on it, each with its history and Appendix C's properties, and the
-//! Mohr–Coulomb fit over them; bad programmes refused by name.
+//! The laboratory programme as a user runs it: the triaxial set on a small Castlegate cylinder
+//! generated first (a UCS and confined tests, each with its history and Appendix C's
+//! properties, and the Mohr–Coulomb fit over them), the quick elastic wellbore against Kirsch;
+//! bad programmes refused by name.
 
 use crate::common::{spall_cmd, temp_dir};
 use serde_json::Value;
@@ -115,4 +116,85 @@ fn bad_programmes_are_refused_by_name() {
     );
     let e = check(r#""specimen": "no-such.spall", "confining": [0]"#);
     assert!(e.contains("triaxial.specimen") && e.contains("no-such.spall"), "{e}");
+}
+
+#[test]
+fn bad_wellbores_are_refused_by_name() {
+    let dir = temp_dir("wellbore-bad");
+    let slab = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/generate-castlegate-slab-quick.json");
+    let cyl = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/generate-castlegate-cylinder-small.json");
+    let check = |body: &str| {
+        let f = dir.path().join("bad.json");
+        std::fs::write(&f, format!(r#"{{ "wellbore": {{ {body} }} }}"#)).unwrap();
+        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+        assert!(!o.status.success(), "{body}");
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let g = |p: &std::path::Path| format!(r#""specimen": {{ "generate": "{}" }}"#, p.display());
+    // the slab is 48 mm across: a 13 mm hole leaves its walls within 2 radii of the axis
+    let e = check(&format!(r#"{}, "stress": [40e6, 20e6, 30e6], "hole_radius": 0.013"#, g(&slab)));
+    assert!(
+        e.contains("wellbore.hole_radius: 0.013 m is more than a quarter of the slab's smaller side 0.048 m"),
+        "{e}"
+    );
+    let e = check(&format!(r#"{}, "stress": [40e6, -20e6, 30e6], "hole_radius": 0.006"#, g(&slab)));
+    assert!(
+        e.contains("wellbore.stress[1]: must be in [0, 1000000000] (got -20000000) (σh)"),
+        "{e}"
+    );
+    let e = check(&format!(r#"{}, "stress": [40e6, 20e6, 30e6], "hole_radius": 0.006"#, g(&cyl)));
+    assert!(
+        e.contains("wellbore.specimen.generate") && e.contains("does not generate a box"),
+        "{e}"
+    );
+    let e = check(&format!(r#"{}, "stress": [40e6, 20e6], "hole_radius": 0.006"#, g(&slab)));
+    assert!(e.contains("wellbore.stress: invalid length 2"), "{e}");
+}
+
+#[test]
+fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across_sigma_h() {
+    // scenarios/wellbore-elastic-quick.json as shipped: a 48 x 48 x 8 mm Castlegate slab made
+    // first (about 2,800 grains, 2 minutes on lavapipe), σH 40, σh 20, σv 30 MPa, a 6 mm hole
+    let dir = temp_dir("wellbore");
+    let out = dir.path().join("out");
+    let o = spall_cmd()
+        .args(["run", "scenarios/wellbore-elastic-quick.json", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{stdout}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &s["results"];
+    // the far field: the walls hold the applied stresses within the servo's 1% (measured 0.993,
+    // 1.0005, 0.9997), in equilibrium
+    for k in 0..3 {
+        let f = r["far_field_ratio"][k].as_f64().unwrap();
+        assert!((f - 1.0).abs() <= 0.011, "far field {k}: {f}");
+    }
+    assert!(r["unbalanced_ratio_final"].as_f64().unwrap() <= 0.01);
+    assert!(r["drilled"].as_u64().unwrap() > 50);
+    // Kirsch's concentration lies across σH: σθθ at 90° is several times σθθ at 0° on the
+    // first two rings (Kirsch, averaged over them: 2.9 and 2.1; measured 3.9 and 1.6). A hole
+    // 7 grains in radius, 10 to 25 grains per sector, cannot match the values themselves to 20%
+    // (measured ratios 0.45 to 1.35): that is the full-size case's target, not this one's
+    let rings = r["rings"].as_array().unwrap();
+    let tt = |ring: u64, deg: [f64; 2]| -> f64 {
+        let v: Vec<f64> = rings
+            .iter()
+            .filter(|x| x["ring"] == ring && deg.contains(&x["theta_deg"].as_f64().unwrap()))
+            .map(|x| x["measured"]["tt"].as_f64().unwrap())
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    for ring in 0..2 {
+        let (across, along) = (tt(ring, [90.0, 270.0]), tt(ring, [0.0, 180.0]));
+        assert!(
+            across > 1.3 * along && along > 0.0,
+            "ring {ring}: σθθ {across} at 90°, {along} at 0°"
+        );
+    }
+    let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 8);
 }
