@@ -232,3 +232,19 @@ pub(crate) fn f3(v: DVec3) -> String {
 pub(crate) fn summary_text(doc: &serde_json::Value) -> Result<String> {
     serde_json::to_string_pretty(doc).map_err(|e| crate::Error::corrupt("summary.json", format!("cannot be written: {e}")))
 }
+
+/// A programme's specimen made first by its generate scenario, into OUT/specimen, and read back.
+pub(crate) fn generated_specimen(
+    out: &crate::output::OutDir,
+    opt: &RunOptions,
+    g: &crate::scenario::GenerateJob,
+) -> Result<crate::state::State> {
+    let dir = out.path.join("specimen");
+    let gopt = RunOptions {
+        out: &dir,
+        resume: None,
+        ..*opt
+    };
+    run_generate(g, &gopt)?;
+    crate::state::State::load(&dir.join("specimen.spall"))
+}

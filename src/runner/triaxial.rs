@@ -95,14 +95,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     let (specimen, cylinder, platens) = match &job.source {
         SpecimenSource::File { state, cylinder, platens } => (state.as_ref(), *cylinder, *platens),
         SpecimenSource::Generate(g) => {
-            let dir = out.path.join("specimen");
-            let gopt = RunOptions {
-                out: &dir,
-                resume: None,
-                ..*opt
-            };
-            crate::runner::run_generate(g, &gopt)?;
-            generated = crate::state::State::load(&dir.join("specimen.spall"))?;
+            generated = super::generated_specimen(&out, opt, g)?;
             let (c, p) = crate::scenario::cylinder_walls(&generated)
                 .ok_or_else(|| Error::corrupt("the generated specimen", "it has no cylinder wall and two platens"))?;
             (&generated, c, p)

@@ -136,14 +136,7 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
     let state = match &job.specimen {
         Ok(st) => st.as_ref(),
         Err(g) => {
-            let dir = out.path.join("specimen");
-            let gopt = RunOptions {
-                out: &dir,
-                resume: None,
-                ..*opt
-            };
-            crate::runner::run_generate(g, &gopt)?;
-            generated = crate::state::State::load(&dir.join("specimen.spall"))?;
+            generated = super::generated_specimen(&out, opt, g)?;
             &generated
         }
     };

@@ -202,27 +202,18 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
     let source = match &t.specimen {
         SpecimenSpec::Generate(g) => {
             let full = rel(&g.generate);
-            match super::load_job(&full).map_err(|e| match e {
-                Error::Io { .. } => cx.err("triaxial.specimen.generate", e.to_string()),
-                e => e,
-            })? {
-                super::Job::Generate(job) if matches!(job.spec.shape, crate::generate::Shape::Cylinder { .. }) => {
-                    super::SpecimenSource::Generate(job)
-                }
-                _ => {
-                    return Err(cx.err(
-                        "triaxial.specimen.generate",
-                        format!("{} is not a generate scenario with a cylinder shape", full.display()),
-                    ))
-                }
+            let job = generate_job(cx, "triaxial.specimen.generate", &full)?;
+            if !matches!(job.spec.shape, crate::generate::Shape::Cylinder { .. }) {
+                return Err(cx.err(
+                    "triaxial.specimen.generate",
+                    format!("{} is not a generate scenario with a cylinder shape", full.display()),
+                ));
             }
+            super::SpecimenSource::Generate(job)
         }
         SpecimenSpec::File(p) => {
             let full = rel(p);
-            let st = crate::state::State::load(&full).map_err(|e| match e {
-                Error::Io { .. } => cx.err("triaxial.specimen", e.to_string()),
-                e => e,
-            })?;
+            let st = state_file(cx, "triaxial.specimen", &full)?;
             let (cylinder, platens) = cylinder_walls(&st).ok_or_else(|| {
                 cx.err(
                     "triaxial.specimen",
@@ -310,33 +301,20 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
     let (specimen, side) = match &w.specimen {
         SpecimenSpec::Generate(g) => {
             let full = rel(&g.generate);
-            match super::load_job(&full).map_err(|e| match e {
-                Error::Io { .. } => cx.err("wellbore.specimen.generate", e.to_string()),
-                e => e,
-            })? {
-                super::Job::Generate(job) => match job.spec.shape {
-                    crate::generate::Shape::Box { size } => (Err(job), size[0].min(size[1])),
-                    _ => {
-                        return Err(cx.err(
-                            "wellbore.specimen.generate",
-                            format!("{} does not generate a box (slab)", full.display()),
-                        ))
-                    }
-                },
+            let job = generate_job(cx, "wellbore.specimen.generate", &full)?;
+            match job.spec.shape {
+                crate::generate::Shape::Box { size } => (Err(job), size[0].min(size[1])),
                 _ => {
                     return Err(cx.err(
                         "wellbore.specimen.generate",
-                        format!("{} is not a generate scenario", full.display()),
+                        format!("{} does not generate a box (slab)", full.display()),
                     ))
                 }
             }
         }
         SpecimenSpec::File(p) => {
             let full = rel(p);
-            let st = crate::state::State::load(&full).map_err(|e| match e {
-                Error::Io { .. } => cx.err("wellbore.specimen", e.to_string()),
-                e => e,
-            })?;
+            let st = state_file(cx, "wellbore.specimen", &full)?;
             let (lo, hi) = box_extent(&st).ok_or_else(|| {
                 cx.err(
                     "wellbore.specimen",
@@ -361,4 +339,23 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
         specimen,
         file: path.to_path_buf(),
     })
+}
+
+/// The specimen file a programme names (`field`), a missing one named by its field.
+fn state_file(cx: &Ctx, field: &str, full: &Path) -> Result<crate::state::State> {
+    crate::state::State::load(full).map_err(|e| match e {
+        Error::Io { .. } => cx.err(field, e.to_string()),
+        e => e,
+    })
+}
+
+/// The generate scenario a programme makes its specimen with (`field`).
+fn generate_job(cx: &Ctx, field: &str, full: &Path) -> Result<Box<super::GenerateJob>> {
+    match super::load_job(full).map_err(|e| match e {
+        Error::Io { .. } => cx.err(field, e.to_string()),
+        e => e,
+    })? {
+        super::Job::Generate(job) => Ok(job),
+        _ => Err(cx.err(field, format!("{} is not a generate scenario", full.display()))),
+    }
 }
