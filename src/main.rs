@@ -135,12 +135,14 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 spall::scenario::Job::Generate(g) => {
                     let r = spall::runner::run_generate(&g, &opt)?;
                     println!(
-                        "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
+                        "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts, {:.2} per grain, the largest bonded cluster {:.0}% of the grains), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
                         scenario.display(),
                         r.particles,
                         r.floaters_removed,
                         r.bonds,
                         r.bonded_fraction,
+                        r.bonded_clusters.bonds_per_grain,
+                        100.0 * r.bonded_clusters.largest_fraction,
                         r.porosity,
                         r.coordination,
                         r.unbalanced_ratio,

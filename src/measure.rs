@@ -335,6 +335,48 @@ pub fn coordination(n_particles: usize, contacts: &[(usize, usize)]) -> (f64, f6
     (all, mech)
 }
 
+/// The bonded network's connectivity: how many clusters the bonds (`pairs`, intact ones) join
+/// the live grains into (a grain without a bond is a cluster of its own), the share of the live
+/// grains in the largest, and the bonds per grain. A bonded rock whose largest cluster does not
+/// span it is a granular pile held by patches of cement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BondedClusters {
+    pub clusters: usize,
+    pub largest_fraction: f64,
+    pub bonds_per_grain: f64,
+}
+
+pub fn bonded_clusters(grains: &[Grain], pairs: &[(usize, usize)]) -> BondedClusters {
+    let mut parent: Vec<usize> = (0..grains.len()).collect();
+    fn root(p: &mut [usize], mut k: usize) -> usize {
+        while p[k] != k {
+            p[k] = p[p[k]];
+            k = p[k];
+        }
+        k
+    }
+    let mut bonds = 0;
+    for &(i, j) in pairs.iter().filter(|(i, j)| !grains[*i].removed && !grains[*j].removed) {
+        bonds += 1;
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut size = vec![0usize; grains.len()];
+    let live: Vec<usize> = (0..grains.len()).filter(|&k| !grains[k].removed).collect();
+    for &k in &live {
+        let r = root(&mut parent, k);
+        size[r] += 1;
+    }
+    let n = live.len().max(1) as f64;
+    BondedClusters {
+        clusters: size.iter().filter(|&&s| s > 0).count(),
+        largest_fraction: *size.iter().max().unwrap_or(&0) as f64 / n,
+        bonds_per_grain: bonds as f64 / n,
+    }
+}
+
 /// `coordination` over the live grains (removed ones are not particles of the specimen).
 pub fn coordination_of(grains: &[Grain], contacts: &[(usize, usize)]) -> (f64, f64) {
     let live: Vec<usize> = (0..grains.len()).filter(|&k| !grains[k].removed).collect();

@@ -118,6 +118,9 @@ pub struct GenerateReport {
     pub porosity: f64,
     pub coordination: f64,
     pub mechanical_coordination: f64,
+    /// The bonded network: clusters, the largest one's share of the grains, bonds per grain.
+    #[serde(default)]
+    pub bonded_clusters: crate::measure::BondedClusters,
     /// Wall stresses at the end [Pa]: box σx, σy, σz; cylinder radial, axial, axial.
     pub stress: [f64; 3],
     pub unbalanced_ratio: f64,

@@ -470,6 +470,15 @@ pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<Ge
         porosity,
         coordination,
         mechanical_coordination: mech,
+        bonded_clusters: {
+            let bonds: Vec<(usize, usize)> = sim
+                .bonds()?
+                .iter()
+                .filter(|b| b.state == crate::engine::layout::BOND_INTACT)
+                .map(|b| (b.i as usize, b.j as usize))
+                .collect();
+            measure::bonded_clusters(&grains, &bonds)
+        },
         stress,
         unbalanced_ratio: ratio,
         steps: run.steps,

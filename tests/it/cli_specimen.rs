@@ -37,6 +37,13 @@ fn generate_load_checkpoint_resume() {
     eprintln!("generated: {}", serde_json::to_string(r).unwrap());
     assert!(r["unbalanced_ratio"].as_f64().unwrap() <= 0.01);
     assert!((r["bonded_fraction"].as_f64().unwrap() - 0.3).abs() < 0.003);
+    // the bonded network is reported: bonds per grain is the bond count over the grains', and
+    // the largest cluster a share of the grains
+    let bc = &r["bonded_clusters"];
+    let per = r["bonds"].as_f64().unwrap() / r["particles"].as_f64().unwrap();
+    assert!((bc["bonds_per_grain"].as_f64().unwrap() - per).abs() < 1e-12, "{bc}");
+    let largest = bc["largest_fraction"].as_f64().unwrap();
+    assert!(largest > 0.0 && largest <= 1.0 && bc["clusters"].as_u64().unwrap() >= 1, "{bc}");
     let specimen = gout.join("specimen.spall");
     assert!(specimen.exists());
     // the generation resumed from its last checkpoint ends with the same specimen

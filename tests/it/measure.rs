@@ -460,3 +460,27 @@ fn porosity_of_a_lattice_in_an_annular_sector() {
     eprintln!("annular sector porosity {n:.5} vs 1 - π/6 = {exact:.5}");
     assert!((n - exact).abs() < 0.005 * exact);
 }
+
+#[test]
+fn bonded_clusters_count_the_network() {
+    // six grains, the last removed: bonds 0-1, 1-2, 3-4 (and 4-5 to the removed one, not
+    // counted) make clusters {0, 1, 2}, {3, 4}: two, the largest 3 of 5 grains, 3 bonds per 5
+    let mut grains: Vec<Grain> = (0..6)
+        .map(|k| Grain {
+            pos: DVec3::new(k as f64, 0.0, 0.0),
+            radius: 0.5,
+            vel: DVec3::ZERO,
+            removed: false,
+        })
+        .collect();
+    grains[5].removed = true;
+    let c = bonded_clusters(&grains, &[(0, 1), (1, 2), (3, 4), (4, 5)]);
+    assert_eq!(c.clusters, 2);
+    assert!(
+        (c.largest_fraction - 0.6).abs() < 1e-12 && (c.bonds_per_grain - 0.6).abs() < 1e-12,
+        "{c:?}"
+    );
+    // no bonds: every grain its own cluster
+    let c = bonded_clusters(&grains, &[]);
+    assert_eq!((c.clusters, c.largest_fraction, c.bonds_per_grain), (5, 0.2, 0.0));
+}
