@@ -132,93 +132,9 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             };
             let res = match job {
                 spall::scenario::Job::Run(res) => res,
-                spall::scenario::Job::Generate(g) => {
-                    let r = spall::runner::run_generate(&g, &opt)?;
-                    println!(
-                        "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts, {:.2} per grain, the largest bonded cluster {:.0}% of the grains), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
-                        scenario.display(),
-                        r.particles,
-                        r.floaters_removed,
-                        r.bonds,
-                        r.bonded_fraction,
-                        r.bonded_clusters.bonds_per_grain,
-                        100.0 * r.bonded_clusters.largest_fraction,
-                        r.porosity,
-                        r.coordination,
-                        r.unbalanced_ratio,
-                        r.steps,
-                        r.seconds,
-                        out.join("specimen.spall").display()
-                    );
-                    if let Some(i) = &r.interior {
-                        let over = i.excess().map(|e| 100.0 * e);
-                        println!(
-                            "interior sphere (r = {:.1} mm, {} particles): σxx, σyy, σzz {:+.1}%, {:+.1}%, {:+.1}% over the walls'",
-                            i.radius * 1e3,
-                            i.particles,
-                            over[0],
-                            over[1],
-                            over[2]
-                        );
-                    }
-                    return Ok(());
-                }
-                spall::scenario::Job::Wellbore(w) => {
-                    let s = spall::runner::run_wellbore(&w, &opt)?;
-                    let f = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
-                    println!(
-                        "elastic wellbore: {} particles, {} drilled; far field {:.4}, {:.4}, {:.4} of the applied; σθθ / Kirsch by ring at 0°: {}; at 90°: {}",
-                        s.particles,
-                        s.drilled,
-                        s.far_field_ratio[0],
-                        s.far_field_ratio[1],
-                        s.far_field_ratio[2],
-                        f(&s.ratio_tt_0deg),
-                        f(&s.ratio_tt_90deg)
-                    );
-                    println!(
-                        "{}: {:.1} s on {}; results in {}",
-                        scenario.display(),
-                        s.wall_clock_s,
-                        s.adapter,
-                        out.display()
-                    );
-                    return Ok(());
-                }
-                spall::scenario::Job::Triaxial(t) => {
-                    let s = spall::runner::run_triaxial(&t, &opt)?;
-                    for r in &s.tests {
-                        match &r.properties {
-                            Some(p) => println!(
-                                "σ3 {:7.3} MPa: peak σ1 {:8.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, residual {}",
-                                r.confinement / 1e6,
-                                p.peak / 1e6,
-                                p.peak_strain,
-                                p.young / 1e9,
-                                p.poisson,
-                                p.residual.map_or("not reached".to_string(), |v| format!("{:.3} MPa", v / 1e6))
-                            ),
-                            None => println!("σ3 {:7.3} MPa: no peak", r.confinement / 1e6),
-                        }
-                    }
-                    if let Some(mc) = &s.mohr_coulomb {
-                        println!(
-                            "Mohr-Coulomb over {} tests: φ {:.1}°, c {:.3} MPa (R² {:.4})",
-                            s.tests.len(),
-                            mc.friction_angle,
-                            mc.cohesion / 1e6,
-                            mc.r_squared
-                        );
-                    }
-                    println!(
-                        "{}: {:.1} s on {}; results in {}",
-                        scenario.display(),
-                        s.wall_clock_s,
-                        s.adapter,
-                        out.display()
-                    );
-                    return Ok(());
-                }
+                spall::scenario::Job::Generate(g) => return report_generate(&scenario, &out, &spall::runner::run_generate(&g, &opt)?),
+                spall::scenario::Job::Wellbore(w) => return report_wellbore(&scenario, &out, &spall::runner::run_wellbore(&w, &opt)?),
+                spall::scenario::Job::Triaxial(t) => return report_triaxial(&scenario, &out, &spall::runner::run_triaxial(&t, &opt)?),
             };
             let s = spall::runner::run(&res, &opt)?;
             println!(
@@ -413,5 +329,89 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+/// The line a generation prints: the specimen's counts, packing and bonded network.
+fn report_generate(scenario: &std::path::Path, out: &std::path::Path, r: &spall::generate::GenerateReport) -> spall::Result<()> {
+    println!(
+        "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts, {:.2} per grain, the largest bonded cluster {:.0}% of the grains), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
+        scenario.display(),
+        r.particles,
+        r.floaters_removed,
+        r.bonds,
+        r.bonded_fraction,
+        r.bonded_clusters.bonds_per_grain,
+        100.0 * r.bonded_clusters.largest_fraction,
+        r.porosity,
+        r.coordination,
+        r.unbalanced_ratio,
+        r.steps,
+        r.seconds,
+        out.join("specimen.spall").display()
+    );
+    if let Some(i) = &r.interior {
+        let over = i.excess().map(|e| 100.0 * e);
+        println!(
+            "interior sphere (r = {:.1} mm, {} particles): σxx, σyy, σzz {:+.1}%, {:+.1}%, {:+.1}% over the walls'",
+            i.radius * 1e3,
+            i.particles,
+            over[0],
+            over[1],
+            over[2]
+        );
+    }
+    Ok(())
+}
+
+/// The elastic wellbore's lines: the far field and σθθ over Kirsch by ring.
+fn report_wellbore(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runner::WellboreSummary) -> spall::Result<()> {
+    let f = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
+    println!(
+        "elastic wellbore: {} particles, {} drilled; far field {:.4}, {:.4}, {:.4} of the applied; σθθ / Kirsch by ring at 0°: {}; at 90°: {}",
+        s.particles,
+        s.drilled,
+        s.far_field_ratio[0],
+        s.far_field_ratio[1],
+        s.far_field_ratio[2],
+        f(&s.ratio_tt_0deg),
+        f(&s.ratio_tt_90deg)
+    );
+
+    report_done(scenario, out, s.wall_clock_s, &s.adapter)
+}
+
+/// The triaxial programme's lines: each test's properties and the Mohr–Coulomb fit.
+fn report_triaxial(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runner::TriaxialSummary) -> spall::Result<()> {
+    for r in &s.tests {
+        match &r.properties {
+            Some(p) => println!(
+                "σ3 {:7.3} MPa: peak σ1 {:8.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, residual {}",
+                r.confinement / 1e6,
+                p.peak / 1e6,
+                p.peak_strain,
+                p.young / 1e9,
+                p.poisson,
+                p.residual.map_or("not reached".to_string(), |v| format!("{:.3} MPa", v / 1e6))
+            ),
+            None => println!("σ3 {:7.3} MPa: no peak", r.confinement / 1e6),
+        }
+    }
+    if let Some(mc) = &s.mohr_coulomb {
+        println!(
+            "Mohr-Coulomb over {} tests: φ {:.1}°, c {:.3} MPa (R² {:.4})",
+            s.tests.len(),
+            mc.friction_angle,
+            mc.cohesion / 1e6,
+            mc.r_squared
+        );
+    }
+
+    report_done(scenario, out, s.wall_clock_s, &s.adapter)
+}
+
+/// A programme's last line: how long, where, and where its results are.
+fn report_done(scenario: &std::path::Path, out: &std::path::Path, seconds: f64, adapter: &str) -> spall::Result<()> {
+    println!("{}: {seconds:.1} s on {adapter}; results in {}", scenario.display(), out.display());
     Ok(())
 }

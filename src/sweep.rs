@@ -274,11 +274,6 @@ fn flatten(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
                 flatten(w, &if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") }, out);
             }
         }
-        Value::Array(a) if a.iter().all(|x| x.is_number()) && a.len() <= 6 => {
-            for (i, w) in a.iter().enumerate() {
-                flatten(w, &format!("{prefix}[{i}]"), out);
-            }
-        }
         Value::Array(a) => {
             for (i, w) in a.iter().enumerate() {
                 flatten(w, &format!("{prefix}[{i}]"), out);
@@ -322,7 +317,7 @@ pub fn gather(out: &Path, fields: &[String]) -> Result<usize> {
             .unwrap_or(Value::Null);
         let vals: Vec<String> = fields
             .iter()
-            .map(|f| value_at(&sc, f).map_or(String::new(), |v| v.to_string()))
+            .map(|f| crate::scenario::value_at(&sc, f).map_or(String::new(), |v| v.to_string()))
             .collect();
         let summary: Option<Value> = std::fs::read_to_string(d.join("summary.json"))
             .ok()
@@ -364,21 +359,6 @@ pub fn gather(out: &Path, fields: &[String]) -> Result<usize> {
     crate::output::write_atomic(&out.join("table.csv"), &bytes)?;
     crate::output::write_atomic(&out.join("table.md"), md.as_bytes())?;
     Ok(rows.len())
-}
-
-/// The value at a dotted path with `[k]` indices.
-fn value_at<'v>(v: &'v Value, path: &str) -> Option<&'v Value> {
-    let mut v = v;
-    for p in path.split('.') {
-        match p.split_once('[') {
-            Some((k, rest)) => {
-                v = v.get(k)?;
-                v = v.get(rest.strip_suffix(']')?.parse::<usize>().ok()?)?;
-            }
-            None => v = v.get(p)?,
-        }
-    }
-    Some(v)
 }
 
 /// Writes the Slurm files for a planned sweep: run.sbatch (a job array, one point per task, one

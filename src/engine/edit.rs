@@ -18,26 +18,27 @@ impl Simulation {
         Ok(())
     }
 
+    /// Writes `bytes` at `field` (a byte offset in `GpuWall`) of wall `w`.
+    fn write_wall(&self, w: usize, field: u64, bytes: &[u8]) -> Result<()> {
+        self.check_wall(w)?;
+        let off = (w * size_of::<GpuWall>()) as u64 + field;
+        self.gpu.queue.write_buffer(self.bufs.get(Buf::Walls), off, bytes);
+        Ok(())
+    }
+
     /// Sets a wall's translation velocity (applies from the next step).
     pub fn set_wall_velocity(&mut self, w: usize, v: DVec3) -> Result<()> {
-        self.check_wall(w)?;
-        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, vel);
-        self.gpu.queue.write_buffer(
-            self.bufs.get(Buf::Walls),
-            off,
+        self.write_wall(
+            w,
+            gpu_offset!(GpuWall, vel),
             bytemuck::cast_slice(&[v.x as f32, v.y as f32, v.z as f32]),
-        );
-        Ok(())
+        )
     }
 
     /// Takes a wall out of (or back into) every contact from the next step: a UCS has no
     /// lateral wall. Its contacts end at the rebuild this asks for.
     pub fn set_wall_enabled(&mut self, w: usize, on: bool) -> Result<()> {
-        self.check_wall(w)?;
-        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, enabled);
-        self.gpu
-            .queue
-            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[on as u32]));
+        self.write_wall(w, gpu_offset!(GpuWall, enabled), bytemuck::cast_slice(&[on as u32]))?;
         self.need_rebuild = true;
         Ok(())
     }
@@ -60,12 +61,7 @@ impl Simulation {
 
     /// Sets a cylinder wall's radial velocity (applies from the next step).
     pub fn set_wall_radial_velocity(&mut self, w: usize, v: f64) -> Result<()> {
-        self.check_wall(w)?;
-        let off = (w * size_of::<GpuWall>()) as u64 + gpu_offset!(GpuWall, radial_vel);
-        self.gpu
-            .queue
-            .write_buffer(self.bufs.get(Buf::Walls), off, bytemuck::cast_slice(&[v as f32]));
-        Ok(())
+        self.write_wall(w, gpu_offset!(GpuWall, radial_vel), bytemuck::cast_slice(&[v as f32]))
     }
 
     /// Sets the prescribed velocity of a driven group.

@@ -255,13 +255,14 @@ fn check_consistent(
     let Some(n_cells) = n_cells else {
         return Err(format!("a grid of {:?} cells does not hold {} cells", p.grid_dims, p.n_cells));
     };
+    // (without bonds the bond dispatch is never used, whatever it holds)
     let checks = [
-        (host.disp, n.div_ceil(WG), "particle dispatch"),
-        (host.cell_disp, (n_cells + 1).div_ceil(WG), "cell dispatch"),
-        (host.bond_disp, host.n_bonds.div_ceil(WG), "bond dispatch"),
+        (host.disp, n.div_ceil(WG), "particle dispatch", true),
+        (host.cell_disp, (n_cells + 1).div_ceil(WG), "cell dispatch", true),
+        (host.bond_disp, host.n_bonds.div_ceil(WG), "bond dispatch", host.n_bonds > 0),
     ];
-    for (got, groups, what) in checks {
-        if !(what == "bond dispatch" && host.n_bonds == 0) && !super::dispatch_fits(got, groups, max_groups) {
+    for (got, groups, what, used) in checks {
+        if used && !super::dispatch_fits(got, groups, max_groups) {
             return Err(format!(
                 "{what} {got:?} does not cover {groups} workgroups within this adapter's {max_groups} per dimension"
             ));
@@ -328,7 +329,7 @@ fn check_consistent(
 /// particles in an order set by atomics; nothing read from the buffer depends on that order
 /// (neighbour lists are sorted by id, porosity sums are integers), so the canonical order is as
 /// good a state to continue from and makes two bitwise-equal runs write bitwise-equal files.
-fn canonical_cell_order(sections: &mut [(String, Vec<u8>)]) {
+pub fn canonical_cell_order(sections: &mut [(String, Vec<u8>)]) {
     let find = |sections: &[(String, Vec<u8>)], name: &str| sections.iter().position(|(n, _)| n == name);
     let (Some(cs), Some(so)) = (find(sections, "cell_start"), find(sections, "sorted")) else {
         return;

@@ -248,3 +248,18 @@ pub(crate) fn generated_specimen(
     run_generate(g, &gopt)?;
     crate::state::State::load(&dir.join("specimen.spall"))
 }
+
+/// What a programme (triaxial, wellbore) starts with: the adapter (before the folder, so that a
+/// machine without one leaves the folder as it was) and its output folder. `what` names it in
+/// the refusal of `--resume`, which programmes do not support yet.
+pub(crate) fn start_programme(what: &str, opt: &RunOptions) -> Result<(crate::gpu::Gpu, String, crate::output::OutDir)> {
+    if opt.resume.is_some() {
+        return Err(crate::Error::Usage(format!(
+            "{what} does not resume from a checkpoint yet: run it again"
+        )));
+    }
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = crate::output::OutDir::open(opt.out, opt.force)?;
+    Ok((gpu, adapter, out))
+}

@@ -80,15 +80,8 @@ fn particle_radial_strain(ps: &[crate::engine::ParticleState], p0: &[DVec3], c: 
 
 /// Runs the programme; writes OUT/summary.json, OUT/peaks.csv and OUT/<test>/history.csv.
 pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSummary> {
-    if opt.resume.is_some() {
-        return Err(Error::Usage(
-            "a triaxial programme does not resume from a checkpoint yet: run it again (each test is minutes at the shipped sizes)".into(),
-        ));
-    }
     let t = &job.scenario.triaxial;
-    let gpu = Gpu::new(opt.adapter)?;
-    let adapter = gpu.describe();
-    let out = OutDir::open(opt.out, opt.force)?;
+    let (gpu, adapter, out) = super::start_programme("a triaxial programme", opt)?;
     let start = Instant::now();
     // the specimen: the file named, or made first into OUT/specimen
     let generated;
@@ -330,7 +323,8 @@ fn run_one(
         if s3 > 0.0 {
             lateral_error = lateral_error.max((sl - s3).abs() / s3);
         }
-        let (ke, se) = sim.energy()?;
+        // the particles already read, the bonds' energy once (`Simulation::energy` adds it)
+        let (ke, se) = crate::engine::energy_of(&ps, &sim.forces()?);
         let se = se + sim.bond_energy()?;
         let (bt, bs, cr) = damage(&sim);
         hist.line(&format!(

@@ -7,9 +7,7 @@
 use super::{summary_text, RunOptions};
 use crate::analytic::{Kirsch, Polar};
 use crate::error::{Error, Result};
-use crate::gpu::Gpu;
 use crate::measure::{average_stress, porosity, Region};
-use crate::output::OutDir;
 use crate::scenario::WellboreJob;
 use crate::servo::BoxServo;
 use crate::Simulation;
@@ -122,15 +120,8 @@ fn kirsch_sector(k: &Kirsch, r1: f64, r2: f64, theta0: f64, half: f64) -> Polar 
 }
 
 pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSummary> {
-    if opt.resume.is_some() {
-        return Err(Error::Usage(
-            "an elastic wellbore does not resume from a checkpoint yet: run it again".into(),
-        ));
-    }
     let w = &job.scenario.wellbore;
-    let gpu = Gpu::new(opt.adapter)?;
-    let adapter = gpu.describe();
-    let out = OutDir::open(opt.out, opt.force)?;
+    let (gpu, adapter, out) = super::start_programme("an elastic wellbore", opt)?;
     let start = Instant::now();
     let generated;
     let state = match &job.specimen {

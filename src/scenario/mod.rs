@@ -265,7 +265,7 @@ fn refine_path(root: &serde_json::Value, path: &str, msg: &str) -> String {
 }
 
 /// The value at a path as serde_path_to_error writes it (`a.b[2].c`).
-fn value_at<'v>(root: &'v serde_json::Value, path: &str) -> Option<&'v serde_json::Value> {
+pub fn value_at<'v>(root: &'v serde_json::Value, path: &str) -> Option<&'v serde_json::Value> {
     let mut v = root;
     if path.is_empty() {
         return Some(v);

@@ -25,6 +25,11 @@ fn run_writes_results_and_refuses_to_overwrite() {
     assert_eq!(r["steps"], 6000);
     assert!(r["particle_updates_per_s"].as_f64().unwrap() > 0.0);
     assert!(r["adapter"].as_str().unwrap().len() > 3);
+    // the guard's bound is in the summary (README): for these spheres (R 1 mm, E_c 7 GPa,
+    // ±0.05 m/s, see guard.rs) 1.4 · ½ (2m) (0.05 + 3 v_e)² = 352.8 J, far above what they carry
+    let bound = r["kinetic_energy_bound_j"].as_f64().unwrap();
+    assert!((bound - 352.8).abs() < 0.1, "{bound}");
+    assert!(r["kinetic_energy_final_j"].as_f64().unwrap() < 1e-6 * bound);
     assert_eq!(summary["inputs"]["time_step"]["fixed"], 5e-9);
     let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
     let header = hist.lines().next().unwrap();

@@ -16,20 +16,19 @@ const STRENGTH: f64 = 60e6;
 const V: f64 = 0.1; // each wall moves in at 0.1 m/s: 1e-8 m per step
 const DT: f64 = 1e-7;
 
-fn squeeze(crushing: bool) -> Simulation {
-    let x = DVec3::new(0.1, 0.2, 0.3);
-    let mut p = ParticleInit::new(x, R);
-    p.group = 1;
+/// The particles (all held fixed, group 1) between two walls closing in along x on the grain
+/// of radius R at `x`, with `crushing` or none.
+fn between_walls(x: DVec3, mut ps: Vec<ParticleInit>, crushing: Option<Crushing>) -> Simulation {
+    for p in ps.iter_mut() {
+        p.group = 1;
+    }
     let mut lo = WallInit::plane(x - R * DVec3::X, -DVec3::X, KW);
     lo.velocity = V * DVec3::X;
     let mut hi = WallInit::plane(x + R * DVec3::X, DVec3::X, KW);
     hi.velocity = -V * DVec3::X;
     let cfg = SimConfig {
         material: Material {
-            crushing: crushing.then_some(Crushing {
-                strength: STRENGTH,
-                ..Crushing::default()
-            }),
+            crushing,
             ..Material::linear(E_C, 1.0, 0.5, 2650.0, 0.7)
         },
         time_step: TimeStep::Fixed(DT),
@@ -37,7 +36,16 @@ fn squeeze(crushing: bool) -> Simulation {
         groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
         ..Default::default()
     };
-    Simulation::new(gpu(), &[p], &[lo, hi], cfg).unwrap()
+    Simulation::new(gpu(), &ps, &[lo, hi], cfg).unwrap()
+}
+
+fn squeeze(crushing: bool) -> Simulation {
+    let x = DVec3::new(0.1, 0.2, 0.3);
+    let c = crushing.then_some(Crushing {
+        strength: STRENGTH,
+        ..Crushing::default()
+    });
+    between_walls(x, vec![ParticleInit::new(x, R)], c)
 }
 
 fn series(a: f64, b: f64) -> f64 {
@@ -171,28 +179,12 @@ fn crushed_with_neighbours(porosity_min: f64) -> (Simulation, Vec<DVec3>, DVec3)
     for &p in &at {
         ps.push(ParticleInit::new(p, 0.5 * R));
     }
-    for p in ps.iter_mut() {
-        p.group = 1;
-    }
-    let mut lo = WallInit::plane(x - R * DVec3::X, -DVec3::X, KW);
-    lo.velocity = V * DVec3::X;
-    let mut hi = WallInit::plane(x + R * DVec3::X, DVec3::X, KW);
-    hi.velocity = -V * DVec3::X;
-    let cfg = SimConfig {
-        material: Material {
-            crushing: Some(Crushing {
-                strength: STRENGTH,
-                porosity_min,
-                ..Crushing::default()
-            }),
-            ..Material::linear(E_C, 1.0, 0.5, 2650.0, 0.7)
-        },
-        time_step: TimeStep::Fixed(DT),
-        steps_per_submit: 50,
-        groups: vec![GroupMotion::Free, GroupMotion::Driven(DVec3::ZERO)],
-        ..Default::default()
+    let crushing = Crushing {
+        strength: STRENGTH,
+        porosity_min,
+        ..Crushing::default()
     };
-    let mut sim = Simulation::new(gpu(), &ps, &[lo, hi], cfg).unwrap();
+    let mut sim = between_walls(x, ps, Some(crushing));
     sim.step(1000).unwrap();
     assert_eq!(sim.events().len(), 1, "the grain crushed (and only it)");
     assert_eq!(sim.events()[0].particles.0, 0);

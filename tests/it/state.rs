@@ -273,3 +273,30 @@ fn mutated_state_files_are_refused_without_a_panic() {
     eprintln!("{cases} mutated state files: {refused} refused, {accepted} restored");
     assert!(refused >= cases / 3, "{refused} of {cases} refused");
 }
+
+#[test]
+fn the_cell_sorted_scratch_is_saved_in_id_order_within_each_cell() {
+    // on lavapipe the scatter's atomics happen to come in id order, so two runs' checkpoints
+    // agree with or without this; on a GPU they do not. Three cells holding 3, 0 and 2 entries,
+    // out of order: each cell's run comes out by id, its position with it, the cells in place
+    let start: Vec<u32> = vec![0, 3, 3, 5];
+    let entry = |id: u32| {
+        let mut e = Vec::new();
+        for v in [id as f32 * 10.0, 1.0, 2.0] {
+            e.extend_from_slice(&v.to_le_bytes());
+        }
+        e.extend_from_slice(&id.to_le_bytes());
+        e
+    };
+    let sorted: Vec<u8> = [2u32, 0, 1, 4, 3].iter().flat_map(|&i| entry(i)).collect();
+    let mut sections = vec![
+        (
+            "cell_start".to_string(),
+            start.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>(),
+        ),
+        ("sorted".to_string(), sorted),
+    ];
+    spall::engine::snapshot::canonical_cell_order(&mut sections);
+    let want: Vec<u8> = [0u32, 1, 2, 3, 4].iter().flat_map(|&i| entry(i)).collect();
+    assert_eq!(sections[1].1, want);
+}
