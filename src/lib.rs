@@ -14,6 +14,7 @@ pub mod measure;
 pub mod model;
 pub mod output;
 pub mod pack;
+pub mod plot;
 pub mod rock;
 pub mod runner;
 pub mod scenario;

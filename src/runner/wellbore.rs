@@ -247,6 +247,7 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
         ))?;
     }
     f.finish()?;
+    plot_rings(&out, &rings, &kirsch, w.hole_radius, w.rings)?;
     let summary = WellboreSummary {
         scenario: job.file.display().to_string(),
         adapter,
@@ -274,4 +275,50 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
     out.write("summary.json", summary_text(&doc)?.as_bytes())?;
     out.close()?;
     Ok(summary)
+}
+
+/// The rings' plots: σθθ and σrr against r at θ = 0° and 90° (each the mean of the sectors
+/// either side of the hole), and σθθ against θ on the first ring, beside Kirsch's field.
+pub(crate) fn plot_rings(out: &crate::output::OutDir, rings: &[RingSector], kirsch: &Kirsch, a: f64, n: usize) -> Result<()> {
+    use crate::plot::{Chart, Corner, Mark, Series};
+    let mpa = 1e-6;
+    let mm = 1e3;
+    let mean = |k: usize, deg: [f64; 2], f: fn(&Polar) -> f64| {
+        let sel: Vec<&RingSector> = rings.iter().filter(|r| r.ring == k && deg.contains(&r.theta_deg)).collect();
+        let r = 0.5 * (sel[0].r_in + sel[0].r_out);
+        (r * mm, sel.iter().map(|s| f(&s.measured)).sum::<f64>() / sel.len() as f64 * mpa)
+    };
+    let r_end = rings.iter().map(|r| r.r_out).fold(a, f64::max);
+    let curve = |theta: f64, f: fn(&Polar) -> f64| -> Vec<(f64, f64)> {
+        (0..=60).map(|i| a + (r_end - a) * i as f64 / 60.0).map(|r| (r * mm, f(&kirsch.at(r, theta)) * mpa)).collect()
+    };
+    let tt: fn(&Polar) -> f64 = |p| p.tt;
+    let rr: fn(&Polar) -> f64 = |p| p.rr;
+    for (name, what, f) in [("sigma_tt_r.png", "σθθ", tt), ("sigma_rr_r.png", "σrr", rr)] {
+        let c = Chart::new(format!("{what} against distance from the axis"), "r [mm]", format!("{what} [MPa] (compression +)"))
+            .with(Series::new("measured, θ = 0° (σH's azimuth)", (0..n).map(|k| mean(k, [0.0, 180.0], f)).collect(), Mark::Dots, 0))
+            .with(Series::new("Kirsch, θ = 0°", curve(0.0, f), Mark::Dashed, 0))
+            .with(Series::new("measured, θ = 90°", (0..n).map(|k| mean(k, [90.0, 270.0], f)).collect(), Mark::Dots, 1))
+            .with(Series::new("Kirsch, θ = 90°", curve(0.5 * PI, f), Mark::Dashed, 1))
+            .legend(Corner::UpperRight);
+        crate::plot::write(out, name, &c)?;
+    }
+    let first: Vec<&RingSector> = rings.iter().filter(|r| r.ring == 0).collect();
+    if let Some(r0) = first.first() {
+        let rm = 0.5 * (r0.r_in + r0.r_out);
+        let m: Vec<(f64, f64)> = first.iter().map(|s| (s.theta_deg, s.measured.tt * mpa)).collect();
+        let k: Vec<(f64, f64)> = first.iter().map(|s| (s.theta_deg, s.kirsch.tt * mpa)).collect();
+        let line: Vec<(f64, f64)> = (0..=72).map(|i| 5.0 * i as f64).map(|d: f64| (d, kirsch.at(rm, d.to_radians()).tt * mpa)).collect();
+        let c = Chart::new(
+            format!("σθθ around the hole, ring {:.1}–{:.1} mm", r0.r_in * mm, r0.r_out * mm),
+            "θ from σH [degrees]",
+            "σθθ [MPa] (compression +)",
+        )
+        .with(Series::new("measured (sector)", m, Mark::Dots, 0))
+        .with(Series::new("Kirsch, sector mean", k, Mark::Dots, 1))
+        .with(Series::new(format!("Kirsch at r = {:.1} mm", rm * mm), line, Mark::Dashed, 1))
+        .legend(Corner::LowerRight);
+        crate::plot::write(out, "sigma_tt_theta.png", &c)?;
+    }
+    Ok(())
 }
