@@ -10,7 +10,7 @@
 use std::f64::consts::PI;
 
 /// Stresses in polar components around a hole [Pa].
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Polar {
     pub rr: f64,
     pub tt: f64,
@@ -92,6 +92,8 @@ pub struct Risnes {
     pub r_o: f64,
     pub sigma_ro: f64,
     pub cohesion: f64,
+    /// φ [radians].
+    #[serde(rename = "friction_angle_rad")]
     pub friction_angle: f64,
     /// R_c: where the plastic zone ends (R_i when the whole disk is elastic).
     pub r_c: f64,

@@ -135,6 +135,8 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 spall::scenario::Job::Generate(g) => return report_generate(&scenario, &out, &spall::runner::run_generate(&g, &opt)?),
                 spall::scenario::Job::Wellbore(w) => return report_wellbore(&scenario, &out, &spall::runner::run_wellbore(&w, &opt)?),
                 spall::scenario::Job::Triaxial(t) => return report_triaxial(&scenario, &out, &spall::runner::run_triaxial(&t, &opt)?),
+                spall::scenario::Job::HollowDisk(h) => return report_hollow_disk(&scenario, &out, &spall::runner::run_hollow_disk(&h, &opt)?),
+                spall::scenario::Job::Twc(t) => return report_twc(&scenario, &out, &spall::runner::run_twc(&t, &opt)?),
             };
             let s = spall::runner::run(&res, &opt)?;
             println!(
@@ -315,6 +317,18 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                             spall::scenario::SpecimenSource::Generate(g) => format!("a generated {:?}", g.spec.shape),
                         }
                     ),
+                    Ok(spall::scenario::Job::HollowDisk(h)) => println!(
+                        "{}: ok (hollow disk, hole radius {} m, outer stress {} Pa)",
+                        s.display(),
+                        h.scenario.hollow_disk.hole_radius,
+                        h.scenario.hollow_disk.outer_stress
+                    ),
+                    Ok(spall::scenario::Job::Twc(t)) => println!(
+                        "{}: ok (thick-walled cylinder, hole radius {} m, pressure to {} Pa)",
+                        s.display(),
+                        t.scenario.twc.hole_radius,
+                        t.scenario.twc.max_pressure
+                    ),
                     Err(e) => {
                         eprintln!("error: {e}");
                         failed += 1;
@@ -407,6 +421,52 @@ fn report_triaxial(scenario: &std::path::Path, out: &std::path::Path, s: &spall:
         );
     }
 
+    report_done(scenario, out, s.wall_clock_s, &s.adapter)
+}
+
+/// Risnes' disk's lines: the outer stress held and the profile beside the analytical one.
+fn report_hollow_disk(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runner::HollowDiskSummary) -> spall::Result<()> {
+    println!(
+        "hollow disk: {} particles, {} drilled; outer stress {:.4} of the applied; σθ peaks at r = {:.2} mm (analytical plastic radius {:.2} mm)",
+        s.particles,
+        s.drilled,
+        s.outer_stress_ratio,
+        1e3 * s.measured_peak_tt_radius,
+        1e3 * s.analytic.r_c
+    );
+    for r in &s.rings {
+        println!(
+            "  r {:6.2}-{:6.2} mm: σr {:8.3} MPa (analytical {:8.3}), σθ {:8.3} MPa ({:8.3}), coordination {:.2}",
+            1e3 * r.r_in,
+            1e3 * r.r_out,
+            r.measured.rr / 1e6,
+            r.analytic_rr / 1e6,
+            r.measured.tt / 1e6,
+            r.analytic_tt / 1e6,
+            r.coordination
+        );
+    }
+    report_done(scenario, out, s.wall_clock_s, &s.adapter)
+}
+
+/// The TWC's line: the collapse pressure.
+fn report_twc(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runner::TwcSummary) -> spall::Result<()> {
+    match s.collapse_pressure {
+        Some(p) => println!(
+            "thick-walled cylinder: {} particles, {} drilled; collapse above {:.3} MPa ({}), after {} stages",
+            s.particles,
+            s.drilled,
+            p / 1e6,
+            s.collapse_by.as_deref().unwrap_or(""),
+            s.stages.len()
+        ),
+        None => println!(
+            "thick-walled cylinder: {} particles, {} drilled; no collapse in {} stages",
+            s.particles,
+            s.drilled,
+            s.stages.len()
+        ),
+    }
     report_done(scenario, out, s.wall_clock_s, &s.adapter)
 }
 

@@ -151,6 +151,19 @@ impl Simulation {
         Ok(())
     }
 
+    /// The contact modulus E_c from the next step on (a programme's material edit: the same
+    /// specimen tested with stiffer or softer grains; the critical time step follows at its
+    /// next refresh, walls keep their stiffness).
+    pub fn set_contact_modulus(&mut self, e: f64) -> Result<()> {
+        if !(e > 0.0 && e <= 1e13) {
+            return Err(Error::Usage(format!("contact modulus must be in (0, 1e13] Pa (got {e})")));
+        }
+        self.params.contact_modulus = e as f32;
+        self.config.material.contact.set_modulus(e);
+        self.write_params();
+        Ok(())
+    }
+
     /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
     pub fn set_friction(&mut self, mu: f64) -> Result<()> {
         if !(mu >= 0.0 && mu.is_finite()) {

@@ -64,6 +64,13 @@ impl ContactLaw {
         }
     }
 
+    /// E_c [Pa], the modulus the contact stiffnesses scale with.
+    pub fn set_modulus(&mut self, e: f64) {
+        match self {
+            ContactLaw::Linear(l) => l.modulus = e,
+        }
+    }
+
     /// Normal stiffness [N/m] of one particle of radius r at small overlaps, its own spring (a
     /// wall's stiffness defaults to the stiffest particle's): 4 R E_c for the linear law.
     pub fn particle_normal_stiffness(&self, r: f64) -> f64 {

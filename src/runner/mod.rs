@@ -2,16 +2,20 @@
 //! its results into an output folder (summary.json, history.csv, particles.csv, ...).
 //! - `run`: particles and walls, optionally bonded, stepped with or without a wall servo;
 //! - `generate`: a specimen generation (SPEC §9), writing specimen.spall;
-//! - `triaxial`: the compression programme on a cylinder specimen (SPEC §11).
+//! - `triaxial`: the compression programme on a cylinder specimen (SPEC §11);
+//! - `wellbore`: the elastic wellbore in a slab against Kirsch;
+//! - `hollow_disk`, `twc`: Risnes' disk and the thick-walled cylinder test (hollow.rs).
 //! What they share lives here: options, checkpoints tied to their scenario, summary files.
 
 mod generate;
 pub mod history;
+mod hollow;
 mod run;
 mod triaxial;
 mod wellbore;
 
 pub use generate::run_generate;
+pub use hollow::{run_hollow_disk, run_twc, HollowDiskSummary, Ring, TwcStage, TwcSummary};
 pub use run::{run, RunSummary};
 pub use triaxial::{run_triaxial, TestResult, TriaxialSummary, QUASI_STATIC_RATIO};
 pub use wellbore::{run_wellbore, RingSector, WellboreSummary};

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::gpu::Gpu;
 use crate::macroprops::{mohr_coulomb, Curve, MohrCoulomb, Properties};
 use crate::output::{OutDir, Progress};
-use crate::scenario::{SpecimenSource, TriaxialJob};
+use crate::scenario::TriaxialJob;
 use crate::servo::{AxialControl, CylinderServo};
 use crate::Simulation;
 use glam::DVec3;
@@ -84,28 +84,21 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     let (gpu, adapter, out) = super::start_programme("a triaxial programme", opt)?;
     let start = Instant::now();
     // the specimen: the file named, or made first into OUT/specimen
-    let generated;
-    let (specimen, cylinder, platens) = match &job.source {
-        SpecimenSource::File { state, cylinder, platens } => (state.as_ref(), *cylinder, *platens),
-        SpecimenSource::Generate(g) => {
-            generated = super::generated_specimen(&out, opt, g)?;
-            let (c, p) = crate::scenario::cylinder_walls(&generated)
-                .ok_or_else(|| Error::corrupt("the generated specimen", "it has no cylinder wall and two platens"))?;
-            (&generated, c, p)
-        }
-    };
+    let (specimen, cylinder, platens) = super::hollow::cylinder_state(&out, opt, &job.source)?;
     let spec = Specimen {
-        state: specimen,
+        state: &specimen,
         cylinder,
         platens,
     };
     let mut tests = Vec::new();
+    let mut curves = Vec::new();
     let mut geometry = (0usize, 0.0, 0.0);
     for (k, &s3) in t.confining.iter().enumerate() {
         let folder = format!("test{k}-s3-{:.3}MPa", s3 / 1e6);
         let dir = OutDir::open(&out.path.join(&folder), opt.force)?;
-        let r = run_one(job, &spec, &gpu, s3, &dir, opt.quiet, &folder, &mut geometry)?;
+        let (r, rows) = run_one(job, &spec, &gpu, s3, &dir, opt.quiet, &folder, &mut geometry)?;
         dir.close()?;
+        curves.push((s3, rows));
         if !opt.quiet {
             match &r.properties {
                 Some(p) => eprintln!(
@@ -159,6 +152,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
         }
     }
     f.finish()?;
+    plot_programme(&out, &curves, &peaks, mc.as_ref())?;
     let summary = TriaxialSummary {
         scenario: job.file.display().to_string(),
         adapter,
@@ -198,11 +192,14 @@ fn run_one(
     quiet: bool,
     label: &str,
     geometry: &mut (usize, f64, f64),
-) -> Result<TestResult> {
+) -> Result<(TestResult, Vec<[f64; 3]>)> {
     let t = &job.scenario.triaxial;
     let t0 = Instant::now();
     let mut sim = Simulation::restore(gpu.clone(), spec.state)?;
     sim.set_steps_per_submit(t.steps_per_submit);
+    if let Some(m) = &t.material {
+        apply_material(&mut sim, m)?;
+    }
     let (c, [b, top]) = (spec.cylinder, spec.platens);
     let height = |w: &[crate::engine::WallState]| (w[top].point - w[b].point).dot(w[top].normal).abs();
     let w = sim.walls()?;
@@ -287,6 +284,7 @@ fn run_one(
         ..Default::default()
     };
     let mut energies = Vec::new();
+    let mut rows = Vec::new();
     let mut lateral_error: f64 = 0.0;
     let (mut steps, mut peak_dev, mut peak_strain) = (0u64, f64::MIN, 0.0);
     let time0 = sim.time()?;
@@ -337,6 +335,7 @@ fn run_one(
         curve.axial_strain.push(ea);
         curve.radial_strain.push(er);
         curve.axial_stress.push(sa);
+        rows.push([ea, sa - s3, ea + 2.0 * er]);
         energies.push((ea, ke, se));
         if sa - s3 > peak_dev {
             peak_dev = sa - s3;
@@ -371,7 +370,8 @@ fn run_one(
         .map(|(_, ke, se)| ke / se)
         .fold(0.0, f64::max);
     let (bt, bs, cr) = damage(&sim);
-    Ok(TestResult {
+    plot_test(dir, s3, &rows)?;
+    Ok((TestResult {
         confinement: s3,
         folder: label.to_string(),
         consolidation_steps,
@@ -386,5 +386,79 @@ fn run_one(
         bonds_broken_tension: bt,
         bonds_broken_shear: bs,
         particles_crushed: cr,
-    })
+    }, rows))
+}
+
+/// A programme's material edit on its specimen.
+pub(crate) fn apply_material(sim: &mut Simulation, m: &crate::scenario::MaterialEdit) -> Result<()> {
+    if let Some(e) = m.contact_modulus {
+        sim.set_contact_modulus(e)?;
+    }
+    if let Some(mu) = m.friction {
+        sim.set_friction(mu)?;
+    }
+    if let (Some(n), Some(s)) = (m.bond_normal_strength, m.bond_shear_strength) {
+        sim.set_bond_strengths(n, s)?;
+    }
+    if let Some(c) = m.crushing_strength {
+        if sim.config().material.crushing.is_none() {
+            return Err(Error::Usage("triaxial.material.crushing_strength: the specimen's material has no crushing".into()));
+        }
+        sim.set_crush_strengths(c)?;
+    }
+    Ok(())
+}
+
+/// MPa and percent, the units a lab sheet uses.
+fn mpa_pct(rows: &[[f64; 3]], col: usize) -> Vec<(f64, f64)> {
+    rows.iter().map(|r| (100.0 * r[0], if col == 1 { r[1] / 1e6 } else { 100.0 * r[col] })).collect()
+}
+
+/// One test's plot: the deviator and the volumetric strain against the axial strain.
+fn plot_test(dir: &OutDir, s3: f64, rows: &[[f64; 3]]) -> Result<()> {
+    use crate::plot::{Chart, Corner, Mark, Series};
+    let title = if s3 > 0.0 {
+        format!("triaxial at σ3 = {:.2} MPa", s3 / 1e6)
+    } else {
+        "UCS (σ3 = 0)".to_string()
+    };
+    let c = Chart::new(format!("{title}: deviator"), "axial strain ε_a [%]", "deviator σ1 - σ3 [MPa]")
+        .with(Series::new("σ1 - σ3", mpa_pct(rows, 1), Mark::Line, 0))
+        .legend(Corner::LowerRight);
+    crate::plot::write(dir, "stress_strain.png", &c)?;
+    let c = Chart::new(format!("{title}: volumetric strain"), "axial strain ε_a [%]", "volumetric strain ε_v [%] (compression +)")
+        .with(Series::new("ε_v = ε_a + 2 ε_r", mpa_pct(rows, 2), Mark::Line, 1))
+        .legend(Corner::LowerLeft);
+    crate::plot::write(dir, "volumetric_strain.png", &c)
+}
+
+/// The programme's plots: every test's deviator and volumetric strain, and the peaks with the
+/// Mohr–Coulomb line.
+fn plot_programme(out: &OutDir, curves: &[(f64, Vec<[f64; 3]>)], peaks: &[(f64, f64)], mc: Option<&MohrCoulomb>) -> Result<()> {
+    use crate::plot::{Chart, Corner, Mark, Series};
+    let label = |s3: f64| format!("σ3 = {:.2} MPa", s3 / 1e6);
+    let mut c = Chart::new("deviator against axial strain", "axial strain ε_a [%]", "deviator σ1 - σ3 [MPa]").legend(Corner::LowerRight);
+    let mut v = Chart::new("volumetric against axial strain", "axial strain ε_a [%]", "volumetric strain ε_v [%] (compression +)")
+        .legend(Corner::LowerLeft);
+    for (k, (s3, rows)) in curves.iter().enumerate() {
+        c.series.push(Series::new(label(*s3), mpa_pct(rows, 1), Mark::Line, k));
+        v.series.push(Series::new(label(*s3), mpa_pct(rows, 2), Mark::Line, k));
+    }
+    crate::plot::write(out, "stress_strain.png", &c)?;
+    crate::plot::write(out, "volumetric_strain.png", &v)?;
+    let pts: Vec<(f64, f64)> = peaks.iter().map(|(s3, p)| (s3 / 1e6, p / 1e6)).collect();
+    let mut m = Chart::new("peak strength against confinement", "confining stress σ3 [MPa]", "peak axial stress σ1 [MPa]")
+        .with(Series::new("peaks", pts, Mark::Dots, 0))
+        .legend(Corner::LowerRight);
+    if let Some(mc) = mc {
+        let top = peaks.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1;
+        let line = (0..=20).map(|i| top * i as f64 / 20.0).map(|s| (s / 1e6, (mc.intercept + mc.slope * s) / 1e6)).collect();
+        m.series.push(Series::new(
+            format!("Mohr–Coulomb: φ {:.1}°, c {:.2} MPa, R² {:.3}", mc.friction_angle, mc.cohesion / 1e6, mc.r_squared),
+            line,
+            Mark::Dashed,
+            1,
+        ));
+    }
+    crate::plot::write(out, "peaks.png", &m)
 }

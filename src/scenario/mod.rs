@@ -75,14 +75,31 @@ pub struct WellboreJob {
     pub file: PathBuf,
 }
 
+/// A `hollow_disk` scenario with its cylinder specimen read, or the generation that makes it.
+pub struct HollowDiskJob {
+    pub scenario: HollowDiskScenario,
+    pub source: SpecimenSource,
+    pub file: PathBuf,
+}
+
+/// A `twc` scenario with its cylinder specimen read, or the generation that makes it.
+pub struct TwcJob {
+    pub scenario: TwcScenario,
+    pub source: SpecimenSource,
+    pub file: PathBuf,
+}
+
 /// What a scenario file asks for: a file with a `generate` section makes a specimen, one with a
 /// `triaxial` section runs the compression programme on one, one with a `wellbore` section the
-/// elastic wellbore, any other runs particles and walls.
+/// elastic wellbore, `hollow_disk` Risnes' disk, `twc` the thick-walled cylinder test; any other
+/// runs particles and walls.
 pub enum Job {
     Run(Box<Resolved>),
     Generate(Box<GenerateJob>),
     Triaxial(Box<TriaxialJob>),
     Wellbore(Box<WellboreJob>),
+    HollowDisk(Box<HollowDiskJob>),
+    Twc(Box<TwcJob>),
 }
 
 /// Reads and validates a scenario file of either kind.
@@ -108,6 +125,14 @@ pub fn parse_job(text: &str, path: &Path) -> Result<Job> {
     if value.get("wellbore").is_some() {
         let w: WellboreScenario = from_json(value, &file)?;
         return Ok(Job::Wellbore(Box::new(validate::wellbore(&Ctx { file: &file }, w, path)?)));
+    }
+    if value.get("hollow_disk").is_some() {
+        let h: HollowDiskScenario = from_json(value, &file)?;
+        return Ok(Job::HollowDisk(Box::new(validate::hollow_disk(&Ctx { file: &file }, h, path)?)));
+    }
+    if value.get("twc").is_some() {
+        let t: TwcScenario = from_json(value, &file)?;
+        return Ok(Job::Twc(Box::new(validate::twc(&Ctx { file: &file }, t, path)?)));
     }
     if value.get("triaxial").is_some() {
         let t: TriaxialScenario = from_json(value, &file)?;

@@ -368,6 +368,33 @@ pub struct TriaxialSpec {
     /// The cylinder wall's servo.
     #[serde(default)]
     pub servo: crate::servo::ServoSettings,
+    /// Micro-parameters changed on the specimen before its tests (a sweep or a calibration
+    /// varies them without generating a new specimen).
+    #[serde(default)]
+    pub material: Option<MaterialEdit>,
+}
+
+/// The micro-parameters a programme may change on a made specimen; the rest (sizes, density,
+/// the bond network and the bonds' stiffness) are the specimen's. Changing E_c after the bonds
+/// are installed changes the locked-in contact forces with it, which the thesis' regeneration
+/// for each E_c does not: the consolidation to σ3 re-balances them before loading.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialEdit {
+    /// E_c [Pa].
+    #[serde(default)]
+    pub contact_modulus: Option<f64>,
+    /// μ between grains.
+    #[serde(default)]
+    pub friction: Option<f64>,
+    /// S̄n and S̄s [Pa] of every bond.
+    #[serde(default)]
+    pub bond_normal_strength: Option<f64>,
+    #[serde(default)]
+    pub bond_shear_strength: Option<f64>,
+    /// σ_crush [Pa] of every grain.
+    #[serde(default)]
+    pub crushing_strength: Option<f64>,
 }
 
 fn default_axial_rate() -> f64 {
@@ -467,4 +494,110 @@ fn default_wellbore_steps() -> u64 {
 }
 fn default_poisson() -> f64 {
     0.17
+}
+
+/// A Mohr–Coulomb strength for an analytical comparison (Risnes' plastic zone).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Strength {
+    /// C [Pa].
+    pub cohesion: f64,
+    /// φ [degrees].
+    pub friction_angle: f64,
+}
+
+/// Risnes' hollow disk (SPEC §11; thesis 4.4): a cylinder specimen, its platens fixed, the
+/// cylinder wall servoed to the outer radial stress; a hole drilled along the axis by removal;
+/// cycled to equilibrium with the outer stress held; then σr, σθ, the coordination number and
+/// the porosity on rings around the hole, beside Risnes' elastic–plastic solution (A.4–A.11).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HollowDiskScenario {
+    #[serde(default)]
+    pub name: String,
+    pub hollow_disk: HollowDiskSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HollowDiskSpec {
+    /// A cylinder specimen, or `{"generate": "file.json"}` with a cylinder shape.
+    pub specimen: SpecimenSpec,
+    /// σ_ro [Pa] on the cylinder wall.
+    pub outer_stress: f64,
+    /// R_i [m]; at most a third of the specimen's radius.
+    pub hole_radius: f64,
+    /// C and φ of the analytical solution's plastic zone (the thesis: 0.65 MPa and 33° for
+    /// SWS); without them the comparison is with the elastic thick-walled cylinder (Lamé).
+    #[serde(default)]
+    pub analytic: Option<Strength>,
+    /// Width of each measurement ring [m] (default: the largest particle diameter)...
+    #[serde(default)]
+    pub ring_width: Option<f64>,
+    /// ...and how many, from the hole outward (default: as many as fit inside 90% of the radius).
+    #[serde(default)]
+    pub rings: Option<usize>,
+    #[serde(default = "default_eq_ratio")]
+    pub equilibrium_ratio: f64,
+    /// Steps allowed for each equilibrium (before and after drilling).
+    #[serde(default = "default_wellbore_steps")]
+    pub max_steps: u64,
+    #[serde(default = "default_steps_per_submit")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub servo: crate::servo::ServoSettings,
+}
+
+/// The thick-walled cylinder test (SPEC §11; thesis 4.5): a hollow cylinder, its hole drilled
+/// first, then the outer and the axial pressure raised together in stages, each held to
+/// equilibrium, until the specimen collapses: the pressure stops rising, or the volumetric
+/// strain jumps.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TwcScenario {
+    #[serde(default)]
+    pub name: String,
+    pub twc: TwcSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TwcSpec {
+    /// A cylinder specimen, or `{"generate": "file.json"}` with a cylinder shape.
+    pub specimen: SpecimenSpec,
+    /// The hole's radius [m] (the thesis: 9.05 mm in a 25.55 mm radius specimen).
+    pub hole_radius: f64,
+    /// The pressure added at each stage [Pa]...
+    #[serde(default = "default_twc_step")]
+    pub pressure_step: f64,
+    /// ...up to this pressure, where the test stops if nothing collapsed [Pa].
+    pub max_pressure: f64,
+    /// A stage's equilibrium: the walls within 2% of the stage's pressure (and 10 kPa) and the
+    /// unbalanced-force ratio at most this...
+    #[serde(default = "default_twc_ratio")]
+    pub equilibrium_ratio: f64,
+    /// ...within this many steps; a stage the servo cannot hold in them is the collapse.
+    #[serde(default = "default_twc_stage_steps")]
+    pub stage_steps: u64,
+    /// A stage whose volumetric strain increment is this many times the mean of the first
+    /// elastic stages' is the collapse too (the lab's "volumetric strain sharply increased").
+    #[serde(default = "default_twc_jump")]
+    pub collapse_strain_jump: f64,
+    #[serde(default = "default_steps_per_submit")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub servo: crate::servo::ServoSettings,
+}
+
+fn default_twc_step() -> f64 {
+    1e6
+}
+fn default_twc_ratio() -> f64 {
+    0.02
+}
+fn default_twc_stage_steps() -> u64 {
+    100_000
+}
+fn default_twc_jump() -> f64 {
+    5.0
 }

@@ -197,26 +197,61 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
     cx.range("triaxial.history_every", t.history_every as f64, 1.0, 1e7)?;
     cx.range("triaxial.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;
     t.servo.validate().map_err(|e| cx.err("triaxial.servo", e.to_string()))?;
+    if let Some(m) = &t.material {
+        material_edit(cx, "triaxial.material", m)?;
+    }
+    let (source, _) = cylinder_source(cx, "triaxial.specimen", &t.specimen, path)?;
+    Ok(super::TriaxialJob {
+        scenario: sc,
+        source,
+        file: path.to_path_buf(),
+    })
+}
+
+/// A programme's material edit in range.
+fn material_edit(cx: &Ctx, field: &str, m: &MaterialEdit) -> Result<()> {
+    if let Some(e) = m.contact_modulus {
+        cx.range(&format!("{field}.contact_modulus"), e, 1e3, 1e13)?;
+    }
+    if let Some(mu) = m.friction {
+        cx.range(&format!("{field}.friction"), mu, 0.0, 100.0)?;
+    }
+    for (name, v) in [
+        ("bond_normal_strength", m.bond_normal_strength),
+        ("bond_shear_strength", m.bond_shear_strength),
+        ("crushing_strength", m.crushing_strength),
+    ] {
+        if let Some(v) = v {
+            cx.range(&format!("{field}.{name}"), v, 1.0, 1e30)?;
+        }
+    }
+    if m.bond_normal_strength.is_some() != m.bond_shear_strength.is_some() {
+        return Err(cx.err(field, "give bond_normal_strength and bond_shear_strength together"));
+    }
+    Ok(())
+}
+
+/// A programme's cylinder specimen (`field`): the file named, checked to be a cylinder with two
+/// platens, or a generate scenario with a cylinder shape; with the specimen's radius.
+fn cylinder_source(cx: &Ctx, field: &str, spec: &SpecimenSpec, path: &Path) -> Result<(super::SpecimenSource, f64)> {
     let base = path.parent().unwrap_or(Path::new("."));
     let rel = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
-    let source = match &t.specimen {
+    Ok(match spec {
         SpecimenSpec::Generate(g) => {
             let full = rel(&g.generate);
-            let job = generate_job(cx, "triaxial.specimen.generate", &full)?;
-            if !matches!(job.spec.shape, crate::generate::Shape::Cylinder { .. }) {
-                return Err(cx.err(
-                    "triaxial.specimen.generate",
-                    format!("{} is not a generate scenario with a cylinder shape", full.display()),
-                ));
-            }
-            super::SpecimenSource::Generate(job)
+            let gfield = format!("{field}.generate");
+            let job = generate_job(cx, &gfield, &full)?;
+            let crate::generate::Shape::Cylinder { radius, .. } = job.spec.shape else {
+                return Err(cx.err(&gfield, format!("{} is not a generate scenario with a cylinder shape", full.display())));
+            };
+            (super::SpecimenSource::Generate(job), radius)
         }
         SpecimenSpec::File(p) => {
             let full = rel(p);
-            let st = state_file(cx, "triaxial.specimen", &full)?;
+            let st = state_file(cx, field, &full)?;
             let (cylinder, platens) = cylinder_walls(&st).ok_or_else(|| {
                 cx.err(
-                    "triaxial.specimen",
+                    field,
                     format!(
                         "{} is not a cylinder specimen: it needs one cylinder wall and two platens across its axis (a generate scenario with a cylinder shape makes one); it has {} walls",
                         full.display(),
@@ -224,14 +259,72 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
                     ),
                 )
             })?;
-            super::SpecimenSource::File {
-                state: Box::new(st),
-                cylinder,
-                platens,
-            }
+            let walls: Vec<crate::engine::layout::GpuWall> = bytemuck::pod_collect_to_vec(st.section("walls")?);
+            let radius = crate::engine::layout::from_fixed(walls[cylinder].radius_hi, walls[cylinder].radius_lo);
+            (
+                super::SpecimenSource::File {
+                    state: Box::new(st),
+                    cylinder,
+                    platens,
+                },
+                radius,
+            )
         }
-    };
-    Ok(super::TriaxialJob {
+    })
+}
+
+/// A hole along a cylinder's axis: within a third of its radius.
+fn hole_in_cylinder(cx: &Ctx, field: &str, hole: f64, radius: f64) -> Result<()> {
+    cx.bounded(field, hole, crate::model::limits::RADIUS)?;
+    if hole > radius / 2.5 {
+        return Err(cx.err(
+            field,
+            format!("{hole} m is more than 0.4 of the specimen's radius {radius} m: too thin a wall to measure a profile in or to test"),
+        ));
+    }
+    Ok(())
+}
+
+/// Risnes' hollow disk: settings in range, a cylinder specimen whose hole fits.
+pub(super) fn hollow_disk(cx: &Ctx, sc: HollowDiskScenario, path: &Path) -> Result<super::HollowDiskJob> {
+    let h = &sc.hollow_disk;
+    cx.range("hollow_disk.outer_stress", h.outer_stress, 1e3, 1e9)?;
+    if let Some(a) = &h.analytic {
+        cx.range("hollow_disk.analytic.cohesion", a.cohesion, 0.0, 1e9)?;
+        cx.range("hollow_disk.analytic.friction_angle", a.friction_angle, 0.0, 80.0)?;
+    }
+    if let Some(rw) = h.ring_width {
+        cx.bounded("hollow_disk.ring_width", rw, crate::model::limits::RADIUS)?;
+    }
+    if let Some(n) = h.rings {
+        cx.range("hollow_disk.rings", n as f64, 1.0, 200.0)?;
+    }
+    cx.range("hollow_disk.equilibrium_ratio", h.equilibrium_ratio, 1e-5, 0.5)?;
+    cx.range("hollow_disk.max_steps", h.max_steps as f64, 1.0, 1e9)?;
+    cx.range("hollow_disk.steps_per_submit", h.steps_per_submit as f64, 1.0, 10_000.0)?;
+    h.servo.validate().map_err(|e| cx.err("hollow_disk.servo", e.to_string()))?;
+    let (source, radius) = cylinder_source(cx, "hollow_disk.specimen", &h.specimen, path)?;
+    hole_in_cylinder(cx, "hollow_disk.hole_radius", h.hole_radius, radius)?;
+    Ok(super::HollowDiskJob {
+        scenario: sc,
+        source,
+        file: path.to_path_buf(),
+    })
+}
+
+/// The thick-walled cylinder test: settings in range, a cylinder specimen whose hole fits.
+pub(super) fn twc(cx: &Ctx, sc: TwcScenario, path: &Path) -> Result<super::TwcJob> {
+    let t = &sc.twc;
+    cx.range("twc.pressure_step", t.pressure_step, 1e3, 1e9)?;
+    cx.range("twc.max_pressure", t.max_pressure, t.pressure_step, 1e9)?;
+    cx.range("twc.equilibrium_ratio", t.equilibrium_ratio, 1e-5, 0.5)?;
+    cx.range("twc.stage_steps", t.stage_steps as f64, 1.0, 1e9)?;
+    cx.range("twc.collapse_strain_jump", t.collapse_strain_jump, 1.5, 1e6)?;
+    cx.range("twc.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;
+    t.servo.validate().map_err(|e| cx.err("twc.servo", e.to_string()))?;
+    let (source, radius) = cylinder_source(cx, "twc.specimen", &t.specimen, path)?;
+    hole_in_cylinder(cx, "twc.hole_radius", t.hole_radius, radius)?;
+    Ok(super::TwcJob {
         scenario: sc,
         source,
         file: path.to_path_buf(),

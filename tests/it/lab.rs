@@ -198,3 +198,132 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
     let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 8);
 }
+
+#[test]
+fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wall() {
+    // scenarios/hollow-disk-sws-quick.json as shipped: an SWS disk R 24 mm, 8 mm high made first
+    // (about 1,300 grains kept, 100 s on lavapipe), 25 MPa on its wall, a 4 mm hole drilled
+    let dir = temp_dir("hollow-disk");
+    let out = dir.path().join("out");
+    let o = spall_cmd()
+        .args(["run", "scenarios/hollow-disk-sws-quick.json", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{stdout}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &s["results"];
+    // the wall holds the outer stress within the servo's 1% (measured 0.992), in equilibrium
+    let held = r["outer_stress_ratio"].as_f64().unwrap();
+    assert!((held - 1.0).abs() <= 0.011, "outer stress {held}");
+    assert!(r["unbalanced_ratio_final"].as_f64().unwrap() <= 0.01);
+    let rings = r["rings"].as_array().unwrap();
+    assert!(rings.len() >= 4, "{} rings", rings.len());
+    let get = |k: usize, f: &str| rings[k]["measured"][f].as_f64().unwrap();
+    let n = rings.len();
+    let outer = 25e6;
+    // σr rises from near the free hole towards the outer stress (measured 8.5, 11.2, 17.3, 19.8,
+    // 23.0 MPa; Risnes at the rings' mid radii 1.1 to 21 MPa): the first ring, 4 to 6.9 mm,
+    // averages over grains up to 2 diameters from the wall
+    assert!(get(0, "rr") < 0.5 * outer, "σr at the hole {}", get(0, "rr"));
+    assert!(get(n - 1, "rr") > 0.8 * outer, "σr outside {}", get(n - 1, "rr"));
+    for k in 1..n {
+        assert!(get(k, "rr") > get(k - 1, "rr"), "σr rises ring by ring: {} then {}", get(k - 1, "rr"), get(k, "rr"));
+    }
+    // the hoop stress carries the load around the hole: σθ above σr on every ring, and above
+    // the outer stress beyond the damaged first rings (measured 34–36 MPa against 25)
+    for k in 0..n {
+        assert!(get(k, "tt") > get(k, "rr"), "ring {k}: σθ {} σr {}", get(k, "tt"), get(k, "rr"));
+    }
+    assert!(get(n - 1, "tt") > 1.2 * outer, "σθ outside {}", get(n - 1, "tt"));
+    // the damaged ring at the hole has fewer contacts per grain (thesis Fig. 4.11; measured
+    // 3.6 against 5.1): bonds broke there (measured 359 in tension, 242 in shear)
+    let c = |k: usize| rings[k]["coordination"].as_f64().unwrap();
+    assert!(c(0) < c(n - 1) - 0.5, "coordination {} at the hole, {} outside", c(0), c(n - 1));
+    assert!(r["bonds_broken_tension"].as_u64().unwrap() + r["bonds_broken_shear"].as_u64().unwrap() > 0);
+    // Risnes' plastic radius lies inside the disk
+    let rc = r["analytic"]["r_c"].as_f64().unwrap();
+    assert!(rc > 0.004 && rc < 0.024, "R_c {rc}");
+    let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + n);
+    for png in ["stress_profile.png", "coordination_profile.png"] {
+        let b = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&b[1..4], b"PNG", "{png}");
+    }
+}
+
+#[test]
+fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
+    // scenarios/twc-sws-quick.json as shipped: an SWS blank R 12 mm, 16 mm high made first, a
+    // 4.25 mm hole drilled, then the outer and axial pressure raised in 2 MPa stages
+    let dir = temp_dir("twc");
+    let out = dir.path().join("out");
+    let o = spall_cmd()
+        .args(["run", "scenarios/twc-sws-quick.json", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{stdout}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &s["results"];
+    let stages = r["stages"].as_array().unwrap();
+    let f = |k: usize, name: &str| stages[k][name].as_f64().unwrap();
+    // every stage before the last was held: the walls at its pressure within 2%
+    for k in 0..stages.len() - 1 {
+        assert_eq!(stages[k]["held"], true, "stage {k}");
+        let p = f(k, "pressure");
+        assert!((f(k, "radial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {}", stages[k]);
+        assert!((f(k, "axial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {}", stages[k]);
+    }
+    // the specimen compacts stage by stage
+    for k in 1..stages.len() {
+        assert!(f(k, "volumetric_strain") > f(k - 1, "volumetric_strain"), "stage {k}");
+    }
+    let p = r["collapse_pressure"].as_f64().expect("the hollow cylinder collapses below 40 MPa");
+    let by = r["collapse_by"].as_str().unwrap();
+    assert!(by == "pressure not held" || by == "volumetric strain jump", "{by}");
+    // the collapse pressure is the last stage held, and bonds broke on the way
+    assert_eq!(p, f(stages.len() - 2, "pressure"));
+    let last = stages.len() - 1;
+    assert!(f(last, "bonds_broken_tension") + f(last, "bonds_broken_shear") > 0.0);
+    let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + stages.len());
+    assert_eq!(&std::fs::read(out.join("pressure_volumetric.png")).unwrap()[1..4], b"PNG");
+}
+
+#[test]
+fn bad_hollow_cylinders_are_refused_by_name() {
+    let dir = temp_dir("hollow-bad");
+    let cyl = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/generate-sws-disk-quick.json");
+    let slab = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/generate-castlegate-slab-quick.json");
+    let check = |kind: &str, body: &str| {
+        let f = dir.path().join("bad.json");
+        std::fs::write(&f, format!(r#"{{ "{kind}": {{ {body} }} }}"#)).unwrap();
+        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+        assert!(!o.status.success(), "{body}");
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let g = |p: &std::path::Path| format!(r#""specimen": {{ "generate": "{}" }}"#, p.display());
+    // the disk is 24 mm in radius: a 12 mm hole leaves too thin a wall
+    let e = check("hollow_disk", &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.012"#, g(&cyl)));
+    assert!(e.contains("hollow_disk.hole_radius: 0.012 m is more than 0.4 of the specimen's radius 0.024 m"), "{e}");
+    let e = check("hollow_disk", &format!(r#"{}, "outer_stress": -1, "hole_radius": 0.004"#, g(&cyl)));
+    assert!(e.contains("hollow_disk.outer_stress: must be in"), "{e}");
+    let e = check(
+        "hollow_disk",
+        &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.004, "analytic": {{ "cohesion": 1e6, "friction_angle": 95 }}"#, g(&cyl)),
+    );
+    assert!(e.contains("hollow_disk.analytic.friction_angle: must be in [0, 80] (got 95)"), "{e}");
+    let e = check("hollow_disk", &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.004"#, g(&slab)));
+    assert!(e.contains("hollow_disk.specimen.generate") && e.contains("not a generate scenario with a cylinder shape"), "{e}");
+    let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_pressure": 1e5, "pressure_step": 1e6"#, g(&cyl)));
+    assert!(e.contains("twc.max_pressure: must be in [1000000, 1000000000] (got 100000)"), "{e}");
+    let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_pressure": 4e7, "collapse_strain_jump": 1"#, g(&cyl)));
+    assert!(e.contains("twc.collapse_strain_jump: must be in"), "{e}");
+    let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_presure": 4e7"#, g(&cyl)));
+    assert!(e.contains("unknown field `max_presure`"), "{e}");
+}
