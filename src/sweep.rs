@@ -134,7 +134,10 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
         std::fs::read_to_string(&base_path).map_err(|e| Error::scenario(&fname, "base", format!("{}: {e}", base_path.display())))?;
     let mut base: Value = serde_json::from_str(base_text.strip_prefix('\u{feff}').unwrap_or(&base_text))
         .map_err(|e| Error::scenario(base_path.display().to_string(), "(syntax)", e.to_string()))?;
-    absolutize(&mut base, base_path.parent().unwrap_or(Path::new(".")), None);
+    // the points' scenarios live elsewhere: their paths must not depend on where spall runs
+    let base_dir = base_path.parent().unwrap_or(Path::new("."));
+    let base_dir = std::fs::canonicalize(base_dir).unwrap_or_else(|_| base_dir.to_path_buf());
+    absolutize(&mut base, &base_dir, None);
     // the points: the grid's combinations, then the listed ones
     let mut sets: Vec<Vec<(String, Value)>> = Vec::new();
     let mut fields: Vec<String> = Vec::new();

@@ -134,3 +134,30 @@ fn the_slurm_files_parse_run_a_task_and_gather() {
     assert_eq!(t[3][col("status")], "completed");
     assert_eq!(t[4][col("seed")], "2");
 }
+
+#[test]
+fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
+    // scenarios/sweep-sws-ec.json as a user names it from the repository: its base is a
+    // triaxial whose specimen is generated from a file beside it. Each point's scenario is
+    // written elsewhere, so that path must not stay relative (it did, and every point failed
+    // its check)
+    let dir = temp_dir("sweep-shipped");
+    let (out, slurm) = (dir.path().join("out"), dir.path().join("slurm"));
+    let o = spall_cmd()
+        .args(["sweep", "scenarios/sweep-sws-ec.json", "--out"])
+        .arg(&out)
+        .arg("--emit-slurm")
+        .arg(&slurm)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for k in 0..3 {
+        let sc = std::fs::read_to_string(out.join(format!("point-{k:03}/scenario.json"))).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&sc).unwrap();
+        let g = v["triaxial"]["specimen"]["generate"].as_str().unwrap();
+        assert!(std::path::Path::new(g).is_absolute() && std::path::Path::new(g).exists(), "{g}");
+        assert!(v["triaxial"]["material"]["contact_modulus"].as_f64().unwrap() > 0.0);
+        let c = spall_cmd().arg("check").arg(out.join(format!("point-{k:03}/scenario.json"))).output().unwrap();
+        assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    }
+}
