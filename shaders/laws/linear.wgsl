@@ -23,9 +23,10 @@ fn contact_law() -> LinearContact {
     return LinearContact(params.contact_modulus, params.stiffness_ratio, params.friction);
 }
 
-// Series stiffness of two springs (3.24).
+// Series stiffness of two springs (3.24); two springs of no stiffness (two grains of a hole
+// being drilled by a stiffness ramp) give none, not 0/0.
 fn series(a: f32, b: f32) -> f32 {
-    return a * b / (a + b);
+    return select(0.0, a * b / (a + b), a + b > 0.0);
 }
 
 // Normal stiffness of one particle of radius r with stiffness factor f (crushing, SPEC §6).

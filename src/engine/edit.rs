@@ -175,6 +175,27 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sets the stiffness factor of particles (the caller's indices) from the next step on: their
+    /// contact springs scale with it (SPEC §6's crushed grains use 0.5; a drilling ramp takes the
+    /// grains of the hole down to 0). A factor must be in [0, 1].
+    pub fn set_stiffness_factors(&mut self, ids: &[u32], factor: f64) -> Result<()> {
+        if !(0.0..=1.0).contains(&factor) {
+            return Err(Error::Usage(format!("a stiffness factor must be in [0, 1] (got {factor})")));
+        }
+        let mut raw = self.raw_particles()?;
+        for &u in ids {
+            let k = *self
+                .user_to_gpu
+                .get(u as usize)
+                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
+            raw[k as usize].stiffness_factor = factor as f32;
+        }
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        Ok(())
+    }
+
     /// Takes particles (the caller's indices) out of the simulation: they stop moving and
     /// interacting from the next step on.
     pub fn remove_particles(&mut self, ids: &[u32]) -> Result<()> {

@@ -168,6 +168,6 @@ impl LinearContact {
     /// k_n of a ball-ball contact: the two particles' springs in series (3.24).
     pub fn pair_normal_stiffness(&self, ra: f64, fa: f64, rb: f64, fb: f64) -> f64 {
         let (ka, kb) = (self.particle_normal_stiffness(ra, fa), self.particle_normal_stiffness(rb, fb));
-        ka * kb / (ka + kb)
+        crate::cpu::laws::linear::series(ka, kb)
     }
 }

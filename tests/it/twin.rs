@@ -169,3 +169,35 @@ fn a_grid_of_many_cells_and_a_two_dimensional_dispatch_give_the_same_lists_and_r
     let moved = a.iter().zip(&ps).map(|(p, q)| (p.pos - q.pos).length()).fold(0.0, f64::max);
     assert!(moved > 1e-6, "the pairs moved apart: {moved}");
 }
+
+#[test]
+fn grains_of_no_stiffness_touch_without_a_nan() {
+    // two overlapping grains whose stiffness factors are 0 (a drilling ramp's end): the series
+    // stiffness 0·0/(0+0) was NaN on the GPU and in the twin; now they exert no force, and a
+    // grain of full stiffness beside one of none feels none either (k_a·0/(k_a+0) = 0)
+    let r = 1e-3;
+    let c = DVec3::splat(0.05);
+    let ps = vec![
+        ParticleInit::new(c, r),
+        ParticleInit::new(c + DVec3::new(1.9 * r, 0.0, 0.0), r),
+        ParticleInit::new(c + DVec3::new(3.8 * r, 0.0, 0.0), r),
+    ];
+    let cfg = SimConfig {
+        material: quartz(0.3),
+        time_step: TimeStep::Fixed(1e-8),
+        steps_per_submit: 10,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &[], cfg).unwrap();
+    sim.set_stiffness_factors(&[0, 1], 0.0).unwrap();
+    sim.step(20).unwrap();
+    for (k, p) in sim.particles().unwrap().iter().enumerate() {
+        assert!(p.vel.is_finite() && p.pos.is_finite(), "particle {k}: {:?} {:?}", p.pos, p.vel);
+        assert_eq!(p.vel, DVec3::ZERO, "particle {k} felt a force: {:?}", p.vel);
+    }
+    assert_eq!(spall::cpu::laws::linear::series(0.0, 0.0), 0.0);
+    assert_eq!(spall::cpu::laws::linear::series(2.0, 0.0), 0.0);
+    assert_eq!(spall::cpu::laws::linear::series(2.0, 2.0), 1.0);
+    // and the factor is range-checked
+    assert!(sim.set_stiffness_factors(&[0], 1.5).is_err());
+}

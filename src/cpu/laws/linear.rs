@@ -22,9 +22,13 @@ pub struct Linear {
     pub friction: f64,
 }
 
-/// Series stiffness of two springs (3.24).
+/// Series stiffness of two springs (3.24); none for two springs of no stiffness (not 0/0).
 pub fn series(a: f64, b: f64) -> f64 {
-    a * b / (a + b)
+    if a + b > 0.0 {
+        a * b / (a + b)
+    } else {
+        0.0
+    }
 }
 
 impl Linear {
