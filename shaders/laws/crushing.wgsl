@@ -16,10 +16,12 @@ fn crush_stress(load: f32, r: f32) -> f32 {
     return load / (4.0 * r * r);
 }
 
-// The stiffness factor of a crushed particle at local porosity n (n0 at the crush).
+// The stiffness factor of a crushed particle at local porosity n (n0 at the crush). A grain that
+// crushed at n0 <= n_min has no porosity left to recover over: it stays at the crushed factor (a
+// crush is never undone, SPEC §6).
 fn crush_recovery(n0: f32, n: f32, n_min: f32) -> f32 {
     let span = n0 - n_min;
-    var gain = 1.0;
+    var gain = 0.0;
     if (span > 0.0) { gain = clamp((n0 - n) / span, 0.0, 1.0); }
     return CRUSHED_FACTOR + 0.5 * gain;
 }
