@@ -236,11 +236,13 @@ fn a_crushed_grain_recovers_its_stiffness_as_its_neighbourhood_densifies() {
 }
 
 #[test]
-fn a_grain_crushed_at_or_below_the_recovered_porosity_recovers_at_once() {
-    // n0 (0.94) below n_min (0.99): the span is empty and the law gives full stiffness
+fn a_grain_crushed_at_or_below_the_recovered_porosity_stays_crushed() {
+    // n0 (0.94) below n_min (0.99): the span is empty. The gain was 1 there, which gave the
+    // grain its full stiffness back at the next sums step and undid the crush; a crush is never
+    // undone (SPEC §6), so the factor stays 0.5
     let (mut sim, at, x) = crushed_with_neighbours(0.99);
     assert!(porosity(x, &at, 0.5 * R) < 0.99);
     sim.step(50).unwrap();
-    assert_eq!(sim.particles().unwrap()[0].stiffness_factor, 1.0);
+    assert_eq!(sim.particles().unwrap()[0].stiffness_factor, 0.5);
     assert_eq!(sim.events().len(), 1, "and it does not crush again");
 }

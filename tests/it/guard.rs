@@ -8,13 +8,14 @@ use spall::Simulation;
 
 #[test]
 fn nan_velocities_stop_the_run() {
-    // the library takes what it is given (scenarios validate first): a modulus of 1e-300 is 0
-    // in f32, two overlapping particles then get 0/0 stiffnesses and NaN forces
+    // the library takes what it is given (scenarios validate first): a modulus of 1e300 is
+    // infinite in f32, two overlapping particles then get inf/inf stiffnesses and NaN forces
+    // (a modulus of 0 no longer does: two springs of no stiffness in series give none)
     let mut a = ParticleInit::new(DVec3::new(0.0, 0.0, 0.0), 1e-3);
     a.vel = DVec3::new(0.01, 0.0, 0.0);
     let b = ParticleInit::new(DVec3::new(1.9e-3, 0.0, 0.0), 1e-3);
     let cfg = SimConfig {
-        material: Material::linear(1e-300, 1.0, 0.5, 2650.0, 0.7),
+        material: Material::linear(1e300, 1.0, 0.5, 2650.0, 0.7),
         time_step: TimeStep::Fixed(1e-8),
         steps_per_submit: 20,
         ..Default::default()
