@@ -4,6 +4,7 @@
 
 pub mod analytic;
 pub mod bench;
+pub mod breakout;
 pub mod cpu;
 pub mod engine;
 pub mod error;
@@ -14,6 +15,8 @@ pub mod measure;
 pub mod model;
 pub mod output;
 pub mod pack;
+pub mod picture;
+pub mod report;
 pub mod plot;
 pub mod rock;
 pub mod runner;
@@ -22,6 +25,7 @@ pub mod servo;
 pub mod shaders;
 pub mod state;
 pub mod sweep;
+pub mod vtk;
 
 pub use engine::Simulation;
 pub use error::{Error, Result};

@@ -81,6 +81,19 @@ enum Cmd {
         #[arg(long)]
         force: bool,
     },
+    /// Analyse the breakout of a drilling run folder (at its end, or at --state, e.g. a checkpoint)
+    Analyze {
+        dir: PathBuf,
+        /// The state to analyse (default DIR/final.spall)
+        #[arg(long)]
+        state: Option<PathBuf>,
+        /// Where the analysis goes (default DIR/analysis)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Overwrite an earlier analysis there
+        #[arg(long)]
+        force: bool,
+    },
     /// Validate scenario files without running them
     Check {
         #[arg(required = true)]
@@ -137,6 +150,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 spall::scenario::Job::Triaxial(t) => return report_triaxial(&scenario, &out, &spall::runner::run_triaxial(&t, &opt)?),
                 spall::scenario::Job::HollowDisk(h) => return report_hollow_disk(&scenario, &out, &spall::runner::run_hollow_disk(&h, &opt)?),
                 spall::scenario::Job::Twc(t) => return report_twc(&scenario, &out, &spall::runner::run_twc(&t, &opt)?),
+                spall::scenario::Job::Drilling(d) => return report_drilling(&scenario, &out, &spall::runner::run_drilling(&d, &opt)?),
             };
             let s = spall::runner::run(&res, &opt)?;
             println!(
@@ -281,11 +295,31 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 ));
             }
         }
+        Cmd::Analyze { dir, state, out, force } => {
+            let out = out.unwrap_or_else(|| dir.join("analysis"));
+            let b = spall::runner::analyze_dir(&dir, state.as_deref(), &out, force, cli.adapter.as_deref())?;
+            report_breakout(&b);
+            println!("analysis in {}", out.display());
+        }
         Cmd::Check { scenarios, allow_overlap } => {
             // every file is checked, each error printed; any error fails the command. The
             // checks are the ones `run` makes before it writes anything
             let mut failed = 0;
             for s in &scenarios {
+                // a sweep file: its points planned into a scratch folder, each checked
+                if spall::sweep::is_sweep_file(s) {
+                    match tempfile::tempdir()
+                        .map_err(|e| spall::Error::io(s, e))
+                        .and_then(|d| spall::sweep::plan(s, d.path(), false))
+                    {
+                        Ok(p) => println!("{}: ok (a sweep of {} points over {:?})", s.display(), p.points.len(), p.fields),
+                        Err(e) => {
+                            eprintln!("error: {e}");
+                            failed += 1;
+                        }
+                    }
+                    continue;
+                }
                 let job = spall::scenario::load_job(s).and_then(|j| match j {
                     spall::scenario::Job::Run(r) if !allow_overlap => {
                         spall::runner::check_packing(&r).map(|_| spall::scenario::Job::Run(r))
@@ -322,6 +356,12 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                         s.display(),
                         h.scenario.hollow_disk.hole_radius,
                         h.scenario.hollow_disk.outer_stress
+                    ),
+                    Ok(spall::scenario::Job::Drilling(d)) => println!(
+                        "{}: ok (drilling, hole radius {} m, σH σh σv {:?} Pa)",
+                        s.display(),
+                        d.scenario.drilling.hole_radius,
+                        d.scenario.drilling.stress
                     ),
                     Ok(spall::scenario::Job::Twc(t)) => println!(
                         "{}: ok (thick-walled cylinder, hole radius {} m, pressure to {} Pa)",
@@ -467,6 +507,55 @@ fn report_twc(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runn
             s.stages.len()
         ),
     }
+    report_done(scenario, out, s.wall_clock_s, &s.adapter)
+}
+
+/// The breakout's lines.
+fn report_breakout(b: &spall::breakout::Breakout) {
+    println!(
+        "breakout: {} ({} crushed, {} bonds broken in tension, {} in shear); along σh L {:.2} mm = {:.2} r, width {:.2} mm",
+        b.kind,
+        b.crushed,
+        b.broken_tension,
+        b.broken_shear,
+        1e3 * b.length_sigma_h,
+        b.length_over_radius_sigma_h,
+        1e3 * b.width_sigma_h
+    );
+    for d in &b.directions {
+        println!(
+            "  {} at {:5.1}°: L {:.2} mm ({:.2} r), width {:.2} mm, porosity {:.3} (before {:.3}), crushed {}, broken {} / {}",
+            d.springline,
+            d.theta_deg,
+            1e3 * d.length,
+            d.length_over_radius,
+            1e3 * d.width,
+            d.porosity,
+            d.initial_porosity,
+            d.crushed,
+            d.broken_tension,
+            d.broken_shear
+        );
+    }
+    println!(
+        "  type metrics: angular uniformity {:.2}, dilatancy {:+.4}, crushed per broken bond {:.2}, aspect {:.2}",
+        b.metrics.angular_uniformity, b.metrics.dilatancy, b.metrics.crushed_per_broken_bond, b.metrics.aspect
+    );
+}
+
+/// The drilling job's lines.
+fn report_drilling(scenario: &std::path::Path, out: &std::path::Path, s: &spall::runner::DrillingSummary) -> spall::Result<()> {
+    println!(
+        "drilling: {} particles, {} drilled; far field {:.4}, {:.4}, {:.4} of the applied; {} (unbalanced ratio {:.4})",
+        s.particles,
+        s.drilled,
+        s.far_field_ratio[0],
+        s.far_field_ratio[1],
+        s.far_field_ratio[2],
+        if s.equilibrium_reached { "in equilibrium" } else { "NOT in equilibrium" },
+        s.unbalanced_ratio_final
+    );
+    report_breakout(&s.breakout);
     report_done(scenario, out, s.wall_clock_s, &s.adapter)
 }
 

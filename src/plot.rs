@@ -8,7 +8,16 @@ use plotters::prelude::*;
 use std::sync::Once;
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-const FAMILY: &str = "spall-sans";
+pub const FAMILY: &str = "spall-sans";
+
+/// Registers the compiled-in font (once); every drawing with text calls it first.
+pub fn ensure_font() {
+    static FONT_ONCE: Once = Once::new();
+    FONT_ONCE.call_once(|| {
+        // the bytes are compiled in and known good; a failure would leave the text out, not panic
+        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
 
 /// The colours of the series, in order (a colour-blind-safe set: Okabe and Ito's).
 pub const PALETTE: [(u8, u8, u8); 8] = [
@@ -115,17 +124,13 @@ fn fit(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - 0.05 * span, hi + 0.05 * span)
 }
 
-fn draw_err(e: impl std::fmt::Display) -> Error {
+pub fn draw_err(e: impl std::fmt::Display) -> Error {
     Error::corrupt("a plot", format!("cannot be drawn: {e}"))
 }
 
 /// The chart as RGB pixels, `WIDTH` × `HEIGHT`.
 pub fn render(chart: &Chart) -> Result<Vec<u8>> {
-    static FONT_ONCE: Once = Once::new();
-    FONT_ONCE.call_once(|| {
-        // the bytes are compiled in and known good; a failure would leave the text out, not panic
-        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
-    });
+    ensure_font();
     let mut buf = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT)).into_drawing_area();

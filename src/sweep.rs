@@ -121,6 +121,14 @@ fn set(root: &mut Value, path: &str, value: Value, file: &str) -> Result<()> {
     Ok(())
 }
 
+/// Whether `path` holds a sweep (a JSON object with a `base`), not a scenario.
+pub fn is_sweep_file(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(t.strip_prefix('\u{feff}').unwrap_or(&t)).ok())
+        .is_some_and(|v| v.get("base").is_some())
+}
+
 /// Reads a sweep file and writes every point's scenario under `out` (refusing a folder that
 /// holds a table unless `force`), each checked as `spall check` would.
 pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {

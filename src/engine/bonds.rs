@@ -128,6 +128,40 @@ impl Simulation {
         Ok(())
     }
 
+    /// Scales the stiffness k̄n, k̄s of the bonds that hold any of `particles` (the caller's
+    /// indices) to `factor` times their value in `base` (a `raw_bonds()` read before the first
+    /// scaling): a drilling ramp's bonds, taken down with their grains.
+    pub fn scale_bond_stiffness(&mut self, particles: &[u32], base: &[GpuBond], factor: f64) -> Result<()> {
+        if !(0.0..=1.0).contains(&factor) {
+            return Err(Error::Usage(format!("a bond stiffness factor must be in [0, 1] (got {factor})")));
+        }
+        if self.n_bonds == 0 {
+            return Ok(());
+        }
+        let mut mark = vec![false; self.n as usize];
+        for &u in particles {
+            let k = *self
+                .user_to_gpu
+                .get(u as usize)
+                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
+            mark[k as usize] = true;
+        }
+        let mut raw = self.raw_bonds()?;
+        if base.len() != raw.len() {
+            return Err(Error::Usage(format!("{} base bonds for {} bonds", base.len(), raw.len())));
+        }
+        for (b, b0) in raw.iter_mut().zip(base) {
+            if mark[b.a as usize] || mark[b.b as usize] {
+                b.kn = (b0.kn as f64 * factor) as f32;
+                b.ks = (b0.ks as f64 * factor) as f32;
+            }
+        }
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
+        Ok(())
+    }
+
     /// Sets the strengths S̄n, S̄s [Pa] of every bond (calibration, tests). Takes effect from the
     /// next step; broken bonds stay broken.
     pub fn set_bond_strengths(&mut self, normal: f64, shear: f64) -> Result<()> {

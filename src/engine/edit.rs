@@ -175,6 +175,25 @@ impl Simulation {
         Ok(())
     }
 
+    /// Density scaling (SPEC §7): every particle's mass and moment of inertia times `factor`
+    /// (≥ 1), so that the critical time step grows by √factor at its next refresh. For
+    /// quasi-static runs only: inertia grows with it, which the run's kinetic-to-strain energy
+    /// check sees.
+    pub fn scale_masses(&mut self, factor: f64) -> Result<()> {
+        if !(factor >= 1.0 && factor <= 1e12) {
+            return Err(Error::Usage(format!("a mass scale must be in [1, 1e12] (got {factor})")));
+        }
+        let mut raw = self.raw_particles()?;
+        for p in raw.iter_mut() {
+            p.mass = (p.mass as f64 * factor) as f32;
+            p.inertia = (p.inertia as f64 * factor) as f32;
+        }
+        self.gpu
+            .queue
+            .write_buffer(self.bufs.get(Buf::Particles), 0, bytemuck::cast_slice(&raw));
+        Ok(())
+    }
+
     /// Sets the stiffness factor of particles (the caller's indices) from the next step on: their
     /// contact springs scale with it (SPEC §6's crushed grains use 0.5; a drilling ramp takes the
     /// grains of the hole down to 0). A factor must be in [0, 1].

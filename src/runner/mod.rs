@@ -4,9 +4,11 @@
 //! - `generate`: a specimen generation (SPEC §9), writing specimen.spall;
 //! - `triaxial`: the compression programme on a cylinder specimen (SPEC §11);
 //! - `wellbore`: the elastic wellbore in a slab against Kirsch;
-//! - `hollow_disk`, `twc`: Risnes' disk and the thick-walled cylinder test (hollow.rs).
+//! - `hollow_disk`, `twc`: Risnes' disk and the thick-walled cylinder test (hollow.rs);
+//! - `drilling`: the main job, a hole drilled in a slab and its breakout (drilling.rs).
 //! What they share lives here: options, checkpoints tied to their scenario, summary files.
 
+mod drilling;
 mod generate;
 pub mod history;
 mod hollow;
@@ -14,6 +16,7 @@ mod run;
 mod triaxial;
 mod wellbore;
 
+pub use drilling::{analyze_dir, breakout_of, run_drilling, DrillingSummary, Field};
 pub use generate::run_generate;
 pub use hollow::{run_hollow_disk, run_twc, HollowDiskSummary, Ring, TwcStage, TwcSummary};
 pub use run::{run, RunSummary};

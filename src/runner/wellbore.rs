@@ -53,7 +53,7 @@ pub struct WellboreSummary {
 
 /// Servo to the targets until they hold within 1% (and 1 kPa) with the unbalanced ratio at most
 /// `ratio`; returns the steps taken and the last reading's stresses.
-fn equilibrate(sim: &mut Simulation, servo: &BoxServo, ratio: f64, max_steps: u64, stage: &str) -> Result<(u64, [f64; 3])> {
+pub(crate) fn equilibrate(sim: &mut Simulation, servo: &BoxServo, ratio: f64, max_steps: u64, stage: &str) -> Result<(u64, [f64; 3])> {
     let chunk = (10 * servo.settings.interval as u64).max(500);
     let mut steps = 0;
     loop {

@@ -89,6 +89,13 @@ pub struct TwcJob {
     pub file: PathBuf,
 }
 
+/// A `drilling` scenario with its slab specimen read, or the generation that makes it.
+pub struct DrillingJob {
+    pub scenario: DrillingScenario,
+    pub specimen: std::result::Result<Box<crate::state::State>, Box<GenerateJob>>,
+    pub file: PathBuf,
+}
+
 /// What a scenario file asks for: a file with a `generate` section makes a specimen, one with a
 /// `triaxial` section runs the compression programme on one, one with a `wellbore` section the
 /// elastic wellbore, `hollow_disk` Risnes' disk, `twc` the thick-walled cylinder test; any other
@@ -100,6 +107,7 @@ pub enum Job {
     Wellbore(Box<WellboreJob>),
     HollowDisk(Box<HollowDiskJob>),
     Twc(Box<TwcJob>),
+    Drilling(Box<DrillingJob>),
 }
 
 /// Reads and validates a scenario file of either kind.
@@ -125,6 +133,10 @@ pub fn parse_job(text: &str, path: &Path) -> Result<Job> {
     if value.get("wellbore").is_some() {
         let w: WellboreScenario = from_json(value, &file)?;
         return Ok(Job::Wellbore(Box::new(validate::wellbore(&Ctx { file: &file }, w, path)?)));
+    }
+    if value.get("drilling").is_some() {
+        let d: DrillingScenario = from_json(value, &file)?;
+        return Ok(Job::Drilling(Box::new(validate::drilling(&Ctx { file: &file }, d, path)?)));
     }
     if value.get("hollow_disk").is_some() {
         let h: HollowDiskScenario = from_json(value, &file)?;

@@ -372,6 +372,18 @@ pub struct TriaxialSpec {
     /// varies them without generating a new specimen).
     #[serde(default)]
     pub material: Option<MaterialEdit>,
+    /// Density scaling (SPEC §7): masses scaled so that the time step reaches this [s]. The
+    /// summary reports the mass factor and the time step; the kinetic-to-strain energy check
+    /// says whether the test stayed quasi-static with the heavier grains.
+    #[serde(default)]
+    pub density_scaling: Option<DensityScaling>,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityScaling {
+    /// The time step to reach [s]; masses are scaled by (Δt_target / Δt)², never below 1.
+    pub time_step: f64,
 }
 
 /// The micro-parameters a programme may change on a made specimen; the rest (sizes, density,
@@ -600,4 +612,105 @@ fn default_twc_stage_steps() -> u64 {
 }
 fn default_twc_jump() -> f64 {
     5.0
+}
+
+/// The main job (SPEC §11; thesis chapters 5–6): a slab under σH (x), σh (y), σv (z, the hole's
+/// axis) held by the box servo; a hole drilled along z by ramping the stiffness of the grains
+/// inside (and of their bonds) to zero, then removing them; cycled to equilibrium with the
+/// far-field stresses held; the breakout analysed (SPEC §12).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrillingScenario {
+    #[serde(default)]
+    pub name: String,
+    pub drilling: DrillingSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrillingSpec {
+    /// A box (slab) specimen, or `{"generate": "file.json"}` with a box shape.
+    pub specimen: SpecimenSpec,
+    /// σH, σh, σv [Pa], along x, y and z.
+    pub stress: [f64; 3],
+    /// The hole's radius [m] (the thesis: 12.5 mm).
+    pub hole_radius: f64,
+    /// The hole's axis (x, y) [m]; default the slab's centre.
+    #[serde(default)]
+    pub hole_center: Option<[f64; 2]>,
+    /// Steps over which the hole's grains (and their bonds) lose their stiffness...
+    #[serde(default = "default_ramp_steps")]
+    pub ramp_steps: u64,
+    /// ...in this many equal decrements.
+    #[serde(default = "default_ramp_stages")]
+    pub ramp_stages: u32,
+    /// Pre-existing flaws: slots of grains removed with the hole, at given angles on its wall.
+    #[serde(default)]
+    pub flaws: Vec<Flaw>,
+    /// Bonds break (tension, shear) and grains crush; either off makes them unbreakable.
+    #[serde(default = "default_true")]
+    pub breakage: bool,
+    #[serde(default = "default_true")]
+    pub crushing: bool,
+    /// Micro-parameters changed on the specimen before loading.
+    #[serde(default)]
+    pub material: Option<MaterialEdit>,
+    /// Equilibrium before drilling and at the end: unbalanced-force ratio at most this...
+    #[serde(default = "default_eq_ratio")]
+    pub equilibrium_ratio: f64,
+    /// ...within this many steps (each; at the end the run reports that it was not reached).
+    #[serde(default = "default_drilling_steps")]
+    pub max_steps: u64,
+    /// Steps between history rows.
+    #[serde(default = "default_drilling_rows")]
+    pub history_every: u64,
+    #[serde(default = "default_steps_per_submit")]
+    pub steps_per_submit: u32,
+    #[serde(default)]
+    pub servo: crate::servo::ServoSettings,
+    /// The analysis' radial bin (default a grain diameter), sector half-width and extent
+    /// (default 4 hole radii, within the slab).
+    #[serde(default)]
+    pub analysis: AnalysisSpec,
+    /// ParaView snapshots (OUT/vtk: particles .vtu, broken bonds .vtp, series.pvd) about every
+    /// this many steps, and at the stages' ends; none by default.
+    #[serde(default)]
+    pub vtk_every: Option<u64>,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    #[serde(default)]
+    pub bin: Option<f64>,
+    #[serde(default)]
+    pub sector_deg: Option<f64>,
+    #[serde(default)]
+    pub extent: Option<f64>,
+}
+
+/// A slot cut into the hole's wall before it is drilled: the grains whose centres lie within
+/// `length` of the wall radially and `width` / 2 of the ray at `theta_deg` (from x).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Flaw {
+    pub theta_deg: f64,
+    pub length: f64,
+    pub width: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_ramp_steps() -> u64 {
+    20_000
+}
+fn default_ramp_stages() -> u32 {
+    20
+}
+fn default_drilling_steps() -> u64 {
+    500_000
+}
+fn default_drilling_rows() -> u64 {
+    1000
 }

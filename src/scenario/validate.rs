@@ -200,6 +200,9 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
     if let Some(m) = &t.material {
         material_edit(cx, "triaxial.material", m)?;
     }
+    if let Some(d) = &t.density_scaling {
+        cx.range("triaxial.density_scaling.time_step", d.time_step, 1e-12, 1e-2)?;
+    }
     let (source, _) = cylinder_source(cx, "triaxial.specimen", &t.specimen, path)?;
     Ok(super::TriaxialJob {
         scenario: sc,
@@ -451,4 +454,89 @@ fn generate_job(cx: &Ctx, field: &str, full: &Path) -> Result<Box<super::Generat
         super::Job::Generate(job) => Ok(job),
         _ => Err(cx.err(field, format!("{} is not a generate scenario", full.display()))),
     }
+}
+
+/// A drilling job's settings in range; its specimen a box whose hole (and flaws) fit.
+pub(super) fn drilling(cx: &Ctx, sc: DrillingScenario, path: &Path) -> Result<super::DrillingJob> {
+    let d = &sc.drilling;
+    for k in 0..3 {
+        cx.range(&format!("drilling.stress[{k}]"), d.stress[k], 0.0, 1e9)?;
+    }
+    cx.bounded("drilling.hole_radius", d.hole_radius, crate::model::limits::RADIUS)?;
+    cx.range("drilling.ramp_steps", d.ramp_steps as f64, 0.0, 1e9)?;
+    cx.range("drilling.ramp_stages", d.ramp_stages as f64, 1.0, 1000.0)?;
+    cx.range("drilling.equilibrium_ratio", d.equilibrium_ratio, 1e-5, 0.5)?;
+    cx.range("drilling.max_steps", d.max_steps as f64, 1.0, 1e10)?;
+    cx.range("drilling.history_every", d.history_every as f64, 1.0, 1e7)?;
+    cx.range("drilling.steps_per_submit", d.steps_per_submit as f64, 1.0, 10_000.0)?;
+    d.servo.validate().map_err(|e| cx.err("drilling.servo", e.to_string()))?;
+    if let Some(m) = &d.material {
+        material_edit(cx, "drilling.material", m)?;
+    }
+    for (k, f) in d.flaws.iter().enumerate() {
+        cx.range(&format!("drilling.flaws[{k}].theta_deg"), f.theta_deg, -360.0, 360.0)?;
+        cx.bounded(&format!("drilling.flaws[{k}].length"), f.length, crate::model::limits::RADIUS)?;
+        cx.bounded(&format!("drilling.flaws[{k}].width"), f.width, crate::model::limits::RADIUS)?;
+    }
+    if let Some(n) = d.vtk_every {
+        cx.range("drilling.vtk_every", n as f64, 1.0, 1e9)?;
+    }
+    if let Some(b) = d.analysis.bin {
+        cx.bounded("drilling.analysis.bin", b, crate::model::limits::RADIUS)?;
+    }
+    if let Some(s) = d.analysis.sector_deg {
+        cx.range("drilling.analysis.sector_deg", s, 1.0, 90.0)?;
+    }
+    if let Some(e) = d.analysis.extent {
+        cx.bounded("drilling.analysis.extent", e, crate::model::limits::RADIUS)?;
+    }
+    let base = path.parent().unwrap_or(Path::new("."));
+    let rel = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+    let (specimen, lo, hi) = match &d.specimen {
+        SpecimenSpec::Generate(g) => {
+            let full = rel(&g.generate);
+            let job = generate_job(cx, "drilling.specimen.generate", &full)?;
+            match job.spec.shape {
+                crate::generate::Shape::Box { size } => (Err(job), DVec3::ZERO, DVec3::from_array(size)),
+                _ => {
+                    return Err(cx.err(
+                        "drilling.specimen.generate",
+                        format!("{} does not generate a box (slab)", full.display()),
+                    ))
+                }
+            }
+        }
+        SpecimenSpec::File(p) => {
+            let full = rel(p);
+            let st = state_file(cx, "drilling.specimen", &full)?;
+            let (lo, hi) = box_extent(&st).ok_or_else(|| {
+                cx.err(
+                    "drilling.specimen",
+                    format!("{} is not a box specimen (six walls x-, x+, y-, y+, z-, z+)", full.display()),
+                )
+            })?;
+            (Ok(Box::new(st)), lo, hi)
+        }
+    };
+    if let Some(hc) = d.hole_center {
+        cx.finite3("drilling.hole_center", [hc[0], hc[1], 0.0])?;
+    }
+    let c = d.hole_center.map_or(0.5 * (lo + hi).truncate(), glam::DVec2::from_array);
+    // the hole, its flaws included, inside the slab with a hole radius to spare
+    let reach = d.hole_radius + d.flaws.iter().map(|f| f.length).fold(0.0, f64::max);
+    let room = (c.x - lo.x).min(hi.x - c.x).min(c.y - lo.y).min(hi.y - c.y);
+    if reach + d.hole_radius > room {
+        return Err(cx.err(
+            "drilling.hole_radius",
+            format!(
+                "the hole (radius {} m, flaws to {reach} m) at ({}, {}) leaves less than a hole radius to the slab's walls ({room} m from its axis)",
+                d.hole_radius, c.x, c.y
+            ),
+        ));
+    }
+    Ok(super::DrillingJob {
+        scenario: sc,
+        specimen,
+        file: path.to_path_buf(),
+    })
 }

@@ -13,6 +13,7 @@ mod collision;
 mod conservation;
 mod corpus;
 mod crushing;
+mod drilling;
 mod fire;
 mod full_size;
 mod generate;

@@ -1,0 +1,487 @@
+//! The `drilling` kind (SPEC §11; thesis 5.3, 6.2), the main job: a slab under σH (x), σh (y)
+//! and σv (z) by the box servo; a hole along z drilled by ramping the stiffness of the grains
+//! inside (and of their bonds) to zero, then removing them with their contacts and bonds; cycled
+//! to equilibrium with the far-field stresses held; the breakout analysed (src/breakout.rs) and
+//! drawn. The run folder keeps the state before drilling (before.spall) and at the end
+//! (final.spall), from which `spall analyze` redoes the analysis and the pictures.
+
+use super::{damage, summary_text, RunOptions};
+use crate::breakout::{Breakout, Damage, DamageKind, Geometry};
+use crate::engine::EventKind;
+use crate::error::{Error, Result};
+use crate::measure::{Grain, Region};
+use crate::output::{OutDir, Progress};
+use crate::scenario::DrillingJob;
+use crate::servo::BoxServo;
+use crate::Simulation;
+use glam::{DVec2, DVec3};
+use std::f64::consts::PI;
+use std::time::Instant;
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DrillingSummary {
+    pub scenario: String,
+    pub adapter: String,
+    pub particles: usize,
+    pub drilled: usize,
+    pub flaw_grains: usize,
+    pub hole_radius: f64,
+    pub hole_center: [f64; 2],
+    pub slab: [f64; 3],
+    pub applied: [f64; 3],
+    pub walls_final: [f64; 3],
+    pub far_field_ratio: [f64; 3],
+    pub steps_loading: u64,
+    pub steps_ramp: u64,
+    pub steps_equilibrium: u64,
+    /// Whether the end reached the equilibrium ratio within max_steps, and the ratio there.
+    pub equilibrium_reached: bool,
+    pub unbalanced_ratio_final: f64,
+    /// Damage before drilling (loading the slab), not counted in the breakout.
+    pub damage_before_drilling: [usize; 3],
+    pub breakout: Breakout,
+    pub wall_clock_s: f64,
+}
+
+/// The grains and contacts of a state, for porosity.
+pub struct Field {
+    pub grains: Vec<Grain>,
+    pub pairs: Vec<(usize, usize)>,
+}
+
+impl Field {
+    pub fn of(sim: &Simulation) -> Result<Field> {
+        let grains = crate::measure::grains(sim)?;
+        let pairs = crate::measure::pair_contacts(sim)?.iter().map(|p| (p.i, p.j)).collect();
+        Ok(Field { grains, pairs })
+    }
+
+    pub fn porosity(&self, r: &Region) -> f64 {
+        crate::measure::porosity(r, &self.grains, &self.pairs)
+    }
+}
+
+/// The breakout of a state `now` against the field before drilling, from the log's events
+/// after the first `events_from`.
+pub fn breakout_of(now: &Simulation, before: &Field, g: &Geometry, events_from: usize) -> Result<(Breakout, Field, Vec<Damage>)> {
+    let field = Field::of(now)?;
+    let damage: Vec<Damage> = now.events()[events_from.min(now.events().len())..]
+        .iter()
+        .map(|e| Damage {
+            pos: e.pos,
+            kind: match e.kind {
+                EventKind::Tension => DamageKind::Tension,
+                EventKind::Shear => DamageKind::Shear,
+                EventKind::Crush => DamageKind::Crush,
+            },
+        })
+        .collect();
+    let b = crate::breakout::analyze(g, &damage, &|r| field.porosity(r), &|r| before.porosity(r));
+    Ok((b, field, damage))
+}
+
+/// The analysis geometry of a drilling job on a slab [lo, hi].
+fn geometry(job: &DrillingJob, lo: DVec3, hi: DVec3, r_max: f64) -> Geometry {
+    let d = &job.scenario.drilling;
+    let center = d.hole_center.map_or(0.5 * (lo + hi).truncate(), DVec2::from_array);
+    let room = (center.x - lo.x).min(hi.x - center.x).min(center.y - lo.y).min(hi.y - center.y);
+    Geometry {
+        center,
+        radius: d.hole_radius,
+        // σH along x: the σh springline is the y axis
+        sigma_h_azimuth: 0.5 * PI,
+        z: [lo.z, hi.z],
+        bin: d.analysis.bin.unwrap_or(2.0 * r_max),
+        sector_deg: d.analysis.sector_deg.unwrap_or(20.0),
+        extent: d.analysis.extent.unwrap_or((4.0 * d.hole_radius).min(room)),
+        window: (1.25 * d.analysis.extent.unwrap_or(4.0 * d.hole_radius)).min(room - r_max),
+    }
+}
+
+/// The grains to drill: centres within the hole's radius of its axis, or in a flaw's slot.
+fn hole_grains(sim: &Simulation, job: &DrillingJob, c: DVec2) -> Result<(Vec<u32>, usize)> {
+    let d = &job.scenario.drilling;
+    let ps = sim.particles()?;
+    let (mut hole, mut flaws) = (Vec::new(), 0);
+    for (i, p) in ps.iter().enumerate().filter(|(_, p)| !p.removed) {
+        let q = DVec2::new(p.pos.x, p.pos.y) - c;
+        let r = q.length();
+        if r < d.hole_radius {
+            hole.push(i as u32);
+            continue;
+        }
+        let in_flaw = d.flaws.iter().any(|f| {
+            let t = f.theta_deg.to_radians();
+            let along = q.dot(DVec2::new(t.cos(), t.sin()));
+            let across = q.perp_dot(DVec2::new(t.cos(), t.sin())).abs();
+            along > 0.0 && r <= d.hole_radius + f.length && across <= 0.5 * f.width
+        });
+        if in_flaw {
+            hole.push(i as u32);
+            flaws += 1;
+        }
+    }
+    Ok((hole, flaws))
+}
+
+/// One history row: where the run is and what it has broken.
+struct History {
+    file: crate::output::AtomicFile,
+    start: Instant,
+    /// (step, broken in tension, in shear, crushed, unbalanced ratio) of each row.
+    rows: Vec<(u64, usize, usize, usize, f64)>,
+}
+
+impl History {
+    fn row(&mut self, sim: &Simulation, stage: &str, step: u64, servo: &BoxServo) -> Result<()> {
+        let w = sim.walls()?;
+        let s = servo.read(&w)?.stress;
+        let (bt, bs, cr) = damage(sim);
+        let (ke, _) = sim.energy()?;
+        let u = crate::generate::unbalanced_ratio(sim)?;
+        self.file.line(&format!(
+            "{step},{stage},{:.9e},{:.6e},{:.6e},{:.6e},{u:.6e},{bt},{bs},{cr},{ke:.9e},{:.2}",
+            sim.time()?,
+            s[0],
+            s[1],
+            s[2],
+            self.start.elapsed().as_secs_f64()
+        ))?;
+        self.rows.push((step, bt, bs, cr, u));
+        self.file.flush()
+    }
+}
+
+pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
+    let d = &job.scenario.drilling;
+    let (gpu, adapter, out) = super::start_programme("drilling", opt)?;
+    let start = Instant::now();
+    let generated;
+    let state = match &job.specimen {
+        Ok(st) => st.as_ref(),
+        Err(g) => {
+            generated = super::generated_specimen(&out, opt, g)?;
+            &generated
+        }
+    };
+    let mut sim = Simulation::restore(gpu, state)?;
+    sim.set_steps_per_submit(d.steps_per_submit);
+    if let Some(m) = &d.material {
+        super::triaxial::apply_material(&mut sim, m)?;
+    }
+    if !d.breakage && sim.n_bonds() > 0 {
+        sim.set_bond_strengths(1e30, 1e30)?;
+    }
+    if !d.crushing && sim.config().material.crushing.is_some() {
+        sim.set_crush_strengths(1e30)?;
+    }
+    let servo = BoxServo::new(0, d.stress, d.servo)?;
+    let mut hist = History {
+        file: out.create("history.csv")?,
+        start: Instant::now(),
+        rows: Vec::new(),
+    };
+    hist.file
+        .line("step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s")?;
+    if !opt.quiet {
+        eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+    }
+    let (loading, _) = super::wellbore::equilibrate(&mut sim, &servo, d.equilibrium_ratio, d.max_steps, "drilling: the far-field stresses")?;
+    hist.row(&sim, "loaded", loading, &servo)?;
+    let mut vtk = match d.vtk_every {
+        Some(_) => Some(crate::vtk::Series::new(&out.path.join("vtk"))?),
+        None => None,
+    };
+    let (mut vtk_next, mut vtk_last) = (0u64, None);
+    let mut snapshot = |sim: &Simulation, step: u64, force: bool| -> Result<()> {
+        if let (Some(v), Some(every)) = (vtk.as_mut(), d.vtk_every) {
+            if (force || step >= vtk_next) && vtk_last != Some(step) {
+                v.write(step, sim.time()?, &sim.particles()?, sim.events())?;
+                vtk_next = step + every;
+                vtk_last = Some(step);
+            }
+        }
+        Ok(())
+    };
+    snapshot(&sim, loading, true)?;
+    let before_damage = damage(&sim);
+    let events_from = sim.events().len();
+    let w = sim.walls()?;
+    let (lo, hi) = (
+        DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
+        DVec3::new(w[1].point.x, w[3].point.y, w[5].point.z),
+    );
+    let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
+    let g = geometry(job, lo, hi, r_max);
+    let before = Field::of(&sim)?;
+    let info = serde_json::json!({ "drilling": { "geometry": g, "events_from": events_from, "stress": d.stress } });
+    crate::state::State::of(&sim, "specimen", info.clone())?.save(&out.path.join("before.spall"))?;
+
+    // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
+    let (hole, flaw_grains) = hole_grains(&sim, job, g.center)?;
+    if !opt.quiet {
+        eprintln!(
+            "drilling: {} grains in the hole ({flaw_grains} in flaws), stiffness ramped to 0 over {} steps",
+            hole.len(),
+            d.ramp_steps
+        );
+    }
+    let base_bonds = sim.raw_bonds()?;
+    let per = d.ramp_steps / d.ramp_stages as u64;
+    let mut step = loading;
+    let mut progress = Progress::new("drilling", d.ramp_steps + d.max_steps, opt.quiet);
+    for k in 1..=d.ramp_stages {
+        let f = 1.0 - k as f64 / d.ramp_stages as f64;
+        sim.set_stiffness_factors(&hole, f)?;
+        sim.scale_bond_stiffness(&hole, &base_bonds, f)?;
+        if per > 0 {
+            servo.run(&mut sim, per)?;
+            step += per;
+        }
+        hist.row(&sim, "ramp", step, &servo)?;
+        snapshot(&sim, step, false)?;
+        progress.update(step - loading);
+    }
+    sim.remove_particles(&hole)?;
+    snapshot(&sim, step, true)?;
+
+    // to equilibrium with the far field held
+    let chunk = d.history_every.max(10 * d.servo.interval as u64);
+    let (mut eq_steps, mut reached) = (0u64, false);
+    let mut held = [0.0; 3];
+    while eq_steps < d.max_steps {
+        let r = servo.run(&mut sim, chunk)?;
+        eq_steps += chunk;
+        step += chunk;
+        held = r.stress;
+        hist.row(&sim, "equilibrium", step, &servo)?;
+        snapshot(&sim, step, false)?;
+        progress.update(d.ramp_steps + eq_steps);
+        let ok = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
+        if ok && crate::generate::unbalanced_ratio(&sim)? <= d.equilibrium_ratio {
+            reached = true;
+            break;
+        }
+    }
+    hist.file.finish()?;
+    snapshot(&sim, step, true)?;
+    let u_final = crate::generate::unbalanced_ratio(&sim)?;
+    if !reached && !opt.quiet {
+        eprintln!(
+            "warning: drilling: no equilibrium in {} steps (unbalanced ratio {u_final:.4}, at most {}): the breakout may still be growing; raise drilling.max_steps",
+            d.max_steps, d.equilibrium_ratio
+        );
+    }
+    crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("final.spall"))?;
+    let (breakout, now, dmg) = breakout_of(&sim, &before, &g, events_from)?;
+    write_analysis(&out, &sim, &now, &before, &breakout, &dmg, d.stress)?;
+    let summary = DrillingSummary {
+        scenario: job.file.display().to_string(),
+        adapter,
+        particles: now.grains.iter().filter(|g| !g.removed).count(),
+        drilled: hole.len(),
+        flaw_grains,
+        hole_radius: d.hole_radius,
+        hole_center: g.center.to_array(),
+        slab: (hi - lo).to_array(),
+        applied: d.stress,
+        walls_final: held,
+        far_field_ratio: [0, 1, 2].map(|k| held[k] / d.stress[k]),
+        steps_loading: loading,
+        steps_ramp: per * d.ramp_stages as u64,
+        steps_equilibrium: eq_steps,
+        equilibrium_reached: reached,
+        unbalanced_ratio_final: u_final,
+        damage_before_drilling: [before_damage.0, before_damage.1, before_damage.2],
+        breakout,
+        wall_clock_s: start.elapsed().as_secs_f64(),
+    };
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": if reached { "completed" } else { "completed without equilibrium" },
+        "inputs": job.scenario,
+        "results": summary,
+    });
+    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    plot_history(&out, &hist.rows, loading, loading + summary.steps_ramp)?;
+    report(&out, job, &summary)?;
+    out.close()?;
+    Ok(summary)
+}
+
+/// The history's plots: damage against step, and the unbalanced-force ratio.
+fn plot_history(out: &OutDir, rows: &[(u64, usize, usize, usize, f64)], ramp_from: u64, ramp_to: u64) -> Result<()> {
+    use crate::plot::{Chart, Corner, Mark, Series};
+    let col = |f: fn(&(u64, usize, usize, usize, f64)) -> f64| rows.iter().map(|r| (r.0 as f64, f(r))).collect::<Vec<_>>();
+    let c = Chart::new(
+        format!("damage while drilling (ramp: steps {ramp_from}–{ramp_to}, then removal)"),
+        "step",
+        "count",
+    )
+    .with(Series::new("bonds broken in tension", col(|r| r.1 as f64), Mark::Line, 1))
+    .with(Series::new("bonds broken in shear", col(|r| r.2 as f64), Mark::Line, 0))
+    .with(Series::new("crushed grains", col(|r| r.3 as f64), Mark::Line, 6))
+    .legend(Corner::UpperLeft);
+    crate::plot::write(out, "damage_history.png", &c)?;
+    let c = Chart::new("unbalanced-force ratio", "step", "mean |resultant| / mean contact force")
+        .with(Series::new("ratio", col(|r| r.4), Mark::Line, 0))
+        .with(Series::new("equilibrium (0.01)", vec![(rows.first().map_or(0.0, |r| r.0 as f64), 0.01), (rows.last().map_or(1.0, |r| r.0 as f64), 0.01)], Mark::Dashed, 1))
+        .legend(Corner::UpperRight);
+    crate::plot::write(out, "unbalanced_ratio.png", &c)
+}
+
+/// report.html: inputs, pictures, the breakout's metrics, timings.
+fn report(out: &OutDir, job: &DrillingJob, s: &DrillingSummary) -> Result<()> {
+    use crate::report::{Block, Report};
+    let b = &s.breakout;
+    let f = |v: f64, d: usize| format!("{v:.d$}");
+    let mpa = |v: f64| format!("{:.1} MPa", v / 1e6);
+    let mut blocks = vec![
+        Block::Paragraph(format!(
+            "{}: {} on {}, {:.1} s.",
+            job.scenario.name, s.scenario, s.adapter, s.wall_clock_s
+        )),
+        Block::Heading("Breakout".into()),
+        Block::Table(vec![
+            ("type".into(), b.kind.clone()),
+            ("L along σh (mean of both sides)".into(), format!("{:.2} mm, L/r {:.2}", 1e3 * b.length_sigma_h, b.length_over_radius_sigma_h)),
+            ("width along σh".into(), format!("{:.2} mm", 1e3 * b.width_sigma_h)),
+            ("crushed grains".into(), b.crushed.to_string()),
+            ("bonds broken in tension / shear".into(), format!("{} / {}", b.broken_tension, b.broken_shear)),
+            ("angular uniformity (least / most damaged octant)".into(), f(b.metrics.angular_uniformity, 3)),
+            ("dilatancy (zone porosity − initial, σh)".into(), format!("{:+.4}", b.metrics.dilatancy)),
+            ("crushed grains per broken bond (σh zones)".into(), f(b.metrics.crushed_per_broken_bond, 2)),
+            ("aspect ((L − r) / width)".into(), f(b.metrics.aspect, 2)),
+        ]),
+        Block::Grid(
+            ["springline", "θ", "L [mm]", "L/r", "width [mm]", "porosity", "initial", "crushed", "tension", "shear"]
+                .iter()
+                .map(|x| x.to_string())
+                .collect(),
+            b.directions
+                .iter()
+                .map(|d| {
+                    vec![
+                        d.springline.clone(),
+                        format!("{:.0}°", d.theta_deg),
+                        f(1e3 * d.length, 2),
+                        f(d.length_over_radius, 2),
+                        f(1e3 * d.width, 2),
+                        f(d.porosity, 3),
+                        f(d.initial_porosity, 3),
+                        d.crushed.to_string(),
+                        d.broken_tension.to_string(),
+                        d.broken_shear.to_string(),
+                    ]
+                })
+                .collect(),
+        ),
+        Block::Image {
+            file: "cross_section.png".into(),
+            caption: "The slab at mid-depth (Fig. 5.4's colours): intact grains yellow, crushed black; bonds broken in tension red, in shear blue (the whole thickness projected).".into(),
+        },
+        Block::Image {
+            file: "porosity_map.png".into(),
+            caption: "Porosity now minus before drilling, through the slab's thickness.".into(),
+        },
+        Block::Image {
+            file: "damage_rose.png".into(),
+            caption: "Damage against θ from σH.".into(),
+        },
+        Block::Image {
+            file: "damage_history.png".into(),
+            caption: "Damage while the hole was drilled and the slab came back to rest.".into(),
+        },
+        Block::Image {
+            file: "unbalanced_ratio.png".into(),
+            caption: "The unbalanced-force ratio (equilibrium at 0.01).".into(),
+        },
+        Block::Heading("Run".into()),
+        Block::Table(vec![
+            ("particles (after drilling)".into(), s.particles.to_string()),
+            ("drilled (in flaws)".into(), format!("{} ({})", s.drilled, s.flaw_grains)),
+            ("slab".into(), format!("{:.1} × {:.1} × {:.1} mm", 1e3 * s.slab[0], 1e3 * s.slab[1], 1e3 * s.slab[2])),
+            ("hole".into(), format!("radius {:.2} mm at ({:.1}, {:.1}) mm", 1e3 * s.hole_radius, 1e3 * s.hole_center[0], 1e3 * s.hole_center[1])),
+            ("σH, σh, σv applied".into(), format!("{}, {}, {}", mpa(s.applied[0]), mpa(s.applied[1]), mpa(s.applied[2]))),
+            ("held at the end (ratio)".into(), format!("{:.4}, {:.4}, {:.4}", s.far_field_ratio[0], s.far_field_ratio[1], s.far_field_ratio[2])),
+            ("steps: loading, ramp, to rest".into(), format!("{}, {}, {}", s.steps_loading, s.steps_ramp, s.steps_equilibrium)),
+            ("equilibrium".into(), format!("{} (ratio {:.4})", if s.equilibrium_reached { "reached" } else { "NOT reached" }, s.unbalanced_ratio_final)),
+            ("damage before drilling (tension, shear, crushed)".into(), format!("{:?}", s.damage_before_drilling)),
+            ("wall clock".into(), format!("{:.1} s", s.wall_clock_s)),
+        ]),
+        Block::Heading("Inputs".into()),
+        Block::Pre(serde_json::to_string_pretty(&job.scenario).unwrap_or_default()),
+    ];
+    if !s.equilibrium_reached {
+        blocks.insert(
+            1,
+            Block::Paragraph("Warning: the slab did not come to rest within max_steps; the breakout may still have been growing.".into()),
+        );
+    }
+    crate::report::write(
+        out,
+        &Report {
+            title: format!("spall drilling: {}", b.kind),
+            blocks,
+        },
+    )
+}
+
+/// damage.csv, breakout.json and the pictures of an analysis.
+pub(crate) fn write_analysis(
+    out: &OutDir,
+    sim: &Simulation,
+    now: &Field,
+    before: &Field,
+    b: &Breakout,
+    dmg: &[Damage],
+    stress: [f64; 3],
+) -> Result<()> {
+    let mut f = out.create("damage.csv")?;
+    f.line("kind,x,y,z,r,theta_deg")?;
+    for d in dmg {
+        let q = DVec2::new(d.pos.x, d.pos.y) - b.geometry.center;
+        f.line(&format!(
+            "{},{:.6e},{:.6e},{:.6e},{:.6e},{:.2}",
+            match d.kind {
+                DamageKind::Tension => "tension",
+                DamageKind::Shear => "shear",
+                DamageKind::Crush => "crush",
+            },
+            d.pos.x,
+            d.pos.y,
+            d.pos.z,
+            q.length(),
+            q.y.atan2(q.x).to_degrees().rem_euclid(360.0)
+        ))?;
+    }
+    f.finish()?;
+    let text = serde_json::to_string_pretty(b).map_err(|e| Error::corrupt("breakout.json", e.to_string()))?;
+    out.write("breakout.json", text.as_bytes())?;
+    crate::picture::cross_section(out, "cross_section.png", sim, &b.geometry, stress)?;
+    crate::picture::rose(out, "damage_rose.png", b)?;
+    crate::picture::porosity_map(out, "porosity_map.png", now, before, &b.geometry)?;
+    Ok(())
+}
+
+/// `spall analyze`: the breakout of a drilling run folder redone from its states, at the end
+/// (final.spall) or at a checkpoint (`state`), into `out`.
+pub fn analyze_dir(dir: &std::path::Path, state: Option<&std::path::Path>, out: &std::path::Path, force: bool, adapter: Option<&str>) -> Result<Breakout> {
+    let before_path = dir.join("before.spall");
+    let before_st = crate::state::State::load(&before_path)?;
+    let info = &before_st.header.info["drilling"];
+    let bad = |m: &str| Error::corrupt(before_path.display().to_string(), m.to_string());
+    let g: Geometry = serde_json::from_value(info["geometry"].clone()).map_err(|_| bad("no drilling geometry in its info"))?;
+    let events_from = info["events_from"].as_u64().ok_or_else(|| bad("no event count in its info"))? as usize;
+    let stress: [f64; 3] = serde_json::from_value(info["stress"].clone()).map_err(|_| bad("no stresses in its info"))?;
+    let now_path = state.map_or_else(|| dir.join("final.spall"), |p| p.to_path_buf());
+    let now_st = crate::state::State::load(&now_path)?;
+    let gpu = crate::gpu::Gpu::new(adapter)?;
+    let before = Field::of(&Simulation::restore(gpu.clone(), &before_st)?)?;
+    let sim = Simulation::restore(gpu, &now_st)?;
+    let outdir = OutDir::open(out, force)?;
+    let (b, now, dmg) = breakout_of(&sim, &before, &g, events_from)?;
+    write_analysis(&outdir, &sim, &now, &before, &b, &dmg, stress)?;
+    outdir.close()?;
+    Ok(b)
+}
