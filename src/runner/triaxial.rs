@@ -19,6 +19,9 @@ use std::time::Instant;
 /// The kinetic energy a quasi-static test may carry, as a fraction of its strain energy.
 pub const QUASI_STATIC_RATIO: f64 = 0.01;
 
+/// The integral gain on the lateral wall's target while loading, per history row.
+pub const LATERAL_INTEGRAL: f64 = 0.5;
+
 /// One test of the programme.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct TestResult {
@@ -43,6 +46,9 @@ pub struct TestResult {
     pub bonds_broken_tension: usize,
     pub bonds_broken_shear: usize,
     pub particles_crushed: usize,
+    /// Density scaling: the factor on every mass (1: none) and the time step of the loading.
+    pub mass_scale: f64,
+    pub time_step: f64,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -200,6 +206,18 @@ fn run_one(
     if let Some(m) = &t.material {
         apply_material(&mut sim, m)?;
     }
+    // density scaling: the masses for the time step asked, from the step the specimen has
+    let dt_own = sim.ctrl()?.dt as f64;
+    if t.density_scaling.is_some() && !(dt_own > 0.0) {
+        return Err(Error::corrupt("the specimen", format!("its time step is {dt_own} s: density scaling needs one")));
+    }
+    let mass_scale = match &t.density_scaling {
+        Some(d) if d.time_step > dt_own => (d.time_step / dt_own).powi(2),
+        _ => 1.0,
+    };
+    if mass_scale > 1.0 {
+        sim.scale_masses(mass_scale)?;
+    }
     let (c, [b, top]) = (spec.cylinder, spec.platens);
     let height = |w: &[crate::engine::WallState]| (w[top].point - w[b].point).dot(w[top].normal).abs();
     let w = sim.walls()?;
@@ -276,7 +294,6 @@ fn run_one(
         })
         .collect();
     let area_ucs = PI * r_spec * r_spec;
-    let servo = CylinderServo::new(c, [b, top], s3, AxialControl::StrainRate(t.strain_rate), t.servo)?;
     let mut hist = dir.create("history.csv")?;
     hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy")?;
     let mut curve = Curve {
@@ -292,8 +309,13 @@ fn run_one(
     let dt = sim.ctrl()?.dt as f64;
     let budget = (3.0 * t.axial_strain_max / t.strain_rate / dt).ceil() as u64 + t.history_every;
     let mut progress = Progress::new(label, budget, quiet);
+    // the wall's servo is proportional: while the specimen dilates it lags and the lateral
+    // stress runs above σ3 by the wall's speed over the gain. An integral term on its target,
+    // `LATERAL_INTEGRAL` × the error per row (at most half of σ3), takes the lag out
+    let mut offset = 0.0;
     let stopped_at = loop {
         if s3 > 0.0 {
+            let servo = CylinderServo::new(c, [b, top], (s3 + offset).max(0.0), AxialControl::StrainRate(t.strain_rate), t.servo)?;
             servo.run(&mut sim, t.history_every)?;
         } else {
             let w = sim.walls()?;
@@ -320,6 +342,7 @@ fn run_one(
         };
         if s3 > 0.0 {
             lateral_error = lateral_error.max((sl - s3).abs() / s3);
+            offset = (offset + LATERAL_INTEGRAL * (s3 - sl)).clamp(-0.5 * s3, 0.5 * s3);
         }
         // the particles already read, the bonds' energy once (`Simulation::energy` adds it)
         let (ke, se) = crate::engine::energy_of(&ps, &sim.forces()?);
@@ -386,6 +409,8 @@ fn run_one(
         bonds_broken_tension: bt,
         bonds_broken_shear: bs,
         particles_crushed: cr,
+        mass_scale,
+        time_step: dt,
     }, rows))
 }
 

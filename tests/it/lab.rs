@@ -62,11 +62,12 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
         assert!(rows.windows(2).all(|w| w[1][2] > w[0][2]), "axial strain grows row by row");
         if s3 > 0.0 {
             // the wall's servo holds σ3 while loading, and the summary says how well. Its
-            // proportional control lags the dilating specimen: measured 30% high at the end at
-            // 20/s here (12% at 5/s); 40% allowed, where a servo that lost the wall (σ_lateral
-            // near 0, or runaway) fails
+            // proportional control alone lagged the dilating specimen (32% high at 20/s); with
+            // the integral term on its target, measured 6.5%, 2.4%, 1.6% at σ3 2.41, 5.17,
+            // 7.58 MPa. 15% allowed, where a servo that lost the wall (σ_lateral near 0, or
+            // runaway) fails
             let worst = rows.iter().map(|r| (r[7] - s3).abs() / s3).fold(0.0, f64::max);
-            assert!(worst < 0.4, "σ3 {s3}: the lateral stress strayed by {worst}");
+            assert!(worst < 0.15, "σ3 {s3}: the lateral stress strayed by {worst}");
             assert!((t["lateral_stress_error_max"].as_f64().unwrap() - worst).abs() < 1e-6);
         }
         peaks.push((s3, peak));
@@ -83,6 +84,37 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
     let peaks_csv = std::fs::read_to_string(out.join("peaks.csv")).unwrap();
     assert_eq!(peaks_csv.lines().count(), 4);
     assert!(!out.join("INCOMPLETE").exists());
+    for png in ["stress_strain.png", "volumetric_strain.png", "peaks.png"] {
+        assert_eq!(&std::fs::read(out.join(png)).unwrap()[1..4], b"PNG", "{png}");
+    }
+
+    // the same specimen file, one test, density-scaled to twice its time step: the masses go up
+    // 4 times, the loading takes about half the steps, and the summary says so
+    let dt = tests[1]["time_step"].as_f64().unwrap();
+    assert_eq!(tests[1]["mass_scale"].as_f64().unwrap(), 1.0);
+    let sc2 = dir.path().join("tri-scaled.json");
+    std::fs::write(
+        &sc2,
+        format!(
+            r#"{{ "triaxial": {{ "specimen": "{}", "confining": [2.41e6],
+                 "strain_rate": 20, "axial_strain_max": 0.012, "history_every": 100,
+                 "density_scaling": {{ "time_step": {} }} }} }}"#,
+            out.join("specimen/specimen.spall").display(),
+            2.0 * dt
+        ),
+    )
+    .unwrap();
+    let out2 = dir.path().join("out-scaled");
+    let o = spall_cmd().args(["run", "--quiet", "--out"]).arg(&out2).arg(&sc2).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s2: Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    let t2 = &s2["results"]["tests"][0];
+    let (scale, dt2) = (t2["mass_scale"].as_f64().unwrap(), t2["time_step"].as_f64().unwrap());
+    assert!((scale - 4.0).abs() < 0.4, "mass scale {scale}");
+    assert!((dt2 / dt - 2.0).abs() < 0.2, "time step {dt2} against {dt}");
+    let (n1, n2) = (tests[1]["loading_steps"].as_f64().unwrap(), t2["loading_steps"].as_f64().unwrap());
+    assert!(n2 < 0.7 * n1, "loading steps {n2} scaled against {n1}");
+    assert!(t2["kinetic_to_strain_max"].as_f64().unwrap().is_finite());
 }
 
 #[test]
