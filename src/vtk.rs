@@ -118,6 +118,32 @@ impl Series {
         })
     }
 
+    /// The series a resumed run continues: the entries of the folder's series.pvd up to `step`.
+    pub fn resume(dir: &Path, step: u64) -> Result<Series> {
+        let mut s = Series::new(dir)?;
+        if let Ok(text) = std::fs::read_to_string(dir.join("series.pvd")) {
+            let attr = |line: &str, name: &str| -> Option<String> {
+                let k = line.find(&format!("{name}=\""))? + name.len() + 2;
+                Some(line[k..].split('"').next()?.to_string())
+            };
+            let mut pending: Option<(f64, String)> = None;
+            for line in text.lines().filter(|l| l.contains("<DataSet")) {
+                let (Some(t), Some(f)) = (attr(line, "timestep").and_then(|t| t.parse().ok()), attr(line, "file")) else {
+                    continue;
+                };
+                let at: u64 = f.trim_end_matches(".vtu").trim_end_matches(".vtp").rsplit('_').next().and_then(|n| n.parse().ok()).unwrap_or(u64::MAX);
+                if at > step {
+                    continue;
+                }
+                match pending.take() {
+                    None => pending = Some((t, f)),
+                    Some((t0, p)) => s.entries.push((t0, p, f)),
+                }
+            }
+        }
+        Ok(s)
+    }
+
     pub fn write(&mut self, step: u64, time: f64, ps: &[ParticleState], events: &[Event]) -> Result<()> {
         let (p, b) = (format!("particles_{step:09}.vtu"), format!("bonds_{step:09}.vtp"));
         write(&self.dir.join(&p), &particles_vtu(ps)?)?;

@@ -39,6 +39,8 @@ pub struct DrillingSummary {
     pub unbalanced_ratio_final: f64,
     /// Damage before drilling (loading the slab), not counted in the breakout.
     pub damage_before_drilling: [usize; 3],
+    /// The step a resumed run continued from.
+    pub resumed_from_step: Option<u64>,
     pub breakout: Breakout,
     pub wall_clock_s: f64,
 }
@@ -152,44 +154,148 @@ impl History {
     }
 }
 
+/// Where a drilling run is: what a checkpoint holds besides the simulation's state.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct At {
+    /// "ramp" (its first `ramp_done` decrements made) or "equilibrium" (the hole removed).
+    stage: String,
+    ramp_done: u32,
+    /// Steps since the specimen was restored, and those of the loading and of the equilibrium.
+    step: u64,
+    loading: u64,
+    eq_steps: u64,
+    /// The event log's length when drilling began.
+    events_from: usize,
+    hole: Vec<u32>,
+    flaw_grains: usize,
+    before_damage: [usize; 3],
+    geometry: Geometry,
+}
+
+/// The rows of an interrupted run's history.csv up to `step`, and their plot data.
+fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, (u64, usize, usize, usize, f64))>> {
+    let p = [".history.csv.tmp", "history.csv"]
+        .iter()
+        .map(|f| out.path.join(f))
+        .find(|p| p.exists())
+        .ok_or_else(|| Error::corrupt(out.path.display().to_string(), "no history.csv to continue"))?;
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    let mut rows = Vec::new();
+    for line in text.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| c.get(k).and_then(|v| v.parse::<f64>().ok());
+        let (Some(st), Some(u), Some(bt), Some(bs), Some(cr)) = (num(0), num(6), num(7), num(8), num(9)) else {
+            return Err(Error::corrupt(p.display().to_string(), format!("an unreadable row: {line}")));
+        };
+        if st as u64 > step {
+            break;
+        }
+        rows.push((line.to_string(), (st as u64, bt as usize, bs as usize, cr as usize, u)));
+    }
+    Ok(rows)
+}
+
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
-    let (gpu, adapter, out) = super::start_programme("drilling", opt)?;
+    // a checkpoint is read before anything in the output folder changes
+    let hash = super::file_hash(&job.file)?;
+    let resume = opt.resume.map(|p| super::load_checkpoint(p, &job.file, &hash, false)).transpose()?;
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
-    let generated;
-    let state = match &job.specimen {
-        Ok(st) => st.as_ref(),
-        Err(g) => {
-            generated = super::generated_specimen(&out, opt, g)?;
-            &generated
+    let servo = BoxServo::new(0, d.stress, d.servo)?;
+    let history_head = "step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s";
+    let (mut sim, mut at, mut hist, resumed_from) = match &resume {
+        Some(st) => {
+            let at: At = serde_json::from_value(st.header.info["drilling"].clone())
+                .map_err(|e| Error::corrupt("the checkpoint", format!("not a drilling run's: {e}")))?;
+            let old = old_history(&out, at.step)?;
+            let mut hist = History {
+                file: out.create("history.csv")?,
+                start: Instant::now(),
+                rows: Vec::new(),
+            };
+            hist.file.line(history_head)?;
+            for (line, row) in old {
+                hist.file.line(&line)?;
+                hist.rows.push(row);
+            }
+            if !opt.quiet {
+                eprintln!("drilling: resumed at step {} ({})", at.step, at.stage);
+            }
+            let resumed = Some(at.step);
+            (Simulation::restore(gpu.clone(), st)?, at, hist, resumed)
+        }
+        None => {
+            let generated;
+            let state = match &job.specimen {
+                Ok(st) => st.as_ref(),
+                Err(g) => {
+                    generated = super::generated_specimen(&out, opt, g)?;
+                    &generated
+                }
+            };
+            let mut sim = Simulation::restore(gpu.clone(), state)?;
+            sim.set_steps_per_submit(d.steps_per_submit);
+            if let Some(m) = &d.material {
+                super::triaxial::apply_material(&mut sim, m)?;
+            }
+            if !d.breakage && sim.n_bonds() > 0 {
+                sim.set_bond_strengths(1e30, 1e30)?;
+            }
+            if !d.crushing && sim.config().material.crushing.is_some() {
+                sim.set_crush_strengths(1e30)?;
+            }
+            let mut hist = History {
+                file: out.create("history.csv")?,
+                start: Instant::now(),
+                rows: Vec::new(),
+            };
+            hist.file.line(history_head)?;
+            if !opt.quiet {
+                eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+            }
+            let (loading, _) =
+                super::wellbore::equilibrate(&mut sim, &servo, d.equilibrium_ratio, d.max_steps, "drilling: the far-field stresses")?;
+            hist.row(&sim, "loaded", loading, &servo)?;
+            let w = sim.walls()?;
+            let (lo, hi) = (
+                DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
+                DVec3::new(w[1].point.x, w[3].point.y, w[5].point.z),
+            );
+            let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
+            let geometry = geometry(job, lo, hi, r_max);
+            let (hole, flaw_grains) = hole_grains(&sim, job, geometry.center)?;
+            let bd = damage(&sim);
+            let at = At {
+                stage: "ramp".into(),
+                ramp_done: 0,
+                step: loading,
+                loading,
+                eq_steps: 0,
+                events_from: sim.events().len(),
+                hole,
+                flaw_grains,
+                before_damage: [bd.0, bd.1, bd.2],
+                geometry,
+            };
+            let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": d.stress } });
+            crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
+            out.wrote("before.spall");
+            (sim, at, hist, None)
         }
     };
-    let mut sim = Simulation::restore(gpu, state)?;
     sim.set_steps_per_submit(d.steps_per_submit);
-    if let Some(m) = &d.material {
-        super::triaxial::apply_material(&mut sim, m)?;
-    }
-    if !d.breakage && sim.n_bonds() > 0 {
-        sim.set_bond_strengths(1e30, 1e30)?;
-    }
-    if !d.crushing && sim.config().material.crushing.is_some() {
-        sim.set_crush_strengths(1e30)?;
-    }
-    let servo = BoxServo::new(0, d.stress, d.servo)?;
-    let mut hist = History {
-        file: out.create("history.csv")?,
-        start: Instant::now(),
-        rows: Vec::new(),
+    let g = at.geometry;
+    // the state before drilling, for the porosity it started from and the bonds' own stiffness
+    let before_path = out.path.join("before.spall");
+    let (before, base_bonds) = {
+        let b = Simulation::restore(gpu.clone(), &crate::state::State::load(&before_path)?)?;
+        (Field::of(&b)?, b.raw_bonds()?)
     };
-    hist.file
-        .line("step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s")?;
-    if !opt.quiet {
-        eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
-    }
-    let (loading, _) = super::wellbore::equilibrate(&mut sim, &servo, d.equilibrium_ratio, d.max_steps, "drilling: the far-field stresses")?;
-    hist.row(&sim, "loaded", loading, &servo)?;
     let mut vtk = match d.vtk_every {
-        Some(_) => Some(crate::vtk::Series::new(&out.path.join("vtk"))?),
+        Some(_) => Some(crate::vtk::Series::resume(&out.path.join("vtk"), at.step)?),
         None => None,
     };
     let (mut vtk_next, mut vtk_last) = (0u64, None);
@@ -203,68 +309,77 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         }
         Ok(())
     };
-    snapshot(&sim, loading, true)?;
-    let before_damage = damage(&sim);
-    let events_from = sim.events().len();
-    let w = sim.walls()?;
-    let (lo, hi) = (
-        DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
-        DVec3::new(w[1].point.x, w[3].point.y, w[5].point.z),
-    );
-    let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
-    let g = geometry(job, lo, hi, r_max);
-    let before = Field::of(&sim)?;
-    let info = serde_json::json!({ "drilling": { "geometry": g, "events_from": events_from, "stress": d.stress } });
-    crate::state::State::of(&sim, "specimen", info.clone())?.save(&out.path.join("before.spall"))?;
+    if resumed_from.is_none() {
+        snapshot(&sim, at.step, true)?;
+    }
+    // checkpoints: every `checkpoint_every` steps or `checkpoint_minutes`, at history rows
+    let mut last_checkpoint = Instant::now();
+    let mut next_checkpoint = d.checkpoint_every.map(|n| at.step + n);
+    let mut checkpoint = |sim: &Simulation, at: &At| -> Result<()> {
+        let by_steps = next_checkpoint.is_some_and(|n| at.step >= n);
+        let by_time = d.checkpoint_minutes > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * d.checkpoint_minutes;
+        if by_steps || by_time {
+            let mut info = serde_json::json!({ "drilling": at });
+            super::tag(&mut info, &job.file, &hash);
+            crate::state::State::of(sim, "checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
+            last_checkpoint = Instant::now();
+            next_checkpoint = d.checkpoint_every.map(|n| at.step + n);
+        }
+        Ok(())
+    };
 
     // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
-    let (hole, flaw_grains) = hole_grains(&sim, job, g.center)?;
-    if !opt.quiet {
-        eprintln!(
-            "drilling: {} grains in the hole ({flaw_grains} in flaws), stiffness ramped to 0 over {} steps",
-            hole.len(),
-            d.ramp_steps
-        );
-    }
-    let base_bonds = sim.raw_bonds()?;
     let per = d.ramp_steps / d.ramp_stages as u64;
-    let mut step = loading;
     let mut progress = Progress::new("drilling", d.ramp_steps + d.max_steps, opt.quiet);
-    for k in 1..=d.ramp_stages {
-        let f = 1.0 - k as f64 / d.ramp_stages as f64;
-        sim.set_stiffness_factors(&hole, f)?;
-        sim.scale_bond_stiffness(&hole, &base_bonds, f)?;
-        if per > 0 {
-            servo.run(&mut sim, per)?;
-            step += per;
+    if at.stage == "ramp" {
+        if !opt.quiet && at.ramp_done == 0 {
+            eprintln!(
+                "drilling: {} grains in the hole ({} in flaws), stiffness ramped to 0 over {} steps",
+                at.hole.len(),
+                at.flaw_grains,
+                d.ramp_steps
+            );
         }
-        hist.row(&sim, "ramp", step, &servo)?;
-        snapshot(&sim, step, false)?;
-        progress.update(step - loading);
+        for k in at.ramp_done + 1..=d.ramp_stages {
+            let f = 1.0 - k as f64 / d.ramp_stages as f64;
+            sim.set_stiffness_factors(&at.hole, f)?;
+            sim.scale_bond_stiffness(&at.hole, &base_bonds, f)?;
+            if per > 0 {
+                servo.run(&mut sim, per)?;
+                at.step += per;
+            }
+            at.ramp_done = k;
+            hist.row(&sim, "ramp", at.step, &servo)?;
+            snapshot(&sim, at.step, false)?;
+            checkpoint(&sim, &at)?;
+            progress.update(at.step - at.loading);
+        }
+        sim.remove_particles(&at.hole)?;
+        at.stage = "equilibrium".into();
+        snapshot(&sim, at.step, true)?;
     }
-    sim.remove_particles(&hole)?;
-    snapshot(&sim, step, true)?;
 
     // to equilibrium with the far field held
     let chunk = d.history_every.max(10 * d.servo.interval as u64);
-    let (mut eq_steps, mut reached) = (0u64, false);
-    let mut held = [0.0; 3];
-    while eq_steps < d.max_steps {
+    let mut reached = false;
+    let mut held = servo.read(&sim.walls()?)?.stress;
+    while at.eq_steps < d.max_steps {
         let r = servo.run(&mut sim, chunk)?;
-        eq_steps += chunk;
-        step += chunk;
+        at.eq_steps += chunk;
+        at.step += chunk;
         held = r.stress;
-        hist.row(&sim, "equilibrium", step, &servo)?;
-        snapshot(&sim, step, false)?;
-        progress.update(d.ramp_steps + eq_steps);
+        hist.row(&sim, "equilibrium", at.step, &servo)?;
+        snapshot(&sim, at.step, false)?;
+        progress.update(at.step - at.loading);
         let ok = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
         if ok && crate::generate::unbalanced_ratio(&sim)? <= d.equilibrium_ratio {
             reached = true;
             break;
         }
+        checkpoint(&sim, &at)?;
     }
     hist.file.finish()?;
-    snapshot(&sim, step, true)?;
+    snapshot(&sim, at.step, true)?;
     let u_final = crate::generate::unbalanced_ratio(&sim)?;
     if !reached && !opt.quiet {
         eprintln!(
@@ -272,27 +387,34 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
             d.max_steps, d.equilibrium_ratio
         );
     }
+    let info = serde_json::json!({ "drilling": { "geometry": g, "events_from": at.events_from, "stress": d.stress } });
     crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("final.spall"))?;
-    let (breakout, now, dmg) = breakout_of(&sim, &before, &g, events_from)?;
+    out.wrote("final.spall");
+    let (breakout, now, dmg) = breakout_of(&sim, &before, &g, at.events_from)?;
     write_analysis(&out, &sim, &now, &before, &breakout, &dmg, d.stress)?;
+    let slab = {
+        let w = sim.walls()?;
+        [w[1].point.x - w[0].point.x, w[3].point.y - w[2].point.y, w[5].point.z - w[4].point.z]
+    };
     let summary = DrillingSummary {
         scenario: job.file.display().to_string(),
         adapter,
         particles: now.grains.iter().filter(|g| !g.removed).count(),
-        drilled: hole.len(),
-        flaw_grains,
+        drilled: at.hole.len(),
+        flaw_grains: at.flaw_grains,
         hole_radius: d.hole_radius,
         hole_center: g.center.to_array(),
-        slab: (hi - lo).to_array(),
+        slab,
         applied: d.stress,
         walls_final: held,
         far_field_ratio: [0, 1, 2].map(|k| held[k] / d.stress[k]),
-        steps_loading: loading,
+        steps_loading: at.loading,
         steps_ramp: per * d.ramp_stages as u64,
-        steps_equilibrium: eq_steps,
+        steps_equilibrium: at.eq_steps,
         equilibrium_reached: reached,
         unbalanced_ratio_final: u_final,
-        damage_before_drilling: [before_damage.0, before_damage.1, before_damage.2],
+        damage_before_drilling: at.before_damage,
+        resumed_from_step: resumed_from,
         breakout,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
@@ -303,7 +425,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         "results": summary,
     });
     out.write("summary.json", summary_text(&doc)?.as_bytes())?;
-    plot_history(&out, &hist.rows, loading, loading + summary.steps_ramp)?;
+    plot_history(&out, &hist.rows, at.loading, at.loading + summary.steps_ramp)?;
     report(&out, job, &summary)?;
     out.close()?;
     Ok(summary)

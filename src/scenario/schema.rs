@@ -676,6 +676,16 @@ pub struct DrillingSpec {
     /// this many steps, and at the stages' ends; none by default.
     #[serde(default)]
     pub vtk_every: Option<u64>,
+    /// Checkpoints (OUT/checkpoint.spall, for `--resume`) every this many steps...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...and every this many minutes (0: never).
+    #[serde(default = "default_checkpoint_minutes")]
+    pub checkpoint_minutes: f64,
+}
+
+fn default_checkpoint_minutes() -> f64 {
+    10.0
 }
 
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]

@@ -481,6 +481,10 @@ pub(super) fn drilling(cx: &Ctx, sc: DrillingScenario, path: &Path) -> Result<su
     if let Some(n) = d.vtk_every {
         cx.range("drilling.vtk_every", n as f64, 1.0, 1e9)?;
     }
+    if let Some(n) = d.checkpoint_every {
+        cx.range("drilling.checkpoint_every", n as f64, 1.0, 1e10)?;
+    }
+    cx.range("drilling.checkpoint_minutes", d.checkpoint_minutes, 0.0, 1e6)?;
     if let Some(b) = d.analysis.bin {
         cx.bounded("drilling.analysis.bin", b, crate::model::limits::RADIUS)?;
     }

@@ -59,6 +59,35 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let again: Value = serde_json::from_str(&std::fs::read_to_string(out.join("analysis/breakout.json")).unwrap()).unwrap();
     assert_eq!(&again, b, "the analysis from final.spall is the run's");
+
+    // --resume from the last checkpoint the run wrote (in the equilibrium, every 5,000 steps)
+    // into a copy of the folder: the same end, bitwise
+    let copy = dir.path().join("copy");
+    assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
+    let ck: Value = {
+        let o = spall_cmd()
+            .args(["run", "scenarios/drilling-base-quick.json", "--quiet", "--out"])
+            .arg(&copy)
+            .arg("--resume")
+            .arg(copy.join("checkpoint.spall"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(&std::fs::read_to_string(copy.join("summary.json")).unwrap()).unwrap()
+    };
+    let rc = &ck["results"];
+    let from = rc["resumed_from_step"].as_u64().expect("it says where it resumed");
+    assert!(from > r["steps_loading"].as_u64().unwrap(), "resumed at {from}");
+    assert_eq!(&rc["breakout"], b, "the resumed run ends with the same breakout");
+    for k in ["walls_final", "unbalanced_ratio_final", "steps_equilibrium", "particles"] {
+        assert_eq!(rc[k], r[k], "{k}");
+    }
+    let strip = |t: String| t.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect::<Vec<_>>();
+    assert_eq!(
+        strip(std::fs::read_to_string(copy.join("history.csv")).unwrap()),
+        strip(std::fs::read_to_string(out.join("history.csv")).unwrap()),
+        "the same history but its wall-clock column"
+    );
 }
 
 #[test]
@@ -93,4 +122,47 @@ fn bad_drilling_input_is_refused_by_name() {
         g(&slab)
     ));
     assert!(e.contains("unknown field `frction`"), "{e}");
+}
+
+/// Opt-in (`cargo test --release --test it report_renders -- --ignored`, needs `chromium`): the
+/// quick base case's report.html rendered by headless Chromium, and the screenshot looked at:
+/// the page is not blank and the cross-section's yellow grains are on it (the inlined pictures
+/// decode). `SPALL_REPORT=dir` takes a run folder's report instead of running the case; the
+/// screenshot is kept as `SPALL_SHOT` when given.
+#[test]
+#[ignore]
+fn report_renders_in_headless_chromium() {
+    let dir = temp_dir("report-shot");
+    let report = match std::env::var("SPALL_REPORT") {
+        Ok(d) => std::path::PathBuf::from(d).join("report.html"),
+        Err(_) => {
+            let out = dir.path().join("out");
+            let o = spall_cmd()
+                .args(["run", "scenarios/drilling-base-quick.json", "--quiet", "--out"])
+                .arg(&out)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            out.join("report.html")
+        }
+    };
+    let shot = std::env::var("SPALL_SHOT").map(std::path::PathBuf::from).unwrap_or_else(|_| dir.path().join("shot.png"));
+    let o = std::process::Command::new("chromium")
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1100,2400"])
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(format!("file://{}", report.canonicalize().unwrap().display()))
+        .output()
+        .expect("chromium is installed (apt-get install chromium)");
+    assert!(shot.exists(), "no screenshot: {}", String::from_utf8_lossy(&o.stderr));
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let ch = info.color_type.samples();
+    let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(ch).collect();
+    let ink = px.iter().filter(|p| p[..3].iter().any(|&c| c < 200)).count() as f64 / px.len() as f64;
+    let yellow = px.iter().filter(|p| p[0] > 200 && p[1] > 170 && p[1] < 220 && p[2] < 90).count();
+    eprintln!("{}: {}x{}, {:.1}% ink, {yellow} yellow pixels", shot.display(), info.width, info.height, 100.0 * ink);
+    assert!(ink > 0.05, "the page is blank ({:.2}% ink)", 100.0 * ink);
+    assert!(yellow > 10_000, "the cross-section's grains are not on the page ({yellow} yellow pixels)");
 }
