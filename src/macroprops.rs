@@ -19,7 +19,7 @@ pub struct Curve {
 }
 
 /// What `Curve::properties` derives.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Properties {
     /// Peak σ1 [Pa] and the axial strain at it.
     pub peak: f64,

@@ -151,6 +151,25 @@ impl Simulation {
         Ok(())
     }
 
+    /// The crushing recovery's n_min and local-porosity sphere radius (in diameters) from the
+    /// next step on (SPEC §6; a programme's material edit).
+    pub fn set_crushing_recovery(&mut self, porosity_min: f64, porosity_radius: f64) -> Result<()> {
+        if !(0.0..=0.99).contains(&porosity_min) || !(0.5..=10.0).contains(&porosity_radius) {
+            return Err(Error::Usage(format!(
+                "crushing recovery: porosity_min must be in [0, 0.99] and porosity_radius in [0.5, 10] (got {porosity_min}, {porosity_radius})"
+            )));
+        }
+        let Some(c) = self.config.material.crushing.as_mut() else {
+            return Err(Error::Usage("crushing recovery: the material has no crushing".into()));
+        };
+        c.porosity_min = porosity_min;
+        c.porosity_radius = porosity_radius;
+        self.params.crush_n_min = porosity_min as f32;
+        self.params.crush_radius = porosity_radius as f32;
+        self.write_params();
+        Ok(())
+    }
+
     /// The contact modulus E_c from the next step on (a programme's material edit: the same
     /// specimen tested with stiffer or softer grains; the critical time step follows at its
     /// next refresh, walls keep their stiffness).

@@ -23,7 +23,7 @@ pub const QUASI_STATIC_RATIO: f64 = 0.01;
 pub const LATERAL_INTEGRAL: f64 = 0.5;
 
 /// One test of the programme.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TestResult {
     pub confinement: f64,
     pub folder: String,
@@ -87,10 +87,39 @@ fn particle_radial_strain(ps: &[crate::engine::ParticleState], p0: &[DVec3], c: 
 /// Runs the programme; writes OUT/summary.json, OUT/peaks.csv and OUT/<test>/history.csv.
 pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSummary> {
     let t = &job.scenario.triaxial;
-    let (gpu, adapter, out) = super::start_programme("a triaxial programme", opt)?;
+    // a resumed programme keeps the tests it finished (OUT/progress.json, tied to the scenario's
+    // text) and runs the others, on the specimen it made
+    let hash = super::file_hash(&job.file)?;
+    let done: Vec<TestResult> = match opt.resume {
+        None => Vec::new(),
+        Some(p) => {
+            let bad = |m: String| Error::CheckpointMismatch {
+                path: p.to_path_buf(),
+                message: m,
+            };
+            let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not a programme's progress.json: {e}")))?;
+            if v["scenario_hash"].as_str() != Some(hash.as_str()) {
+                return Err(bad(format!("written by another scenario, or {} changed since", job.file.display())));
+            }
+            serde_json::from_value(v["tests"].clone()).map_err(|e| bad(format!("unreadable tests: {e}")))?
+        }
+    };
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force || opt.resume.is_some())?;
     let start = Instant::now();
-    // the specimen: the file named, or made first into OUT/specimen
-    let (specimen, cylinder, platens) = super::hollow::cylinder_state(&out, opt, &job.source)?;
+    // the specimen: the file named, or made first into OUT/specimen (or made already, resuming)
+    let made = out.path.join("specimen/specimen.spall");
+    let (specimen, cylinder, platens) = match (&job.source, opt.resume.is_some() && made.exists()) {
+        (crate::scenario::SpecimenSource::Generate(_), true) => {
+            let st = crate::state::State::load(&made)?;
+            let (c, p) = crate::scenario::cylinder_walls(&st)
+                .ok_or_else(|| Error::corrupt(made.display().to_string(), "it has no cylinder wall and two platens"))?;
+            (std::borrow::Cow::Owned(st), c, p)
+        }
+        _ => super::hollow::cylinder_state(&out, opt, &job.source)?,
+    };
     let spec = Specimen {
         state: &specimen,
         cylinder,
@@ -101,7 +130,26 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     let mut geometry = (0usize, 0.0, 0.0);
     for (k, &s3) in t.confining.iter().enumerate() {
         let folder = format!("test{k}-s3-{:.3}MPa", s3 / 1e6);
-        let dir = OutDir::open(&out.path.join(&folder), opt.force)?;
+        if let Some(r) = done.get(k).filter(|r| r.confinement == s3 && r.folder == folder) {
+            // finished before the interruption: its result, and its curve from its history
+            let hist = out.path.join(&folder).join("history.csv");
+            let text = std::fs::read_to_string(&hist).map_err(|e| Error::io(&hist, e))?;
+            let rows: Vec<[f64; 3]> = text
+                .lines()
+                .skip(1)
+                .filter_map(|l| {
+                    let c: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
+                    (c.len() >= 9).then(|| [c[2], c[8], c[5]])
+                })
+                .collect();
+            if !opt.quiet {
+                eprintln!("σ3 {:.3} MPa: kept from the interrupted run", s3 / 1e6);
+            }
+            curves.push((s3, rows));
+            tests.push(r.clone());
+            continue;
+        }
+        let dir = OutDir::open(&out.path.join(&folder), opt.force || opt.resume.is_some())?;
         let (r, rows) = run_one(job, &spec, &gpu, s3, &dir, opt.quiet, &folder, &mut geometry)?;
         dir.close()?;
         curves.push((s3, rows));
@@ -135,6 +183,18 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
             }
         }
         tests.push(r);
+        let progress = serde_json::json!({ "scenario": job.file.display().to_string(), "scenario_hash": hash, "tests": tests });
+        out.write("progress.json", summary_text(&progress)?.as_bytes())?;
+    }
+    if geometry.0 == 0 {
+        // every test was kept: the specimen's size from the specimen itself
+        let sim = Simulation::restore(gpu.clone(), spec.state)?;
+        let w = sim.walls()?;
+        geometry = (
+            sim.particles()?.iter().filter(|p| !p.removed).count(),
+            w[cylinder].radius,
+            (w[platens[1]].point - w[platens[0]].point).dot(w[platens[1]].normal).abs(),
+        );
     }
     let peaks: Vec<(f64, f64)> = tests.iter().filter_map(|r| r.properties.map(|p| (r.confinement, p.peak))).collect();
     let mc = mohr_coulomb(&peaks);
@@ -427,9 +487,18 @@ pub(crate) fn apply_material(sim: &mut Simulation, m: &crate::scenario::Material
     }
     if let Some(c) = m.crushing_strength {
         if sim.config().material.crushing.is_none() {
-            return Err(Error::Usage("triaxial.material.crushing_strength: the specimen's material has no crushing".into()));
+            return Err(Error::Usage("material.crushing_strength: the specimen's material has no crushing".into()));
         }
         sim.set_crush_strengths(c)?;
+    }
+    if m.crushing_porosity_min.is_some() || m.crushing_porosity_radius.is_some() {
+        let cur = sim.config().material.crushing.ok_or_else(|| {
+            Error::Usage("material.crushing_porosity_min / _radius: the specimen's material has no crushing".into())
+        })?;
+        sim.set_crushing_recovery(
+            m.crushing_porosity_min.unwrap_or(cur.porosity_min),
+            m.crushing_porosity_radius.unwrap_or(cur.porosity_radius),
+        )?;
     }
     Ok(())
 }

@@ -407,6 +407,12 @@ pub struct MaterialEdit {
     /// σ_crush [Pa] of every grain.
     #[serde(default)]
     pub crushing_strength: Option<f64>,
+    /// The crushing recovery's n_min (default 0.2) and local-porosity sphere radius in grain
+    /// diameters (default 1.5), SPEC §6.
+    #[serde(default)]
+    pub crushing_porosity_min: Option<f64>,
+    #[serde(default)]
+    pub crushing_porosity_radius: Option<f64>,
 }
 
 fn default_axial_rate() -> f64 {

@@ -228,6 +228,12 @@ fn material_edit(cx: &Ctx, field: &str, m: &MaterialEdit) -> Result<()> {
             cx.range(&format!("{field}.{name}"), v, 1.0, 1e30)?;
         }
     }
+    if let Some(n) = m.crushing_porosity_min {
+        cx.range(&format!("{field}.crushing_porosity_min"), n, 0.0, 0.99)?;
+    }
+    if let Some(r) = m.crushing_porosity_radius {
+        cx.range(&format!("{field}.crushing_porosity_radius"), r, 0.5, 10.0)?;
+    }
     if m.bond_normal_strength.is_some() != m.bond_shear_strength.is_some() {
         return Err(cx.err(field, "give bond_normal_strength and bond_shear_strength together"));
     }

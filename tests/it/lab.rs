@@ -88,6 +88,35 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
         assert_eq!(&std::fs::read(out.join(png)).unwrap()[1..4], b"PNG", "{png}");
     }
 
+    // an interrupted programme resumed: progress.json cut back to the first two tests, the
+    // third's folder gone; --resume keeps the two, runs the third on the specimen it made, and
+    // ends where the uninterrupted run did, bitwise
+    let copy = dir.path().join("resumed");
+    assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
+    let mut prog: Value = serde_json::from_str(&std::fs::read_to_string(copy.join("progress.json")).unwrap()).unwrap();
+    assert_eq!(prog["tests"].as_array().unwrap().len(), 3);
+    prog["tests"].as_array_mut().unwrap().truncate(2);
+    std::fs::write(copy.join("progress.json"), prog.to_string()).unwrap();
+    std::fs::remove_dir_all(copy.join(tests[2]["folder"].as_str().unwrap())).unwrap();
+    std::fs::remove_file(copy.join("summary.json")).unwrap();
+    let o = spall_cmd()
+        .args(["run", "--out"])
+        .arg(&copy)
+        .arg("--resume")
+        .arg(copy.join("progress.json"))
+        .arg(&sc)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("kept from the interrupted run").count(), 2, "{err}");
+    let again: Value = serde_json::from_str(&std::fs::read_to_string(copy.join("summary.json")).unwrap()).unwrap();
+    for k in 0..3 {
+        assert_eq!(again["results"]["tests"][k]["properties"], tests[k]["properties"], "test {k}");
+    }
+    assert_eq!(again["results"]["mohr_coulomb"], r["mohr_coulomb"]);
+    assert_eq!(again["results"]["particles"], r["particles"]);
+
     // the same specimen file, one test, density-scaled to twice its time step: the masses go up
     // 4 times, the loading takes about half the steps, and the summary says so
     let dt = tests[1]["time_step"].as_f64().unwrap();
