@@ -556,6 +556,13 @@ fn report_drilling(scenario: &std::path::Path, out: &std::path::Path, s: &spall:
         s.unbalanced_ratio_final
     );
     report_breakout(&s.breakout);
+    println!(
+        "picture: {}; report: {}; summary: {} ({:.3e} particle-updates/s while drilling)",
+        out.join("cross_section.png").display(),
+        out.join("report.html").display(),
+        out.join("summary.json").display(),
+        s.particle_updates_per_s
+    );
     report_done(scenario, out, s.wall_clock_s, &s.adapter)
 }
 

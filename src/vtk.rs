@@ -16,8 +16,29 @@ fn fmt_err(_: std::fmt::Error) -> Error {
     Error::corrupt("a VTK file", "cannot be formatted")
 }
 
-/// The live particles as vertices with their point data.
-pub fn particles_vtu(ps: &[ParticleState]) -> Result<String> {
+/// Each particle's average stress (SPEC §10 for one grain: σ = −(1/V) Σ_c (x_c − x_p) ⊗ F_c over
+/// its ball-ball contacts and bonds, compression positive), by the caller's index.
+pub fn particle_stresses(ps: &[ParticleState], contacts: &[crate::measure::PairContact]) -> Vec<glam::DMat3> {
+    let mut s = vec![glam::DMat3::ZERO; ps.len()];
+    for c in contacts {
+        // F is the force on j; i feels -F
+        for (k, f) in [(c.i, -c.force_on_j), (c.j, c.force_on_j)] {
+            if let Some(p) = ps.get(k) {
+                let d = c.point - p.pos;
+                s[k] += glam::DMat3::from_cols(d * f.x, d * f.y, d * f.z);
+            }
+        }
+    }
+    for (k, p) in ps.iter().enumerate() {
+        let v = 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+        s[k] = s[k] * (-1.0 / v);
+    }
+    s
+}
+
+/// The live particles as vertices with their point data (`stress`: each one's average stress,
+/// from `particle_stresses`, or none).
+pub fn particles_vtu(ps: &[ParticleState], stress: Option<&[glam::DMat3]>) -> Result<String> {
     let live: Vec<(usize, &ParticleState)> = ps.iter().enumerate().filter(|(_, p)| !p.removed).collect();
     let n = live.len();
     let mut s = String::new();
@@ -44,6 +65,29 @@ pub fn particles_vtu(ps: &[ParticleState]) -> Result<String> {
     )?;
     array(w, "crushed", "Int32", 1, &mut live.iter().map(|(_, p)| (p.crushed as i32).to_string()))?;
     array(w, "stiffness_factor", "Float64", 1, &mut live.iter().map(|(_, p)| format!("{:.6}", p.stiffness_factor)))?;
+    if let Some(st) = stress {
+        let m = |i: usize| st.get(i).copied().unwrap_or(glam::DMat3::ZERO);
+        array(
+            w,
+            "mean_stress",
+            "Float64",
+            1,
+            &mut live.iter().map(|(i, _)| {
+                let s = m(*i);
+                format!("{:.6e}", (s.x_axis.x + s.y_axis.y + s.z_axis.z) / 3.0)
+            }),
+        )?;
+        array(
+            w,
+            "stress",
+            "Float64",
+            9,
+            &mut live.iter().map(|(i, _)| {
+                let a = m(*i).to_cols_array();
+                a.iter().map(|v| format!("{v:.6e}")).collect::<Vec<_>>().join(" ")
+            }),
+        )?;
+    }
     writeln!(w, "</PointData>\n<Points>").map_err(fmt_err)?;
     array(
         w,
@@ -144,9 +188,9 @@ impl Series {
         Ok(s)
     }
 
-    pub fn write(&mut self, step: u64, time: f64, ps: &[ParticleState], events: &[Event]) -> Result<()> {
+    pub fn write(&mut self, step: u64, time: f64, ps: &[ParticleState], stress: Option<&[glam::DMat3]>, events: &[Event]) -> Result<()> {
         let (p, b) = (format!("particles_{step:09}.vtu"), format!("bonds_{step:09}.vtp"));
-        write(&self.dir.join(&p), &particles_vtu(ps)?)?;
+        write(&self.dir.join(&p), &particles_vtu(ps, stress)?)?;
         write(&self.dir.join(&b), &broken_bonds_vtp(ps, events)?)?;
         self.entries.push((time, p, b));
         let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\">\n<Collection>\n");
@@ -190,7 +234,7 @@ mod tests {
     #[test]
     fn the_files_count_what_they_hold() {
         let ps = vec![particle(0.0, false), particle(1e-3, false), particle(2e-3, true)];
-        let v = particles_vtu(&ps).unwrap();
+        let v = particles_vtu(&ps, None).unwrap();
         assert!(v.contains("NumberOfPoints=\"2\" NumberOfCells=\"2\""));
         assert!(v.contains("Name=\"crushed\""));
         let ev = vec![Event {
@@ -208,8 +252,20 @@ mod tests {
         assert!(b.contains("<DataArray type=\"Int32\" Name=\"mode\" format=\"ascii\">\n2\n"));
         let dir = tempfile::tempdir().unwrap();
         let mut s = Series::new(dir.path()).unwrap();
-        s.write(10, 1e-6, &ps, &ev).unwrap();
-        s.write(20, 2e-6, &ps, &ev).unwrap();
+        s.write(10, 1e-6, &ps, None, &ev).unwrap();
+        s.write(20, 2e-6, &ps, None, &ev).unwrap();
+        // a pair pressed together by 1 N along x: both grains in compression
+        let c = crate::measure::PairContact {
+            i: 0,
+            j: 1,
+            point: DVec3::new(0.5e-3, 0.0, 0.0),
+            force_on_j: DVec3::new(1.0, 0.0, 0.0),
+        };
+        let st = particle_stresses(&ps, &[c]);
+        let v = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
+        assert!((st[0].x_axis.x - 0.5e-3 / v).abs() < 1e-6 * st[0].x_axis.x.abs());
+        assert!((st[1].x_axis.x - 0.5e-3 / v).abs() < 1e-6 * st[1].x_axis.x.abs());
+        assert!(particles_vtu(&ps, Some(&st)).unwrap().contains("Name=\"stress\" NumberOfComponents=\"9\""));
         let pvd = std::fs::read_to_string(dir.path().join("series.pvd")).unwrap();
         assert_eq!(pvd.matches("<DataSet").count(), 4);
         assert!(dir.path().join("particles_000000020.vtu").exists());

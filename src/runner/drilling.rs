@@ -39,8 +39,14 @@ pub struct DrillingSummary {
     pub unbalanced_ratio_final: f64,
     /// Damage before drilling (loading the slab), not counted in the breakout.
     pub damage_before_drilling: [usize; 3],
+    /// Live grains lying wholly inside the drilled radius at the end: spalled off the wall into
+    /// the hole (the drilled grains themselves are all gone).
+    pub grains_in_hole: usize,
     /// The step a resumed run continued from.
     pub resumed_from_step: Option<u64>,
+    /// Particle-updates per second of the drilling's steps (ramp and equilibrium, this
+    /// process's): live particles × steps / their wall-clock.
+    pub particle_updates_per_s: f64,
     pub breakout: Breakout,
     pub wall_clock_s: f64,
 }
@@ -302,7 +308,9 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     let mut snapshot = |sim: &Simulation, step: u64, force: bool| -> Result<()> {
         if let (Some(v), Some(every)) = (vtk.as_mut(), d.vtk_every) {
             if (force || step >= vtk_next) && vtk_last != Some(step) {
-                v.write(step, sim.time()?, &sim.particles()?, sim.events())?;
+                let ps = sim.particles()?;
+                let stress = crate::vtk::particle_stresses(&ps, &crate::measure::pair_contacts(sim)?);
+                v.write(step, sim.time()?, &ps, Some(&stress), sim.events())?;
                 vtk_next = step + every;
                 vtk_last = Some(step);
             }
@@ -330,6 +338,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
 
     // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
     let per = d.ramp_steps / d.ramp_stages as u64;
+    let (t_drill, step_drill) = (Instant::now(), at.step);
     let mut progress = Progress::new("drilling", d.ramp_steps + d.max_steps, opt.quiet);
     if at.stage == "ramp" {
         if !opt.quiet && at.ramp_done == 0 {
@@ -379,6 +388,10 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         checkpoint(&sim, &at)?;
     }
     hist.file.finish()?;
+    let drill_rate = {
+        let live = sim.particles()?.iter().filter(|p| !p.removed).count() as f64;
+        live * (at.step - step_drill) as f64 / t_drill.elapsed().as_secs_f64().max(1e-9)
+    };
     snapshot(&sim, at.step, true)?;
     let u_final = crate::generate::unbalanced_ratio(&sim)?;
     if !reached && !opt.quiet {
@@ -415,6 +428,12 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         unbalanced_ratio_final: u_final,
         damage_before_drilling: at.before_damage,
         resumed_from_step: resumed_from,
+        grains_in_hole: now
+            .grains
+            .iter()
+            .filter(|q| !q.removed && (DVec2::new(q.pos.x, q.pos.y) - g.center).length() + q.radius < d.hole_radius)
+            .count(),
+        particle_updates_per_s: drill_rate,
         breakout,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
@@ -530,6 +549,7 @@ fn report(out: &OutDir, job: &DrillingJob, s: &DrillingSummary) -> Result<()> {
             ("equilibrium".into(), format!("{} (ratio {:.4})", if s.equilibrium_reached { "reached" } else { "NOT reached" }, s.unbalanced_ratio_final)),
             ("damage before drilling (tension, shear, crushed)".into(), format!("{:?}", s.damage_before_drilling)),
             ("wall clock".into(), format!("{:.1} s", s.wall_clock_s)),
+            ("throughput while drilling".into(), format!("{:.3e} particle-updates/s", s.particle_updates_per_s)),
         ]),
         Block::Heading("Inputs".into()),
         Block::Pre(serde_json::to_string_pretty(&job.scenario).unwrap_or_default()),

@@ -11,7 +11,7 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     let dir = temp_dir("drilling");
     let out = dir.path().join("out");
     let o = spall_cmd()
-        .args(["run", "scenarios/drilling-base-quick.json", "--quiet", "--out"])
+        .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
@@ -39,6 +39,54 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
         0.5 * (dirs[2]["length"].as_f64().unwrap() + dirs[3]["length"].as_f64().unwrap()),
     );
     assert!(lh > 0.006 && lh >= lhh, "L along σh {lh}, along σH {lhh}");
+    // more damage within ±30° of θ = ±90° than within ±30° of 0° and 180° (the rose's 10° bins)
+    let rose: Vec<(f64, u64)> = b["rose"].as_array().unwrap().iter().map(|x| (x[0].as_f64().unwrap(), x[1].as_u64().unwrap())).collect();
+    let within = |c: f64| -> u64 {
+        rose.iter()
+            .filter(|(t, _)| {
+                let mid = t + 5.0;
+                let off = (mid - c).rem_euclid(360.0);
+                off.min(360.0 - off) <= 30.0
+            })
+            .map(|x| x.1)
+            .sum()
+    };
+    let (at_h, at_hh) = (within(90.0) + within(270.0), within(0.0) + within(180.0));
+    assert!(at_h > at_hh, "±30° of σh: {at_h}, of σH: {at_hh}");
+    // the hole is empty: its grains were removed (a few loose grains may move in afterwards)
+    let fin = r["drilled"].as_u64().unwrap();
+    let ps = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
+    let last = ps.lines().filter(|l| l.contains("part=\"0\"")).last().unwrap().split("file=\"").nth(1).unwrap().split('"').next().unwrap().to_string();
+    let vtu = std::fs::read_to_string(out.join("vtk").join(&last)).unwrap();
+    let n_live = r["particles"].as_u64().unwrap();
+    assert!(vtu.contains(&format!("NumberOfPoints=\"{n_live}\"")), "the last VTU holds the live particles");
+    let block = |name: &str| -> Vec<Vec<f64>> {
+        vtu.split(&format!("Name=\"{name}\"")).nth(1).unwrap().split("</DataArray>").next().unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split_whitespace().filter_map(|x| x.parse().ok()).collect::<Vec<f64>>())
+            .filter(|v| !v.is_empty())
+            .collect()
+    };
+    let (pos, rad) = (block("position"), block("radius"));
+    assert_eq!(pos.len() as u64, n_live);
+    let c = r["hole_center"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>();
+    let a = r["hole_radius"].as_f64().unwrap();
+    // grains wholly inside the drilled radius: only fragments spalled in from the wall (measured
+    // 8 of 150), as the summary counts them
+    let inside = pos
+        .iter()
+        .zip(&rad)
+        .filter(|(p, r)| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() + r[0] < a)
+        .count();
+    assert_eq!(inside as u64, r["grains_in_hole"].as_u64().unwrap());
+    assert!((inside as f64) <= 0.1 * fin as f64, "{inside} grains inside the hole after drilling {fin}");
+    for line in ps.lines().filter(|l| l.contains("file=")) {
+        let f = line.split("file=\"").nth(1).unwrap().split('"').next().unwrap();
+        assert!(out.join("vtk").join(f).exists(), "{f}");
+    }
+    assert!(vtu.contains("Name=\"mean_stress\""));
+    assert!(stdout.contains("report:") && stdout.contains("report.html") && stdout.contains("cross_section.png"));
     let kind = b["kind"].as_str().unwrap();
     assert!(["uniform", "V-shaped", "fracture-like"].contains(&kind), "{kind}");
     // the damage in damage.csv is the breakout's, the rose holds it all
@@ -66,7 +114,7 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
     let ck: Value = {
         let o = spall_cmd()
-            .args(["run", "scenarios/drilling-base-quick.json", "--quiet", "--out"])
+            .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
             .arg(&copy)
             .arg("--resume")
             .arg(copy.join("checkpoint.spall"))
@@ -82,6 +130,24 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     for k in ["walls_final", "unbalanced_ratio_final", "steps_equilibrium", "particles"] {
         assert_eq!(rc[k], r[k], "{k}");
     }
+    // a run that blows up (E_c raised a thousand times on the made specimen: the time step is
+    // then thirty times its critical one until its next refresh) stops with the guard's
+    // error, where and when, and no summary of a completed run
+    let blow = dir.path().join("blow.json");
+    std::fs::write(
+        &blow,
+        format!(
+            r#"{{ "drilling": {{ "specimen": "{}", "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006,
+                 "material": {{ "contact_modulus": 7e12 }} }} }}"#,
+            out.join("specimen/specimen.spall").display()
+        ),
+    )
+    .unwrap();
+    let o = spall_cmd().args(["run", "--quiet", "--out"]).arg(dir.path().join("blow")).arg(&blow).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "it blew up and said so");
+    assert!(err.contains("blew up at step") && err.contains("particle"), "{err}");
+    assert!(!dir.path().join("blow/summary.json").exists());
     let strip = |t: String| t.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect::<Vec<_>>();
     assert_eq!(
         strip(std::fs::read_to_string(copy.join("history.csv")).unwrap()),
@@ -138,7 +204,7 @@ fn report_renders_in_headless_chromium() {
         Err(_) => {
             let out = dir.path().join("out");
             let o = spall_cmd()
-                .args(["run", "scenarios/drilling-base-quick.json", "--quiet", "--out"])
+                .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
                 .arg(&out)
                 .output()
                 .unwrap();
