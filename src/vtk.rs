@@ -31,7 +31,7 @@ pub fn particle_stresses(ps: &[ParticleState], contacts: &[crate::measure::PairC
     }
     for (k, p) in ps.iter().enumerate() {
         let v = 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
-        s[k] = s[k] * (-1.0 / v);
+        s[k] *= -1.0 / v;
     }
     s
 }

@@ -5,7 +5,7 @@
 //! drawn. The run folder keeps the state before drilling (before.spall) and at the end
 //! (final.spall), from which `spall analyze` redoes the analysis and the pictures.
 
-use super::{damage, summary_text, RunOptions};
+use super::{damage, RunOptions};
 use crate::breakout::{Breakout, Damage, DamageKind, Geometry};
 use crate::engine::EventKind;
 use crate::error::{Error, Result};
@@ -132,12 +132,14 @@ fn hole_grains(sim: &Simulation, job: &DrillingJob, c: DVec2) -> Result<(Vec<u32
     Ok((hole, flaws))
 }
 
+/// A history row's plot data: (step, broken in tension, in shear, crushed, unbalanced ratio).
+type RowData = (u64, usize, usize, usize, f64);
+
 /// One history row: where the run is and what it has broken.
 struct History {
     file: crate::output::AtomicFile,
     start: Instant,
-    /// (step, broken in tension, in shear, crushed, unbalanced ratio) of each row.
-    rows: Vec<(u64, usize, usize, usize, f64)>,
+    rows: Vec<RowData>,
 }
 
 impl History {
@@ -179,7 +181,7 @@ struct At {
 }
 
 /// The rows of an interrupted run's history.csv up to `step`, and their plot data.
-fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, (u64, usize, usize, usize, f64))>> {
+fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, RowData)>> {
     let p = [".history.csv.tmp", "history.csv"]
         .iter()
         .map(|f| out.path.join(f))
@@ -437,13 +439,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         breakout,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": if reached { "completed" } else { "completed without equilibrium" },
-        "inputs": job.scenario,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    super::write_programme_summary(&out, if reached { "completed" } else { "completed without equilibrium" }, &job.scenario, &summary)?;
     plot_history(&out, &hist.rows, at.loading, at.loading + summary.steps_ramp)?;
     report(&out, job, &summary)?;
     out.close()?;
@@ -451,9 +447,9 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
 }
 
 /// The history's plots: damage against step, and the unbalanced-force ratio.
-fn plot_history(out: &OutDir, rows: &[(u64, usize, usize, usize, f64)], ramp_from: u64, ramp_to: u64) -> Result<()> {
+fn plot_history(out: &OutDir, rows: &[RowData], ramp_from: u64, ramp_to: u64) -> Result<()> {
     use crate::plot::{Chart, Corner, Mark, Series};
-    let col = |f: fn(&(u64, usize, usize, usize, f64)) -> f64| rows.iter().map(|r| (r.0 as f64, f(r))).collect::<Vec<_>>();
+    let col = |f: fn(&RowData) -> f64| rows.iter().map(|r| (r.0 as f64, f(r))).collect::<Vec<_>>();
     let c = Chart::new(
         format!("damage while drilling (ramp: steps {ramp_from}–{ramp_to}, then removal)"),
         "step",

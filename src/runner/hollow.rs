@@ -4,7 +4,7 @@
 //! at one outer stress, the TWC raises the outer and axial pressure together until the
 //! specimen collapses.
 
-use super::{damage, summary_text, RunOptions};
+use super::{damage, RunOptions};
 use crate::analytic::{Polar, Risnes};
 use crate::error::{Error, Result};
 use crate::measure::{average_stress, porosity, Region};
@@ -293,13 +293,7 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
         rings,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": "completed",
-        "inputs": job.scenario,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
     out.close()?;
     Ok(summary)
 }
@@ -483,13 +477,7 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
             None => eprintln!("twc: no collapse up to {:.3e} Pa", t.max_pressure),
         }
     }
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": "completed",
-        "inputs": job.scenario,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
     out.close()?;
     Ok(summary)
 }

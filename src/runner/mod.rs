@@ -240,6 +240,23 @@ pub(crate) fn summary_text(doc: &serde_json::Value) -> Result<String> {
     serde_json::to_string_pretty(doc).map_err(|e| crate::Error::corrupt("summary.json", format!("cannot be written: {e}")))
 }
 
+/// A programme's summary.json: spall's version, the status, the inputs as resolved and the
+/// results.
+pub(crate) fn write_programme_summary(
+    out: &crate::output::OutDir,
+    status: &str,
+    inputs: &impl serde::Serialize,
+    results: &impl serde::Serialize,
+) -> Result<()> {
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": status,
+        "inputs": inputs,
+        "results": results,
+    });
+    out.write("summary.json", summary_text(&doc)?.as_bytes())
+}
+
 /// A programme's specimen made first by its generate scenario, into OUT/specimen, and read back.
 pub(crate) fn generated_specimen(
     out: &crate::output::OutDir,

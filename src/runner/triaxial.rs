@@ -229,13 +229,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
         mohr_coulomb: mc,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": "completed",
-        "inputs": job.scenario,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
     out.close()?;
     Ok(summary)
 }

@@ -4,7 +4,8 @@
 //! far-field stresses held; then the average stress (SPEC §10) in sectors of rings around the
 //! hole, in polar components, beside Kirsch's field averaged over the same sectors.
 
-use super::{summary_text, RunOptions};
+use super::hollow::polar;
+use super::RunOptions;
 use crate::analytic::{Kirsch, Polar};
 use crate::error::{Error, Result};
 use crate::measure::{average_stress, porosity, Region};
@@ -73,17 +74,6 @@ pub(crate) fn equilibrate(sim: &mut Simulation, servo: &BoxServo, ratio: f64, ma
                 ),
             });
         }
-    }
-}
-
-fn polar(s: &DMat3, theta: f64) -> Polar {
-    let er = DVec3::new(theta.cos(), theta.sin(), 0.0);
-    let et = DVec3::new(-theta.sin(), theta.cos(), 0.0);
-    Polar {
-        rr: er.dot(*s * er),
-        tt: et.dot(*s * et),
-        rt: er.dot(*s * et),
-        zz: s.col(2)[2],
     }
 }
 
@@ -266,13 +256,7 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
         rings,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": "completed",
-        "inputs": job.scenario,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
     out.close()?;
     Ok(summary)
 }
