@@ -189,14 +189,22 @@ fn direction(
     let mut widths = Vec::new();
     if let Some(k) = last {
         for b in 0..=k {
-            let t: Vec<f64> = zone.iter().filter(|(_, r, _)| bin_of(*r) == b).map(|(_, r, a)| r * a.sin()).collect();
+            let t: Vec<f64> = zone
+                .iter()
+                .filter(|(_, r, _)| bin_of(*r) == b)
+                .map(|(_, r, a)| r * a.sin())
+                .collect();
             if t.len() >= 2 {
                 let (lo, hi) = t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
                 widths.push(hi - lo);
             }
         }
     }
-    let width = if widths.is_empty() { 0.0 } else { widths.iter().sum::<f64>() / widths.len() as f64 };
+    let width = if widths.is_empty() {
+        0.0
+    } else {
+        widths.iter().sum::<f64>() / widths.len() as f64
+    };
     let region = sector(g, g.radius, length.max(g.radius + g.bin), theta, half);
     let count = |k: DamageKind| zone.iter().filter(|(d, _, _)| d.kind == k).count();
     let broken_bond_density = (0..n_bins)
@@ -382,7 +390,11 @@ mod tests {
         // the rose holds all of it at 90° and 270°
         let total: usize = b.rose.iter().map(|r| r.1).sum();
         assert_eq!(total, d.len());
-        assert!(b.rose.iter().filter(|r| r.1 > 0).all(|r| (80.0..100.0).contains(&r.0) || (260.0..280.0).contains(&r.0)));
+        assert!(b
+            .rose
+            .iter()
+            .filter(|r| r.1 > 0)
+            .all(|r| (80.0..100.0).contains(&r.0) || (260.0..280.0).contains(&r.0)));
     }
 
     #[test]
@@ -397,7 +409,16 @@ mod tests {
                 let half = 20.0 * (2.0 * g.radius - r) / g.radius;
                 let mut t = -half;
                 while t <= half {
-                    d.push(at(&g, r, side + t, if (t as i64) % 2 == 0 { DamageKind::Tension } else { DamageKind::Shear }));
+                    d.push(at(
+                        &g,
+                        r,
+                        side + t,
+                        if (t as i64) % 2 == 0 {
+                            DamageKind::Tension
+                        } else {
+                            DamageKind::Shear
+                        },
+                    ));
                     t += 4.0;
                 }
                 r += 0.001;
@@ -432,7 +453,9 @@ mod tests {
     fn damage_off_the_wall_is_not_a_breakout() {
         // a cluster 5 bins from the wall along σh does not touch it: L is the hole's radius
         let g = geometry();
-        let d: Vec<Damage> = (0..10).map(|k| at(&g, g.radius + 0.011 + 1e-4 * k as f64, 90.0, DamageKind::Crush)).collect();
+        let d: Vec<Damage> = (0..10)
+            .map(|k| at(&g, g.radius + 0.011 + 1e-4 * k as f64, 90.0, DamageKind::Crush))
+            .collect();
         let flat = |_: &crate::measure::Region| 0.34;
         let b = analyze(&g, &d, &flat, &flat);
         assert_eq!(b.directions[0].length, g.radius);

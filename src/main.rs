@@ -148,7 +148,9 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 spall::scenario::Job::Generate(g) => return report_generate(&scenario, &out, &spall::runner::run_generate(&g, &opt)?),
                 spall::scenario::Job::Wellbore(w) => return report_wellbore(&scenario, &out, &spall::runner::run_wellbore(&w, &opt)?),
                 spall::scenario::Job::Triaxial(t) => return report_triaxial(&scenario, &out, &spall::runner::run_triaxial(&t, &opt)?),
-                spall::scenario::Job::HollowDisk(h) => return report_hollow_disk(&scenario, &out, &spall::runner::run_hollow_disk(&h, &opt)?),
+                spall::scenario::Job::HollowDisk(h) => {
+                    return report_hollow_disk(&scenario, &out, &spall::runner::run_hollow_disk(&h, &opt)?)
+                }
                 spall::scenario::Job::Twc(t) => return report_twc(&scenario, &out, &spall::runner::run_twc(&t, &opt)?),
                 spall::scenario::Job::Drilling(d) => return report_drilling(&scenario, &out, &spall::runner::run_drilling(&d, &opt)?),
             };
@@ -552,7 +554,11 @@ fn report_drilling(scenario: &std::path::Path, out: &std::path::Path, s: &spall:
         s.far_field_ratio[0],
         s.far_field_ratio[1],
         s.far_field_ratio[2],
-        if s.equilibrium_reached { "in equilibrium" } else { "NOT in equilibrium" },
+        if s.equilibrium_reached {
+            "in equilibrium"
+        } else {
+            "NOT in equilibrium"
+        },
         s.unbalanced_ratio_final
     );
     report_breakout(&s.breakout);

@@ -64,9 +64,14 @@ fn arrow(root: &DrawingArea<BitMapBackend, plotters::coord::Shift>, from: (i32, 
             (to.1 as f64 - 14.0 * uy - s * 7.0 * ux).round() as i32,
         )
     };
-    root.draw(&Polygon::new(vec![to, head(1.0), head(-1.0)], BLACK.filled())).map_err(draw_err)?;
-    root.draw(&Text::new(label.to_string(), (from.0 + 4, from.1 - 22), (FAMILY, 18).into_font().color(&BLACK)))
+    root.draw(&Polygon::new(vec![to, head(1.0), head(-1.0)], BLACK.filled()))
         .map_err(draw_err)?;
+    root.draw(&Text::new(
+        label.to_string(),
+        (from.0 + 4, from.1 - 22),
+        (FAMILY, 18).into_font().color(&BLACK),
+    ))
+    .map_err(draw_err)?;
     Ok(())
 }
 
@@ -96,14 +101,16 @@ pub fn cross_section(out: &OutDir, name: &str, sim: &Simulation, g: &Geometry, s
             let rc = (p.radius * p.radius - dz * dz).sqrt();
             let r_px = v.len(rc).max(1.0).round() as u32;
             let fill = if p.crushed { BLACK } else { YELLOW };
-            root.draw(&Circle::new(v.px(p.pos.truncate()), r_px, fill.filled())).map_err(draw_err)?;
+            root.draw(&Circle::new(v.px(p.pos.truncate()), r_px, fill.filled()))
+                .map_err(draw_err)?;
             root.draw(&Circle::new(v.px(p.pos.truncate()), r_px, RGBColor(120, 100, 30).stroke_width(1)))
                 .map_err(draw_err)?;
         }
         // the damage of the whole thickness, projected
         for p in ps.iter().filter(|p| !p.removed && p.crushed && inside(p.pos.truncate())) {
             let r_px = v.len(0.6 * p.radius).max(1.0).round() as u32;
-            root.draw(&Circle::new(v.px(p.pos.truncate()), r_px, BLACK.filled())).map_err(draw_err)?;
+            root.draw(&Circle::new(v.px(p.pos.truncate()), r_px, BLACK.filled()))
+                .map_err(draw_err)?;
         }
         for e in sim.events().iter().filter(|e| e.kind != EventKind::Crush) {
             let col = if e.kind == EventKind::Tension { RED } else { BLUE };
@@ -138,20 +145,29 @@ pub fn cross_section(out: &OutDir, name: &str, sim: &Simulation, g: &Geometry, s
         arrow(&root, (4, mid), (m - 8, mid), &lab_h)?;
         arrow(&root, (s - 4, mid), (s - m + 8, mid), "")?;
         arrow(&root, (mid, 4), (mid, m - 8), "")?;
-        root.draw(&Text::new(lab_hmin, (mid + 10, 10), (FAMILY, 18).into_font().color(&BLACK))).map_err(draw_err)?;
+        root.draw(&Text::new(lab_hmin, (mid + 10, 10), (FAMILY, 18).into_font().color(&BLACK)))
+            .map_err(draw_err)?;
         arrow(&root, (mid, s - 4), (mid, s - m + 8), "")?;
         // 10 mm scale bar, bottom left
         let x0 = m;
         let y0 = s - m / 2;
         let l = v.len(0.01).round() as i32;
-        root.draw(&Rectangle::new([(x0, y0 - 4), (x0 + l, y0 + 4)], BLACK.filled())).map_err(draw_err)?;
-        root.draw(&Text::new("10 mm", (x0 + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK))).map_err(draw_err)?;
+        root.draw(&Rectangle::new([(x0, y0 - 4), (x0 + l, y0 + 4)], BLACK.filled()))
+            .map_err(draw_err)?;
+        root.draw(&Text::new("10 mm", (x0 + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK)))
+            .map_err(draw_err)?;
         // the key, bottom right
         let kx = s - m - 260;
-        root.draw(&Rectangle::new([(kx - 14, s - m - 36), (kx + 210, s - m + 40)], WHITE.mix(0.9).filled()))
-            .map_err(draw_err)?;
-        root.draw(&Rectangle::new([(kx - 14, s - m - 36), (kx + 210, s - m + 40)], BLACK.stroke_width(1)))
-            .map_err(draw_err)?;
+        root.draw(&Rectangle::new(
+            [(kx - 14, s - m - 36), (kx + 210, s - m + 40)],
+            WHITE.mix(0.9).filled(),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Rectangle::new(
+            [(kx - 14, s - m - 36), (kx + 210, s - m + 40)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(draw_err)?;
         let items: [(&str, RGBColor, bool); 4] = [
             ("intact grain", YELLOW, true),
             ("crushed grain", BLACK, true),
@@ -163,10 +179,15 @@ pub fn cross_section(out: &OutDir, name: &str, sim: &Simulation, g: &Geometry, s
             if *dot {
                 root.draw(&Circle::new((kx, y), 5, col.filled())).map_err(draw_err)?;
             } else {
-                root.draw(&PathElement::new(vec![(kx - 8, y), (kx + 8, y)], col.stroke_width(3))).map_err(draw_err)?;
+                root.draw(&PathElement::new(vec![(kx - 8, y), (kx + 8, y)], col.stroke_width(3)))
+                    .map_err(draw_err)?;
             }
-            root.draw(&Text::new(label.to_string(), (kx + 14, y - 8), (FAMILY, 14).into_font().color(&BLACK)))
-                .map_err(draw_err)?;
+            root.draw(&Text::new(
+                label.to_string(),
+                (kx + 14, y - 8),
+                (FAMILY, 14).into_font().color(&BLACK),
+            ))
+            .map_err(draw_err)?;
         }
         root.present().map_err(draw_err)?;
     }
@@ -188,9 +209,14 @@ pub fn rose(out: &OutDir, name: &str, b: &Breakout) -> Result<()> {
         for q in 1..=4 {
             let rr = r_max * q as f64 / 4.0;
             let ring: Vec<(i32, i32)> = (0..=120).map(|k| pt(rr, 2.0 * PI * k as f64 / 120.0)).collect();
-            root.draw(&PathElement::new(ring, RGBColor(200, 200, 200).stroke_width(1))).map_err(draw_err)?;
-            root.draw(&Text::new(format!("{:.0}", top * q as f64 / 4.0), pt(rr, 0.12), (FAMILY, 14).into_font().color(&BLACK)))
+            root.draw(&PathElement::new(ring, RGBColor(200, 200, 200).stroke_width(1)))
                 .map_err(draw_err)?;
+            root.draw(&Text::new(
+                format!("{:.0}", top * q as f64 / 4.0),
+                pt(rr, 0.12),
+                (FAMILY, 14).into_font().color(&BLACK),
+            ))
+            .map_err(draw_err)?;
         }
         for (k, &(deg, n)) in b.rose.iter().enumerate() {
             if n == 0 {
@@ -205,8 +231,12 @@ pub fn rose(out: &OutDir, name: &str, b: &Breakout) -> Result<()> {
         }
         for (deg, label) in [(0.0, "0° (σH)"), (90.0, "90° (σh)"), (180.0, "180°"), (270.0, "270°")] {
             let p = pt(r_max + 30.0, f64::to_radians(deg));
-            root.draw(&Text::new(label.to_string(), (p.0 - 30, p.1 - 8), (FAMILY, 16).into_font().color(&BLACK)))
-                .map_err(draw_err)?;
+            root.draw(&Text::new(
+                label.to_string(),
+                (p.0 - 30, p.1 - 8),
+                (FAMILY, 16).into_font().color(&BLACK),
+            ))
+            .map_err(draw_err)?;
         }
         let title = format!(
             "damage against θ within {:.0} mm of the axis: {} crushed, {} tension, {} shear; type {}",
@@ -216,7 +246,8 @@ pub fn rose(out: &OutDir, name: &str, b: &Breakout) -> Result<()> {
             b.broken_shear,
             b.kind
         );
-        root.draw(&Text::new(title, (20, 14), (FAMILY, 16).into_font().color(&BLACK))).map_err(draw_err)?;
+        root.draw(&Text::new(title, (20, 14), (FAMILY, 16).into_font().color(&BLACK)))
+            .map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     save(out, name, &buf)
@@ -262,7 +293,10 @@ pub fn porosity_map(out: &OutDir, name: &str, now: &Field, before: &Field, g: &G
             .collect();
         root.draw(&PathElement::new(hole, BLACK.stroke_width(2))).map_err(draw_err)?;
         root.draw(&Text::new(
-            format!("porosity change since drilling, cells {:.1} mm: blue -0.1 (compacted), white 0, red +0.1 (dilated)", cell * 1e3),
+            format!(
+                "porosity change since drilling, cells {:.1} mm: blue -0.1 (compacted), white 0, red +0.1 (dilated)",
+                cell * 1e3
+            ),
             (20, 14),
             (FAMILY, 16).into_font().color(&BLACK),
         ))
@@ -270,8 +304,10 @@ pub fn porosity_map(out: &OutDir, name: &str, now: &Field, before: &Field, g: &G
         let m = v.margin as i32;
         let l = v.len(0.01).round() as i32;
         let y0 = SIZE as i32 - m / 2;
-        root.draw(&Rectangle::new([(m, y0 - 4), (m + l, y0 + 4)], BLACK.filled())).map_err(draw_err)?;
-        root.draw(&Text::new("10 mm", (m + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK))).map_err(draw_err)?;
+        root.draw(&Rectangle::new([(m, y0 - 4), (m + l, y0 + 4)], BLACK.filled()))
+            .map_err(draw_err)?;
+        root.draw(&Text::new("10 mm", (m + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK)))
+            .map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     save(out, name, &buf)

@@ -156,16 +156,9 @@ pub fn render(chart: &Chart) -> Result<Vec<u8>> {
         for s in &chart.series {
             let (r, g, b) = PALETTE[s.color % PALETTE.len()];
             let col = RGBColor(r, g, b);
-            let data: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .collect();
+            let data: Vec<(f64, f64)> = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             let anno = match s.mark {
-                Mark::Line => c
-                    .draw_series(LineSeries::new(data, col.stroke_width(2)))
-                    .map_err(draw_err)?,
+                Mark::Line => c.draw_series(LineSeries::new(data, col.stroke_width(2))).map_err(draw_err)?,
                 Mark::Dots => c
                     .draw_series(data.into_iter().map(|p| Circle::new(p, 4, col.filled())))
                     .map_err(draw_err)?,
@@ -177,12 +170,13 @@ pub fn render(chart: &Chart) -> Result<Vec<u8>> {
                 continue;
             }
             let mark = s.mark;
-            anno.label(s.label.as_str()).legend(move |(x, y)| -> DynElement<'static, BitMapBackend, (i32, i32)> {
-                match mark {
-                    Mark::Dots => Circle::new((x + 10, y), 4, col.filled()).into_dyn(),
-                    _ => PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)).into_dyn(),
-                }
-            });
+            anno.label(s.label.as_str())
+                .legend(move |(x, y)| -> DynElement<'static, BitMapBackend, (i32, i32)> {
+                    match mark {
+                        Mark::Dots => Circle::new((x + 10, y), 4, col.filled()).into_dyn(),
+                        _ => PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)).into_dyn(),
+                    }
+                });
         }
         if chart.series.iter().any(|s| !s.label.is_empty()) {
             c.configure_series_labels()

@@ -15,7 +15,10 @@ pub enum Block {
     /// A table with a header row.
     Grid(Vec<String>, Vec<Vec<String>>),
     /// A PNG file of the run folder, with its caption.
-    Image { file: String, caption: String },
+    Image {
+        file: String,
+        caption: String,
+    },
     /// Preformatted text (the inputs as JSON).
     Pre(String),
 }
@@ -27,7 +30,10 @@ pub struct Report {
 
 /// Text for HTML.
 pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}\

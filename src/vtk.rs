@@ -48,14 +48,24 @@ pub fn particles_vtu(ps: &[ParticleState], stress: Option<&[glam::DMat3]>) -> Re
     writeln!(w, "<UnstructuredGrid><Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">").map_err(fmt_err)?;
     writeln!(w, "<PointData Scalars=\"radius\" Vectors=\"velocity\">").map_err(fmt_err)?;
     let array = |w: &mut String, name: &str, ty: &str, comps: usize, vals: &mut dyn Iterator<Item = String>| -> Result<()> {
-        writeln!(w, "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">").map_err(fmt_err)?;
+        writeln!(
+            w,
+            "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">"
+        )
+        .map_err(fmt_err)?;
         for v in vals {
             writeln!(w, "{v}").map_err(fmt_err)?;
         }
         writeln!(w, "</DataArray>").map_err(fmt_err)
     };
     array(w, "id", "Int32", 1, &mut live.iter().map(|(i, _)| i.to_string()))?;
-    array(w, "radius", "Float64", 1, &mut live.iter().map(|(_, p)| format!("{:.9e}", p.radius)))?;
+    array(
+        w,
+        "radius",
+        "Float64",
+        1,
+        &mut live.iter().map(|(_, p)| format!("{:.9e}", p.radius)),
+    )?;
     array(
         w,
         "velocity",
@@ -63,8 +73,20 @@ pub fn particles_vtu(ps: &[ParticleState], stress: Option<&[glam::DMat3]>) -> Re
         3,
         &mut live.iter().map(|(_, p)| format!("{:.6e} {:.6e} {:.6e}", p.vel.x, p.vel.y, p.vel.z)),
     )?;
-    array(w, "crushed", "Int32", 1, &mut live.iter().map(|(_, p)| (p.crushed as i32).to_string()))?;
-    array(w, "stiffness_factor", "Float64", 1, &mut live.iter().map(|(_, p)| format!("{:.6}", p.stiffness_factor)))?;
+    array(
+        w,
+        "crushed",
+        "Int32",
+        1,
+        &mut live.iter().map(|(_, p)| (p.crushed as i32).to_string()),
+    )?;
+    array(
+        w,
+        "stiffness_factor",
+        "Float64",
+        1,
+        &mut live.iter().map(|(_, p)| format!("{:.6}", p.stiffness_factor)),
+    )?;
     if let Some(st) = stress {
         let m = |i: usize| st.get(i).copied().unwrap_or(glam::DMat3::ZERO);
         array(
@@ -94,7 +116,9 @@ pub fn particles_vtu(ps: &[ParticleState], stress: Option<&[glam::DMat3]>) -> Re
         "position",
         "Float64",
         3,
-        &mut live.iter().map(|(_, p)| format!("{:.12e} {:.12e} {:.12e}", p.pos.x, p.pos.y, p.pos.z)),
+        &mut live
+            .iter()
+            .map(|(_, p)| format!("{:.12e} {:.12e} {:.12e}", p.pos.x, p.pos.y, p.pos.z)),
     )?;
     writeln!(w, "</Points>\n<Cells>").map_err(fmt_err)?;
     array(w, "connectivity", "Int32", 1, &mut (0..n).map(|k| k.to_string()))?;
@@ -175,7 +199,13 @@ impl Series {
                 let (Some(t), Some(f)) = (attr(line, "timestep").and_then(|t| t.parse().ok()), attr(line, "file")) else {
                     continue;
                 };
-                let at: u64 = f.trim_end_matches(".vtu").trim_end_matches(".vtp").rsplit('_').next().and_then(|n| n.parse().ok()).unwrap_or(u64::MAX);
+                let at: u64 = f
+                    .trim_end_matches(".vtu")
+                    .trim_end_matches(".vtp")
+                    .rsplit('_')
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .unwrap_or(u64::MAX);
                 if at > step {
                     continue;
                 }
@@ -265,7 +295,9 @@ mod tests {
         let v = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
         assert!((st[0].x_axis.x - 0.5e-3 / v).abs() < 1e-6 * st[0].x_axis.x.abs());
         assert!((st[1].x_axis.x - 0.5e-3 / v).abs() < 1e-6 * st[1].x_axis.x.abs());
-        assert!(particles_vtu(&ps, Some(&st)).unwrap().contains("Name=\"stress\" NumberOfComponents=\"9\""));
+        assert!(particles_vtu(&ps, Some(&st))
+            .unwrap()
+            .contains("Name=\"stress\" NumberOfComponents=\"9\""));
         let pvd = std::fs::read_to_string(dir.path().join("series.pvd")).unwrap();
         assert_eq!(pvd.matches("<DataSet").count(), 4);
         assert!(dir.path().join("particles_000000020.vtu").exists());

@@ -264,8 +264,13 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
             if !opt.quiet {
                 eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
             }
-            let (loading, _) =
-                super::wellbore::equilibrate(&mut sim, &servo, d.equilibrium_ratio, d.max_steps, "drilling: the far-field stresses")?;
+            let (loading, _) = super::wellbore::equilibrate(
+                &mut sim,
+                &servo,
+                d.equilibrium_ratio,
+                d.max_steps,
+                "drilling: the far-field stresses",
+            )?;
             hist.row(&sim, "loaded", loading, &servo)?;
             let w = sim.walls()?;
             let (lo, hi) = (
@@ -409,7 +414,11 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     write_analysis(&out, &sim, &now, &before, &breakout, &dmg, d.stress)?;
     let slab = {
         let w = sim.walls()?;
-        [w[1].point.x - w[0].point.x, w[3].point.y - w[2].point.y, w[5].point.z - w[4].point.z]
+        [
+            w[1].point.x - w[0].point.x,
+            w[3].point.y - w[2].point.y,
+            w[5].point.z - w[4].point.z,
+        ]
     };
     let summary = DrillingSummary {
         scenario: job.file.display().to_string(),
@@ -439,7 +448,12 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         breakout,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
-    super::write_programme_summary(&out, if reached { "completed" } else { "completed without equilibrium" }, &job.scenario, &summary)?;
+    super::write_programme_summary(
+        &out,
+        if reached { "completed" } else { "completed without equilibrium" },
+        &job.scenario,
+        &summary,
+    )?;
     plot_history(&out, &hist.rows, at.loading, at.loading + summary.steps_ramp)?;
     report(&out, job, &summary)?;
     out.close()?;
@@ -462,7 +476,15 @@ fn plot_history(out: &OutDir, rows: &[RowData], ramp_from: u64, ramp_to: u64) ->
     crate::plot::write(out, "damage_history.png", &c)?;
     let c = Chart::new("unbalanced-force ratio", "step", "mean |resultant| / mean contact force")
         .with(Series::new("ratio", col(|r| r.4), Mark::Line, 0))
-        .with(Series::new("equilibrium (0.01)", vec![(rows.first().map_or(0.0, |r| r.0 as f64), 0.01), (rows.last().map_or(1.0, |r| r.0 as f64), 0.01)], Mark::Dashed, 1))
+        .with(Series::new(
+            "equilibrium (0.01)",
+            vec![
+                (rows.first().map_or(0.0, |r| r.0 as f64), 0.01),
+                (rows.last().map_or(1.0, |r| r.0 as f64), 0.01),
+            ],
+            Mark::Dashed,
+            1,
+        ))
         .legend(Corner::UpperRight);
     crate::plot::write(out, "unbalanced_ratio.png", &c)
 }
@@ -604,7 +626,13 @@ pub(crate) fn write_analysis(
 
 /// `spall analyze`: the breakout of a drilling run folder redone from its states, at the end
 /// (final.spall) or at a checkpoint (`state`), into `out`.
-pub fn analyze_dir(dir: &std::path::Path, state: Option<&std::path::Path>, out: &std::path::Path, force: bool, adapter: Option<&str>) -> Result<Breakout> {
+pub fn analyze_dir(
+    dir: &std::path::Path,
+    state: Option<&std::path::Path>,
+    out: &std::path::Path,
+    force: bool,
+    adapter: Option<&str>,
+) -> Result<Breakout> {
     let before_path = dir.join("before.spall");
     let before_st = crate::state::State::load(&before_path)?;
     let info = &before_st.header.info["drilling"];

@@ -42,12 +42,7 @@ pub(crate) fn cylinder_state<'a>(
 }
 
 /// The specimen of `cylinder_state`, restored on the adapter.
-pub(crate) fn cylinder_specimen(
-    gpu: crate::gpu::Gpu,
-    out: &OutDir,
-    opt: &RunOptions,
-    source: &SpecimenSource,
-) -> Result<CylinderSpecimen> {
+pub(crate) fn cylinder_specimen(gpu: crate::gpu::Gpu, out: &OutDir, opt: &RunOptions, source: &SpecimenSource) -> Result<CylinderSpecimen> {
     let (state, cylinder, platens) = cylinder_state(out, opt, source)?;
     Ok(CylinderSpecimen {
         sim: Simulation::restore(gpu, state.as_ref())?,
@@ -174,13 +169,23 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
     let axis = w[c].point;
     let drilled = drill_along_z(&mut sim, axis, h.hole_radius)?;
     if !opt.quiet {
-        eprintln!("hollow disk: drilled {} particles (r < {} m), back to equilibrium", drilled.len(), h.hole_radius);
+        eprintln!(
+            "hollow disk: drilled {} particles (r < {} m), back to equilibrium",
+            drilled.len(),
+            h.hole_radius
+        );
     }
     let (after, held, ok) = hold_cylinder(&mut sim, &servo, 0.01, h.equilibrium_ratio, h.max_steps)?;
     not_held(ok, "hollow disk: equilibrium after drilling", after, &held, h.outer_stress)?;
 
     let w = sim.walls()?;
-    let (r_o, z) = (w[c].radius, [w[platens[0]].point.z.min(w[platens[1]].point.z), w[platens[0]].point.z.max(w[platens[1]].point.z)]);
+    let (r_o, z) = (
+        w[c].radius,
+        [
+            w[platens[0]].point.z.min(w[platens[1]].point.z),
+            w[platens[0]].point.z.max(w[platens[1]].point.z),
+        ],
+    );
     let grains = crate::measure::grains(&sim)?;
     let pairs = crate::measure::pair_contacts(&sim)?;
     let ij: Vec<(usize, usize)> = pairs.iter().map(|p| (p.i, p.j)).collect();
@@ -196,7 +201,13 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
         cohesion: 1e15,
         friction_angle: 30.0,
     });
-    let risnes = Risnes::new(h.hole_radius, r_o, h.outer_stress, strength.cohesion, strength.friction_angle.to_radians());
+    let risnes = Risnes::new(
+        h.hole_radius,
+        r_o,
+        h.outer_stress,
+        strength.cohesion,
+        strength.friction_angle.to_radians(),
+    );
     let mut rings = Vec::new();
     for k in 0..n_rings {
         let (r1, r2) = (h.hole_radius + k as f64 * width, h.hole_radius + (k + 1) as f64 * width);
@@ -323,14 +334,29 @@ fn plot_disk(out: &OutDir, rings: &[Ring], risnes: &Risnes, plastic: bool) -> Re
     };
     let name = if plastic { "Risnes" } else { "Lamé (elastic)" };
     let c = Chart::new("stresses around the hole", "r [mm]", "stress [MPa] (compression +)")
-        .with(Series::new("σr measured", rings.iter().map(|r| (mid(r), r.measured.rr * mpa)).collect(), Mark::Dots, 0))
+        .with(Series::new(
+            "σr measured",
+            rings.iter().map(|r| (mid(r), r.measured.rr * mpa)).collect(),
+            Mark::Dots,
+            0,
+        ))
         .with(Series::new(format!("σr {name}"), line(|p| p.0), Mark::Dashed, 0))
-        .with(Series::new("σθ measured", rings.iter().map(|r| (mid(r), r.measured.tt * mpa)).collect(), Mark::Dots, 1))
+        .with(Series::new(
+            "σθ measured",
+            rings.iter().map(|r| (mid(r), r.measured.tt * mpa)).collect(),
+            Mark::Dots,
+            1,
+        ))
         .with(Series::new(format!("σθ {name}"), line(|p| p.1), Mark::Dashed, 1))
         .legend(Corner::LowerRight);
     crate::plot::write(out, "stress_profile.png", &c)?;
     let c = Chart::new("coordination number around the hole", "r [mm]", "contacts per grain")
-        .with(Series::new("coordination", rings.iter().map(|r| (mid(r), r.coordination)).collect(), Mark::Line, 2))
+        .with(Series::new(
+            "coordination",
+            rings.iter().map(|r| (mid(r), r.coordination)).collect(),
+            Mark::Line,
+            2,
+        ))
         .legend(Corner::LowerRight);
     crate::plot::write(out, "coordination_profile.png", &c)
 }
@@ -473,7 +499,11 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
     };
     if !opt.quiet {
         match summary.collapse_pressure {
-            Some(p) => eprintln!("twc: collapsed above {:.3e} Pa ({})", p, summary.collapse_by.as_deref().unwrap_or("")),
+            Some(p) => eprintln!(
+                "twc: collapsed above {:.3e} Pa ({})",
+                p,
+                summary.collapse_by.as_deref().unwrap_or("")
+            ),
             None => eprintln!("twc: no collapse up to {:.3e} Pa", t.max_pressure),
         }
     }
@@ -485,15 +515,28 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
 fn plot_twc(out: &OutDir, stages: &[TwcStage], collapse: Option<f64>) -> Result<()> {
     use crate::plot::{Chart, Corner, Mark, Series};
     let pts: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
-        .chain(stages.iter().map(|s| (100.0 * s.volumetric_strain, 0.5 * (s.radial_stress + s.axial_stress) * 1e-6)))
+        .chain(
+            stages
+                .iter()
+                .map(|s| (100.0 * s.volumetric_strain, 0.5 * (s.radial_stress + s.axial_stress) * 1e-6)),
+        )
         .collect();
-    let mut c = Chart::new("thick-walled cylinder: pressure against volumetric strain", "volumetric strain ε_v [%] (compression +)", "pressure [MPa]")
-        .with(Series::new("mean of the wall and platen stresses", pts.clone(), Mark::Line, 0))
-        .with(Series::new("", pts, Mark::Dots, 0))
-        .legend(Corner::LowerRight);
+    let mut c = Chart::new(
+        "thick-walled cylinder: pressure against volumetric strain",
+        "volumetric strain ε_v [%] (compression +)",
+        "pressure [MPa]",
+    )
+    .with(Series::new("mean of the wall and platen stresses", pts.clone(), Mark::Line, 0))
+    .with(Series::new("", pts, Mark::Dots, 0))
+    .legend(Corner::LowerRight);
     if let Some(p) = collapse {
         let x1 = stages.iter().map(|s| 100.0 * s.volumetric_strain).fold(0.0, f64::max);
-        c.series.push(Series::new(format!("collapse, {:.2} MPa", p * 1e-6), vec![(0.0, p * 1e-6), (x1, p * 1e-6)], Mark::Dashed, 1));
+        c.series.push(Series::new(
+            format!("collapse, {:.2} MPa", p * 1e-6),
+            vec![(0.0, p * 1e-6), (x1, p * 1e-6)],
+            Mark::Dashed,
+            1,
+        ));
     }
     crate::plot::write(out, "pressure_volumetric.png", &c)
 }

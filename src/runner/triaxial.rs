@@ -263,7 +263,10 @@ fn run_one(
     // density scaling: the masses for the time step asked, from the step the specimen has
     let dt_own = sim.ctrl()?.dt as f64;
     if t.density_scaling.is_some() && !(dt_own > 0.0) {
-        return Err(Error::corrupt("the specimen", format!("its time step is {dt_own} s: density scaling needs one")));
+        return Err(Error::corrupt(
+            "the specimen",
+            format!("its time step is {dt_own} s: density scaling needs one"),
+        ));
     }
     let mass_scale = match &t.density_scaling {
         Some(d) if d.time_step > dt_own => (d.time_step / dt_own).powi(2),
@@ -369,7 +372,13 @@ fn run_one(
     let mut offset = 0.0;
     let stopped_at = loop {
         if s3 > 0.0 {
-            let servo = CylinderServo::new(c, [b, top], (s3 + offset).max(0.0), AxialControl::StrainRate(t.strain_rate), t.servo)?;
+            let servo = CylinderServo::new(
+                c,
+                [b, top],
+                (s3 + offset).max(0.0),
+                AxialControl::StrainRate(t.strain_rate),
+                t.servo,
+            )?;
             servo.run(&mut sim, t.history_every)?;
         } else {
             let w = sim.walls()?;
@@ -448,24 +457,27 @@ fn run_one(
         .fold(0.0, f64::max);
     let (bt, bs, cr) = damage(&sim);
     plot_test(dir, s3, &rows)?;
-    Ok((TestResult {
-        confinement: s3,
-        folder: label.to_string(),
-        consolidation_steps,
-        loading_steps: steps,
-        wall_clock_s: t0.elapsed().as_secs_f64(),
-        stopped_at: stopped_at.to_string(),
-        axial_strain_final: *curve.axial_strain.last().unwrap_or(&0.0),
-        properties,
-        kinetic_to_strain_max: ratio,
-        quasi_static: ratio <= QUASI_STATIC_RATIO,
-        lateral_stress_error_max: lateral_error,
-        bonds_broken_tension: bt,
-        bonds_broken_shear: bs,
-        particles_crushed: cr,
-        mass_scale,
-        time_step: dt,
-    }, rows))
+    Ok((
+        TestResult {
+            confinement: s3,
+            folder: label.to_string(),
+            consolidation_steps,
+            loading_steps: steps,
+            wall_clock_s: t0.elapsed().as_secs_f64(),
+            stopped_at: stopped_at.to_string(),
+            axial_strain_final: *curve.axial_strain.last().unwrap_or(&0.0),
+            properties,
+            kinetic_to_strain_max: ratio,
+            quasi_static: ratio <= QUASI_STATIC_RATIO,
+            lateral_stress_error_max: lateral_error,
+            bonds_broken_tension: bt,
+            bonds_broken_shear: bs,
+            particles_crushed: cr,
+            mass_scale,
+            time_step: dt,
+        },
+        rows,
+    ))
 }
 
 /// A programme's material edit on its specimen.
@@ -481,14 +493,18 @@ pub(crate) fn apply_material(sim: &mut Simulation, m: &crate::scenario::Material
     }
     if let Some(c) = m.crushing_strength {
         if sim.config().material.crushing.is_none() {
-            return Err(Error::Usage("material.crushing_strength: the specimen's material has no crushing".into()));
+            return Err(Error::Usage(
+                "material.crushing_strength: the specimen's material has no crushing".into(),
+            ));
         }
         sim.set_crush_strengths(c)?;
     }
     if m.crushing_porosity_min.is_some() || m.crushing_porosity_radius.is_some() {
-        let cur = sim.config().material.crushing.ok_or_else(|| {
-            Error::Usage("material.crushing_porosity_min / _radius: the specimen's material has no crushing".into())
-        })?;
+        let cur = sim
+            .config()
+            .material
+            .crushing
+            .ok_or_else(|| Error::Usage("material.crushing_porosity_min / _radius: the specimen's material has no crushing".into()))?;
         sim.set_crushing_recovery(
             m.crushing_porosity_min.unwrap_or(cur.porosity_min),
             m.crushing_porosity_radius.unwrap_or(cur.porosity_radius),
@@ -499,7 +515,9 @@ pub(crate) fn apply_material(sim: &mut Simulation, m: &crate::scenario::Material
 
 /// MPa and percent, the units a lab sheet uses.
 fn mpa_pct(rows: &[[f64; 3]], col: usize) -> Vec<(f64, f64)> {
-    rows.iter().map(|r| (100.0 * r[0], if col == 1 { r[1] / 1e6 } else { 100.0 * r[col] })).collect()
+    rows.iter()
+        .map(|r| (100.0 * r[0], if col == 1 { r[1] / 1e6 } else { 100.0 * r[col] }))
+        .collect()
 }
 
 /// One test's plot: the deviator and the volumetric strain against the axial strain.
@@ -514,9 +532,13 @@ fn plot_test(dir: &OutDir, s3: f64, rows: &[[f64; 3]]) -> Result<()> {
         .with(Series::new("σ1 - σ3", mpa_pct(rows, 1), Mark::Line, 0))
         .legend(Corner::LowerRight);
     crate::plot::write(dir, "stress_strain.png", &c)?;
-    let c = Chart::new(format!("{title}: volumetric strain"), "axial strain ε_a [%]", "volumetric strain ε_v [%] (compression +)")
-        .with(Series::new("ε_v = ε_a + 2 ε_r", mpa_pct(rows, 2), Mark::Line, 1))
-        .legend(Corner::LowerLeft);
+    let c = Chart::new(
+        format!("{title}: volumetric strain"),
+        "axial strain ε_a [%]",
+        "volumetric strain ε_v [%] (compression +)",
+    )
+    .with(Series::new("ε_v = ε_a + 2 ε_r", mpa_pct(rows, 2), Mark::Line, 1))
+    .legend(Corner::LowerLeft);
     crate::plot::write(dir, "volumetric_strain.png", &c)
 }
 
@@ -526,8 +548,12 @@ fn plot_programme(out: &OutDir, curves: &[(f64, Vec<[f64; 3]>)], peaks: &[(f64, 
     use crate::plot::{Chart, Corner, Mark, Series};
     let label = |s3: f64| format!("σ3 = {:.2} MPa", s3 / 1e6);
     let mut c = Chart::new("deviator against axial strain", "axial strain ε_a [%]", "deviator σ1 - σ3 [MPa]").legend(Corner::LowerRight);
-    let mut v = Chart::new("volumetric against axial strain", "axial strain ε_a [%]", "volumetric strain ε_v [%] (compression +)")
-        .legend(Corner::LowerLeft);
+    let mut v = Chart::new(
+        "volumetric against axial strain",
+        "axial strain ε_a [%]",
+        "volumetric strain ε_v [%] (compression +)",
+    )
+    .legend(Corner::LowerLeft);
     for (k, (s3, rows)) in curves.iter().enumerate() {
         c.series.push(Series::new(label(*s3), mpa_pct(rows, 1), Mark::Line, k));
         v.series.push(Series::new(label(*s3), mpa_pct(rows, 2), Mark::Line, k));
@@ -535,14 +561,26 @@ fn plot_programme(out: &OutDir, curves: &[(f64, Vec<[f64; 3]>)], peaks: &[(f64, 
     crate::plot::write(out, "stress_strain.png", &c)?;
     crate::plot::write(out, "volumetric_strain.png", &v)?;
     let pts: Vec<(f64, f64)> = peaks.iter().map(|(s3, p)| (s3 / 1e6, p / 1e6)).collect();
-    let mut m = Chart::new("peak strength against confinement", "confining stress σ3 [MPa]", "peak axial stress σ1 [MPa]")
-        .with(Series::new("peaks", pts, Mark::Dots, 0))
-        .legend(Corner::LowerRight);
+    let mut m = Chart::new(
+        "peak strength against confinement",
+        "confining stress σ3 [MPa]",
+        "peak axial stress σ1 [MPa]",
+    )
+    .with(Series::new("peaks", pts, Mark::Dots, 0))
+    .legend(Corner::LowerRight);
     if let Some(mc) = mc {
         let top = peaks.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1;
-        let line = (0..=20).map(|i| top * i as f64 / 20.0).map(|s| (s / 1e6, (mc.intercept + mc.slope * s) / 1e6)).collect();
+        let line = (0..=20)
+            .map(|i| top * i as f64 / 20.0)
+            .map(|s| (s / 1e6, (mc.intercept + mc.slope * s) / 1e6))
+            .collect();
         m.series.push(Series::new(
-            format!("Mohr–Coulomb: φ {:.1}°, c {:.2} MPa, R² {:.3}", mc.friction_angle, mc.cohesion / 1e6, mc.r_squared),
+            format!(
+                "Mohr–Coulomb: φ {:.1}°, c {:.2} MPa, R² {:.3}",
+                mc.friction_angle,
+                mc.cohesion / 1e6,
+                mc.r_squared
+            ),
             line,
             Mark::Dashed,
             1,

@@ -274,17 +274,34 @@ pub(crate) fn plot_rings(out: &crate::output::OutDir, rings: &[RingSector], kirs
     };
     let r_end = rings.iter().map(|r| r.r_out).fold(a, f64::max);
     let curve = |theta: f64, f: fn(&Polar) -> f64| -> Vec<(f64, f64)> {
-        (0..=60).map(|i| a + (r_end - a) * i as f64 / 60.0).map(|r| (r * mm, f(&kirsch.at(r, theta)) * mpa)).collect()
+        (0..=60)
+            .map(|i| a + (r_end - a) * i as f64 / 60.0)
+            .map(|r| (r * mm, f(&kirsch.at(r, theta)) * mpa))
+            .collect()
     };
     let tt: fn(&Polar) -> f64 = |p| p.tt;
     let rr: fn(&Polar) -> f64 = |p| p.rr;
     for (name, what, f) in [("sigma_tt_r.png", "σθθ", tt), ("sigma_rr_r.png", "σrr", rr)] {
-        let c = Chart::new(format!("{what} against distance from the axis"), "r [mm]", format!("{what} [MPa] (compression +)"))
-            .with(Series::new("measured, θ = 0° (σH's azimuth)", (0..n).map(|k| mean(k, [0.0, 180.0], f)).collect(), Mark::Dots, 0))
-            .with(Series::new("Kirsch, θ = 0°", curve(0.0, f), Mark::Dashed, 0))
-            .with(Series::new("measured, θ = 90°", (0..n).map(|k| mean(k, [90.0, 270.0], f)).collect(), Mark::Dots, 1))
-            .with(Series::new("Kirsch, θ = 90°", curve(0.5 * PI, f), Mark::Dashed, 1))
-            .legend(Corner::UpperRight);
+        let c = Chart::new(
+            format!("{what} against distance from the axis"),
+            "r [mm]",
+            format!("{what} [MPa] (compression +)"),
+        )
+        .with(Series::new(
+            "measured, θ = 0° (σH's azimuth)",
+            (0..n).map(|k| mean(k, [0.0, 180.0], f)).collect(),
+            Mark::Dots,
+            0,
+        ))
+        .with(Series::new("Kirsch, θ = 0°", curve(0.0, f), Mark::Dashed, 0))
+        .with(Series::new(
+            "measured, θ = 90°",
+            (0..n).map(|k| mean(k, [90.0, 270.0], f)).collect(),
+            Mark::Dots,
+            1,
+        ))
+        .with(Series::new("Kirsch, θ = 90°", curve(0.5 * PI, f), Mark::Dashed, 1))
+        .legend(Corner::UpperRight);
         crate::plot::write(out, name, &c)?;
     }
     let first: Vec<&RingSector> = rings.iter().filter(|r| r.ring == 0).collect();
@@ -292,7 +309,10 @@ pub(crate) fn plot_rings(out: &crate::output::OutDir, rings: &[RingSector], kirs
         let rm = 0.5 * (r0.r_in + r0.r_out);
         let m: Vec<(f64, f64)> = first.iter().map(|s| (s.theta_deg, s.measured.tt * mpa)).collect();
         let k: Vec<(f64, f64)> = first.iter().map(|s| (s.theta_deg, s.kirsch.tt * mpa)).collect();
-        let line: Vec<(f64, f64)> = (0..=72).map(|i| 5.0 * i as f64).map(|d: f64| (d, kirsch.at(rm, d.to_radians()).tt * mpa)).collect();
+        let line: Vec<(f64, f64)> = (0..=72)
+            .map(|i| 5.0 * i as f64)
+            .map(|d: f64| (d, kirsch.at(rm, d.to_radians()).tt * mpa))
+            .collect();
         let c = Chart::new(
             format!("σθθ around the hole, ring {:.1}–{:.1} mm", r0.r_in * mm, r0.r_out * mm),
             "θ from σH [degrees]",

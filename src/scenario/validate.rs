@@ -251,7 +251,10 @@ fn cylinder_source(cx: &Ctx, field: &str, spec: &SpecimenSpec, path: &Path) -> R
             let gfield = format!("{field}.generate");
             let job = generate_job(cx, &gfield, &full)?;
             let crate::generate::Shape::Cylinder { radius, .. } = job.spec.shape else {
-                return Err(cx.err(&gfield, format!("{} is not a generate scenario with a cylinder shape", full.display())));
+                return Err(cx.err(
+                    &gfield,
+                    format!("{} is not a generate scenario with a cylinder shape", full.display()),
+                ));
             };
             (super::SpecimenSource::Generate(job), radius)
         }

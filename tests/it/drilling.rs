@@ -29,7 +29,12 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     let b = &r["breakout"];
     let dirs = b["directions"].as_array().unwrap();
     assert_eq!(dirs.len(), 4);
-    let dmg = |d: &Value| ["crushed", "broken_tension", "broken_shear"].iter().map(|k| d[k].as_u64().unwrap()).sum::<u64>();
+    let dmg = |d: &Value| {
+        ["crushed", "broken_tension", "broken_shear"]
+            .iter()
+            .map(|k| d[k].as_u64().unwrap())
+            .sum::<u64>()
+    };
     // Kirsch's hoop stress at the wall is 3σH - σh = 130 MPa across σh (θ 90°, 270°) and
     // 3σh - σH = 10 MPa along σH: the damage is where the stress is
     let (across, along) = (dmg(&dirs[0]) + dmg(&dirs[1]), dmg(&dirs[2]) + dmg(&dirs[3]));
@@ -40,7 +45,12 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     );
     assert!(lh > 0.006 && lh >= lhh, "L along σh {lh}, along σH {lhh}");
     // more damage within ±30° of θ = ±90° than within ±30° of 0° and 180° (the rose's 10° bins)
-    let rose: Vec<(f64, u64)> = b["rose"].as_array().unwrap().iter().map(|x| (x[0].as_f64().unwrap(), x[1].as_u64().unwrap())).collect();
+    let rose: Vec<(f64, u64)> = b["rose"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| (x[0].as_f64().unwrap(), x[1].as_u64().unwrap()))
+        .collect();
     let within = |c: f64| -> u64 {
         rose.iter()
             .filter(|(t, _)| {
@@ -56,12 +66,31 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     // the hole is empty: its grains were removed (a few loose grains may move in afterwards)
     let fin = r["drilled"].as_u64().unwrap();
     let ps = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
-    let last = ps.lines().filter(|l| l.contains("part=\"0\"")).last().unwrap().split("file=\"").nth(1).unwrap().split('"').next().unwrap().to_string();
+    let last = ps
+        .lines()
+        .filter(|l| l.contains("part=\"0\""))
+        .last()
+        .unwrap()
+        .split("file=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .to_string();
     let vtu = std::fs::read_to_string(out.join("vtk").join(&last)).unwrap();
     let n_live = r["particles"].as_u64().unwrap();
-    assert!(vtu.contains(&format!("NumberOfPoints=\"{n_live}\"")), "the last VTU holds the live particles");
+    assert!(
+        vtu.contains(&format!("NumberOfPoints=\"{n_live}\"")),
+        "the last VTU holds the live particles"
+    );
     let block = |name: &str| -> Vec<Vec<f64>> {
-        vtu.split(&format!("Name=\"{name}\"")).nth(1).unwrap().split("</DataArray>").next().unwrap()
+        vtu.split(&format!("Name=\"{name}\""))
+            .nth(1)
+            .unwrap()
+            .split("</DataArray>")
+            .next()
+            .unwrap()
             .lines()
             .skip(1)
             .map(|l| l.split_whitespace().filter_map(|x| x.parse().ok()).collect::<Vec<f64>>())
@@ -70,7 +99,12 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     };
     let (pos, rad) = (block("position"), block("radius"));
     assert_eq!(pos.len() as u64, n_live);
-    let c = r["hole_center"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>();
+    let c = r["hole_center"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect::<Vec<_>>();
     let a = r["hole_radius"].as_f64().unwrap();
     // grains wholly inside the drilled radius: only fragments spalled in from the wall (measured
     // 8 of 150), as the summary counts them
@@ -80,7 +114,10 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
         .filter(|(p, r)| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() + r[0] < a)
         .count();
     assert_eq!(inside as u64, r["grains_in_hole"].as_u64().unwrap());
-    assert!((inside as f64) <= 0.1 * fin as f64, "{inside} grains inside the hole after drilling {fin}");
+    assert!(
+        (inside as f64) <= 0.1 * fin as f64,
+        "{inside} grains inside the hole after drilling {fin}"
+    );
     for line in ps.lines().filter(|l| l.contains("file=")) {
         let f = line.split("file=\"").nth(1).unwrap().split('"').next().unwrap();
         assert!(out.join("vtk").join(f).exists(), "{f}");
@@ -92,7 +129,11 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     // the damage in damage.csv is the breakout's, the rose holds it all
     let csv = std::fs::read_to_string(out.join("damage.csv")).unwrap();
     let rose: u64 = b["rose"].as_array().unwrap().iter().map(|x| x[1].as_u64().unwrap()).sum();
-    assert!(csv.lines().count() as u64 > rose, "{} rows, {rose} in the rose", csv.lines().count());
+    assert!(
+        csv.lines().count() as u64 > rose,
+        "{} rows, {rose} in the rose",
+        csv.lines().count()
+    );
     for png in ["cross_section.png", "damage_rose.png", "porosity_map.png"] {
         assert_eq!(&std::fs::read(out.join(png)).unwrap()[1..4], b"PNG", "{png}");
     }
@@ -111,7 +152,13 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     // --resume from the last checkpoint the run wrote (in the equilibrium, every 5,000 steps)
     // into a copy of the folder: the same end, bitwise
     let copy = dir.path().join("copy");
-    assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
+    assert!(std::process::Command::new("cp")
+        .arg("-r")
+        .arg(&out)
+        .arg(&copy)
+        .status()
+        .unwrap()
+        .success());
     let ck: Value = {
         let o = spall_cmd()
             .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
@@ -143,7 +190,12 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
         ),
     )
     .unwrap();
-    let o = spall_cmd().args(["run", "--quiet", "--out"]).arg(dir.path().join("blow")).arg(&blow).output().unwrap();
+    let o = spall_cmd()
+        .args(["run", "--quiet", "--out"])
+        .arg(dir.path().join("blow"))
+        .arg(&blow)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "it blew up and said so");
     assert!(err.contains("blew up at step") && err.contains("particle"), "{err}");
@@ -179,10 +231,16 @@ fn bad_drilling_input_is_refused_by_name() {
     assert!(e.contains("drilling.flaws[0].length"), "{e}");
     let e = check(&format!(r#"{}, "stress": [50e6, -20e6, 30e6], "hole_radius": 0.006"#, g(&slab)));
     assert!(e.contains("drilling.stress[1]: must be in [0, 1000000000] (got -20000000)"), "{e}");
-    let e = check(&format!(r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "ramp_stages": 0"#, g(&slab)));
+    let e = check(&format!(
+        r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "ramp_stages": 0"#,
+        g(&slab)
+    ));
     assert!(e.contains("drilling.ramp_stages: must be in [1, 1000] (got 0)"), "{e}");
     let e = check(&format!(r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006"#, g(&cyl)));
-    assert!(e.contains("drilling.specimen.generate") && e.contains("does not generate a box"), "{e}");
+    assert!(
+        e.contains("drilling.specimen.generate") && e.contains("does not generate a box"),
+        "{e}"
+    );
     let e = check(&format!(
         r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "material": {{ "contact_modulus": 7e9, "frction": 1 }}"#,
         g(&slab)
@@ -212,9 +270,17 @@ fn report_renders_in_headless_chromium() {
             out.join("report.html")
         }
     };
-    let shot = std::env::var("SPALL_SHOT").map(std::path::PathBuf::from).unwrap_or_else(|_| dir.path().join("shot.png"));
+    let shot = std::env::var("SPALL_SHOT")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| dir.path().join("shot.png"));
     let o = std::process::Command::new("chromium")
-        .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1100,2400"])
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1100,2400",
+        ])
         .arg(format!("--screenshot={}", shot.display()))
         .arg(format!("file://{}", report.canonicalize().unwrap().display()))
         .output()
@@ -228,7 +294,16 @@ fn report_renders_in_headless_chromium() {
     let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(ch).collect();
     let ink = px.iter().filter(|p| p[..3].iter().any(|&c| c < 200)).count() as f64 / px.len() as f64;
     let yellow = px.iter().filter(|p| p[0] > 200 && p[1] > 170 && p[1] < 220 && p[2] < 90).count();
-    eprintln!("{}: {}x{}, {:.1}% ink, {yellow} yellow pixels", shot.display(), info.width, info.height, 100.0 * ink);
+    eprintln!(
+        "{}: {}x{}, {:.1}% ink, {yellow} yellow pixels",
+        shot.display(),
+        info.width,
+        info.height,
+        100.0 * ink
+    );
     assert!(ink > 0.05, "the page is blank ({:.2}% ink)", 100.0 * ink);
-    assert!(yellow > 10_000, "the cross-section's grains are not on the page ({yellow} yellow pixels)");
+    assert!(
+        yellow > 10_000,
+        "the cross-section's grains are not on the page ({yellow} yellow pixels)"
+    );
 }

@@ -92,7 +92,13 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
     // third's folder gone; --resume keeps the two, runs the third on the specimen it made, and
     // ends where the uninterrupted run did, bitwise
     let copy = dir.path().join("resumed");
-    assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
+    assert!(std::process::Command::new("cp")
+        .arg("-r")
+        .arg(&out)
+        .arg(&copy)
+        .status()
+        .unwrap()
+        .success());
     let mut prog: Value = serde_json::from_str(&std::fs::read_to_string(copy.join("progress.json")).unwrap()).unwrap();
     assert_eq!(prog["tests"].as_array().unwrap().len(), 3);
     prog["tests"].as_array_mut().unwrap().truncate(2);
@@ -291,7 +297,12 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
     assert!(get(0, "rr") < 0.5 * outer, "σr at the hole {}", get(0, "rr"));
     assert!(get(n - 1, "rr") > 0.8 * outer, "σr outside {}", get(n - 1, "rr"));
     for k in 1..n {
-        assert!(get(k, "rr") > get(k - 1, "rr"), "σr rises ring by ring: {} then {}", get(k - 1, "rr"), get(k, "rr"));
+        assert!(
+            get(k, "rr") > get(k - 1, "rr"),
+            "σr rises ring by ring: {} then {}",
+            get(k - 1, "rr"),
+            get(k, "rr")
+        );
     }
     // the hoop stress carries the load around the hole: σθ above σr on every ring, and above
     // the outer stress beyond the damaged first rings (measured 34–36 MPa against 25)
@@ -370,20 +381,47 @@ fn bad_hollow_cylinders_are_refused_by_name() {
     };
     let g = |p: &std::path::Path| format!(r#""specimen": {{ "generate": "{}" }}"#, p.display());
     // the disk is 24 mm in radius: a 12 mm hole leaves too thin a wall
-    let e = check("hollow_disk", &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.012"#, g(&cyl)));
-    assert!(e.contains("hollow_disk.hole_radius: 0.012 m is more than 0.4 of the specimen's radius 0.024 m"), "{e}");
+    let e = check(
+        "hollow_disk",
+        &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.012"#, g(&cyl)),
+    );
+    assert!(
+        e.contains("hollow_disk.hole_radius: 0.012 m is more than 0.4 of the specimen's radius 0.024 m"),
+        "{e}"
+    );
     let e = check("hollow_disk", &format!(r#"{}, "outer_stress": -1, "hole_radius": 0.004"#, g(&cyl)));
     assert!(e.contains("hollow_disk.outer_stress: must be in"), "{e}");
     let e = check(
         "hollow_disk",
-        &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.004, "analytic": {{ "cohesion": 1e6, "friction_angle": 95 }}"#, g(&cyl)),
+        &format!(
+            r#"{}, "outer_stress": 25e6, "hole_radius": 0.004, "analytic": {{ "cohesion": 1e6, "friction_angle": 95 }}"#,
+            g(&cyl)
+        ),
     );
-    assert!(e.contains("hollow_disk.analytic.friction_angle: must be in [0, 80] (got 95)"), "{e}");
-    let e = check("hollow_disk", &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.004"#, g(&slab)));
-    assert!(e.contains("hollow_disk.specimen.generate") && e.contains("not a generate scenario with a cylinder shape"), "{e}");
-    let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_pressure": 1e5, "pressure_step": 1e6"#, g(&cyl)));
+    assert!(
+        e.contains("hollow_disk.analytic.friction_angle: must be in [0, 80] (got 95)"),
+        "{e}"
+    );
+    let e = check(
+        "hollow_disk",
+        &format!(r#"{}, "outer_stress": 25e6, "hole_radius": 0.004"#, g(&slab)),
+    );
+    assert!(
+        e.contains("hollow_disk.specimen.generate") && e.contains("not a generate scenario with a cylinder shape"),
+        "{e}"
+    );
+    let e = check(
+        "twc",
+        &format!(r#"{}, "hole_radius": 0.004, "max_pressure": 1e5, "pressure_step": 1e6"#, g(&cyl)),
+    );
     assert!(e.contains("twc.max_pressure: must be in [1000000, 1000000000] (got 100000)"), "{e}");
-    let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_pressure": 4e7, "collapse_strain_jump": 1"#, g(&cyl)));
+    let e = check(
+        "twc",
+        &format!(
+            r#"{}, "hole_radius": 0.004, "max_pressure": 4e7, "collapse_strain_jump": 1"#,
+            g(&cyl)
+        ),
+    );
     assert!(e.contains("twc.collapse_strain_jump: must be in"), "{e}");
     let e = check("twc", &format!(r#"{}, "hole_radius": 0.004, "max_presure": 4e7"#, g(&cyl)));
     assert!(e.contains("unknown field `max_presure`"), "{e}");

@@ -157,7 +157,11 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
         let g = v["triaxial"]["specimen"]["generate"].as_str().unwrap();
         assert!(std::path::Path::new(g).is_absolute() && std::path::Path::new(g).exists(), "{g}");
         assert!(v["triaxial"]["material"]["contact_modulus"].as_f64().unwrap() > 0.0);
-        let c = spall_cmd().arg("check").arg(out.join(format!("point-{k:03}/scenario.json"))).output().unwrap();
+        let c = spall_cmd()
+            .arg("check")
+            .arg(out.join(format!("point-{k:03}/scenario.json")))
+            .output()
+            .unwrap();
         assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
     }
 }
