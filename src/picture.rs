@@ -52,7 +52,7 @@ fn view_of(g: &Geometry) -> View {
     }
 }
 
-fn arrow(root: &DrawingArea<BitMapBackend, plotters::coord::Shift>, from: (i32, i32), to: (i32, i32), label: &str) -> Result<()> {
+fn arrow(root: &Area, from: (i32, i32), to: (i32, i32), label: &str) -> Result<()> {
     let st = BLACK.stroke_width(3);
     root.draw(&PathElement::new(vec![from, to], st)).map_err(draw_err)?;
     let (dx, dy) = ((to.0 - from.0) as f64, (to.1 - from.1) as f64);
@@ -72,6 +72,31 @@ fn arrow(root: &DrawingArea<BitMapBackend, plotters::coord::Shift>, from: (i32, 
         (FAMILY, 18).into_font().color(&BLACK),
     ))
     .map_err(draw_err)?;
+    Ok(())
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// The hole's outline at its drilled radius.
+fn hole_outline(root: &Area, v: &View, g: &Geometry) -> Result<()> {
+    let hole: Vec<(i32, i32)> = (0..=180)
+        .map(|k| {
+            let t = 2.0 * PI * k as f64 / 180.0;
+            v.px(g.center + g.radius * DVec2::new(t.cos(), t.sin()))
+        })
+        .collect();
+    root.draw(&PathElement::new(hole, BLACK.stroke_width(2))).map_err(draw_err)
+}
+
+/// A 10 mm scale bar, bottom left.
+fn scale_bar(root: &Area, v: &View) -> Result<()> {
+    let m = v.margin as i32;
+    let y0 = SIZE as i32 - m / 2;
+    let l = v.len(0.01).round() as i32;
+    root.draw(&Rectangle::new([(m, y0 - 4), (m + l, y0 + 4)], BLACK.filled()))
+        .map_err(draw_err)?;
+    root.draw(&Text::new("10 mm", (m + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK)))
+        .map_err(draw_err)?;
     Ok(())
 }
 
@@ -128,14 +153,7 @@ pub fn cross_section(out: &OutDir, name: &str, sim: &Simulation, g: &Geometry, s
                 root.draw(&PathElement::new(seg, col.stroke_width(2))).map_err(draw_err)?;
             }
         }
-        // the hole's outline
-        let hole: Vec<(i32, i32)> = (0..=180)
-            .map(|k| {
-                let t = 2.0 * PI * k as f64 / 180.0;
-                v.px(g.center + g.radius * DVec2::new(t.cos(), t.sin()))
-            })
-            .collect();
-        root.draw(&PathElement::new(hole, BLACK.stroke_width(2))).map_err(draw_err)?;
+        hole_outline(&root, &v, g)?;
         // the far-field stresses: σH along x (left and right), σh along y (top and bottom)
         let m = v.margin as i32;
         let mid = (SIZE / 2) as i32;
@@ -148,14 +166,7 @@ pub fn cross_section(out: &OutDir, name: &str, sim: &Simulation, g: &Geometry, s
         root.draw(&Text::new(lab_hmin, (mid + 10, 10), (FAMILY, 18).into_font().color(&BLACK)))
             .map_err(draw_err)?;
         arrow(&root, (mid, s - 4), (mid, s - m + 8), "")?;
-        // 10 mm scale bar, bottom left
-        let x0 = m;
-        let y0 = s - m / 2;
-        let l = v.len(0.01).round() as i32;
-        root.draw(&Rectangle::new([(x0, y0 - 4), (x0 + l, y0 + 4)], BLACK.filled()))
-            .map_err(draw_err)?;
-        root.draw(&Text::new("10 mm", (x0 + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK)))
-            .map_err(draw_err)?;
+        scale_bar(&root, &v)?;
         // the key, bottom right
         let kx = s - m - 260;
         root.draw(&Rectangle::new(
@@ -285,13 +296,7 @@ pub fn porosity_map(out: &OutDir, name: &str, now: &Field, before: &Field, g: &G
                 root.draw(&Rectangle::new([a, b], col.filled())).map_err(draw_err)?;
             }
         }
-        let hole: Vec<(i32, i32)> = (0..=180)
-            .map(|k| {
-                let t = 2.0 * PI * k as f64 / 180.0;
-                v.px(g.center + g.radius * DVec2::new(t.cos(), t.sin()))
-            })
-            .collect();
-        root.draw(&PathElement::new(hole, BLACK.stroke_width(2))).map_err(draw_err)?;
+        hole_outline(&root, &v, g)?;
         root.draw(&Text::new(
             format!(
                 "porosity change since drilling, cells {:.1} mm: blue -0.1 (compacted), white 0, red +0.1 (dilated)",
@@ -301,13 +306,7 @@ pub fn porosity_map(out: &OutDir, name: &str, now: &Field, before: &Field, g: &G
             (FAMILY, 16).into_font().color(&BLACK),
         ))
         .map_err(draw_err)?;
-        let m = v.margin as i32;
-        let l = v.len(0.01).round() as i32;
-        let y0 = SIZE as i32 - m / 2;
-        root.draw(&Rectangle::new([(m, y0 - 4), (m + l, y0 + 4)], BLACK.filled()))
-            .map_err(draw_err)?;
-        root.draw(&Text::new("10 mm", (m + l + 8, y0 - 9), (FAMILY, 18).into_font().color(&BLACK)))
-            .map_err(draw_err)?;
+        scale_bar(&root, &v)?;
         root.present().map_err(draw_err)?;
     }
     save(out, name, &buf)

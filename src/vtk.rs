@@ -231,14 +231,6 @@ impl Series {
         s.push_str("</Collection>\n</VTKFile>\n");
         write(&self.dir.join("series.pvd"), &s)
     }
-
-    pub fn len(&self) -> usize {
-        self.entries.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.entries.is_empty()
-    }
 }
 
 #[cfg(test)]

@@ -140,11 +140,8 @@ impl Simulation {
         }
         let mut mark = vec![false; self.n as usize];
         for &u in particles {
-            let k = *self
-                .user_to_gpu
-                .get(u as usize)
-                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
-            mark[k as usize] = true;
+            let k = self.checked_storage_index(u)?;
+            mark[k] = true;
         }
         let mut raw = self.raw_bonds()?;
         if base.len() != raw.len() {

@@ -222,11 +222,8 @@ impl Simulation {
         }
         let mut raw = self.raw_particles()?;
         for &u in ids {
-            let k = *self
-                .user_to_gpu
-                .get(u as usize)
-                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
-            raw[k as usize].stiffness_factor = factor as f32;
+            let k = self.checked_storage_index(u)?;
+            raw[k].stiffness_factor = factor as f32;
         }
         self.gpu
             .queue
@@ -242,11 +239,8 @@ impl Simulation {
         }
         let mut raw = self.raw_particles()?;
         for &u in ids {
-            let k = *self
-                .user_to_gpu
-                .get(u as usize)
-                .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))?;
-            let p = &mut raw[k as usize];
+            let k = self.checked_storage_index(u)?;
+            let p = &mut raw[k];
             p.flags |= FLAG_REMOVED;
             p.vel = [0.0; 3];
             p.spin = [0.0; 3];

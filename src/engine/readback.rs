@@ -154,6 +154,15 @@ impl Simulation {
         self.user_to_gpu[user] as usize
     }
 
+    /// The storage index of the caller's particle `u`, refused by name when there is none (the
+    /// edits that take the caller's indices).
+    pub(crate) fn checked_storage_index(&self, u: u32) -> Result<usize> {
+        self.user_to_gpu
+            .get(u as usize)
+            .map(|&k| k as usize)
+            .ok_or_else(|| Error::Usage(format!("particle {u} does not exist ({} particles)", self.n)))
+    }
+
     fn to_user<T: Clone>(&self, v: Vec<T>) -> Vec<T> {
         self.user_to_gpu.iter().map(|&k| v[k as usize].clone()).collect()
     }

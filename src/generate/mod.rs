@@ -339,9 +339,12 @@ impl Run<'_> {
 
 /// Mean |resultant| over mean |contact force| of the live particles (SPEC §10).
 pub fn unbalanced_ratio(sim: &Simulation) -> Result<f64> {
-    let ps = sim.particles()?;
-    let fs = sim.forces()?;
-    let res: Vec<DVec3> = fs.iter().zip(&ps).filter(|(_, p)| !p.removed).map(|(f, _)| f.force).collect();
+    unbalanced_ratio_of(sim, &sim.particles()?, &sim.forces()?)
+}
+
+/// `unbalanced_ratio` from the particles and forces a caller has read back already.
+pub fn unbalanced_ratio_of(sim: &Simulation, ps: &[crate::engine::ParticleState], fs: &[crate::engine::ParticleForce]) -> Result<f64> {
+    let res: Vec<DVec3> = fs.iter().zip(ps).filter(|(_, p)| !p.removed).map(|(f, _)| f.force).collect();
     let forces: Vec<DVec3> = crate::measure::pair_contacts(sim)?.iter().map(|c| c.force_on_j).collect();
     Ok(measure::unbalanced_force_ratio(&res, &forces))
 }

@@ -143,12 +143,15 @@ struct History {
 }
 
 impl History {
-    fn row(&mut self, sim: &Simulation, stage: &str, step: u64, servo: &BoxServo) -> Result<()> {
+    /// Writes the row; returns the unbalanced-force ratio it read (the particles and forces
+    /// are read back once for the row).
+    fn row(&mut self, sim: &Simulation, stage: &str, step: u64, servo: &BoxServo) -> Result<f64> {
         let w = sim.walls()?;
         let s = servo.read(&w)?.stress;
         let (bt, bs, cr) = damage(sim);
-        let (ke, _) = sim.energy()?;
-        let u = crate::generate::unbalanced_ratio(sim)?;
+        let (ps, fs) = (sim.particles()?, sim.forces()?);
+        let (ke, _) = crate::engine::energy_of(&ps, &fs);
+        let u = crate::generate::unbalanced_ratio_of(sim, &ps, &fs)?;
         self.file.line(&format!(
             "{step},{stage},{:.9e},{:.6e},{:.6e},{:.6e},{u:.6e},{bt},{bs},{cr},{ke:.9e},{:.2}",
             sim.time()?,
@@ -158,7 +161,8 @@ impl History {
             self.start.elapsed().as_secs_f64()
         ))?;
         self.rows.push((step, bt, bs, cr, u));
-        self.file.flush()
+        self.file.flush()?;
+        Ok(u)
     }
 }
 
@@ -203,6 +207,80 @@ fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, RowData)>> {
     Ok(rows)
 }
 
+/// A fresh run's start: the specimen (made first if need be) with its material edits, brought
+/// to the far field; the hole's grains chosen; before.spall written.
+fn start_fresh(
+    job: &DrillingJob,
+    opt: &RunOptions,
+    gpu: &crate::gpu::Gpu,
+    out: &OutDir,
+    servo: &BoxServo,
+    head: &str,
+) -> Result<(Simulation, At, History)> {
+    let d = &job.scenario.drilling;
+    let generated;
+    let state = match &job.specimen {
+        Ok(st) => st.as_ref(),
+        Err(g) => {
+            generated = super::generated_specimen(out, opt, g)?;
+            &generated
+        }
+    };
+    let mut sim = Simulation::restore(gpu.clone(), state)?;
+    sim.set_steps_per_submit(d.steps_per_submit);
+    if let Some(m) = &d.material {
+        super::triaxial::apply_material(&mut sim, m)?;
+    }
+    if !d.breakage && sim.n_bonds() > 0 {
+        sim.set_bond_strengths(1e30, 1e30)?;
+    }
+    if !d.crushing && sim.config().material.crushing.is_some() {
+        sim.set_crush_strengths(1e30)?;
+    }
+    let mut hist = History {
+        file: out.create("history.csv")?,
+        start: Instant::now(),
+        rows: Vec::new(),
+    };
+    hist.file.line(head)?;
+    if !opt.quiet {
+        eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+    }
+    let (loading, _) = super::wellbore::equilibrate(
+        &mut sim,
+        servo,
+        d.equilibrium_ratio,
+        d.max_steps,
+        "drilling: the far-field stresses",
+    )?;
+    hist.row(&sim, "loaded", loading, servo)?;
+    let w = sim.walls()?;
+    let (lo, hi) = (
+        DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
+        DVec3::new(w[1].point.x, w[3].point.y, w[5].point.z),
+    );
+    let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
+    let geometry = geometry(job, lo, hi, r_max);
+    let (hole, flaw_grains) = hole_grains(&sim, job, geometry.center)?;
+    let bd = damage(&sim);
+    let at = At {
+        stage: "ramp".into(),
+        ramp_done: 0,
+        step: loading,
+        loading,
+        eq_steps: 0,
+        events_from: sim.events().len(),
+        hole,
+        flaw_grains,
+        before_damage: [bd.0, bd.1, bd.2],
+        geometry,
+    };
+    let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": d.stress } });
+    crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
+    out.wrote("before.spall");
+    Ok((sim, at, hist))
+}
+
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
@@ -236,66 +314,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
             (Simulation::restore(gpu.clone(), st)?, at, hist, resumed)
         }
         None => {
-            let generated;
-            let state = match &job.specimen {
-                Ok(st) => st.as_ref(),
-                Err(g) => {
-                    generated = super::generated_specimen(&out, opt, g)?;
-                    &generated
-                }
-            };
-            let mut sim = Simulation::restore(gpu.clone(), state)?;
-            sim.set_steps_per_submit(d.steps_per_submit);
-            if let Some(m) = &d.material {
-                super::triaxial::apply_material(&mut sim, m)?;
-            }
-            if !d.breakage && sim.n_bonds() > 0 {
-                sim.set_bond_strengths(1e30, 1e30)?;
-            }
-            if !d.crushing && sim.config().material.crushing.is_some() {
-                sim.set_crush_strengths(1e30)?;
-            }
-            let mut hist = History {
-                file: out.create("history.csv")?,
-                start: Instant::now(),
-                rows: Vec::new(),
-            };
-            hist.file.line(history_head)?;
-            if !opt.quiet {
-                eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
-            }
-            let (loading, _) = super::wellbore::equilibrate(
-                &mut sim,
-                &servo,
-                d.equilibrium_ratio,
-                d.max_steps,
-                "drilling: the far-field stresses",
-            )?;
-            hist.row(&sim, "loaded", loading, &servo)?;
-            let w = sim.walls()?;
-            let (lo, hi) = (
-                DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
-                DVec3::new(w[1].point.x, w[3].point.y, w[5].point.z),
-            );
-            let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
-            let geometry = geometry(job, lo, hi, r_max);
-            let (hole, flaw_grains) = hole_grains(&sim, job, geometry.center)?;
-            let bd = damage(&sim);
-            let at = At {
-                stage: "ramp".into(),
-                ramp_done: 0,
-                step: loading,
-                loading,
-                eq_steps: 0,
-                events_from: sim.events().len(),
-                hole,
-                flaw_grains,
-                before_damage: [bd.0, bd.1, bd.2],
-                geometry,
-            };
-            let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": d.stress } });
-            crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
-            out.wrote("before.spall");
+            let (sim, at, hist) = start_fresh(job, opt, &gpu, &out, &servo, history_head)?;
             (sim, at, hist, None)
         }
     };
@@ -372,7 +391,6 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         }
         sim.remove_particles(&at.hole)?;
         at.stage = "equilibrium".into();
-        snapshot(&sim, at.step, true)?;
     }
 
     // to equilibrium with the far field held
@@ -384,11 +402,11 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         at.eq_steps += chunk;
         at.step += chunk;
         held = r.stress;
-        hist.row(&sim, "equilibrium", at.step, &servo)?;
+        let u = hist.row(&sim, "equilibrium", at.step, &servo)?;
         snapshot(&sim, at.step, false)?;
         progress.update(at.step - at.loading);
         let ok = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
-        if ok && crate::generate::unbalanced_ratio(&sim)? <= d.equilibrium_ratio {
+        if ok && u <= d.equilibrium_ratio {
             reached = true;
             break;
         }
@@ -400,7 +418,11 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         live * (at.step - step_drill) as f64 / t_drill.elapsed().as_secs_f64().max(1e-9)
     };
     snapshot(&sim, at.step, true)?;
-    let u_final = crate::generate::unbalanced_ratio(&sim)?;
+    // the last row read it, at this step
+    let u_final = match hist.rows.last() {
+        Some(r) if r.0 == at.step => r.4,
+        _ => crate::generate::unbalanced_ratio(&sim)?,
+    };
     if !reached && !opt.quiet {
         eprintln!(
             "warning: drilling: no equilibrium in {} steps (unbalanced ratio {u_final:.4}, at most {}): the breakout may still be growing; raise drilling.max_steps",
