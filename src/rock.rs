@@ -9,6 +9,8 @@ use std::collections::HashMap;
 
 /// Random streams derived from the scenario seed, one per kind of choice.
 pub const STREAM_BONDS: u64 = 0xB0D5;
+/// A calibration's new bond network on a made specimen (`choose_bonds_nested`).
+pub const STREAM_REBOND: u64 = 0xB0D6;
 pub use crate::model::crushing::STREAM_CRUSH;
 
 pub use crate::pack::stream;
@@ -73,6 +75,29 @@ pub fn choose_bonds(pairs: &[(u32, u32)], fraction: f64, alpha: [f64; 2], rng: &
             i: pairs[c].0,
             j: pairs[c].1,
             alpha: alpha[1] - rng.next_f64() * (alpha[1] - alpha[0]),
+        })
+        .collect()
+}
+
+/// Bonds for a calibration's new network on a made packing: each pair draws a rank key u and
+/// a fraction v once, in pair order; the round(λ × pairs) pairs of lowest u are bonded, with
+/// α = α_max − v (α_max − α_min). Unlike `choose_bonds` the draws do not depend on λ or α, so
+/// a larger λ bonds a superset of the pairs and a wider α range widens every bond the same
+/// way: the response moves smoothly with the parameters instead of resampling the network.
+pub fn choose_bonds_nested(pairs: &[(u32, u32)], fraction: f64, alpha: [f64; 2], rng: &mut Pcg32) -> Vec<BondInit> {
+    let draws: Vec<(f64, f64)> = pairs.iter().map(|_| (rng.next_f64(), rng.next_f64())).collect();
+    let n = pairs.len();
+    let k = ((fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.sort_by(|&a, &b| draws[a].0.total_cmp(&draws[b].0).then(a.cmp(&b)));
+    let mut chosen: Vec<usize> = idx[..k].to_vec();
+    chosen.sort_unstable();
+    chosen
+        .into_iter()
+        .map(|c| BondInit {
+            i: pairs[c].0,
+            j: pairs[c].1,
+            alpha: alpha[1] - draws[c].1 * (alpha[1] - alpha[0]),
         })
         .collect()
 }

@@ -162,6 +162,10 @@ impl Simulation {
     /// Sets the strengths S̄n, S̄s [Pa] of every bond (calibration, tests). Takes effect from the
     /// next step; broken bonds stay broken.
     pub fn set_bond_strengths(&mut self, normal: f64, shear: f64) -> Result<()> {
+        if let Some(b) = self.config.material.bond.as_mut() {
+            b.normal_strength = normal;
+            b.shear_strength = shear;
+        }
         let mut raw = self.raw_bonds()?;
         for b in raw.iter_mut() {
             b.sn = normal as f32;
@@ -173,6 +177,62 @@ impl Simulation {
                 .write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
         }
         Ok(())
+    }
+
+    /// Sets the bonds' modulus Ē_pb [Pa] and k̄n/k̄s (either or both) on every bond from the next
+    /// step on: k̄n scales with the modulus (k̄n = Ē/(R_A + R_B)), k̄s = k̄n over the ratio.
+    /// Forces already carried stay; they change with the next displacement increment.
+    pub fn set_bond_stiffness(&mut self, modulus: Option<f64>, ratio: Option<f64>) -> Result<()> {
+        let mut model = self
+            .config
+            .material
+            .bond
+            .ok_or_else(|| Error::Usage("the material has no parallel bonds to change the stiffness of".into()))?;
+        let e = modulus.unwrap_or(model.modulus);
+        let r = ratio.unwrap_or(model.stiffness_ratio);
+        if !(e > 0.0 && e <= 1e13) || !(r > 0.0 && r <= 1e6) {
+            return Err(Error::Usage(format!(
+                "a bond modulus must be in (0, 1e13] Pa and a bond stiffness ratio in (0, 1e6] (got {e}, {r})"
+            )));
+        }
+        let scale = e / model.modulus;
+        let mut raw = self.raw_bonds()?;
+        for b in raw.iter_mut() {
+            let kn = b.kn as f64 * scale;
+            b.kn = kn as f32;
+            b.ks = (kn / r) as f32;
+        }
+        if !raw.is_empty() {
+            self.gpu
+                .queue
+                .write_buffer(self.bufs.get(Buf::Bonds), 0, bytemuck::cast_slice(&raw));
+        }
+        model.modulus = e;
+        model.stiffness_ratio = r;
+        self.config.material.bond = Some(model);
+        Ok(())
+    }
+
+    /// Takes every bond out, intact or broken, and installs `bonds` in their place with the
+    /// material's bond model, `fraction` and `alpha` recorded as its λ and α range (a
+    /// calibration's new bond network on the same packing). The new bonds start free of force.
+    pub fn replace_bonds(&mut self, bonds: &[BondInit], fraction: f64, alpha: [f64; 2]) -> Result<()> {
+        let mut model = self
+            .config
+            .material
+            .bond
+            .ok_or_else(|| Error::Usage("the material has no parallel bonds to reinstall".into()))?;
+        model.bonded_fraction = fraction;
+        model.radius_multiplier = alpha;
+        self.config.material.bond = Some(model);
+        self.n_bonds = 0;
+        self.params.n_bonds = 0;
+        if bonds.is_empty() {
+            return Err(Error::Usage(format!(
+                "a bonded fraction of {fraction} leaves no bond to install (the kernels keep the old network's references)"
+            )));
+        }
+        self.install_bonds(bonds)
     }
 
     /// Number of installed bonds (intact or broken).

@@ -183,6 +183,18 @@ impl Simulation {
         Ok(())
     }
 
+    /// k_n/k_s of every contact from the next step on (calibration of ν: the same specimen with
+    /// softer or stiffer shear springs).
+    pub fn set_contact_stiffness_ratio(&mut self, r: f64) -> Result<()> {
+        if !(r > 0.0 && r <= 1e6) {
+            return Err(Error::Usage(format!("a contact stiffness ratio must be in (0, 1e6] (got {r})")));
+        }
+        self.params.stiffness_ratio = r as f32;
+        self.config.material.contact.set_stiffness_ratio(r);
+        self.write_params();
+        Ok(())
+    }
+
     /// Ball-ball friction μ from the next step on (generation runs frictionless, then sets it).
     pub fn set_friction(&mut self, mu: f64) -> Result<()> {
         if !(mu >= 0.0 && mu.is_finite()) {

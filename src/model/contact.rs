@@ -64,6 +64,13 @@ impl ContactLaw {
         }
     }
 
+    /// k_n/k_s of every contact.
+    pub fn set_stiffness_ratio(&mut self, r: f64) {
+        match self {
+            ContactLaw::Linear(l) => l.stiffness_ratio = r,
+        }
+    }
+
     /// E_c [Pa], the modulus the contact stiffnesses scale with.
     pub fn set_modulus(&mut self, e: f64) {
         match self {

@@ -481,15 +481,51 @@ fn run_one(
 }
 
 /// A programme's material edit on its specimen.
-pub(crate) fn apply_material(sim: &mut Simulation, m: &crate::scenario::MaterialEdit) -> Result<()> {
+pub fn apply_material(sim: &mut Simulation, m: &crate::scenario::MaterialEdit) -> Result<()> {
     if let Some(e) = m.contact_modulus {
         sim.set_contact_modulus(e)?;
     }
     if let Some(mu) = m.friction {
         sim.set_friction(mu)?;
     }
+    if let Some(r) = m.contact_stiffness_ratio {
+        sim.set_contact_stiffness_ratio(r)?;
+    }
+    let no_bonds = |what: &str| Error::Usage(format!("material.{what}: the specimen's material has no parallel bonds"));
+    if m.bonded_fraction.is_some() || m.bond_radius_multiplier.is_some() {
+        let model = sim
+            .config()
+            .material
+            .bond
+            .ok_or_else(|| no_bonds("bonded_fraction / bond_radius_multiplier"))?;
+        let fraction = m.bonded_fraction.unwrap_or(model.bonded_fraction);
+        let alpha = m.bond_radius_multiplier.unwrap_or(model.radius_multiplier);
+        let ps = sim.particles()?;
+        // the live grains' contacts (a removed grain sits where it was taken out)
+        let live: Vec<usize> = (0..ps.len()).filter(|&k| !ps[k].removed).collect();
+        let pos: Vec<DVec3> = live.iter().map(|&k| ps[k].pos).collect();
+        let rad: Vec<f64> = live.iter().map(|&k| ps[k].radius).collect();
+        let pairs: Vec<(u32, u32)> = crate::rock::contact_pairs(&pos, &rad, model.gap)
+            .into_iter()
+            .map(|(a, b)| (live[a as usize] as u32, live[b as usize] as u32))
+            .collect();
+        let mut rng = crate::rock::stream(sim.config().seed, crate::rock::STREAM_REBOND);
+        let bonds = crate::rock::choose_bonds_nested(&pairs, fraction, alpha, &mut rng);
+        sim.replace_bonds(&bonds, fraction, alpha)?;
+    }
+    if m.bond_modulus.is_some() || m.bond_stiffness_ratio.is_some() {
+        sim.config()
+            .material
+            .bond
+            .ok_or_else(|| no_bonds("bond_modulus / bond_stiffness_ratio"))?;
+        sim.set_bond_stiffness(m.bond_modulus, m.bond_stiffness_ratio)?;
+    }
     if let (Some(n), Some(s)) = (m.bond_normal_strength, m.bond_shear_strength) {
         sim.set_bond_strengths(n, s)?;
+    }
+    if let Some(f) = m.bond_strength_scale {
+        let b = sim.config().material.bond.ok_or_else(|| no_bonds("bond_strength_scale"))?;
+        sim.set_bond_strengths(f * b.normal_strength, f * b.shear_strength)?;
     }
     if let Some(c) = m.crushing_strength {
         if sim.config().material.crushing.is_none() {

@@ -390,15 +390,34 @@ pub struct DensityScaling {
 /// the bond network and the bonds' stiffness) are the specimen's. Changing E_c after the bonds
 /// are installed changes the locked-in contact forces with it, which the thesis' regeneration
 /// for each E_c does not: the consolidation to σ3 re-balances them before loading.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialEdit {
     /// E_c [Pa].
     #[serde(default)]
     pub contact_modulus: Option<f64>,
+    /// k_n/k_s of every contact.
+    #[serde(default)]
+    pub contact_stiffness_ratio: Option<f64>,
     /// μ between grains.
     #[serde(default)]
     pub friction: Option<f64>,
+    /// Ē_pb [Pa] and k̄n/k̄s of every bond.
+    #[serde(default)]
+    pub bond_modulus: Option<f64>,
+    #[serde(default)]
+    pub bond_stiffness_ratio: Option<f64>,
+    /// λ and the α range [α_min, α_max]: either takes the specimen's bonds out and installs a
+    /// new network on its contacts (`rock::choose_bonds_nested`, seeded by the specimen's seed),
+    /// force-free; the consolidation to σ3 loads it.
+    #[serde(default)]
+    pub bonded_fraction: Option<f64>,
+    #[serde(default)]
+    pub bond_radius_multiplier: Option<[f64; 2]>,
+    /// Both bond strengths times this factor (after `bond_normal_strength` and
+    /// `bond_shear_strength` when given): the thesis' 30% / 50% / 150% strengths.
+    #[serde(default)]
+    pub bond_strength_scale: Option<f64>,
     /// S̄n and S̄s [Pa] of every bond.
     #[serde(default)]
     pub bond_normal_strength: Option<f64>,

@@ -68,13 +68,68 @@ impl Ctx<'_> {
     }
 }
 
+/// A material by name: built-in, or a material file (what `spall calibrate` writes) by path
+/// (`"path/to/file.json"`, relative to the scenario) or by name (`"castlegate-calibrated"`:
+/// `materials/castlegate-calibrated.json` beside the scenario, else in $SPALL_MATERIALS).
 fn named_material(cx: &Ctx, field: &str, name: &str) -> Result<Material> {
-    Material::named(name).ok_or_else(|| {
-        cx.err(
+    if let Some(m) = Material::named(name) {
+        return Ok(m);
+    }
+    let dir = Path::new(cx.file).parent().unwrap_or(Path::new("."));
+    let candidates: Vec<std::path::PathBuf> = if name.ends_with(".json") {
+        vec![dir.join(name)]
+    } else {
+        let mut c = vec![dir.join("materials").join(format!("{name}.json"))];
+        if let Some(env) = std::env::var_os("SPALL_MATERIALS") {
+            c.push(Path::new(&env).join(format!("{name}.json")));
+        }
+        c
+    };
+    let Some(path) = candidates.iter().find(|p| p.is_file()) else {
+        return Err(cx.err(
             field,
-            format!("unknown material '{name}' (built-in: {})", Material::NAMES.join(", ")),
-        )
-    })
+            format!(
+                "unknown material '{name}' (built-in: {}; no material file at {})",
+                Material::NAMES.join(", "),
+                candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" or ")
+            ),
+        ));
+    };
+    material_file(path).map_err(|e| cx.err(field, format!("material file {}: {e}", path.display())))
+}
+
+/// The material of a material file: `{ "name": .., "material": { fields, optionally "base":
+/// a built-in name }, .. }` (the rest, e.g. a calibration's record, is for the reader).
+pub fn material_file(path: &Path) -> Result<Material> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
+        .map_err(|e| Error::scenario(path.display().to_string(), "(syntax)", e.to_string()))?;
+    let spec = match v.get("material") {
+        Some(serde_json::Value::Object(m)) => {
+            if let Some(b) = m.get("base").and_then(|b| b.as_str()) {
+                if Material::named(b).is_none() {
+                    return Err(Error::scenario(
+                        path.display().to_string(),
+                        "material.base",
+                        format!(
+                            "a material file's base must be built-in ({}), not '{b}'",
+                            Material::NAMES.join(", ")
+                        ),
+                    ));
+                }
+            }
+            MaterialSpec::Fields(m.clone())
+        }
+        _ => {
+            return Err(Error::scenario(
+                path.display().to_string(),
+                "material",
+                "a material file holds an object \"material\" of the material's fields",
+            ))
+        }
+    };
+    let fname = path.display().to_string();
+    resolve_material(&Ctx { file: &fname }, &spec)
 }
 
 /// `over` laid onto `base`: objects merge key by key, anything else replaces. An object of one
@@ -218,6 +273,27 @@ fn material_edit(cx: &Ctx, field: &str, m: &MaterialEdit) -> Result<()> {
     }
     if let Some(mu) = m.friction {
         cx.range(&format!("{field}.friction"), mu, 0.0, 100.0)?;
+    }
+    for (name, v) in [
+        ("contact_stiffness_ratio", m.contact_stiffness_ratio),
+        ("bond_stiffness_ratio", m.bond_stiffness_ratio),
+    ] {
+        if let Some(v) = v {
+            cx.range(&format!("{field}.{name}"), v, 1e-3, 1e3)?;
+        }
+    }
+    if let Some(e) = m.bond_modulus {
+        cx.range(&format!("{field}.bond_modulus"), e, 1e3, 1e13)?;
+    }
+    if let Some(l) = m.bonded_fraction {
+        cx.range(&format!("{field}.bonded_fraction"), l, 1e-3, 1.0)?;
+    }
+    if let Some([a0, a1]) = m.bond_radius_multiplier {
+        cx.range(&format!("{field}.bond_radius_multiplier[0]"), a0, 0.0, 10.0)?;
+        cx.range(&format!("{field}.bond_radius_multiplier[1]"), a1, a0.max(1e-3), 10.0)?;
+    }
+    if let Some(f) = m.bond_strength_scale {
+        cx.range(&format!("{field}.bond_strength_scale"), f, 1e-3, 1e3)?;
     }
     for (name, v) in [
         ("bond_normal_strength", m.bond_normal_strength),
