@@ -121,12 +121,65 @@ fn set(root: &mut Value, path: &str, value: Value, file: &str) -> Result<()> {
     Ok(())
 }
 
-/// Whether `path` holds a sweep (a JSON object with a `base`), not a scenario.
+/// A sweep's (or calibration's) base scenario, named relative to `file`, with its relative paths
+/// made absolute: the points' scenarios live elsewhere, and their paths must not depend on
+/// where spall runs.
+pub fn load_base(file: &Path, base: &Path) -> Result<Value> {
+    let fname = file.display().to_string();
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let base_path = dir.join(base);
+    let base_text =
+        std::fs::read_to_string(&base_path).map_err(|e| Error::scenario(&fname, "base", format!("{}: {e}", base_path.display())))?;
+    let mut v: Value = serde_json::from_str(base_text.strip_prefix('\u{feff}').unwrap_or(&base_text))
+        .map_err(|e| Error::scenario(base_path.display().to_string(), "(syntax)", e.to_string()))?;
+    let base_dir = base_path.parent().unwrap_or(Path::new("."));
+    let base_dir = std::fs::canonicalize(base_dir).unwrap_or_else(|_| base_dir.to_path_buf());
+    absolutize(&mut v, &base_dir, None);
+    Ok(v)
+}
+
+/// One point: the base with `values` set, written as OUT/<name>/scenario.json and checked as
+/// `spall check` would before anything runs (an error names the field in `fname`, the file
+/// that asked for the point). A folder that already holds this very scenario and its
+/// summary.json is left as it is (a resumed calibration reuses the run).
+pub fn write_point(base: &Value, values: Vec<(String, Value)>, out: &Path, name: &str, fname: &str) -> Result<Point> {
+    let mut v = base.clone();
+    for (path, val) in &values {
+        set(&mut v, path, val.clone(), fname)?;
+    }
+    let pdir = out.join(name);
+    std::fs::create_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
+    let scenario = pdir.join("scenario.json");
+    let text = serde_json::to_string_pretty(&v).map_err(|e| Error::scenario(fname, "(sweep)", e.to_string()))?;
+    if std::fs::read_to_string(&scenario).ok().as_deref() != Some(text.as_str()) {
+        let _ = std::fs::remove_file(pdir.join("summary.json"));
+        crate::output::write_atomic(&scenario, text.as_bytes())?;
+    }
+    crate::scenario::load_job(&scenario).map_err(|e| match e {
+        Error::Scenario { field, message, .. } => Error::scenario(
+            fname,
+            field.clone(),
+            format!(
+                "{message} (at {name}: {})",
+                values.iter().map(|(p, v)| format!("{p} = {v}")).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+        e => e,
+    })?;
+    Ok(Point {
+        name: name.to_string(),
+        values,
+        scenario,
+    })
+}
+
+/// Whether `path` holds a sweep (a JSON object with a `base`, and no calibration `targets`), not
+/// a scenario.
 pub fn is_sweep_file(path: &Path) -> bool {
     std::fs::read_to_string(path)
         .ok()
         .and_then(|t| serde_json::from_str::<Value>(t.strip_prefix('\u{feff}').unwrap_or(&t)).ok())
-        .is_some_and(|v| v.get("base").is_some())
+        .is_some_and(|v| v.get("base").is_some() && v.get("targets").is_none())
 }
 
 /// Reads a sweep file and writes every point's scenario under `out` (refusing a folder that
@@ -136,16 +189,7 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
     let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
     let sw: SweepFile = serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
         .map_err(|e| Error::scenario(&fname, "(sweep)", e.to_string()))?;
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let base_path = dir.join(&sw.base);
-    let base_text =
-        std::fs::read_to_string(&base_path).map_err(|e| Error::scenario(&fname, "base", format!("{}: {e}", base_path.display())))?;
-    let mut base: Value = serde_json::from_str(base_text.strip_prefix('\u{feff}').unwrap_or(&base_text))
-        .map_err(|e| Error::scenario(base_path.display().to_string(), "(syntax)", e.to_string()))?;
-    // the points' scenarios live elsewhere: their paths must not depend on where spall runs
-    let base_dir = base_path.parent().unwrap_or(Path::new("."));
-    let base_dir = std::fs::canonicalize(base_dir).unwrap_or_else(|_| base_dir.to_path_buf());
-    absolutize(&mut base, &base_dir, None);
+    let base = load_base(file, &sw.base)?;
     // the points: the grid's combinations, then the listed ones
     let mut sets: Vec<Vec<(String, Value)>> = Vec::new();
     let mut fields: Vec<String> = Vec::new();
@@ -192,29 +236,7 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut points = Vec::new();
     for (k, values) in sets.into_iter().enumerate() {
-        let mut v = base.clone();
-        for (path, val) in &values {
-            set(&mut v, path, val.clone(), &fname)?;
-        }
-        let name = format!("point-{k:03}");
-        let pdir = out.join(&name);
-        std::fs::create_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
-        let scenario = pdir.join("scenario.json");
-        let text = serde_json::to_string_pretty(&v).map_err(|e| Error::scenario(&fname, "(sweep)", e.to_string()))?;
-        crate::output::write_atomic(&scenario, text.as_bytes())?;
-        // checked before anything runs
-        crate::scenario::load_job(&scenario).map_err(|e| match e {
-            Error::Scenario { field, message, .. } => Error::scenario(
-                &fname,
-                field.clone(),
-                format!(
-                    "{message} (at {name}: {})",
-                    values.iter().map(|(p, v)| format!("{p} = {v}")).collect::<Vec<_>>().join(", ")
-                ),
-            ),
-            e => e,
-        })?;
-        points.push(Point { name, values, scenario });
+        points.push(write_point(&base, values, out, &format!("point-{k:03}"), &fname)?);
     }
     Ok(Plan {
         out: out.to_path_buf(),
@@ -226,6 +248,11 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
 /// Runs every point as `exe run <scenario> --out <folder>`, `jobs` at a time; returns the points
 /// that failed with their messages (a failed point is a row of the table too).
 pub fn run(plan: &Plan, exe: &Path, jobs: usize, extra: &[String]) -> Result<Vec<(String, String)>> {
+    run_with(plan, exe, jobs, extra, true)
+}
+
+/// `run`, saying each point's start and end on stderr when `verbose`.
+pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], verbose: bool) -> Result<Vec<(String, String)>> {
     let jobs = jobs.max(1);
     let mut failed = Vec::new();
     let mut queue = plan.points.iter();
@@ -246,7 +273,9 @@ pub fn run(plan: &Plan, exe: &Path, jobs: usize, extra: &[String]) -> Result<Vec
                 .stderr(log)
                 .spawn()
                 .map_err(|e| Error::io(exe, e))?;
-            eprintln!("{}: started ({})", p.name, describe(&p.values));
+            if verbose {
+                eprintln!("{}: started ({})", p.name, describe(&p.values));
+            }
             running.push((p, child));
         }
         if running.is_empty() {
@@ -262,7 +291,9 @@ pub fn run(plan: &Plan, exe: &Path, jobs: usize, extra: &[String]) -> Result<Vec
         let (p, mut c) = running.remove(k);
         let status = c.wait().map_err(|e| Error::io(exe, e))?;
         if status.success() {
-            eprintln!("{}: done", p.name);
+            if verbose {
+                eprintln!("{}: done", p.name);
+            }
         } else {
             let log = std::fs::read_to_string(plan.out.join(&p.name).join("log.txt")).unwrap_or_default();
             let msg = log.lines().rfind(|l| l.starts_with("error:")).unwrap_or("failed").to_string();
@@ -375,9 +406,23 @@ pub fn gather(out: &Path, fields: &[String]) -> Result<usize> {
 /// Writes the Slurm files for a planned sweep: run.sbatch (a job array, one point per task, one
 /// GPU each), gather.sbatch (the table) and submit.sh (submits both, the gather after the array).
 pub fn emit_slurm(plan: &Plan, exe: &Path, dir: &Path) -> Result<()> {
+    let out = std::fs::canonicalize(&plan.out).map_err(|e| Error::io(&plan.out, e))?;
+    let then = format!("\"$SPALL\" sweep --gather {}", quote(&out));
+    emit_slurm_then(plan, exe, dir, "the table of every point's results", &then)
+}
+
+/// A path quoted for bash.
+pub fn quote(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
+}
+
+/// The Slurm scripts of a plan whose array is followed by `then` (a bash line; `$SPALL` is
+/// spall), once every task has ended whatever their end: a sweep's gather step, or a
+/// calibration's next round.
+pub fn emit_slurm_then(plan: &Plan, exe: &Path, dir: &Path, what: &str, then: &str) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let out = std::fs::canonicalize(&plan.out).map_err(|e| Error::io(&plan.out, e))?;
-    let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
+    let q = |p: &Path| quote(p);
     let names: Vec<String> = plan.points.iter().map(|p| q(&out.join(&p.name))).collect();
     let run = format!(
         r#"#!/bin/bash
@@ -399,16 +444,15 @@ P="${{POINTS[$SLURM_ARRAY_TASK_ID]}}"
     );
     let gather = format!(
         r#"#!/bin/bash
-#SBATCH --job-name=spall-sweep-gather
-#SBATCH --output={log}/slurm-gather-%j.out
-# the table of every point's results, once the array has ended (failed points are rows too)
+#SBATCH --job-name=spall-sweep-then
+#SBATCH --output={log}/slurm-then-%j.out
+# {what}, once the array has ended (failed points are rows too)
 set -euo pipefail
 SPALL="${{SPALL:-{exe}}}"
-"$SPALL" sweep --gather {out}
+{then}
 "#,
         log = out.display(),
         exe = exe.display(),
-        out = q(&out)
     );
     let submit = format!(
         r#"#!/bin/bash
