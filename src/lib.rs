@@ -5,6 +5,7 @@
 pub mod analytic;
 pub mod bench;
 pub mod breakout;
+pub mod calibrate;
 pub mod cpu;
 pub mod engine;
 pub mod error;

@@ -81,6 +81,29 @@ enum Cmd {
         #[arg(long)]
         force: bool,
     },
+    /// Calibrate micro-parameters to target macro-properties (triaxial runs on one specimen)
+    Calibrate {
+        calibration: PathBuf,
+        /// Output folder (default: out/<calibration name>)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Runs of a round at a time (child processes)
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Overwrite an earlier calibration there
+        #[arg(long)]
+        force: bool,
+        /// Continue an interrupted calibration in --out, reusing the runs it finished
+        #[arg(long)]
+        resume: bool,
+        /// Write the next round's runs and a Slurm job array into this folder instead of running
+        /// them; the array's last step resumes the calibration
+        #[arg(long)]
+        emit_slurm: Option<PathBuf>,
+        /// No progress output
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Analyse the breakout of a drilling run folder (at its end, or at --state, e.g. a checkpoint)
     Analyze {
         dir: PathBuf,
@@ -297,6 +320,76 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 ));
             }
         }
+        Cmd::Calibrate {
+            calibration,
+            out,
+            jobs,
+            force,
+            resume,
+            emit_slurm,
+            quiet,
+        } => {
+            let cal = spall::calibrate::load(&calibration)?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(
+                    calibration
+                        .file_stem()
+                        .map(|s| s.to_os_string())
+                        .unwrap_or_else(|| "calibration".into()),
+                )
+            });
+            let opt = spall::calibrate::CalibrateOptions {
+                out: &out,
+                jobs,
+                force,
+                resume,
+                adapter: cli.adapter.as_deref(),
+                emit_slurm: emit_slurm.as_deref(),
+                quiet,
+            };
+            let Some(s) = spall::calibrate::run(&cal, &opt)? else {
+                return Ok(());
+            };
+            println!(
+                "{}: {} after {} runs ({:.0} s on {}): {}",
+                calibration.display(),
+                s.status,
+                s.runs,
+                s.wall_clock_s,
+                s.adapter,
+                s.stopped
+            );
+            for (n, v) in &s.parameters {
+                println!("  {n:<24} {v:.5e}");
+            }
+            for t in &s.targets {
+                println!(
+                    "  {:<32} target {:.4e}, achieved {}, {}{}",
+                    t.target,
+                    t.value,
+                    t.achieved.map_or("none".into(), |a| format!("{a:.4e} (ratio {:.3})", a / t.value)),
+                    t.status,
+                    if t.note.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {}", t.note)
+                    }
+                );
+            }
+            println!("material file {}", s.material_file);
+            if s.status != "converged" {
+                let missed: Vec<String> = s
+                    .targets
+                    .iter()
+                    .filter(|t| t.status != "within")
+                    .map(|t| format!("{} ({})", t.target, t.status))
+                    .collect();
+                return Err(spall::Error::input(
+                    "calibration",
+                    format!("{} of {} targets missed: {}", missed.len(), s.targets.len(), missed.join(", ")),
+                ));
+            }
+        }
         Cmd::Analyze { dir, state, out, force } => {
             let out = out.unwrap_or_else(|| dir.join("analysis"));
             let b = spall::runner::analyze_dir(&dir, state.as_deref(), &out, force, cli.adapter.as_deref())?;
@@ -308,6 +401,21 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             // checks are the ones `run` makes before it writes anything
             let mut failed = 0;
             for s in &scenarios {
+                if spall::calibrate::is_calibration_file(s) {
+                    match spall::calibrate::load(s) {
+                        Ok(c) => println!(
+                            "{}: ok (a calibration of {} parameters to {} targets)",
+                            s.display(),
+                            c.params.len(),
+                            c.targets.len()
+                        ),
+                        Err(e) => {
+                            eprintln!("error: {e}");
+                            failed += 1;
+                        }
+                    }
+                    continue;
+                }
                 // a sweep file: its points planned into a scratch folder, each checked
                 if spall::sweep::is_sweep_file(s) {
                     match tempfile::tempdir()

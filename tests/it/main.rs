@@ -6,6 +6,7 @@ mod common;
 
 mod analytic;
 mod bonds;
+mod calibrate;
 mod cli;
 mod cli_bonded;
 mod cli_specimen;

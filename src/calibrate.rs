@@ -1,0 +1,1373 @@
+//! Calibration: the micro-parameters that give a specimen the macro-properties of a rock.
+//!
+//! The thesis calibrates by hand, one triaxial at a time (its section 4.7): E_c until E
+//! matches, k_n/k_s until ν matches, the bond strengths until the peak matches, μ until φ
+//! matches. `spall calibrate` does that in the same order, then refines every parameter jointly:
+//!
+//! 1. **One to one.** Each target is paired with the parameter that governs it (E ↔ E_c,
+//!    ν ↔ k_n/k_s, UCS or a peak or c ↔ the bond strengths, φ ↔ μ, residual ↔ σ_crush, ...;
+//!    `PAIRS`). In that order, each pair takes a Newton step in the logarithm of its parameter
+//!    on a prior sensitivity, then (where that is not enough, `STAGE_RUNS`) a secant step
+//!    through the two runs; a step that makes its target worse is not kept. Each of these runs
+//!    moves one parameter alone, so it also measures that parameter's column of the Jacobian of
+//!    every target. A target whose parameter sits at an end of its range with the target still
+//!    beyond it is not reachable within the ranges; the report says so with the closest value.
+//! 2. **Jointly.** While a reachable target is off, a Levenberg–Marquardt iteration on every
+//!    parameter at once: the Jacobian from the first stage's runs (columns it did not give by
+//!    forward differences, one round run in parallel), updated by Broyden's rule after each
+//!    step, the damping raised on a step that does not lower the cost and lowered on one that
+//!    does. The couplings the first stage ignores (k_n/k_s changes E as much as ν on the quick
+//!    Castlegate cylinder, E_c changes ν) are what this stage is for. It stops when every
+//!    reachable target is within tolerance, after `JOINT_FAILS` steps in a row that do not
+//!    help (the closest the ranges and the response's noise allow), or when the budget is spent.
+//!
+//! Residuals are scaled by their tolerance, r = (measured − target) / (tolerance · |target|)
+//! for moduli and strengths, and (measured − target) / tolerance for ν and φ (absolute
+//! tolerances); a target is within tolerance at |r| ≤ 1.
+//!
+//! Each run is an ordinary triaxial programme (`spall run`) on the same specimen with the
+//! parameters as a material edit (`triaxial.material`), in OUT/runs/run-NNN, run through the
+//! sweep's executor (`--jobs`; `--emit-slurm` writes a round for a cluster, whose last step
+//! resumes the calibration). Everything the calibration decides is a function of the runs'
+//! results, so the same inputs on the same adapter give the same parameters bitwise, whatever
+//! `--jobs`, and a resumed calibration reuses the runs it finds done.
+//!
+//! The result, OUT/material.json, is a material file: the specimen's material with the
+//! calibrated parameters, the specimen and the properties measured on it recorded beside it.
+//! Scenarios use it by path or by name (`"material": "castlegate-calibrated"` finds
+//! `materials/castlegate-calibrated.json` beside the scenario).
+
+use crate::error::{Error, Result};
+use crate::model::Material;
+use crate::scenario::MaterialEdit;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Runs at most per one-to-one pair.
+pub const STAGE_RUNS: usize = 2;
+/// The largest change of a parameter in one step: a factor of this.
+pub const MAX_FACTOR: f64 = 4.0;
+/// The forward difference of the joint stage's Jacobian, in ln(parameter).
+pub const JACOBIAN_STEP: f64 = 0.15;
+/// Joint steps in a row that do not lower the cost before the calibration stops.
+pub const JOINT_FAILS: usize = 3;
+
+/// A calibration file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    #[serde(default)]
+    pub name: String,
+    /// A triaxial scenario: the specimen, the confinements, the loading.
+    pub base: PathBuf,
+    pub targets: Vec<TargetSpec>,
+    /// The micro-parameters the calibration may change, by name (`PARAMETERS`).
+    pub parameters: serde_json::Map<String, Value>,
+    #[serde(default)]
+    pub budget: BudgetSpec,
+    /// The name of the material file written (default: the calibration file's stem).
+    #[serde(default)]
+    pub material_name: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSpec {
+    /// One of `PROPERTIES`.
+    pub property: String,
+    /// σ3 [Pa] of the test it is measured on (one of the base's confinements): for young,
+    /// poisson, peak, residual and post_peak_modulus; ucs is at 0, φ and c over every test.
+    #[serde(default)]
+    pub confinement: Option<f64>,
+    /// The value: Pa for moduli and strengths, degrees for φ, none for ν.
+    pub value: f64,
+    /// Relative (0.05: 5%) for moduli and strengths, absolute for ν and φ [degrees].
+    pub tolerance: f64,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamSpec {
+    /// [lo, hi], 0 < lo < hi.
+    pub range: [f64; 2],
+    /// Where to start (default: the specimen's value, within the range).
+    #[serde(default)]
+    pub start: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BudgetSpec {
+    /// Triaxial programmes at most.
+    #[serde(default = "default_runs")]
+    pub runs: usize,
+    /// No new round starts after this many seconds.
+    #[serde(default)]
+    pub wall_clock_s: Option<f64>,
+}
+
+fn default_runs() -> usize {
+    40
+}
+
+impl Default for BudgetSpec {
+    fn default() -> Self {
+        BudgetSpec {
+            runs: default_runs(),
+            wall_clock_s: None,
+        }
+    }
+}
+
+/// The macro-properties a target may name.
+pub const PROPERTIES: [&str; 8] = [
+    "young",
+    "poisson",
+    "ucs",
+    "peak",
+    "cohesion",
+    "friction_angle",
+    "residual",
+    "post_peak_modulus",
+];
+
+/// The micro-parameters a calibration may change (the fields of `triaxial.material`, with
+/// α_max for the α range).
+pub const PARAMETERS: [&str; 11] = [
+    "contact_modulus",
+    "contact_stiffness_ratio",
+    "bond_modulus",
+    "bond_stiffness_ratio",
+    "bond_strength_scale",
+    "bond_normal_strength",
+    "bond_shear_strength",
+    "bonded_fraction",
+    "bond_radius_max",
+    "friction",
+    "crushing_strength",
+];
+
+/// Per property, in the thesis' order: the parameters that govern it, first choice first,
+/// with the prior sensitivity of the property to ln(parameter) (d ln(value) / d ln(p) for a
+/// relative target, d value / d ln(p) for ν and φ), measured on the quick Castlegate cylinder.
+const PAIRS: &[(&str, &[(&str, f64)])] = &[
+    ("young", &[("contact_modulus", 0.5), ("bond_modulus", 0.3)]),
+    ("poisson", &[("contact_stiffness_ratio", 0.05), ("bond_stiffness_ratio", 0.03)]),
+    (
+        "ucs",
+        &[
+            ("bond_strength_scale", 0.5),
+            ("bond_normal_strength", 0.3),
+            ("bond_shear_strength", 0.3),
+            ("bonded_fraction", 0.5),
+            ("bond_radius_max", 0.5),
+        ],
+    ),
+    (
+        "peak",
+        &[
+            ("bond_strength_scale", 0.3),
+            ("bond_normal_strength", 0.2),
+            ("bond_shear_strength", 0.2),
+            ("bonded_fraction", 0.3),
+            ("friction", 0.2),
+        ],
+    ),
+    (
+        "cohesion",
+        &[
+            ("bond_strength_scale", 0.5),
+            ("bond_normal_strength", 0.3),
+            ("bond_shear_strength", 0.3),
+            ("bonded_fraction", 0.5),
+        ],
+    ),
+    ("friction_angle", &[("friction", 5.0)]),
+    ("residual", &[("crushing_strength", 0.3), ("friction", 0.3)]),
+    ("post_peak_modulus", &[("bond_modulus", 0.3), ("bond_stiffness_ratio", -0.2)]),
+];
+
+fn relative(property: &str) -> bool {
+    !matches!(property, "poisson" | "friction_angle")
+}
+
+/// A checked target.
+#[derive(Clone, Debug, Serialize)]
+pub struct Target {
+    pub property: String,
+    pub confinement: Option<f64>,
+    pub value: f64,
+    pub tolerance: f64,
+}
+
+impl Target {
+    pub fn label(&self) -> String {
+        match self.confinement {
+            Some(c) => format!("{} at σ3 = {} MPa", self.property, c / 1e6),
+            None => self.property.clone(),
+        }
+    }
+    fn residual(&self, m: f64) -> f64 {
+        if relative(&self.property) {
+            (m - self.value) / (self.tolerance * self.value.abs())
+        } else {
+            (m - self.value) / self.tolerance
+        }
+    }
+    /// The quantity the one-to-one stage solves in: ln for a relative target.
+    fn g(&self, m: f64) -> f64 {
+        if relative(&self.property) {
+            m.max(1e-300).ln()
+        } else {
+            m
+        }
+    }
+    fn units(&self, m: f64) -> String {
+        match self.property.as_str() {
+            "poisson" => format!("{m:.3}"),
+            "friction_angle" => format!("{m:.2}°"),
+            "young" | "post_peak_modulus" => format!("{:.3} GPa", m / 1e9),
+            _ => format!("{:.3} MPa", m / 1e6),
+        }
+    }
+}
+
+/// A checked parameter.
+#[derive(Clone, Debug, Serialize)]
+pub struct Param {
+    pub name: String,
+    pub range: [f64; 2],
+    pub start: f64,
+}
+
+/// A calibration made concrete: the file checked, the base loaded, the specimen's material.
+pub struct Calibration {
+    pub file: PathBuf,
+    pub name: String,
+    pub material_name: String,
+    base: Value,
+    pub confining: Vec<f64>,
+    pub targets: Vec<Target>,
+    pub params: Vec<Param>,
+    pub budget: BudgetSpec,
+    /// The specimen file, or the generate scenario that makes it into OUT/specimen.
+    specimen: std::result::Result<PathBuf, PathBuf>,
+    /// The specimen's material with the base's own material edit (none when it is generated:
+    /// read once it exists).
+    material: Option<Material>,
+    base_edit: MaterialEdit,
+}
+
+/// Whether `path` holds a calibration file (an object with `base` and `targets`).
+pub fn is_calibration_file(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(t.strip_prefix('\u{feff}').unwrap_or(&t)).ok())
+        .is_some_and(|v| v.get("base").is_some() && v.get("targets").is_some())
+}
+
+/// Reads and checks a calibration file: every error names the field, the value and what is
+/// allowed.
+pub fn load(file: &Path) -> Result<Calibration> {
+    let fname = file.display().to_string();
+    let err = |field: &str, m: String| Error::scenario(&fname, field, m);
+    let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
+    let mut track = serde_path_to_error::Track::new();
+    let v: Value = serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text)).map_err(|e| err("(syntax)", e.to_string()))?;
+    let cf = CalibrationFile::deserialize(serde_path_to_error::Deserializer::new(&v, &mut track)).map_err(|e| {
+        let p = track.path().to_string();
+        err(if p.is_empty() || p == "." { "(calibration)" } else { &p }, e.to_string())
+    })?;
+    let base = crate::sweep::load_base(file, &cf.base)?;
+    let job = {
+        // the base as the runs will read it, checked
+        let tmp = tempfile::tempdir().map_err(|e| Error::io(std::env::temp_dir(), e))?;
+        let p = tmp.path().join("base.json");
+        std::fs::write(&p, base.to_string()).map_err(|e| Error::io(&p, e))?;
+        match crate::scenario::load_job(&p) {
+            Ok(crate::scenario::Job::Triaxial(t)) => t,
+            Ok(_) => return Err(err("base", format!("{} is not a triaxial scenario", cf.base.display()))),
+            Err(e) => return Err(err("base", format!("{}: {e}", cf.base.display()))),
+        }
+    };
+    let t = &job.scenario.triaxial;
+    let confining = t.confining.clone();
+    let base_edit = t.material.unwrap_or_default();
+    let (specimen, material) = match (&job.source, base["triaxial"]["specimen"].clone()) {
+        (crate::scenario::SpecimenSource::File { state, .. }, Value::String(p)) => {
+            (Ok(PathBuf::from(p)), Some(material_with(&state.header.material, &base_edit)))
+        }
+        (crate::scenario::SpecimenSource::Generate(g), spec) => {
+            let p = spec["generate"].as_str().map(PathBuf::from).unwrap_or_else(|| g.file.clone());
+            (Err(p), None)
+        }
+        _ => return Err(err("base", "triaxial.specimen: a specimen file or {\"generate\": file}".into())),
+    };
+    // targets
+    if cf.targets.is_empty() {
+        return Err(err("targets", "give at least one target".into()));
+    }
+    let has = |c: f64| confining.iter().any(|&s| (s - c).abs() <= 1e-9 * s.abs().max(1.0));
+    let mut targets = Vec::new();
+    for (k, ts) in cf.targets.iter().enumerate() {
+        let f = |name: &str| format!("targets[{k}].{name}");
+        if !PROPERTIES.contains(&ts.property.as_str()) {
+            return Err(err(
+                &f("property"),
+                format!("unknown property '{}' (known: {})", ts.property, PROPERTIES.join(", ")),
+            ));
+        }
+        if !ts.value.is_finite() || (relative(&ts.property) && !(ts.value > 0.0)) {
+            return Err(err(
+                &f("value"),
+                format!("{} is not a value of {} (> 0 and finite)", ts.value, ts.property),
+            ));
+        }
+        if !(ts.tolerance > 0.0 && ts.tolerance.is_finite()) {
+            return Err(err(
+                &f("tolerance"),
+                format!(
+                    "{} must be > 0 (relative for moduli and strengths, absolute for ν and φ)",
+                    ts.tolerance
+                ),
+            ));
+        }
+        let confinement = match ts.property.as_str() {
+            "ucs" => {
+                if ts.confinement.is_some_and(|c| c != 0.0) {
+                    return Err(err(
+                        &f("confinement"),
+                        "ucs is the peak at σ3 = 0; use \"peak\" with a confinement".into(),
+                    ));
+                }
+                if !has(0.0) {
+                    return Err(err(
+                        &f("property"),
+                        format!("ucs needs a test at σ3 = 0 in the base's confining {confining:?}"),
+                    ));
+                }
+                Some(0.0)
+            }
+            "friction_angle" | "cohesion" => {
+                if confining.len() < 2 {
+                    return Err(err(
+                        &f("property"),
+                        format!("{} needs two or more confinements in the base (it has {confining:?})", ts.property),
+                    ));
+                }
+                None
+            }
+            _ => {
+                let c = match ts.confinement {
+                    Some(c) => c,
+                    None if confining.len() == 1 => confining[0],
+                    None => {
+                        return Err(err(
+                            &f("confinement"),
+                            format!("say which test: one of the base's confining {confining:?}"),
+                        ))
+                    }
+                };
+                if !has(c) {
+                    return Err(err(
+                        &f("confinement"),
+                        format!("{c} Pa is not one of the base's confining {confining:?}"),
+                    ));
+                }
+                Some(c)
+            }
+        };
+        let t = Target {
+            property: ts.property.clone(),
+            confinement,
+            value: ts.value,
+            tolerance: ts.tolerance,
+        };
+        if targets.iter().any(|o: &Target| o.label() == t.label()) {
+            return Err(err(&f("property"), format!("{} is a target twice", t.label())));
+        }
+        targets.push(t);
+    }
+    // parameters
+    if cf.parameters.is_empty() {
+        return Err(err(
+            "parameters",
+            format!("give at least one parameter to change ({})", PARAMETERS.join(", ")),
+        ));
+    }
+    let mut params = Vec::new();
+    for name in PARAMETERS {
+        let Some(spec) = cf.parameters.get(name) else { continue };
+        let field = format!("parameters.{name}");
+        let ps: ParamSpec = serde_json::from_value(spec.clone()).map_err(|e| err(&field, e.to_string()))?;
+        let [lo, hi] = ps.range;
+        if !(lo > 0.0 && lo.is_finite() && hi.is_finite()) {
+            return Err(err(
+                &format!("{field}.range"),
+                format!("[{lo}, {hi}]: the ends must be finite and > 0 (the search is in ln)"),
+            ));
+        }
+        if !(hi > lo) {
+            return Err(err(&format!("{field}.range"), format!("[{lo}, {hi}] is empty: give lo < hi")));
+        }
+        if let Some(s) = ps.start {
+            if !(lo..=hi).contains(&s) {
+                return Err(err(&format!("{field}.start"), format!("{s} is outside the range [{lo}, {hi}]")));
+            }
+        }
+        let own = material.as_ref().and_then(|m| current(name, m));
+        let start = ps.start.or(own).map(|s| s.clamp(lo, hi)).unwrap_or((lo * hi).sqrt());
+        params.push(Param {
+            name: name.to_string(),
+            range: [lo, hi],
+            start,
+        });
+    }
+    if let Some(k) = cf.parameters.keys().find(|k| !PARAMETERS.contains(&k.as_str())) {
+        return Err(err(
+            &format!("parameters.{k}"),
+            format!("unknown parameter (known: {})", PARAMETERS.join(", ")),
+        ));
+    }
+    if params.iter().any(|p| p.name == "bond_strength_scale")
+        && params
+            .iter()
+            .any(|p| p.name == "bond_normal_strength" || p.name == "bond_shear_strength")
+    {
+        return Err(err(
+            "parameters.bond_strength_scale",
+            "scales both strengths: give it or bond_normal_strength / bond_shear_strength, not both".into(),
+        ));
+    }
+    if params.iter().any(|p| p.name == "bond_radius_max") && base_edit.bond_radius_multiplier.is_some() {
+        return Err(err(
+            "parameters.bond_radius_max",
+            "the base's triaxial.material sets the α range already".into(),
+        ));
+    }
+    if cf.budget.runs == 0 {
+        return Err(err("budget.runs", "0: give at least one run".into()));
+    }
+    if let Some(w) = cf.budget.wall_clock_s {
+        if !(w > 0.0) {
+            return Err(err("budget.wall_clock_s", format!("{w} must be > 0")));
+        }
+    }
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "calibrated".into());
+    Ok(Calibration {
+        file: file.to_path_buf(),
+        name: cf.name,
+        material_name: cf.material_name.unwrap_or(stem),
+        base,
+        confining,
+        targets,
+        params,
+        budget: cf.budget,
+        specimen,
+        material,
+        base_edit,
+    })
+}
+
+/// A parameter's value in a material (bond_strength_scale: 1, the material's own strengths).
+fn current(name: &str, m: &Material) -> Option<f64> {
+    let crate::model::ContactLaw::Linear(c) = &m.contact;
+    let b = m.bond.as_ref();
+    Some(match name {
+        "contact_modulus" => c.modulus,
+        "contact_stiffness_ratio" => c.stiffness_ratio,
+        "friction" => c.friction,
+        "bond_modulus" => b?.modulus,
+        "bond_stiffness_ratio" => b?.stiffness_ratio,
+        "bond_strength_scale" => {
+            b?;
+            1.0
+        }
+        "bond_normal_strength" => b?.normal_strength,
+        "bond_shear_strength" => b?.shear_strength,
+        "bonded_fraction" => b?.bonded_fraction,
+        "bond_radius_max" => b?.radius_multiplier[1],
+        "crushing_strength" => m.crushing.as_ref()?.strength,
+        _ => return None,
+    })
+}
+
+/// The edit of a run: the base's own edit with the parameters set.
+fn edit_of(base: &MaterialEdit, params: &[Param], x: &[f64], mat: Option<&Material>) -> MaterialEdit {
+    let mut e = *base;
+    for (p, &v) in params.iter().zip(x) {
+        match p.name.as_str() {
+            "contact_modulus" => e.contact_modulus = Some(v),
+            "contact_stiffness_ratio" => e.contact_stiffness_ratio = Some(v),
+            "friction" => e.friction = Some(v),
+            "bond_modulus" => e.bond_modulus = Some(v),
+            "bond_stiffness_ratio" => e.bond_stiffness_ratio = Some(v),
+            "bond_strength_scale" => e.bond_strength_scale = Some(v),
+            "bond_normal_strength" | "bond_shear_strength" => {
+                let own = mat
+                    .and_then(|m| m.bond)
+                    .map(|b| (b.normal_strength, b.shear_strength))
+                    .unwrap_or((v, v));
+                let (n, s) = (e.bond_normal_strength.unwrap_or(own.0), e.bond_shear_strength.unwrap_or(own.1));
+                if p.name == "bond_normal_strength" {
+                    (e.bond_normal_strength, e.bond_shear_strength) = (Some(v), Some(s));
+                } else {
+                    (e.bond_normal_strength, e.bond_shear_strength) = (Some(n), Some(v));
+                }
+            }
+            "bonded_fraction" => e.bonded_fraction = Some(v),
+            "bond_radius_max" => {
+                let lo = mat.and_then(|m| m.bond).map_or(0.0, |b| b.radius_multiplier[0]).min(v);
+                e.bond_radius_multiplier = Some([lo, v]);
+            }
+            "crushing_strength" => e.crushing_strength = Some(v),
+            _ => {}
+        }
+    }
+    e
+}
+
+/// `m` with a programme's material edit applied, as `triaxial::apply_material` applies it to a
+/// simulation.
+pub fn material_with(m: &Material, e: &MaterialEdit) -> Material {
+    let mut m = m.clone();
+    if let Some(v) = e.contact_modulus {
+        m.contact.set_modulus(v);
+    }
+    if let Some(v) = e.contact_stiffness_ratio {
+        m.contact.set_stiffness_ratio(v);
+    }
+    if let Some(v) = e.friction {
+        m.contact.set_friction(v);
+    }
+    if let Some(b) = m.bond.as_mut() {
+        if let Some(v) = e.bonded_fraction {
+            b.bonded_fraction = v;
+        }
+        if let Some(v) = e.bond_radius_multiplier {
+            b.radius_multiplier = v;
+        }
+        if let Some(v) = e.bond_modulus {
+            b.modulus = v;
+        }
+        if let Some(v) = e.bond_stiffness_ratio {
+            b.stiffness_ratio = v;
+        }
+        if let (Some(n), Some(s)) = (e.bond_normal_strength, e.bond_shear_strength) {
+            (b.normal_strength, b.shear_strength) = (n, s);
+        }
+        if let Some(f) = e.bond_strength_scale {
+            b.normal_strength *= f;
+            b.shear_strength *= f;
+        }
+    }
+    if let Some(c) = m.crushing.as_mut() {
+        if let Some(v) = e.crushing_strength {
+            c.strength = v;
+        }
+        if let Some(v) = e.crushing_porosity_min {
+            c.porosity_min = v;
+        }
+        if let Some(v) = e.crushing_porosity_radius {
+            c.porosity_radius = v;
+        }
+    }
+    m
+}
+
+/// One run: where it was, what it measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Eval {
+    pub run: usize,
+    pub stage: String,
+    pub x: Vec<f64>,
+    /// Per target; `None` where the run failed or its curve had no peak.
+    pub measured: Vec<Option<f64>>,
+    /// Per target, scaled by the tolerance; NaN where not measured.
+    pub residual: Vec<f64>,
+    pub wall_clock_s: f64,
+}
+
+impl Eval {
+    fn within(&self, k: usize) -> bool {
+        self.residual[k].abs() <= 1.0
+    }
+    /// Σ r² over the targets `on`; infinite where one is not measured.
+    fn cost(&self, on: &[bool]) -> f64 {
+        let mut c = 0.0;
+        for (r, &o) in self.residual.iter().zip(on) {
+            if o {
+                if !r.is_finite() {
+                    return f64::INFINITY;
+                }
+                c += r * r;
+            }
+        }
+        c
+    }
+}
+
+/// How a target ended.
+#[derive(Clone, Debug, Serialize)]
+pub struct TargetResult {
+    pub target: String,
+    pub value: f64,
+    pub achieved: Option<f64>,
+    /// achieved / value.
+    pub ratio: Option<f64>,
+    pub tolerance: f64,
+    /// "within", "missed" (the budget ended first, or no step helped) or "not reachable".
+    pub status: String,
+    pub note: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CalibrationSummary {
+    pub calibration: String,
+    pub name: String,
+    pub adapter: String,
+    /// "converged" (every target within tolerance) or "missed".
+    pub status: String,
+    /// Why it stopped.
+    pub stopped: String,
+    pub runs: usize,
+    /// The run whose parameters are the result.
+    pub best_run: usize,
+    pub parameters: Vec<(String, f64)>,
+    pub targets: Vec<TargetResult>,
+    pub material_file: String,
+    pub wall_clock_s: f64,
+}
+
+/// Options of `spall calibrate`.
+pub struct CalibrateOptions<'a> {
+    pub out: &'a Path,
+    pub jobs: usize,
+    pub force: bool,
+    /// Reuse the runs found done under OUT/runs.
+    pub resume: bool,
+    pub adapter: Option<&'a str>,
+    /// Write the next round's runs and Slurm scripts here instead of running them.
+    pub emit_slurm: Option<&'a Path>,
+    pub quiet: bool,
+}
+
+/// What the calibration needs from a round of runs: the sweep executor (or Slurm).
+enum Halt {
+    /// The next round was written for Slurm.
+    Emitted(usize),
+    Budget(String),
+}
+
+struct Runner<'a> {
+    cal: &'a Calibration,
+    opt: &'a CalibrateOptions<'a>,
+    exe: PathBuf,
+    specimen: PathBuf,
+    material: Material,
+    evals: Vec<Eval>,
+    start: Instant,
+    log: Vec<String>,
+}
+
+impl Runner<'_> {
+    fn say(&mut self, s: String) {
+        if !self.opt.quiet {
+            eprintln!("{s}");
+        }
+        self.log.push(s);
+    }
+
+    /// Runs a round of points (parameters, stage): each as OUT/runs/run-NNN, the numbers
+    /// following on; points already done (resuming) are read, not run.
+    fn round(&mut self, points: Vec<(Vec<f64>, String)>) -> std::result::Result<Vec<Eval>, HaltOr> {
+        let cal = self.cal;
+        if self.evals.len() + points.len() > cal.budget.runs {
+            return Err(HaltOr::Halt(Halt::Budget(format!(
+                "the budget of {} runs is spent ({} done, the next round needs {})",
+                cal.budget.runs,
+                self.evals.len(),
+                points.len()
+            ))));
+        }
+        if let Some(w) = cal.budget.wall_clock_s {
+            let t = self.start.elapsed().as_secs_f64();
+            if t > w {
+                return Err(HaltOr::Halt(Halt::Budget(format!(
+                    "the wall-clock budget of {w} s is spent ({t:.0} s)"
+                ))));
+            }
+        }
+        let runs = self.opt.out.join("runs");
+        let fname = cal.file.display().to_string();
+        let mut plan = crate::sweep::Plan {
+            out: runs.clone(),
+            points: Vec::new(),
+            fields: vec!["triaxial.material".into()],
+        };
+        let first = self.evals.len();
+        for (k, (x, _)) in points.iter().enumerate() {
+            let edit = edit_of(&cal.base_edit, &cal.params, x, Some(&self.material));
+            let values = vec![
+                ("triaxial.specimen".to_string(), Value::String(self.specimen.display().to_string())),
+                (
+                    "triaxial.material".to_string(),
+                    serde_json::to_value(edit).map_err(|e| HaltOr::Err(Error::corrupt("material edit", e.to_string())))?,
+                ),
+            ];
+            let p = crate::sweep::write_point(&cal.base, values, &runs, &format!("run-{:03}", first + k), &fname)?;
+            plan.points.push(p);
+        }
+        let todo: Vec<crate::sweep::Point> = plan
+            .points
+            .iter()
+            .filter(|p| !(self.opt.resume && p.scenario.with_file_name("summary.json").exists()))
+            .cloned()
+            .collect();
+        if !todo.is_empty() {
+            let sub = crate::sweep::Plan {
+                out: runs.clone(),
+                points: todo,
+                fields: plan.fields.clone(),
+            };
+            if let Some(dir) = self.opt.emit_slurm {
+                let then = format!(
+                    "\"$SPALL\" calibrate {} --out {} --resume --emit-slurm {}",
+                    crate::sweep::quote(&std::fs::canonicalize(&cal.file).map_err(|e| Error::io(&cal.file, e))?),
+                    crate::sweep::quote(&std::fs::canonicalize(self.opt.out).map_err(|e| Error::io(self.opt.out, e))?),
+                    crate::sweep::quote(&std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf()))
+                );
+                crate::sweep::emit_slurm_then(&sub, &self.exe, dir, "the calibration's next round", &then)?;
+                return Err(HaltOr::Halt(Halt::Emitted(sub.points.len())));
+            }
+            let mut extra = Vec::new();
+            if let Some(a) = self.opt.adapter {
+                extra.extend(["--adapter".to_string(), a.to_string()]);
+            }
+            crate::sweep::run_with(&sub, &self.exe, self.opt.jobs, &extra, false)?;
+        }
+        let mut out = Vec::new();
+        for (k, (x, stage)) in points.into_iter().enumerate() {
+            let e = self.read(first + k, x, stage)?;
+            let line = format!(
+                "run {:>3} ({}): {} -> {}",
+                e.run,
+                e.stage,
+                cal.params
+                    .iter()
+                    .zip(&e.x)
+                    .map(|(p, v)| format!("{} {v:.4e}", p.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                cal.targets
+                    .iter()
+                    .zip(&e.measured)
+                    .map(|(t, m)| format!("{} {}", t.property, m.map_or("failed".into(), |m| t.units(m))))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            self.say(line);
+            self.evals.push(e.clone());
+            out.push(e);
+        }
+        self.write_iterations()?;
+        Ok(out)
+    }
+
+    /// A run's measurements from its summary.json (none for a run that failed).
+    fn read(&self, run: usize, x: Vec<f64>, stage: String) -> Result<Eval> {
+        let dir = self.opt.out.join("runs").join(format!("run-{run:03}"));
+        let s: Option<Value> = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let res = s.as_ref().filter(|s| s["status"] == "completed").map(|s| &s["results"]);
+        let test = |c: f64| -> Option<&Value> {
+            res?["tests"]
+                .as_array()?
+                .iter()
+                .find(|t| t["confinement"].as_f64().is_some_and(|s| (s - c).abs() <= 1e-9 * c.abs().max(1.0)))
+        };
+        let measured: Vec<Option<f64>> = self
+            .cal
+            .targets
+            .iter()
+            .map(|t| {
+                let prop = |name: &str| test(t.confinement.unwrap_or(0.0))?["properties"][name].as_f64();
+                match t.property.as_str() {
+                    "ucs" => prop("peak"),
+                    "friction_angle" => res?["mohr_coulomb"]["friction_angle"].as_f64(),
+                    "cohesion" => res?["mohr_coulomb"]["cohesion"].as_f64(),
+                    p => prop(p),
+                }
+            })
+            .collect();
+        let residual = self
+            .cal
+            .targets
+            .iter()
+            .zip(&measured)
+            .map(|(t, m)| m.map_or(f64::NAN, |m| t.residual(m)))
+            .collect();
+        let wall_clock_s = res.and_then(|r| r["wall_clock_s"].as_f64()).unwrap_or(0.0);
+        Ok(Eval {
+            run,
+            stage,
+            x,
+            measured,
+            residual,
+            wall_clock_s,
+        })
+    }
+
+    fn write_iterations(&self) -> Result<()> {
+        let cal = self.cal;
+        let mut s = String::from("run,stage");
+        for p in &cal.params {
+            s += &format!(",{}", p.name);
+        }
+        for t in &cal.targets {
+            let l = t.label().replace(' ', "_").replace("σ3_=_", "s3_").replace(',', "");
+            s += &format!(",{l},{l}_residual");
+        }
+        s += ",max_abs_residual\n";
+        for e in &self.evals {
+            s += &format!("{},{}", e.run, e.stage);
+            for v in &e.x {
+                s += &format!(",{v:e}");
+            }
+            for (m, r) in e.measured.iter().zip(&e.residual) {
+                match m {
+                    Some(m) => s += &format!(",{m:e},{r:.4}"),
+                    None => s += ",,",
+                }
+            }
+            let worst = e
+                .residual
+                .iter()
+                .fold(0.0f64, |a, r| if r.is_finite() { a.max(r.abs()) } else { f64::INFINITY });
+            s += &format!(",{worst:.4}\n");
+        }
+        crate::output::write_atomic(&self.opt.out.join("iterations.csv"), s.as_bytes())
+    }
+}
+
+enum HaltOr {
+    Halt(Halt),
+    Err(Error),
+}
+
+impl From<Error> for HaltOr {
+    fn from(e: Error) -> Self {
+        HaltOr::Err(e)
+    }
+}
+
+/// The one-to-one pairs: (target index, parameter index, prior sensitivity), in the order of
+/// `PAIRS`; a parameter serves one target.
+pub fn pairing(targets: &[Target], params: &[Param]) -> Vec<(usize, usize, f64)> {
+    let mut out: Vec<(usize, usize, f64)> = Vec::new();
+    for (prop, prefs) in PAIRS {
+        // targets of this property, the lowest confinement first
+        let mut ts: Vec<usize> = (0..targets.len()).filter(|&k| targets[k].property == *prop).collect();
+        ts.sort_by(|&a, &b| {
+            targets[a]
+                .confinement
+                .unwrap_or(0.0)
+                .total_cmp(&targets[b].confinement.unwrap_or(0.0))
+        });
+        for t in ts {
+            if let Some((p, s)) = prefs.iter().find_map(|(name, s)| {
+                let p = params.iter().position(|q| q.name == *name)?;
+                (!out.iter().any(|o| o.1 == p)).then_some((p, *s))
+            }) {
+                out.push((t, p, s));
+            }
+        }
+    }
+    out
+}
+
+/// Runs a calibration; writes OUT/summary.json, OUT/iterations.csv, OUT/convergence.png,
+/// OUT/material.json. Returns `None` when the next round was written for Slurm instead.
+pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<CalibrationSummary>> {
+    let out = crate::output::OutDir::open(opt.out, opt.force || opt.resume)?;
+    if !opt.resume {
+        let runs = opt.out.join("runs");
+        if runs.exists() {
+            std::fs::remove_dir_all(&runs).map_err(|e| Error::io(&runs, e))?;
+        }
+    }
+    let exe = std::env::current_exe().map_err(|e| Error::io("spall", e))?;
+    // the specimen: named, or made once into OUT/specimen for every run
+    let specimen = match &cal.specimen {
+        Ok(p) => p.clone(),
+        Err(g) => {
+            let dir = opt.out.join("specimen");
+            let file = dir.join("specimen.spall");
+            if !(opt.resume && file.exists()) {
+                if opt.emit_slurm.is_some() {
+                    return Err(Error::input(
+                        "--emit-slurm",
+                        "the base generates its specimen: make it first (spall run on the generate scenario) and name the file in the base",
+                    ));
+                }
+                let mut c = std::process::Command::new(&exe);
+                c.arg("run").arg(g).arg("--out").arg(&dir).args(["--force", "--quiet"]);
+                if let Some(a) = opt.adapter {
+                    c.args(["--adapter", a]);
+                }
+                let st = c.status().map_err(|e| Error::io(&exe, e))?;
+                if !st.success() {
+                    return Err(Error::input("base", format!("the specimen's generation ({}) failed", g.display())));
+                }
+            }
+            file
+        }
+    };
+    let material = match &cal.material {
+        Some(m) => m.clone(),
+        None => material_with(&crate::state::State::load(&specimen)?.header.material, &cal.base_edit),
+    };
+    let adapter = crate::gpu::Gpu::new(opt.adapter).map(|g| g.describe()).unwrap_or_default();
+    let mut r = Runner {
+        cal,
+        opt,
+        exe,
+        specimen: specimen.clone(),
+        material,
+        evals: Vec::new(),
+        start: Instant::now(),
+        log: Vec::new(),
+    };
+    let (stopped, reach) = match search(&mut r) {
+        Ok(v) => v,
+        Err(HaltOr::Halt(Halt::Emitted(n))) => {
+            out.close()?;
+            eprintln!("{n} runs written for Slurm; the array's last step resumes the calibration");
+            return Ok(None);
+        }
+        Err(HaltOr::Halt(Halt::Budget(why))) => (why, vec![None; cal.targets.len()]),
+        Err(HaltOr::Err(e)) => {
+            let _ = out.close();
+            return Err(e);
+        }
+    };
+    let all_on = vec![true; cal.targets.len()];
+    let best = best_eval(&r.evals, &all_on, &reach)
+        .ok_or_else(|| Error::input("calibration", "no run was made (the budget allows none)"))?
+        .clone();
+    // the result
+    let edit = edit_of(&cal.base_edit, &cal.params, &best.x, Some(&r.material));
+    let mat = material_with(&r.material, &edit);
+    let mut targets = Vec::new();
+    for (k, t) in cal.targets.iter().enumerate() {
+        let m = best.measured[k];
+        let (status, note) = if best.within(k) {
+            ("within".to_string(), String::new())
+        } else if let Some((p, end)) = &reach[k] {
+            (
+                "not reachable".to_string(),
+                format!(
+                    "not reachable within the ranges: the closest value reached is {} against {} (±{}), with {} at the {} end of its range",
+                    r.evals
+                        .iter()
+                        .filter_map(|e| e.measured[k])
+                        .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
+                        .map_or("none".into(), |v| t.units(v)),
+                    t.units(t.value),
+                    tol_text(t),
+                    p,
+                    end
+                ),
+            )
+        } else {
+            (
+                "missed".to_string(),
+                match m {
+                    Some(m) => format!(
+                        "missed by {} ({:.1} tolerances)",
+                        t.units((m - t.value).abs()),
+                        best.residual[k].abs()
+                    ),
+                    None => "not measured in the best run".into(),
+                },
+            )
+        };
+        targets.push(TargetResult {
+            target: t.label(),
+            value: t.value,
+            achieved: m,
+            ratio: m.map(|m| m / t.value),
+            tolerance: t.tolerance,
+            status,
+            note,
+        });
+    }
+    let converged = targets.iter().all(|t| t.status == "within");
+    let mat_path = opt.out.join("material.json");
+    let summary = CalibrationSummary {
+        calibration: cal.file.display().to_string(),
+        name: cal.name.clone(),
+        adapter,
+        status: if converged { "converged" } else { "missed" }.into(),
+        stopped,
+        runs: r.evals.len(),
+        best_run: best.run,
+        parameters: cal.params.iter().zip(&best.x).map(|(p, v)| (p.name.clone(), *v)).collect(),
+        targets,
+        material_file: mat_path.display().to_string(),
+        wall_clock_s: r.start.elapsed().as_secs_f64(),
+    };
+    let record = serde_json::json!({
+        "name": cal.material_name,
+        "material": mat,
+        "calibration": {
+            "file": cal.file.display().to_string(),
+            "specimen": specimen.display().to_string(),
+            "base": cal.base,
+            "status": summary.status,
+            "run": best.run,
+            "runs": summary.runs,
+            "adapter": summary.adapter,
+            "parameters": summary.parameters.iter().map(|(n, v)| (n.clone(), Value::from(*v))).collect::<serde_json::Map<_, _>>(),
+            "measured": summary.targets,
+        },
+    });
+    out.write("material.json", crate::runner::summary_text(&record)?.as_bytes())?;
+    plot_convergence(&out, cal, &r.evals)?;
+    crate::runner::write_programme_summary(
+        &out,
+        if converged { "completed" } else { "missed" },
+        &serde_json::json!({ "calibration": cal.file.display().to_string(), "targets": cal.targets, "parameters": cal.params, "budget": cal.budget }),
+        &summary,
+    )?;
+    out.write("log.txt", (r.log.join("\n") + "\n").as_bytes())?;
+    out.close()?;
+    Ok(Some(summary))
+}
+
+fn tol_text(t: &Target) -> String {
+    if relative(&t.property) {
+        format!("{}%", 100.0 * t.tolerance)
+    } else {
+        t.units(t.tolerance)
+    }
+}
+
+/// The best run: the most targets within tolerance, then the lowest cost over the reachable
+/// ones, then over all (the closest to an unreachable one), then the earliest.
+fn best_eval<'e>(evals: &'e [Eval], on: &[bool], reach: &[Option<(String, String)>]) -> Option<&'e Eval> {
+    let reachable: Vec<bool> = on.iter().zip(reach).map(|(o, r)| *o && r.is_none()).collect();
+    evals.iter().min_by(|a, b| {
+        let na = (0..on.len()).filter(|&k| !a.within(k)).count();
+        let nb = (0..on.len()).filter(|&k| !b.within(k)).count();
+        na.cmp(&nb)
+            .then(a.cost(&reachable).total_cmp(&b.cost(&reachable)))
+            .then(a.cost(on).total_cmp(&b.cost(on)))
+            .then(a.run.cmp(&b.run))
+    })
+}
+
+type Reach = Vec<Option<(String, String)>>;
+
+/// The search: the one-to-one stage, then the joint one. Returns why it stopped and, per
+/// target, the parameter and range end that made it unreachable.
+fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
+    let cal = r.cal;
+    let (nt, np) = (cal.targets.len(), cal.params.len());
+    let mut reach: Reach = vec![None; nt];
+    let bounds: Vec<(f64, f64)> = cal.params.iter().map(|p| (p.range[0].ln(), p.range[1].ln())).collect();
+    let set = |x: &[f64], j: usize, lnv: f64| -> Vec<f64> {
+        let mut x = x.to_vec();
+        x[j] = lnv
+            .clamp(bounds[j].0, bounds[j].1)
+            .exp()
+            .clamp(cal.params[j].range[0], cal.params[j].range[1]);
+        x
+    };
+    let x0: Vec<f64> = cal.params.iter().map(|p| p.start).collect();
+    let mut cur = r.round(vec![(x0, "start".into())])?.remove(0);
+    let all_within = |e: &Eval| (0..nt).all(|k| e.within(k));
+    if all_within(&cur) {
+        return Ok(("every target within tolerance".into(), reach));
+    }
+    // the Jacobian of the scaled residuals in ln(parameter), column by column as the runs give
+    // them; `None` until a run has moved that parameter alone
+    let mut jac: Vec<Option<Vec<f64>>> = vec![None; np];
+    // 1. one to one, in the thesis' order: a Newton step of each target's own parameter on its
+    // prior sensitivity, then a secant step where one is not enough; each run moves one
+    // parameter, so it also gives that parameter's column of the Jacobian
+    for (t, p, prior) in pairing(&cal.targets, &cal.params) {
+        let target = &cal.targets[t];
+        let gv = target.g(target.value);
+        let mut slope = prior;
+        for _ in 0..STAGE_RUNS {
+            if cur.within(t) {
+                break;
+            }
+            let Some(m) = cur.measured[t] else { break };
+            let (lp, f) = (cur.x[p].ln(), target.g(m) - gv);
+            let next = (lp - (f / slope).clamp(-MAX_FACTOR.ln(), MAX_FACTOR.ln())).clamp(bounds[p].0, bounds[p].1);
+            if (next - lp).abs() < 1e-9 {
+                break; // at the end of the range, the target beyond it: judged below
+            }
+            let e = r
+                .round(vec![(
+                    set(&cur.x, p, next),
+                    format!("one-to-one {} -> {}", cal.params[p].name, target.property),
+                )])?
+                .remove(0);
+            let dl = e.x[p].ln() - lp;
+            if e.residual.iter().chain(&cur.residual).all(|v| v.is_finite()) {
+                jac[p] = Some((0..nt).map(|k| (e.residual[k] - cur.residual[k]) / dl).collect());
+            }
+            let Some(m2) = e.measured[t] else {
+                break; // a failed run: the joint stage starts from the best one
+            };
+            let sec = (target.g(m2) - target.g(m)) / dl;
+            // the secant, where it agrees with the prior's sign and is not lost in the noise
+            if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
+                slope = sec;
+            }
+            // keep the move unless it made this target worse
+            if e.residual[t].abs() <= cur.residual[t].abs() {
+                cur = e;
+            } else {
+                break;
+            }
+        }
+        // at an end of its range with the target still beyond it: not reachable
+        if let (false, Some(m)) = (cur.within(t), cur.measured[t]) {
+            let up = -(target.g(m) - gv) / slope > 0.0;
+            let at = cur.x[p].ln();
+            if (up && (at - bounds[p].1).abs() < 1e-9) || (!up && (at - bounds[p].0).abs() < 1e-9) {
+                reach[t] = Some((cal.params[p].name.clone(), if up { "upper" } else { "lower" }.into()));
+            }
+        }
+        if all_within(&cur) {
+            return Ok(("every target within tolerance after the one-to-one stage".into(), reach));
+        }
+    }
+    // 2. jointly, on the reachable targets and the parameters not pinned by an unreachable one
+    let on: Vec<bool> = reach.iter().map(|r| r.is_none()).collect();
+    let pinned: Vec<bool> = cal
+        .params
+        .iter()
+        .map(|p| reach.iter().flatten().any(|(name, _)| *name == p.name))
+        .collect();
+    let free: Vec<usize> = (0..np).filter(|&j| !pinned[j]).collect();
+    let act: Vec<usize> = (0..nt).filter(|&k| on[k]).collect();
+    let mut best = best_eval(&r.evals, &on, &reach).cloned().expect("a run was made");
+    let reachable_within = |e: &Eval| act.iter().all(|&k| e.within(k));
+    if reachable_within(&best) {
+        return Ok(("every reachable target within tolerance".into(), reach));
+    }
+    if free.is_empty() || act.is_empty() {
+        return Ok(("no free parameter is left for the targets still off".into(), reach));
+    }
+    if !best.cost(&on).is_finite() {
+        return Ok(("the best run so far did not measure every target".into(), reach));
+    }
+    // the columns the first stage did not give, by forward differences (one round)
+    let missing: Vec<usize> = free.iter().copied().filter(|&j| jac[j].is_none()).collect();
+    if !missing.is_empty() {
+        let pts = missing
+            .iter()
+            .map(|&j| {
+                let l = best.x[j].ln();
+                let h = if l + JACOBIAN_STEP <= bounds[j].1 {
+                    JACOBIAN_STEP
+                } else {
+                    -JACOBIAN_STEP
+                };
+                (set(&best.x, j, l + h), format!("jacobian {}", cal.params[j].name))
+            })
+            .collect();
+        let fd = r.round(pts)?;
+        for (&j, e) in missing.iter().zip(&fd) {
+            let dl = e.x[j].ln() - best.x[j].ln();
+            jac[j] = Some(
+                (0..nt)
+                    .map(|k| {
+                        if e.residual[k].is_finite() {
+                            (e.residual[k] - best.residual[k]) / dl
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        if let Some(b) = best_eval(&r.evals, &on, &reach) {
+            best = b.clone();
+        }
+    }
+    let (m, n) = (act.len(), free.len());
+    let mut jm: Vec<Vec<f64>> = (0..m)
+        .map(|i| (0..n).map(|c| jac[free[c]].as_ref().map_or(0.0, |col| col[act[i]])).collect())
+        .collect();
+    let rvec = |e: &Eval| -> Vec<f64> { act.iter().map(|&k| e.residual[k]).collect() };
+    let mut mu = 1e-3;
+    let mut fails = 0;
+    loop {
+        if reachable_within(&best) {
+            return Ok(("every reachable target within tolerance after the joint stage".into(), reach));
+        }
+        let rb = rvec(&best);
+        let delta = lm_step(&jm, &rb, mu);
+        let mut x = best.x.clone();
+        let mut moved = 0.0f64;
+        for (c, &j) in free.iter().enumerate() {
+            let l = best.x[j].ln();
+            let v = (l + delta[c].clamp(-MAX_FACTOR.ln(), MAX_FACTOR.ln())).clamp(bounds[j].0, bounds[j].1);
+            moved = moved.max((v - l).abs());
+            x = set(&x, j, v);
+        }
+        if moved < 1e-4 {
+            return Ok((
+                "no step changes the parameters any more (the ranges' ends, or a flat response): the closest the ranges allow".into(),
+                reach,
+            ));
+        }
+        let e = r.round(vec![(x, "joint".into())])?.remove(0);
+        let re = rvec(&e);
+        // Broyden's update on the step actually taken
+        let dx: Vec<f64> = free.iter().map(|&j| e.x[j].ln() - best.x[j].ln()).collect();
+        let dd: f64 = dx.iter().map(|v| v * v).sum();
+        if dd > 0.0 && re.iter().all(|v| v.is_finite()) {
+            for i in 0..m {
+                let pred: f64 = (0..n).map(|c| jm[i][c] * dx[c]).sum();
+                let corr = (re[i] - rb[i] - pred) / dd;
+                for c in 0..n {
+                    jm[i][c] += corr * dx[c];
+                }
+            }
+        }
+        if e.cost(&on) < best.cost(&on) {
+            best = e;
+            mu = (mu / 3.0).max(1e-6);
+            fails = 0;
+        } else {
+            mu *= 4.0;
+            fails += 1;
+            if fails >= JOINT_FAILS {
+                return Ok((
+                    format!("{JOINT_FAILS} joint steps in a row did not lower the residuals: the closest the ranges and the response's noise allow"),
+                    reach,
+                ));
+            }
+        }
+    }
+}
+
+/// The Levenberg–Marquardt step: (JᵀJ + μ diag(JᵀJ)) δ = −Jᵀ r, by Gaussian elimination with
+/// partial pivoting (a few unknowns).
+fn lm_step(jac: &[Vec<f64>], r: &[f64], mu: f64) -> Vec<f64> {
+    let n = jac.first().map_or(0, |row| row.len());
+    let mut a = vec![vec![0.0; n + 1]; n];
+    for i in 0..n {
+        for j in 0..n {
+            a[i][j] = jac.iter().map(|row| row[i] * row[j]).sum();
+        }
+        a[i][n] = -jac.iter().zip(r).map(|(row, ri)| row[i] * ri).sum::<f64>();
+    }
+    for (i, row) in a.iter_mut().enumerate() {
+        row[i] += mu * row[i].max(1e-12) + 1e-12;
+    }
+    for c in 0..n {
+        let p = (c..n).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap_or(c);
+        a.swap(c, p);
+        let d = a[c][c];
+        if d.abs() < 1e-300 {
+            continue;
+        }
+        for i in 0..n {
+            if i != c {
+                let f = a[i][c] / d;
+                for j in c..=n {
+                    a[i][j] -= f * a[c][j];
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|i| if a[i][i].abs() < 1e-300 { 0.0 } else { a[i][n] / a[i][i] })
+        .collect()
+}
+
+/// OUT/convergence.png: each target's measured over target value, run by run, with its band.
+fn plot_convergence(out: &crate::output::OutDir, cal: &Calibration, evals: &[Eval]) -> Result<()> {
+    use crate::plot::{Chart, Corner, Mark, Series};
+    let mut c = Chart::new(
+        format!("calibration: {}", if cal.name.is_empty() { &cal.material_name } else { &cal.name }),
+        "run",
+        "measured / target",
+    )
+    .legend(Corner::UpperRight);
+    for (k, t) in cal.targets.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = evals
+            .iter()
+            .filter_map(|e| e.measured[k].map(|m| (e.run as f64, m / t.value)))
+            .collect();
+        c = c.with(Series::new(t.label(), pts, Mark::Line, k));
+    }
+    let n = evals.len().max(1) as f64;
+    c = c.with(Series::new(
+        "target",
+        vec![(0.0, 1.0), (n - 1.0, 1.0)],
+        Mark::Dashed,
+        cal.targets.len(),
+    ));
+    crate::plot::write(out, "convergence.png", &c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lm_step_solves_a_linear_system_when_undamped() {
+        // r = J x + r0 with J = [[2, 0], [1, 3]], r0 = [-4, -7]: the root is x = (2, 5/3)
+        let jac = vec![vec![2.0, 0.0], vec![1.0, 3.0]];
+        let d = lm_step(&jac, &[-4.0, -7.0], 0.0);
+        assert!((d[0] - 2.0).abs() < 1e-9 && (d[1] - 5.0 / 3.0).abs() < 1e-9, "{d:?}");
+        // damping shortens it along the same direction's quadrant
+        let d2 = lm_step(&jac, &[-4.0, -7.0], 10.0);
+        assert!(d2[0] > 0.0 && d2[0] < 2.0 && d2[1] > 0.0 && d2[1] < 5.0 / 3.0, "{d2:?}");
+    }
+
+    #[test]
+    fn targets_pair_with_their_parameters_in_the_thesis_order() {
+        let t = |p: &str, c: Option<f64>| Target {
+            property: p.into(),
+            confinement: c,
+            value: 1.0,
+            tolerance: 0.1,
+        };
+        let p = |n: &str| Param {
+            name: n.into(),
+            range: [1.0, 2.0],
+            start: 1.5,
+        };
+        let targets = [
+            t("ucs", Some(0.0)),
+            t("poisson", Some(1e6)),
+            t("young", Some(1e6)),
+            t("friction_angle", None),
+        ];
+        let params = [
+            p("friction"),
+            p("bond_strength_scale"),
+            p("contact_modulus"),
+            p("contact_stiffness_ratio"),
+        ];
+        let pairs: Vec<(usize, usize)> = pairing(&targets, &params).iter().map(|x| (x.0, x.1)).collect();
+        // E -> E_c, ν -> k_n/k_s, UCS -> strengths, φ -> μ
+        assert_eq!(pairs, vec![(2, 2), (1, 3), (0, 1), (3, 0)]);
+    }
+}

@@ -1,0 +1,300 @@
+//! `spall calibrate` end to end on the small Castlegate cylinder (scenarios/data, 412 grains):
+//! the synthetic-truth recovery, an unreachable target, and bad calibration files. Each run is
+//! a UCS and a test at σ3 = 2.41 MPa, loaded fast (40/s, to 0.8% axial strain): about 16 s on
+//! lavapipe.
+
+use crate::common::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn specimen() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/data/castlegate-cylinder-small.spall")
+}
+
+fn base(dir: &Path, confining: &str) -> PathBuf {
+    let p = dir.join("base.json");
+    std::fs::write(
+        &p,
+        format!(
+            r#"{{ "name": "calibration base",
+                 "triaxial": {{ "specimen": "{}", "confining": {confining}, "strain_rate": 40,
+                                "axial_strain_max": 0.008, "stop_after_drop": 0.1, "history_every": 20 }} }}"#,
+            specimen().display()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+fn test_at<'a>(s: &'a Value, s3: f64) -> &'a Value {
+    s["results"]["tests"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["confinement"].as_f64() == Some(s3))
+        .unwrap()
+}
+
+#[test]
+fn calibration_recovers_a_synthetic_truth_from_parameters_30_to_50_percent_off() {
+    let dir = temp_dir("calibrate-truth");
+    let b = base(dir.path(), "[0, 2.41e6]");
+    // the truth: the specimen's own Castlegate parameters (E_c 7 GPa, k_n/k_s 0.2, S̄n 400 MPa)
+    let truth_out = dir.path().join("truth");
+    let o = spall_cmd()
+        .arg("run")
+        .arg(&b)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&truth_out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth = json(&truth_out.join("summary.json"));
+    let e_true = test_at(&truth, 2.41e6)["properties"]["young"].as_f64().unwrap();
+    let nu_true = test_at(&truth, 2.41e6)["properties"]["poisson"].as_f64().unwrap();
+    let ucs_true = test_at(&truth, 0.0)["properties"]["peak"].as_f64().unwrap();
+    eprintln!("truth: E {e_true:.4e} Pa, ν {nu_true:.4}, UCS {ucs_true:.4e} Pa");
+    // from E_c 36% low, k_n/k_s 50% high, strengths 35% low
+    let f = dir.path().join("truth-cal.json");
+    std::fs::write(
+        &f,
+        format!(
+            r#"{{ "name": "synthetic truth", "base": "base.json", "material_name": "truth-calibrated",
+                 "targets": [
+                   {{ "property": "young", "confinement": 2.41e6, "value": {e_true}, "tolerance": 0.03 }},
+                   {{ "property": "poisson", "confinement": 2.41e6, "value": {nu_true}, "tolerance": 0.02 }},
+                   {{ "property": "ucs", "value": {ucs_true}, "tolerance": 0.05 }} ],
+                 "parameters": {{
+                   "contact_modulus": {{ "range": [1e9, 3e10], "start": 4.5e9 }},
+                   "contact_stiffness_ratio": {{ "range": [0.05, 2.0], "start": 0.3 }},
+                   "bond_strength_scale": {{ "range": [0.2, 5.0], "start": 0.65 }} }},
+                 "budget": {{ "runs": 14 }} }}"#
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("cal");
+    let o = spall_cmd().arg("calibrate").arg(&f).arg("--out").arg(&out).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    eprintln!("{stderr}\n{stdout}");
+    assert!(o.status.success(), "{stderr}");
+    let s = json(&out.join("summary.json"));
+    let r = &s["results"];
+    assert_eq!(r["status"], "converged");
+    let runs = r["runs"].as_u64().unwrap();
+    assert!((2..=14).contains(&runs), "{runs} runs");
+    // the achieved values, against the measured truth
+    let achieved = |k: usize| r["targets"][k]["achieved"].as_f64().unwrap();
+    assert!((achieved(0) / e_true - 1.0).abs() <= 0.03, "E {} vs {e_true}", achieved(0));
+    assert!((achieved(1) - nu_true).abs() <= 0.02, "ν {} vs {nu_true}", achieved(1));
+    assert!((achieved(2) / ucs_true - 1.0).abs() <= 0.05, "UCS {} vs {ucs_true}", achieved(2));
+    // E_c moved towards the truth from 36% low
+    let ec = r["parameters"][0][1].as_f64().unwrap();
+    assert!(ec > 5.0e9, "E_c {ec}");
+    // the log: one row per run, and the plot
+    let rows = std::fs::read_to_string(out.join("iterations.csv")).unwrap().lines().count() - 1;
+    assert_eq!(rows as u64, runs);
+    assert!(std::fs::read(out.join("convergence.png")).unwrap().starts_with(b"\x89PNG"));
+    // the material file: the specimen's material with the calibrated E_c, usable by path and by name
+    let m = json(&out.join("material.json"));
+    assert_eq!(m["name"], "truth-calibrated");
+    assert_eq!(m["material"]["contact"]["linear"]["modulus"].as_f64(), Some(ec));
+    assert_eq!(
+        m["calibration"]["specimen"].as_str(),
+        Some(specimen().display().to_string().as_str())
+    );
+    std::fs::create_dir_all(dir.path().join("materials")).unwrap();
+    std::fs::copy(out.join("material.json"), dir.path().join("materials/truth-calibrated.json")).unwrap();
+    for name in [out.join("material.json").display().to_string(), "truth-calibrated".into()] {
+        let g = dir.path().join("gen.json");
+        std::fs::write(
+            &g,
+            format!(
+                r#"{{ "material": "{name}", "generate": {{ "shape": {{ "cylinder": {{ "radius": 0.007, "height": 0.018 }} }}, "isotropic_stress": 2e5 }} }}"#
+            ),
+        )
+        .unwrap();
+        let o = spall_cmd().arg("check").arg(&g).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    // deterministic: resumed, it makes the same decisions from the same runs, bitwise, with no
+    // new run
+    let o = spall_cmd()
+        .arg("calibrate")
+        .arg(&f)
+        .arg("--out")
+        .arg(&out)
+        .args(["--resume", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = json(&out.join("summary.json"));
+    assert_eq!(again["results"]["parameters"], r["parameters"]);
+    assert_eq!(again["results"]["runs"], r["runs"]);
+}
+
+#[test]
+fn an_unreachable_target_ends_with_a_report_naming_it_and_the_closest_value() {
+    let dir = temp_dir("calibrate-unreachable");
+    base(dir.path(), "[2.41e6]");
+    let f = dir.path().join("cal.json");
+    std::fs::write(
+        &f,
+        r#"{ "base": "base.json",
+             "targets": [ { "property": "young", "value": 100e9, "tolerance": 0.05 } ],
+             "parameters": { "contact_modulus": { "range": [2e9, 1e10] } },
+             "budget": { "runs": 10 } }"#,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = spall_cmd().arg("calibrate").arg(&f).arg("--out").arg(&out).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(!o.status.success(), "a missed target fails the command: {stdout}");
+    assert!(
+        stdout.contains("not reachable") && stdout.contains("closest value reached"),
+        "{stdout}"
+    );
+    assert!(stderr.contains("young") && stderr.contains("missed"), "{stderr}");
+    let s = json(&out.join("summary.json"));
+    let r = &s["results"];
+    assert_eq!(s["status"], "missed");
+    assert_eq!(r["targets"][0]["status"], "not reachable");
+    // the start, then E_c at the upper end of its range: no loop
+    assert_eq!(r["runs"].as_u64(), Some(2), "{}", r);
+    // the second run went to the end of E_c's range
+    let log = std::fs::read_to_string(out.join("iterations.csv")).unwrap();
+    let last = log.lines().nth(2).unwrap();
+    assert_eq!(last.split(',').nth(2).unwrap().parse::<f64>().unwrap(), 1e10, "{log}");
+    assert!(r["targets"][0]["note"]
+        .as_str()
+        .unwrap()
+        .contains("contact_modulus at the upper end"));
+}
+
+#[test]
+fn bad_calibrations_are_refused_by_name() {
+    let dir = temp_dir("calibrate-bad");
+    base(dir.path(), "[0, 2.41e6]");
+    let check = |targets: &str, params: &str| -> String {
+        let f = dir.path().join("bad.json");
+        std::fs::write(
+            &f,
+            format!(r#"{{ "base": "base.json", "targets": [{targets}], "parameters": {{ {params} }} }}"#),
+        )
+        .unwrap();
+        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+        assert!(!o.status.success(), "accepted: {targets} / {params}");
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let ok_t = r#"{ "property": "ucs", "value": 5e6, "tolerance": 0.05 }"#;
+    let ok_p = r#""bond_strength_scale": { "range": [0.5, 2] }"#;
+    let e = check(r#"{ "property": "strength", "value": 5e6, "tolerance": 0.05 }"#, ok_p);
+    assert!(
+        e.contains("targets[0].property") && e.contains("unknown property 'strength'"),
+        "{e}"
+    );
+    let e = check(r#"{ "property": "ucs", "value": 5e6, "tolerance": 0 }"#, ok_p);
+    assert!(e.contains("targets[0].tolerance") && e.contains("must be > 0"), "{e}");
+    let e = check(r#"{ "property": "ucs", "value": 5e6, "tolerance": -0.1 }"#, ok_p);
+    assert!(e.contains("targets[0].tolerance"), "{e}");
+    let e = check(ok_t, r#""contact_modulus": { "range": [5e9, 5e9] }"#);
+    assert!(e.contains("parameters.contact_modulus.range") && e.contains("is empty"), "{e}");
+    let e = check(ok_t, r#""contact_modulus": { "range": [0, 5e9] }"#);
+    assert!(e.contains("parameters.contact_modulus.range") && e.contains("> 0"), "{e}");
+    let e = check(ok_t, r#""stiffness": { "range": [1, 2] }"#);
+    assert!(e.contains("parameters.stiffness") && e.contains("unknown parameter"), "{e}");
+    let e = check(ok_t, r#""friction": { "range": [0.5, 2], "start": 3 }"#);
+    assert!(e.contains("parameters.friction.start") && e.contains("outside the range"), "{e}");
+    let e = check(
+        r#"{ "property": "young", "confinement": 5e6, "value": 5e9, "tolerance": 0.05 }"#,
+        ok_p,
+    );
+    assert!(
+        e.contains("targets[0].confinement") && e.contains("not one of the base's confining"),
+        "{e}"
+    );
+    let e = check(r#"{ "property": "young", "value": 5e9, "tolerance": 0.05 }"#, ok_p);
+    assert!(e.contains("targets[0].confinement") && e.contains("say which test"), "{e}");
+    let e = check(ok_t, "");
+    assert!(e.contains("parameters") && e.contains("at least one parameter"), "{e}");
+    // a good one passes the same check
+    let f = dir.path().join("good.json");
+    std::fs::write(
+        &f,
+        format!(r#"{{ "base": "base.json", "targets": [{ok_t}], "parameters": {{ {ok_p} }} }}"#),
+    )
+    .unwrap();
+    let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("a calibration of 1 parameters to 1 targets"));
+}
+
+#[test]
+fn material_edits_change_the_bond_network_and_stiffness_of_a_made_specimen() {
+    use spall::scenario::MaterialEdit;
+    let st = spall::state::State::load(&specimen()).unwrap();
+    let gpu = gpu();
+    let mut sim = spall::Simulation::restore(gpu.clone(), &st).unwrap();
+    let before = sim.bonds().unwrap();
+    assert_eq!(before.len(), 297);
+    // k̄n doubles with Ē_pb; k̄s follows the new ratio
+    let raw0 = sim.raw_bonds().unwrap();
+    spall::runner::apply_material(
+        &mut sim,
+        &MaterialEdit {
+            bond_modulus: Some(40e9),
+            bond_stiffness_ratio: Some(0.5),
+            bond_strength_scale: Some(0.5),
+            contact_stiffness_ratio: Some(1.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let raw1 = sim.raw_bonds().unwrap();
+    for (a, b) in raw0.iter().zip(&raw1) {
+        assert!(rel(b.kn as f64, 2.0 * a.kn as f64) < 1e-6, "{} vs {}", b.kn, a.kn);
+        assert!(rel(b.ks as f64, b.kn as f64 / 0.5) < 1e-6);
+        assert!(rel(b.sn as f64, 200e6) < 1e-6 && rel(b.ss as f64, 450e6) < 1e-6);
+    }
+    assert_eq!(sim.params().stiffness_ratio, 1.0);
+    let m = &sim.config().material;
+    assert_eq!((m.bond.unwrap().modulus, m.bond.unwrap().normal_strength), (40e9, 200e6));
+    // a new network: λ of the contacts, nested in λ, force-free
+    let pairs = {
+        let ps: Vec<_> = sim.particles().unwrap().into_iter().filter(|p| !p.removed).collect();
+        let pos: Vec<_> = ps.iter().map(|p| p.pos).collect();
+        let rad: Vec<_> = ps.iter().map(|p| p.radius).collect();
+        spall::rock::contact_pairs(&pos, &rad, st.header.material.bond.unwrap().gap).len()
+    };
+    let mut sets = Vec::new();
+    for lambda in [0.3, 0.5] {
+        let mut s = spall::Simulation::restore(gpu.clone(), &st).unwrap();
+        spall::runner::apply_material(
+            &mut s,
+            &MaterialEdit {
+                bonded_fraction: Some(lambda),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let b = s.bonds().unwrap();
+        assert_eq!(b.len(), (lambda * pairs as f64).round() as usize, "λ {lambda} of {pairs} contacts");
+        assert!(s.bond_energy().unwrap().abs() < 1e-18, "new bonds start free of force");
+        assert_eq!(s.config().material.bond.unwrap().bonded_fraction, lambda);
+        s.step(50).unwrap();
+        sets.push(
+            b.iter()
+                .map(|b| (b.i.min(b.j), b.i.max(b.j)))
+                .collect::<std::collections::BTreeSet<_>>(),
+        );
+    }
+    assert!(sets[0].is_subset(&sets[1]), "a larger λ bonds a superset of the pairs");
+    // no bond left is refused, naming why
+    let mut s = spall::Simulation::restore(gpu.clone(), &st).unwrap();
+    let e = s.replace_bonds(&[], 0.0, [0.0, 1.0]).unwrap_err().to_string();
+    assert!(e.contains("leaves no bond"), "{e}");
+}
