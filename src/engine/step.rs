@@ -57,14 +57,23 @@ impl Simulation {
     }
 
     /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart), in the cycle's order.
-    fn encode_step(&self, enc: &mut Encoder, sums: bool) {
+    /// `walls`: the submission's last step, which sums the wall forces for the host's servo;
+    /// `refresh`: a refresh step (every `steps_per_submit`-th step counted from step 0, whatever
+    /// the submissions and the rebuilds that cut them short), which sets the next time step from
+    /// the critical one and lets crushed grains recover.
+    fn encode_step(&self, enc: &mut Encoder, walls: bool, refresh: bool) {
         let (px, py) = self.disp;
         if self.n_bonds > 0 {
             enc.dispatch(Kernel::BondForces, self.bond_disp.0, self.bond_disp.1);
         }
-        enc.dispatch(if sums { Kernel::ContactSums } else { Kernel::ContactForces }, px, py);
+        let contact = match (refresh, walls) {
+            (true, _) => Kernel::ContactSums,
+            (false, true) => Kernel::ContactWalls,
+            (false, false) => Kernel::ContactForces,
+        };
+        enc.dispatch(contact, px, py);
         if self.params.model_flags & MODEL_CRUSHING != 0 {
-            enc.dispatch(if sums { Kernel::CrushSums } else { Kernel::CrushUpdate }, px, py);
+            enc.dispatch(if refresh { Kernel::CrushSums } else { Kernel::CrushUpdate }, px, py);
         }
         if self.params.minimise != 0 {
             enc.dispatch(Kernel::FirePower, px, py);
@@ -105,7 +114,8 @@ impl Simulation {
                     self.encode_rebuild(&mut enc, self.recovering);
                 }
                 for s in 0..k {
-                    self.encode_step(&mut enc, s + 1 == k);
+                    let refresh = (self.steps + s + 1) % spb == 0;
+                    self.encode_step(&mut enc, s + 1 == k, refresh);
                 }
                 enc.dispatch(Kernel::WallReduce, 1, 1);
             }

@@ -60,3 +60,40 @@ fn automatic_time_step_is_safety_times_the_critical_step() {
     assert!(rel(c.dt_crit as f64, crit) < 1e-4, "critical {} vs {crit}", c.dt_crit);
     assert!(rel(c.dt as f64, safety * crit) < 1e-4, "dt {} vs {}", c.dt, safety * crit);
 }
+
+#[test]
+fn the_refresh_steps_do_not_depend_on_how_the_steps_are_submitted() {
+    // the shipped small Castlegate cylinder (bonded, crushing on, automatic time step) squeezed
+    // by its platens, so that walls and grains trigger neighbour rebuilds that cut submissions
+    // short: 2,000 steps in one call and in four uneven calls end bitwise the same, because the
+    // critical time step and the crushing recovery refresh on every steps_per_submit-th step
+    // counted from step 0, not on the last step of whatever submission ran
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/data/castlegate-cylinder-small.spall");
+    let st = spall::state::State::load(&file).unwrap();
+    let (_, [bottom, top]) = spall::scenario::cylinder_walls(&st).unwrap();
+    let gpu = gpu();
+    let run = |chunks: &[u64]| {
+        let mut sim = Simulation::restore(gpu.clone(), &st).unwrap();
+        sim.set_steps_per_submit(100);
+        sim.set_wall_velocity(bottom, DVec3::new(0.0, 0.0, 0.5)).unwrap();
+        sim.set_wall_velocity(top, DVec3::new(0.0, 0.0, -0.5)).unwrap();
+        for &c in chunks {
+            sim.step(c).unwrap();
+        }
+        let rebuilds = sim.ctrl().unwrap().rebuilds;
+        (sim.raw_particles().unwrap(), sim.raw_bonds().unwrap(), sim.next_dt(), rebuilds)
+    };
+    let (p1, b1, dt1, n1) = run(&[2000]);
+    let (p2, b2, dt2, n2) = run(&[37, 263, 700, 1000]);
+    eprintln!("{n1} / {n2} rebuilds, next dt {dt1:e}");
+    assert!(n1 > 3, "the squeeze rebuilds the lists ({n1})");
+    assert_eq!(dt1.to_bits(), dt2.to_bits());
+    assert!(
+        bytemuck::cast_slice::<_, u8>(&p1) == bytemuck::cast_slice::<_, u8>(&p2),
+        "particles differ"
+    );
+    assert!(
+        bytemuck::cast_slice::<_, u8>(&b1) == bytemuck::cast_slice::<_, u8>(&b2),
+        "bonds differ"
+    );
+}
