@@ -6,14 +6,11 @@
 // The law itself is shaders/laws/linear.wgsl (contact_law, pair_stiffness, wall_stiffness,
 // free_stiffness, contact_force); this file owns the pair loop and the gather.
 //
-// Three pipelines (src/engine/kernels.rs): override WITH_SUMS = false for ordinary steps; true for
-// the last step of a submission, which also reduces the wall force/stiffness sums over the
-// workgroup (tree order: deterministic) for the host's servo; and with WITH_DT also true on the
-// refresh steps (every steps_per_submit-th step, counted from step 0), which publish the critical
-// time step for step_end.
+// Two pipelines (src/engine/kernels.rs): override WITH_SUMS = false for ordinary steps, true for the last
+// step of a submission, which also reduces the wall force/stiffness sums and the critical time
+// step over the workgroup (tree order: deterministic) for the host.
 
 override WITH_SUMS: bool = false;
-override WITH_DT: bool = true;
 
 var<workgroup> wsum: array<vec4<f32>, WALL_SLOTS>;   // WG * MAX_WALLS: per-thread wall force (xyz) + stiffness (w)
 var<workgroup> dtmin: array<f32, WG>;
@@ -248,7 +245,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
             for (var w = 0u; w < nw; w++) {
                 wall_sums[MAX_WALLS + g * MAX_WALLS + w] = wsum[w];
             }
-            if (WITH_DT && dtmin[0] < 3.0e38) { atomicMin(&ctrl.dt_min_bits, bitcast<u32>(dtmin[0])); }
+            if (dtmin[0] < 3.0e38) { atomicMin(&ctrl.dt_min_bits, bitcast<u32>(dtmin[0])); }
         }
     }
 }

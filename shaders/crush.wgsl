@@ -1,15 +1,14 @@
 // Grain crushing (SPEC §6), one thread per particle, after contact_forces: the law is
 // shaders/laws/crushing.wgsl (crush_stress, crush_recovery); this file measures the local
 // porosity n0 of a sphere of `crush_radius` diameters around a particle when it crushes, and on
-// every refresh step (every steps_per_submit-th step) again for the recovery of crushed particles.
+// every sums step (the last step of a submission) again for the recovery of crushed particles.
 //
 // The local porosity counts each particle by its volume inside the sphere (exact sphere-sphere
 // lens volumes) and leaves contact overlaps out (they are ~1e-3 of the volume and cancel in
 // n0 - n). Candidates come from the grid cells of the last neighbour build, read at their current
 // positions; the search range covers the skin they may have moved since.
 //
-// Two pipelines (src/engine/kernels.rs): override WITH_SUMS, set on the refresh steps (every
-// steps_per_submit-th step, counted from step 0), when crushed grains recover their stiffness.
+// Two pipelines (src/engine/kernels.rs): override WITH_SUMS, set on the sums step.
 
 override WITH_SUMS: bool = false;
 

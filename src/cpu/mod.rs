@@ -84,12 +84,9 @@ pub struct CpuSim {
     /// Δt of the next integration and of the last one (the shear increment's interval).
     pub dt: f64,
     pub dt_prev: f64,
-    /// The GPU refreshes Δt and the crush recovery on every `steps_per_submit`-th step counted
-    /// from step 0 (`steps_base + steps`, the simulation's steps when the twin was taken): the
-    /// twin too.
+    /// The GPU measures the critical step on the last step of each submission: the twin too.
     pub steps_per_submit: u32,
     pub steps: u64,
-    pub steps_base: u64,
     pub time: f64,
     pub rebuild: bool,
     pub rebuilds: u32,
@@ -157,7 +154,6 @@ impl CpuSim {
             dt_prev: dt0,
             steps_per_submit: steps_per_submit.max(1),
             steps: 0,
-            steps_base: 0,
             time: 0.0,
             rebuild: true,
             rebuilds: 0,
@@ -181,7 +177,6 @@ impl CpuSim {
         let ws = sim.raw_walls()?;
         let c = sim.ctrl()?;
         let mut twin = CpuSim::from_gpu(&ps, &ws, sim.params(), c.dt as f64, sim.config().steps_per_submit);
-        twin.steps_base = sim.steps_done();
         twin.dt_prev = c.dt_prev as f64;
         twin.fire = integrate::Fire {
             alpha: c.fire_alpha as f64,
@@ -231,13 +226,13 @@ impl CpuSim {
         self
     }
 
-    /// One step of SPEC §3 (the same order as the GPU); every `steps_per_submit`-th step,
-    /// counted from step 0, is a refresh step, as on the GPU.
+    /// One step of SPEC §3 (the same order as the GPU); every `steps_per_submit`-th step is a
+    /// sums step, as on the GPU when no rebuild cuts a submission short.
     pub fn step(&mut self) {
-        self.step_with((self.steps_base + self.steps + 1) % self.steps_per_submit as u64 == 0);
+        self.step_with((self.steps + 1) % self.steps_per_submit as u64 == 0);
     }
 
-    /// One step; `sums_step`: a refresh step (critical Δt, crush recovery).
+    /// One step; `sums`: the last step of a GPU submission (critical Δt, crush recovery).
     pub fn step_with(&mut self, sums_step: bool) {
         if self.rebuild {
             self.rebuild = false;

@@ -24,7 +24,6 @@ pub enum Kernel {
     NbrFill,
     RebuildFinish,
     ContactForces,
-    ContactWalls,
     ContactSums,
     BondForces,
     CrushUpdate,
@@ -45,7 +44,6 @@ pub struct KernelSpec {
 }
 
 const SUMS: &[(&str, f64)] = &[("WITH_SUMS", 1.0)];
-const WALLS: &[(&str, f64)] = &[("WITH_SUMS", 1.0), ("WITH_DT", 0.0)];
 const CELLS: &[(&str, f64)] = &[("SCAN_CELLS", 1.0)];
 
 const fn k(kernel: Kernel, module: &'static str, entry: &'static str, constants: &'static [(&'static str, f64)]) -> KernelSpec {
@@ -58,7 +56,7 @@ const fn k(kernel: Kernel, module: &'static str, entry: &'static str, constants:
 }
 
 /// The table every pipeline is built from, in `Kernel` order.
-pub const KERNELS: [KernelSpec; 24] = [
+pub const KERNELS: [KernelSpec; 23] = [
     k(Kernel::CopyOld, "nbr", "copy_old", &[]),
     k(Kernel::CellClear, "grid", "cell_clear", &[]),
     k(Kernel::CellCount, "grid", "cell_count", &[]),
@@ -73,7 +71,6 @@ pub const KERNELS: [KernelSpec; 24] = [
     k(Kernel::NbrFill, "nbr", "nbr_fill", &[]),
     k(Kernel::RebuildFinish, "nbr", "rebuild_finish", &[]),
     k(Kernel::ContactForces, "contact", "contact_forces", &[]),
-    k(Kernel::ContactWalls, "contact", "contact_forces", WALLS),
     k(Kernel::ContactSums, "contact", "contact_forces", SUMS),
     k(Kernel::BondForces, "bond", "bond_forces", &[]),
     k(Kernel::CrushUpdate, "crush", "crush_update", &[]),

@@ -18,9 +18,7 @@
 //!    carry shear history over by pair key.
 //! 2. Many steps, each: `bond_forces` (when bonded), `contact_forces` (ball-ball and ball-wall
 //!    laws, per-particle gather; the last step of the submission also sums wall
-//!    forces/stiffnesses for the servo, and every `steps_per_submit`-th step counted from step 0
-//!    measures the critical Δt), `crush_update` (when crushing; the same refresh steps let
-//!    crushed grains recover), FIRE's reduction
+//!    forces/stiffnesses and the critical Δt), `crush_update` (when crushing), FIRE's reduction
 //!    (when minimising), `integrate` (local damping, leapfrog in fixed-point positions),
 //!    `step_end` (Δt, time, wall motion, and a halt when some particle or wall moved more than
 //!    half the skin).
@@ -88,7 +86,7 @@ pub struct Simulation {
     events: Vec<Event>,
     /// Δt of the next step, as the last control-block readback gave it.
     next_dt: f64,
-    /// The critical time step (before safety) the last refresh step measured; 0: none yet.
+    /// The critical time step (before safety) the last sums step measured; 0: none yet.
     critical_dt: f64,
 }
 

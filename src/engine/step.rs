@@ -57,23 +57,14 @@ impl Simulation {
     }
 
     /// Records one step (SPEC §3 items 2-8; the rebuild is recorded apart), in the cycle's order.
-    /// `walls`: the submission's last step, which sums the wall forces for the host's servo;
-    /// `refresh`: a refresh step (every `steps_per_submit`-th step counted from step 0, whatever
-    /// the submissions and the rebuilds that cut them short), which sets the next time step from
-    /// the critical one and lets crushed grains recover.
-    fn encode_step(&self, enc: &mut Encoder, walls: bool, refresh: bool) {
+    fn encode_step(&self, enc: &mut Encoder, sums: bool) {
         let (px, py) = self.disp;
         if self.n_bonds > 0 {
             enc.dispatch(Kernel::BondForces, self.bond_disp.0, self.bond_disp.1);
         }
-        let contact = match (refresh, walls) {
-            (true, _) => Kernel::ContactSums,
-            (false, true) => Kernel::ContactWalls,
-            (false, false) => Kernel::ContactForces,
-        };
-        enc.dispatch(contact, px, py);
+        enc.dispatch(if sums { Kernel::ContactSums } else { Kernel::ContactForces }, px, py);
         if self.params.model_flags & MODEL_CRUSHING != 0 {
-            enc.dispatch(if refresh { Kernel::CrushSums } else { Kernel::CrushUpdate }, px, py);
+            enc.dispatch(if sums { Kernel::CrushSums } else { Kernel::CrushUpdate }, px, py);
         }
         if self.params.minimise != 0 {
             enc.dispatch(Kernel::FirePower, px, py);
@@ -114,8 +105,7 @@ impl Simulation {
                     self.encode_rebuild(&mut enc, self.recovering);
                 }
                 for s in 0..k {
-                    let refresh = (self.steps + s + 1) % spb == 0;
-                    self.encode_step(&mut enc, s + 1 == k, refresh);
+                    self.encode_step(&mut enc, s + 1 == k);
                 }
                 enc.dispatch(Kernel::WallReduce, 1, 1);
             }

@@ -35,12 +35,9 @@ fn storage_particles(sim: &Simulation) -> Vec<spall::engine::ParticleState> {
 #[test]
 fn fire_matches_its_cpu_twin() {
     // the first step that goes uphill after the start (a jammed packing overshoots its minimum)
-    // one step per submission and a refresh of Δt on every step (steps_per_submit 1): the twin
-    // follows the critical step as the contacts change, as the GPU does
     let fresh = || {
         let mut sim = setup(1000, 11, 0.05);
         sim.set_minimiser(true).unwrap();
-        sim.set_steps_per_submit(1);
         sim
     };
     let mut probe = fresh();
@@ -66,7 +63,8 @@ fn fire_matches_its_cpu_twin() {
     assert_eq!((c0.fire_alpha, c0.fire_count), (0.1, 0), "a fresh FIRE start");
     for step in 0..first_uphill + 30 {
         sim.step(1).unwrap();
-        twin.step();
+        // one step per submission: each is a sums step on the GPU (Δt follows the contacts)
+        twin.step_with(true);
         let c = sim.ctrl().unwrap();
         assert_eq!(c.fire_count, twin.fire.count, "step {step}: FIRE count");
         assert!(

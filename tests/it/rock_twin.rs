@@ -73,8 +73,8 @@ fn bonded_block_matches_cpu_twin() {
     let mut twin = spall::cpu::CpuSim::of(&sim).unwrap();
     assert!(twin.rebuild, "no lists yet: the twin builds its own");
     sim.step(20).unwrap();
-    for _ in 0..20 {
-        twin.step();
+    for k in 0..20 {
+        twin.step_with(k == 19);
     }
     let (start, entries) = sim.neighbor_lists().unwrap();
     assert_eq!(start, twin.lists.start, "neighbour offsets after 20 steps");
@@ -88,7 +88,7 @@ fn bonded_block_matches_cpu_twin() {
 
     let crushed0 = twin.particles.iter().filter(|p| p.flags & FLAG_CRUSHED != 0).count();
     sim.step(1).unwrap();
-    twin.step();
+    twin.step_with(true);
     let f = sim.forces_storage().unwrap();
     let (mut worst_f, mut worst_m): (f64, f64) = (0.0, 0.0);
     for (g, c) in f.iter().zip(&twin.forces) {
@@ -103,8 +103,8 @@ fn bonded_block_matches_cpu_twin() {
     assert!(worst_f < 1e-5 && worst_m < 1e-5);
 
     sim.step(49).unwrap();
-    for _ in 0..49 {
-        twin.step();
+    for k in 0..49 {
+        twin.step_with(k == 48);
     }
     let gb = sim.raw_bonds().unwrap();
     let broken_gpu: Vec<usize> = (0..gb.len()).filter(|&k| gb[k].state != BOND_INTACT).collect();

@@ -67,7 +67,7 @@ fn fingerprint(sim: &Simulation) -> (Vec<u8>, Vec<u8>, String, u64, f64) {
 #[test]
 fn resumed_run_is_bitwise_identical() {
     // the same step calls as the interrupted run: a submission ends where the checkpoint is
-    // taken (the refresh steps fall every steps_per_submit-th step whatever the calls)
+    // taken, and sums steps (Δt refresh, crush recovery) fall at submission ends
     let mut a = bonded_block();
     a.step(350).unwrap();
     a.step(350).unwrap();
