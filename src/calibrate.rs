@@ -51,11 +51,6 @@ pub const STAGE_RUNS: usize = 2;
 pub const MAX_FACTOR: f64 = 4.0;
 /// The forward difference of the joint stage's Jacobian, in ln(parameter).
 pub const JACOBIAN_STEP: f64 = 0.15;
-/// The joint stage's trust region: no parameter changes by more than this factor in one step
-/// (a DEM response is noisy and far from linear over a factor of 4), and the starting
-/// Levenberg–Marquardt damping (relative to diag(JᵀJ)).
-pub const JOINT_FACTOR: f64 = 1.5;
-pub const JOINT_DAMPING: f64 = 0.5;
 /// Joint steps in a row that do not lower the cost before the calibration stops.
 pub const JOINT_FAILS: usize = 3;
 
@@ -678,9 +673,6 @@ struct Runner<'a> {
     evals: Vec<Eval>,
     start: Instant,
     log: Vec<String>,
-    /// Per target, the parameter and range end that make it unreachable (kept here so that a
-    /// budget that runs out later still reports it).
-    reach: Reach,
 }
 
 impl Runner<'_> {
@@ -951,7 +943,6 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         evals: Vec::new(),
         start: Instant::now(),
         log: Vec::new(),
-        reach: vec![None; cal.targets.len()],
     };
     let (stopped, reach) = match search(&mut r) {
         Ok(v) => v,
@@ -960,7 +951,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
             eprintln!("{n} runs written for Slurm; the array's last step resumes the calibration");
             return Ok(None);
         }
-        Err(HaltOr::Halt(Halt::Budget(why))) => (why, r.reach.clone()),
+        Err(HaltOr::Halt(Halt::Budget(why))) => (why, vec![None; cal.targets.len()]),
         Err(HaltOr::Err(e)) => {
             let _ = out.close();
             return Err(e);
@@ -978,20 +969,6 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         let m = best.measured[k];
         let (status, note) = if best.within(k) {
             ("within".to_string(), String::new())
-        } else if let Some((p, _)) = reach[k].as_ref().filter(|(_, end)| end == "flat") {
-            (
-                "not reachable".to_string(),
-                format!(
-                    "not reachable: it does not respond to {p} (the closest value reached is {} against {} (±{}))",
-                    r.evals
-                        .iter()
-                        .filter_map(|e| e.measured[k])
-                        .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
-                        .map_or("none".into(), |v| t.units(v)),
-                    t.units(t.value),
-                    tol_text(t)
-                ),
-            )
         } else if let Some((p, end)) = &reach[k] {
             (
                 "not reachable".to_string(),
@@ -1153,17 +1130,6 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
                 break; // a failed run: the joint stage starts from the best one
             };
             let sec = (target.g(m2) - target.g(m)) / dl;
-            // a parameter doubled or halved (or more) that moves its target by less than a
-            // quarter of the tolerance, with the target further off than that: a flat response
-            // (g is ln m for a relative target, so its tolerance is the relative one either way)
-            if dl.abs() >= 2f64.ln() && (target.g(m2) - target.g(m)).abs() < 0.25 * target.tolerance && !e.within(t) {
-                reach[t] = Some((cal.params[p].name.clone(), "flat".into()));
-                r.reach = reach.clone();
-                if e.residual[t].abs() <= cur.residual[t].abs() {
-                    cur = e;
-                }
-                break;
-            }
             // the secant, where it agrees with the prior's sign and is not lost in the noise
             if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
                 slope = sec;
@@ -1176,12 +1142,11 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             }
         }
         // at an end of its range with the target still beyond it: not reachable
-        if let (false, None, Some(m)) = (cur.within(t), &reach[t], cur.measured[t]) {
+        if let (false, Some(m)) = (cur.within(t), cur.measured[t]) {
             let up = -(target.g(m) - gv) / slope > 0.0;
             let at = cur.x[p].ln();
             if (up && (at - bounds[p].1).abs() < 1e-9) || (!up && (at - bounds[p].0).abs() < 1e-9) {
                 reach[t] = Some((cal.params[p].name.clone(), if up { "upper" } else { "lower" }.into()));
-                r.reach = reach.clone();
             }
         }
         if all_within(&cur) {
@@ -1247,7 +1212,7 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
         .map(|i| (0..n).map(|c| jac[free[c]].as_ref().map_or(0.0, |col| col[act[i]])).collect())
         .collect();
     let rvec = |e: &Eval| -> Vec<f64> { act.iter().map(|&k| e.residual[k]).collect() };
-    let mut mu = JOINT_DAMPING;
+    let mut mu = 1e-3;
     let mut fails = 0;
     loop {
         if reachable_within(&best) {
@@ -1259,7 +1224,7 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
         let mut moved = 0.0f64;
         for (c, &j) in free.iter().enumerate() {
             let l = best.x[j].ln();
-            let v = (l + delta[c].clamp(-JOINT_FACTOR.ln(), JOINT_FACTOR.ln())).clamp(bounds[j].0, bounds[j].1);
+            let v = (l + delta[c].clamp(-MAX_FACTOR.ln(), MAX_FACTOR.ln())).clamp(bounds[j].0, bounds[j].1);
             moved = moved.max((v - l).abs());
             x = set(&x, j, v);
         }
