@@ -231,7 +231,7 @@ fn named_material_and_overrides_resolve() {
 fn unknown_material_name_lists_the_built_in_ones() {
     let e = err(&with(r#", "material": "granite""#));
     assert!(
-        e.contains("material: unknown material 'granite' (built-in: castlegate, sws)"),
+        e.contains("material: unknown material 'granite' (built-in: castlegate, sws;") && e.contains("no material file at"),
         "{e}"
     );
     let e = err(&with(r#", "material": { "base": "basalt" }"#));
