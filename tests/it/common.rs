@@ -155,3 +155,29 @@ pub fn assert_lists_complete(sim: &spall::Simulation) -> usize {
     }
     found
 }
+
+/// A specimen shipped in scenarios/data: what its generate scenario (`scenarios/generate-NAME.json`)
+/// makes on lavapipe, bitwise (checked by the opt-in `shipped_specimens_are_what_their_scenarios_make`).
+pub fn shipped_specimen(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/data/{name}.spall"))
+}
+
+/// The shipped scenario `scenarios/NAME` with its specimen taken from the shipped file
+/// `scenarios/data/SPECIMEN.spall` instead of being generated first: the same run as a user's,
+/// without the minutes its generation takes on lavapipe. Written into `dir`; returns its path.
+pub fn with_shipped_specimen(dir: &std::path::Path, scenario: &str, specimen: &str) -> std::path::PathBuf {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(scenario);
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&src).unwrap()).unwrap();
+    let kind = v
+        .as_object_mut()
+        .unwrap()
+        .values_mut()
+        .find(|k| k.get("specimen").is_some())
+        .unwrap_or_else(|| panic!("{scenario} names no specimen"));
+    let file = shipped_specimen(specimen);
+    assert!(file.exists(), "{}", file.display());
+    kind["specimen"] = serde_json::Value::String(file.display().to_string());
+    let p = dir.join(scenario);
+    std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    p
+}

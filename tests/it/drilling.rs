@@ -1,17 +1,21 @@
-//! The main job as a user runs it: the quick base case (a Castlegate slab made first, σH 50,
-//! σh 20, σv 30 MPa, a hole drilled by a stiffness ramp and removal, back to rest), its
+//! The main job as a user runs it: the quick base case (the Castlegate slab its scenario makes
+//! first, taken from scenarios/data here to save the minutes of generation; σH 50, σh 20,
+//! σv 30 MPa, a hole drilled by a stiffness ramp and removal, back to rest), its
 //! breakout analysis and pictures; `spall analyze` redoing the analysis from the run folder;
 //! bad drilling input refused by name.
 
-use crate::common::{spall_cmd, temp_dir};
+use crate::common::{shipped_specimen, spall_cmd, temp_dir, with_shipped_specimen};
 use serde_json::Value;
 
 #[test]
 fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     let dir = temp_dir("drilling");
     let out = dir.path().join("out");
+    let scenario = with_shipped_specimen(dir.path(), "drilling-quick.json", "castlegate-slab-quick");
     let o = spall_cmd()
-        .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
+        .arg("run")
+        .arg(&scenario)
+        .args(["--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
@@ -161,7 +165,9 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
         .success());
     let ck: Value = {
         let o = spall_cmd()
-            .args(["run", "scenarios/drilling-quick.json", "--quiet", "--out"])
+            .arg("run")
+            .arg(&scenario)
+            .args(["--quiet", "--out"])
             .arg(&copy)
             .arg("--resume")
             .arg(copy.join("checkpoint.spall"))
@@ -186,7 +192,7 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
         format!(
             r#"{{ "drilling": {{ "specimen": "{}", "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006,
                  "material": {{ "contact_modulus": 7e12 }} }} }}"#,
-            out.join("specimen/specimen.spall").display()
+            shipped_specimen("castlegate-slab-quick").display()
         ),
     )
     .unwrap();

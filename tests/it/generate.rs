@@ -346,3 +346,34 @@ fn generation_resumed_from_its_checkpoints_ends_bitwise_as_never_interrupted() {
         .expect("another spec's checkpoint");
     assert!(e.to_string().contains("another specimen"), "{e}");
 }
+
+/// Opt-in (`cargo test --release --test it shipped_specimens -- --ignored`; 5 to 20 minutes on
+/// lavapipe): each specimen shipped in scenarios/data is, bitwise, what its generate scenario
+/// makes now. The tests that drill, load or collapse those specimens take them from there; a
+/// change to generation that changes them means re-making them (copy OUT/specimen.spall).
+#[test]
+#[ignore]
+fn shipped_specimens_are_what_their_scenarios_make() {
+    let dir = temp_dir("shipped");
+    for name in [
+        "castlegate-cylinder-small",
+        "castlegate-slab-quick",
+        "sws-disk-quick",
+        "sws-twc-quick",
+    ] {
+        let out = dir.path().join(name);
+        let o = spall_cmd()
+            .args(["run", "--quiet", "--out"])
+            .arg(&out)
+            .arg(format!("scenarios/generate-{name}.json"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let made = spall::state::State::load(&out.join("specimen.spall")).unwrap();
+        let shipped = spall::state::State::load(&shipped_specimen(name)).unwrap();
+        assert!(
+            sections(made) == sections(shipped),
+            "scenarios/data/{name}.spall is not what scenarios/generate-{name}.json makes"
+        );
+    }
+}

@@ -3,7 +3,7 @@
 //! properties, and the Mohr–Coulomb fit over them), the quick elastic wellbore against Kirsch;
 //! bad programmes refused by name.
 
-use crate::common::{spall_cmd, temp_dir};
+use crate::common::{spall_cmd, temp_dir, with_shipped_specimen};
 use serde_json::Value;
 
 #[test]
@@ -220,12 +220,16 @@ fn bad_wellbores_are_refused_by_name() {
 
 #[test]
 fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across_sigma_h() {
-    // scenarios/wellbore-elastic-quick.json as shipped: a 48 x 48 x 8 mm Castlegate slab made
-    // first (about 2,800 grains, 2 minutes on lavapipe), σH 40, σh 20, σv 30 MPa, a 6 mm hole
+    // scenarios/wellbore-elastic-quick.json as shipped, on the 48 x 48 x 8 mm Castlegate slab it
+    // makes first (about 2,800 grains; shipped in scenarios/data, 2 to 9 minutes saved on
+    // lavapipe), σH 40, σh 20, σv 30 MPa, a 6 mm hole
     let dir = temp_dir("wellbore");
     let out = dir.path().join("out");
+    let scenario = with_shipped_specimen(dir.path(), "wellbore-elastic-quick.json", "castlegate-slab-quick");
     let o = spall_cmd()
-        .args(["run", "scenarios/wellbore-elastic-quick.json", "--quiet", "--out"])
+        .arg("run")
+        .arg(&scenario)
+        .args(["--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
@@ -268,12 +272,16 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
 
 #[test]
 fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wall() {
-    // scenarios/hollow-disk-sws-quick.json as shipped: an SWS disk R 24 mm, 8 mm high made first
-    // (about 1,300 grains kept, 100 s on lavapipe), 25 MPa on its wall, a 4 mm hole drilled
+    // scenarios/hollow-disk-sws-quick.json as shipped, on the SWS disk R 24 mm, 8 mm high it
+    // makes first (about 1,300 grains kept; shipped in scenarios/data), 25 MPa on its wall, a
+    // 4 mm hole drilled
     let dir = temp_dir("hollow-disk");
     let out = dir.path().join("out");
+    let scenario = with_shipped_specimen(dir.path(), "hollow-disk-sws-quick.json", "sws-disk-quick");
     let o = spall_cmd()
-        .args(["run", "scenarios/hollow-disk-sws-quick.json", "--quiet", "--out"])
+        .arg("run")
+        .arg(&scenario)
+        .args(["--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
@@ -328,12 +336,16 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
 
 #[test]
 fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
-    // scenarios/twc-sws-quick.json as shipped: an SWS blank R 12 mm, 16 mm high made first, a
-    // 4.25 mm hole drilled, then the outer and axial pressure raised in 2 MPa stages
+    // scenarios/twc-sws-quick.json as shipped, on the SWS blank R 12 mm, 16 mm high it makes
+    // first (shipped in scenarios/data), a 4.25 mm hole drilled, then the outer and axial
+    // pressure raised in 2 MPa stages
     let dir = temp_dir("twc");
     let out = dir.path().join("out");
+    let scenario = with_shipped_specimen(dir.path(), "twc-sws-quick.json", "sws-twc-quick");
     let o = spall_cmd()
-        .args(["run", "scenarios/twc-sws-quick.json", "--quiet", "--out"])
+        .arg("run")
+        .arg(&scenario)
+        .args(["--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
