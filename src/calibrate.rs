@@ -12,11 +12,17 @@
 //!    moves one parameter alone, so it also measures that parameter's column of the Jacobian of
 //!    every target. A target whose parameter sits at an end of its range with the target still
 //!    beyond it is not reachable within the ranges; the report says so with the closest value.
+//!    So is a target that does not respond to its parameter: doubled or halved (or more), the
+//!    parameter moved it by less than a quarter of its tolerance (the quick Castlegate
+//!    cylinder's UCS against the bond strengths, its bonds too few to carry the failure). The
+//!    joint stage leaves such a target out rather than chase it.
 //! 2. **Jointly.** While a reachable target is off, a Levenberg–Marquardt iteration on every
 //!    parameter at once: the Jacobian from the first stage's runs (columns it did not give by
 //!    forward differences, one round run in parallel), updated by Broyden's rule after each
 //!    step, the damping raised on a step that does not lower the cost and lowered on one that
-//!    does. The couplings the first stage ignores (k_n/k_s changes E as much as ν on the quick
+//!    does (a step changes no parameter by more than `MAX_FACTOR`; cutting that further after a
+//!    failed step, a per-parameter trust region, turned the direction of the next step and
+//!    failed the synthetic truth: the damping alone shortens it). The couplings the first stage ignores (k_n/k_s changes E as much as ν on the quick
 //!    Castlegate cylinder, E_c changes ν) are what this stage is for. It stops when every
 //!    reachable target is within tolerance, after `JOINT_FAILS` steps in a row that do not
 //!    help (the closest the ranges and the response's noise allow), or when the budget is spent.
@@ -673,6 +679,9 @@ struct Runner<'a> {
     evals: Vec<Eval>,
     start: Instant,
     log: Vec<String>,
+    /// Per target, the parameter and range end that make it unreachable (kept here so that a
+    /// budget that runs out later still reports it).
+    reach: Reach,
 }
 
 impl Runner<'_> {
@@ -943,6 +952,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         evals: Vec::new(),
         start: Instant::now(),
         log: Vec::new(),
+        reach: vec![None; cal.targets.len()],
     };
     let (stopped, reach) = match search(&mut r) {
         Ok(v) => v,
@@ -951,7 +961,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
             eprintln!("{n} runs written for Slurm; the array's last step resumes the calibration");
             return Ok(None);
         }
-        Err(HaltOr::Halt(Halt::Budget(why))) => (why, vec![None; cal.targets.len()]),
+        Err(HaltOr::Halt(Halt::Budget(why))) => (why, r.reach.clone()),
         Err(HaltOr::Err(e)) => {
             let _ = out.close();
             return Err(e);
@@ -969,11 +979,25 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         let m = best.measured[k];
         let (status, note) = if best.within(k) {
             ("within".to_string(), String::new())
+        } else if let Some((p, _)) = reach[k].as_ref().filter(|(_, end)| end == "flat") {
+            (
+                "not reachable".to_string(),
+                format!(
+                    "it does not respond to {p} (doubled or halved, it moved by under a quarter of its tolerance): the closest value reached is {} against {} (±{})",
+                    r.evals
+                        .iter()
+                        .filter_map(|e| e.measured[k])
+                        .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
+                        .map_or("none".into(), |v| t.units(v)),
+                    t.units(t.value),
+                    tol_text(t)
+                ),
+            )
         } else if let Some((p, end)) = &reach[k] {
             (
                 "not reachable".to_string(),
                 format!(
-                    "not reachable within the ranges: the closest value reached is {} against {} (±{}), with {} at the {} end of its range",
+                    "within the ranges: the closest value reached is {} against {} (±{}), with {} at the {} end of its range",
                     r.evals
                         .iter()
                         .filter_map(|e| e.measured[k])
@@ -1130,6 +1154,17 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
                 break; // a failed run: the joint stage starts from the best one
             };
             let sec = (target.g(m2) - target.g(m)) / dl;
+            // a parameter doubled or halved (or more) that moves its target by less than a
+            // quarter of the tolerance, with the target further off than that: a flat response
+            // (g is ln m for a relative target, so its tolerance is the relative one either way)
+            if dl.abs() >= 2f64.ln() && (target.g(m2) - target.g(m)).abs() < 0.25 * target.tolerance && !e.within(t) {
+                reach[t] = Some((cal.params[p].name.clone(), "flat".into()));
+                r.reach = reach.clone();
+                if e.residual[t].abs() <= cur.residual[t].abs() {
+                    cur = e;
+                }
+                break;
+            }
             // the secant, where it agrees with the prior's sign and is not lost in the noise
             if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
                 slope = sec;
@@ -1142,11 +1177,12 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             }
         }
         // at an end of its range with the target still beyond it: not reachable
-        if let (false, Some(m)) = (cur.within(t), cur.measured[t]) {
+        if let (false, None, Some(m)) = (cur.within(t), &reach[t], cur.measured[t]) {
             let up = -(target.g(m) - gv) / slope > 0.0;
             let at = cur.x[p].ln();
             if (up && (at - bounds[p].1).abs() < 1e-9) || (!up && (at - bounds[p].0).abs() < 1e-9) {
                 reach[t] = Some((cal.params[p].name.clone(), if up { "upper" } else { "lower" }.into()));
+                r.reach = reach.clone();
             }
         }
         if all_within(&cur) {
@@ -1164,6 +1200,9 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
     let act: Vec<usize> = (0..nt).filter(|&k| on[k]).collect();
     let mut best = best_eval(&r.evals, &on, &reach).cloned().expect("a run was made");
     let reachable_within = |e: &Eval| act.iter().all(|&k| e.within(k));
+    if act.is_empty() {
+        return Ok(("no target is left that the parameters can reach".into(), reach));
+    }
     if reachable_within(&best) {
         return Ok(("every reachable target within tolerance".into(), reach));
     }

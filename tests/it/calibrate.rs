@@ -176,6 +176,36 @@ fn an_unreachable_target_ends_with_a_report_naming_it_and_the_closest_value() {
 }
 
 #[test]
+fn a_target_that_does_not_respond_to_its_parameter_is_reported_flat_after_two_runs() {
+    // the quick cylinder's bonds do not percolate (0.72 per grain): with strengths ×4 none
+    // breaks before 0.8% strain, and ×16 leaves the UCS where it was (measured 5.060 MPa both)
+    let dir = temp_dir("calibrate-flat");
+    base(dir.path(), "[0]");
+    let f = dir.path().join("cal.json");
+    std::fs::write(
+        &f,
+        r#"{ "base": "base.json",
+             "targets": [ { "property": "ucs", "value": 30e6, "tolerance": 0.05 } ],
+             "parameters": { "bond_strength_scale": { "range": [1, 64], "start": 4 } },
+             "budget": { "runs": 10 } }"#,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = spall_cmd().arg("calibrate").arg(&f).arg("--out").arg(&out).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success(), "a missed target fails the command: {stdout}");
+    let s = json(&out.join("summary.json"));
+    let r = &s["results"];
+    assert_eq!(r["targets"][0]["status"], "not reachable", "{r}");
+    let note = r["targets"][0]["note"].as_str().unwrap();
+    assert!(note.contains("does not respond to bond_strength_scale"), "{note}");
+    assert!(note.contains("closest value reached"), "{note}");
+    // the start and one Newton step (×4, the largest): then no chase, no joint stage
+    assert_eq!(r["runs"].as_u64(), Some(2), "{r}");
+    assert_eq!(r["stopped"], "no target is left that the parameters can reach", "{r}");
+}
+
+#[test]
 fn bad_calibrations_are_refused_by_name() {
     let dir = temp_dir("calibrate-bad");
     base(dir.path(), "[0, 2.41e6]");
