@@ -977,37 +977,30 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
     let mut targets = Vec::new();
     for (k, t) in cal.targets.iter().enumerate() {
         let m = best.measured[k];
+        // the closest value any run reached, against the target
+        let closest = || {
+            let v = r
+                .evals
+                .iter()
+                .filter_map(|e| e.measured[k])
+                .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
+                .map_or("none".into(), |v| t.units(v));
+            format!("the closest value reached is {v} against {} (±{})", t.units(t.value), tol_text(t))
+        };
         let (status, note) = if best.within(k) {
             ("within".to_string(), String::new())
         } else if let Some((p, _)) = reach[k].as_ref().filter(|(_, end)| end == "flat") {
             (
                 "not reachable".to_string(),
                 format!(
-                    "it does not respond to {p} (doubled or halved, it moved by under a quarter of its tolerance): the closest value reached is {} against {} (±{})",
-                    r.evals
-                        .iter()
-                        .filter_map(|e| e.measured[k])
-                        .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
-                        .map_or("none".into(), |v| t.units(v)),
-                    t.units(t.value),
-                    tol_text(t)
+                    "it does not respond to {p} (doubled or halved, it moved by under a quarter of its tolerance): {}",
+                    closest()
                 ),
             )
         } else if let Some((p, end)) = &reach[k] {
             (
                 "not reachable".to_string(),
-                format!(
-                    "within the ranges: the closest value reached is {} against {} (±{}), with {} at the {} end of its range",
-                    r.evals
-                        .iter()
-                        .filter_map(|e| e.measured[k])
-                        .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
-                        .map_or("none".into(), |v| t.units(v)),
-                    t.units(t.value),
-                    tol_text(t),
-                    p,
-                    end
-                ),
+                format!("within the ranges: {}, with {p} at the {end} end of its range", closest()),
             )
         } else {
             (

@@ -350,45 +350,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             let Some(s) = spall::calibrate::run(&cal, &opt)? else {
                 return Ok(());
             };
-            println!(
-                "{}: {} after {} runs ({:.0} s on {}): {}",
-                calibration.display(),
-                s.status,
-                s.runs,
-                s.wall_clock_s,
-                s.adapter,
-                s.stopped
-            );
-            for (n, v) in &s.parameters {
-                println!("  {n:<24} {v:.5e}");
-            }
-            for t in &s.targets {
-                println!(
-                    "  {:<32} target {:.4e}, achieved {}, {}{}",
-                    t.target,
-                    t.value,
-                    t.achieved.map_or("none".into(), |a| format!("{a:.4e} (ratio {:.3})", a / t.value)),
-                    t.status,
-                    if t.note.is_empty() {
-                        String::new()
-                    } else {
-                        format!(": {}", t.note)
-                    }
-                );
-            }
-            println!("material file {}", s.material_file);
-            if s.status != "converged" {
-                let missed: Vec<String> = s
-                    .targets
-                    .iter()
-                    .filter(|t| t.status != "within")
-                    .map(|t| format!("{} ({})", t.target, t.status))
-                    .collect();
-                return Err(spall::Error::input(
-                    "calibration",
-                    format!("{} of {} targets missed: {}", missed.len(), s.targets.len(), missed.join(", ")),
-                ));
-            }
+            report_calibration(&calibration, &s)?;
         }
         Cmd::Analyze { dir, state, out, force } => {
             let out = out.unwrap_or_else(|| dir.join("analysis"));
@@ -497,6 +459,51 @@ fn real_main(cli: Cli) -> spall::Result<()> {
 }
 
 /// The line a generation prints: the specimen's counts, packing and bonded network.
+/// The end of `spall calibrate`: the parameters, each target's outcome and the material file;
+/// an error naming the targets missed, so that the command fails when any was.
+fn report_calibration(calibration: &std::path::Path, s: &spall::calibrate::CalibrationSummary) -> spall::Result<()> {
+    println!(
+        "{}: {} after {} runs ({:.0} s on {}): {}",
+        calibration.display(),
+        s.status,
+        s.runs,
+        s.wall_clock_s,
+        s.adapter,
+        s.stopped
+    );
+    for (n, v) in &s.parameters {
+        println!("  {n:<24} {v:.5e}");
+    }
+    for t in &s.targets {
+        println!(
+            "  {:<32} target {:.4e}, achieved {}, {}{}",
+            t.target,
+            t.value,
+            t.achieved.map_or("none".into(), |a| format!("{a:.4e} (ratio {:.3})", a / t.value)),
+            t.status,
+            if t.note.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", t.note)
+            }
+        );
+    }
+    println!("material file {}", s.material_file);
+    if s.status != "converged" {
+        let missed: Vec<String> = s
+            .targets
+            .iter()
+            .filter(|t| t.status != "within")
+            .map(|t| format!("{} ({})", t.target, t.status))
+            .collect();
+        return Err(spall::Error::input(
+            "calibration",
+            format!("{} of {} targets missed: {}", missed.len(), s.targets.len(), missed.join(", ")),
+        ));
+    }
+    Ok(())
+}
+
 fn report_generate(scenario: &std::path::Path, out: &std::path::Path, r: &spall::generate::GenerateReport) -> spall::Result<()> {
     println!(
         "{}: {} particles ({} floaters removed), {} bonds ({:.3} of the contacts, {:.2} per grain, the largest bonded cluster {:.0}% of the grains), porosity {:.4}, coordination {:.3}, unbalanced ratio {:.4}, {} steps in {:.1} s; specimen in {}",
