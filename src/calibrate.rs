@@ -301,13 +301,15 @@ pub fn load(file: &Path) -> Result<Calibration> {
     let t = &job.scenario.triaxial;
     let confining = t.confining.clone();
     let base_edit = t.material.unwrap_or_default();
-    let (specimen, material) = match (&job.source, base["triaxial"]["specimen"].clone()) {
+    // the specimen's material: read from its file, or (for the parameters' starts only) the one
+    // its generation will give it; a generated specimen's own is read once it is made
+    let (specimen, material, generated) = match (&job.source, base["triaxial"]["specimen"].clone()) {
         (crate::scenario::SpecimenSource::File { state, .. }, Value::String(p)) => {
-            (Ok(PathBuf::from(p)), Some(material_with(&state.header.material, &base_edit)))
+            (Ok(PathBuf::from(p)), Some(material_with(&state.header.material, &base_edit)), None)
         }
         (crate::scenario::SpecimenSource::Generate(g), spec) => {
             let p = spec["generate"].as_str().map(PathBuf::from).unwrap_or_else(|| g.file.clone());
-            (Err(p), None)
+            (Err(p), None, Some(material_with(&g.spec.material, &base_edit)))
         }
         _ => return Err(err("base", "triaxial.specimen: a specimen file or {\"generate\": file}".into())),
     };
@@ -423,7 +425,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
                 return Err(err(&format!("{field}.start"), format!("{s} is outside the range [{lo}, {hi}]")));
             }
         }
-        let own = material.as_ref().and_then(|m| current(name, m));
+        let own = material.as_ref().or(generated.as_ref()).and_then(|m| current(name, m));
         let start = ps.start.or(own).map(|s| s.clamp(lo, hi)).unwrap_or((lo * hi).sqrt());
         params.push(Param {
             name: name.to_string(),
@@ -916,7 +918,8 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
     let specimen = match &cal.specimen {
         Ok(p) => p.clone(),
         Err(g) => {
-            let dir = opt.out.join("specimen");
+            // absolute: each run's scenario sits in its own folder, OUT/runs/run-NNN
+            let dir = std::path::absolute(opt.out.join("specimen")).map_err(|e| Error::io(opt.out, e))?;
             let file = dir.join("specimen.spall");
             if !(opt.resume && file.exists()) {
                 if opt.emit_slurm.is_some() {

@@ -206,6 +206,46 @@ fn a_target_that_does_not_respond_to_its_parameter_is_reported_flat_after_two_ru
 }
 
 #[test]
+fn a_base_that_generates_its_specimen_starts_from_its_material_with_a_relative_out() {
+    // the base makes a small cylinder first (into OUT/specimen, once); the starts default to
+    // the generated material's values (Castlegate: E_c 7 GPa, not the range's middle), and an
+    // OUT given relative to the working folder still reaches the specimen from every run's folder
+    let dir = temp_dir("calibrate-generated");
+    std::fs::write(
+        dir.path().join("gen.json"),
+        r#"{ "seed": 3, "material": "castlegate",
+             "generate": { "shape": { "cylinder": { "radius": 0.005, "height": 0.012 } }, "isotropic_stress": 2e5 } }"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("base.json"),
+        r#"{ "triaxial": { "specimen": { "generate": "gen.json" }, "confining": [2.41e6], "strain_rate": 40,
+                          "axial_strain_max": 0.004, "history_every": 20 } }"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("cal.json"),
+        r#"{ "base": "base.json",
+             "targets": [ { "property": "young", "confinement": 2.41e6, "value": 2e9, "tolerance": 10 } ],
+             "parameters": { "contact_modulus": { "range": [1e9, 1e11] } },
+             "budget": { "runs": 2 } }"#,
+    )
+    .unwrap();
+    let o = spall_cmd()
+        .current_dir(dir.path())
+        .args(["calibrate", "cal.json", "--out", "out", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.path().join("out/specimen/specimen.spall").exists());
+    let s = json(&dir.path().join("out/summary.json"));
+    let r = &s["results"];
+    assert_eq!(r["status"], "converged", "{r}");
+    assert_eq!(r["runs"].as_u64(), Some(1), "{r}");
+    assert_eq!(r["parameters"][0][1].as_f64(), Some(7e9), "the start is the specimen's E_c: {r}");
+}
+
+#[test]
 fn bad_calibrations_are_refused_by_name() {
     let dir = temp_dir("calibrate-bad");
     base(dir.path(), "[0, 2.41e6]");
