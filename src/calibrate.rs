@@ -22,8 +22,9 @@
 //!    step, the damping raised on a step that does not lower the cost and lowered on one that
 //!    does (a step changes no parameter by more than `MAX_FACTOR`; cutting that further after a
 //!    failed step, a per-parameter trust region, turned the direction of the next step and
-//!    failed the synthetic truth: the damping alone shortens it). The couplings the first stage ignores (k_n/k_s changes E as much as ν on the quick
-//!    Castlegate cylinder, E_c changes ν) are what this stage is for. It stops when every
+//!    failed the synthetic truth: the damping alone shortens it). The couplings the first
+//!    stage ignores (k_n/k_s changes E as much as ν on the quick Castlegate cylinder, E_c
+//!    changes ν) are what this stage is for. It stops when every
 //!    reachable target is within tolerance, after `JOINT_FAILS` steps in a row that do not
 //!    help (the closest the ranges and the response's noise allow), or when the budget is spent.
 //!
@@ -681,8 +682,8 @@ struct Runner<'a> {
     evals: Vec<Eval>,
     start: Instant,
     log: Vec<String>,
-    /// Per target, the parameter and range end that make it unreachable (kept here so that a
-    /// budget that runs out later still reports it).
+    /// Per target, the parameter and range end ("upper", "lower") or "flat" that make it
+    /// unreachable, as the search finds them (a budget that runs out later still reports them).
     reach: Reach,
 }
 
@@ -957,19 +958,20 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         log: Vec::new(),
         reach: vec![None; cal.targets.len()],
     };
-    let (stopped, reach) = match search(&mut r) {
-        Ok(v) => v,
+    let stopped = match search(&mut r) {
+        Ok(why) => why,
         Err(HaltOr::Halt(Halt::Emitted(n))) => {
             out.close()?;
             eprintln!("{n} runs written for Slurm; the array's last step resumes the calibration");
             return Ok(None);
         }
-        Err(HaltOr::Halt(Halt::Budget(why))) => (why, r.reach.clone()),
+        Err(HaltOr::Halt(Halt::Budget(why))) => why,
         Err(HaltOr::Err(e)) => {
             let _ = out.close();
             return Err(e);
         }
     };
+    let reach = r.reach.clone();
     let all_on = vec![true; cal.targets.len()];
     let best = best_eval(&r.evals, &all_on, &reach)
         .ok_or_else(|| Error::input("calibration", "no run was made (the budget allows none)"))?
@@ -1095,12 +1097,11 @@ fn best_eval<'e>(evals: &'e [Eval], on: &[bool], reach: &[Option<(String, String
 
 type Reach = Vec<Option<(String, String)>>;
 
-/// The search: the one-to-one stage, then the joint one. Returns why it stopped and, per
-/// target, the parameter and range end that made it unreachable.
-fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
+/// The search: the one-to-one stage, then the joint one. Returns why it stopped; each target
+/// found unreachable is in `r.reach`, with its parameter and why (a range end, or flat).
+fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
     let cal = r.cal;
     let (nt, np) = (cal.targets.len(), cal.params.len());
-    let mut reach: Reach = vec![None; nt];
     let bounds: Vec<(f64, f64)> = cal.params.iter().map(|p| (p.range[0].ln(), p.range[1].ln())).collect();
     let set = |x: &[f64], j: usize, lnv: f64| -> Vec<f64> {
         let mut x = x.to_vec();
@@ -1114,7 +1115,7 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
     let mut cur = r.round(vec![(x0, "start".into())])?.remove(0);
     let all_within = |e: &Eval| (0..nt).all(|k| e.within(k));
     if all_within(&cur) {
-        return Ok(("every target within tolerance".into(), reach));
+        return Ok("every target within tolerance".into());
     }
     // the Jacobian of the scaled residuals in ln(parameter), column by column as the runs give
     // them; `None` until a run has moved that parameter alone
@@ -1154,8 +1155,7 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             // quarter of the tolerance, with the target further off than that: a flat response
             // (g is ln m for a relative target, so its tolerance is the relative one either way)
             if dl.abs() >= 2f64.ln() && (target.g(m2) - target.g(m)).abs() < 0.25 * target.tolerance && !e.within(t) {
-                reach[t] = Some((cal.params[p].name.clone(), "flat".into()));
-                r.reach = reach.clone();
+                r.reach[t] = Some((cal.params[p].name.clone(), "flat".into()));
                 if e.residual[t].abs() <= cur.residual[t].abs() {
                     cur = e;
                 }
@@ -1173,19 +1173,19 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             }
         }
         // at an end of its range with the target still beyond it: not reachable
-        if let (false, None, Some(m)) = (cur.within(t), &reach[t], cur.measured[t]) {
+        if let (false, None, Some(m)) = (cur.within(t), &r.reach[t], cur.measured[t]) {
             let up = -(target.g(m) - gv) / slope > 0.0;
             let at = cur.x[p].ln();
             if (up && (at - bounds[p].1).abs() < 1e-9) || (!up && (at - bounds[p].0).abs() < 1e-9) {
-                reach[t] = Some((cal.params[p].name.clone(), if up { "upper" } else { "lower" }.into()));
-                r.reach = reach.clone();
+                r.reach[t] = Some((cal.params[p].name.clone(), if up { "upper" } else { "lower" }.into()));
             }
         }
         if all_within(&cur) {
-            return Ok(("every target within tolerance after the one-to-one stage".into(), reach));
+            return Ok("every target within tolerance after the one-to-one stage".into());
         }
     }
     // 2. jointly, on the reachable targets and the parameters not pinned by an unreachable one
+    let reach = r.reach.clone();
     let on: Vec<bool> = reach.iter().map(|r| r.is_none()).collect();
     let pinned: Vec<bool> = cal
         .params
@@ -1197,16 +1197,16 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
     let mut best = best_eval(&r.evals, &on, &reach).cloned().expect("a run was made");
     let reachable_within = |e: &Eval| act.iter().all(|&k| e.within(k));
     if act.is_empty() {
-        return Ok(("no target is left that the parameters can reach".into(), reach));
+        return Ok("no target is left that the parameters can reach".into());
     }
     if reachable_within(&best) {
-        return Ok(("every reachable target within tolerance".into(), reach));
+        return Ok("every reachable target within tolerance".into());
     }
     if free.is_empty() || act.is_empty() {
-        return Ok(("no free parameter is left for the targets still off".into(), reach));
+        return Ok("no free parameter is left for the targets still off".into());
     }
     if !best.cost(&on).is_finite() {
-        return Ok(("the best run so far did not measure every target".into(), reach));
+        return Ok("the best run so far did not measure every target".into());
     }
     // the columns the first stage did not give, by forward differences (one round)
     let missing: Vec<usize> = free.iter().copied().filter(|&j| jac[j].is_none()).collect();
@@ -1251,7 +1251,7 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
     let mut fails = 0;
     loop {
         if reachable_within(&best) {
-            return Ok(("every reachable target within tolerance after the joint stage".into(), reach));
+            return Ok("every reachable target within tolerance after the joint stage".into());
         }
         let rb = rvec(&best);
         let delta = lm_step(&jm, &rb, mu);
@@ -1264,10 +1264,9 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             x = set(&x, j, v);
         }
         if moved < 1e-4 {
-            return Ok((
+            return Ok(
                 "no step changes the parameters any more (the ranges' ends, or a flat response): the closest the ranges allow".into(),
-                reach,
-            ));
+            );
         }
         let e = r.round(vec![(x, "joint".into())])?.remove(0);
         let re = rvec(&e);
@@ -1291,9 +1290,8 @@ fn search(r: &mut Runner) -> std::result::Result<(String, Reach), HaltOr> {
             mu *= 4.0;
             fails += 1;
             if fails >= JOINT_FAILS {
-                return Ok((
-                    format!("{JOINT_FAILS} joint steps in a row did not lower the residuals: the closest the ranges and the response's noise allow"),
-                    reach,
+                return Ok(format!(
+                    "{JOINT_FAILS} joint steps in a row did not lower the residuals: the closest the ranges and the response's noise allow"
                 ));
             }
         }
