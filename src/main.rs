@@ -55,6 +55,16 @@ enum Cmd {
         /// Bond this fraction of the contacts (Castlegate parallel bonds) after the warm-up
         #[arg(long, default_value_t = 0.0)]
         bonded_fraction: f64,
+        /// Contact modulus E_c [Pa] (default: 7 GPa; on a packing, the modulus whose linear forces
+        /// on its overlaps sum to the peers' Hertz forces, so that it keeps its contacts)
+        #[arg(long)]
+        contact_modulus: Option<f64>,
+        /// Then run this CPU code on the same packing and steps, and print the ratio
+        #[arg(long, value_enum, requires = "packing")]
+        compare: Option<spall::bench::Peer>,
+        /// The folder of the peers' scripts and packings
+        #[arg(long, default_value = "../shared/peers")]
+        peers: PathBuf,
     },
     /// List every adapter with its backend, type, and the features and limits spall needs
     Adapters {
@@ -197,12 +207,23 @@ fn real_main(cli: Cli) -> spall::Result<()> {
             json,
             profile,
             bonded_fraction,
+            contact_modulus,
+            compare,
+            peers,
         } => {
             if !(0.0..=1.0).contains(&bonded_fraction) {
                 return Err(spall::Error::Usage(format!(
                     "--bonded-fraction must be in [0, 1] (got {bonded_fraction})"
                 )));
             }
+            if let Some(e) = contact_modulus {
+                if !(e.is_finite() && (1e3..=1e13).contains(&e)) {
+                    return Err(spall::Error::Usage(format!(
+                        "--contact-modulus must be in [1e3, 1e13] Pa (got {e})"
+                    )));
+                }
+            }
+            let packing_path = packing.clone();
             let r = spall::bench::run(&spall::bench::BenchOptions {
                 particles,
                 steps,
@@ -211,17 +232,44 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 steps_per_submit,
                 profile,
                 bonded_fraction,
+                contact_modulus,
                 ..Default::default()
             })?;
+            let peer_runs = match (compare, &packing_path) {
+                (Some(peer), Some(p)) => spall::bench::run_peer(peer, &peers, p, steps)?,
+                _ => Vec::new(),
+            };
+            let n = r.particles.max(1) as f64;
             if json {
-                println!("{}", serde_json::to_string(&r).unwrap_or_default());
+                let mut v = serde_json::to_value(&r).unwrap_or_default();
+                if !peer_runs.is_empty() {
+                    v["peers"] = serde_json::Value::Array(peer_runs.clone());
+                }
+                println!("{}", serde_json::to_string(&v).unwrap_or_default());
             } else {
                 println!("adapter            {}", r.adapter);
                 println!("packing            {} ({:.1} s)", r.packing, r.packing_seconds);
                 println!("particles          {}", r.particles);
-                println!("contacts           {} at start, {} at end", r.contacts_start, r.contacts_end);
+                println!("contact modulus    {:.4e} Pa ({})", r.contact_modulus, r.contact_modulus_from);
+                println!(
+                    "contacts           {} at start, {} at end ({:.2} -> {:.2} per particle)",
+                    r.contacts_start,
+                    r.contacts_end,
+                    2.0 * r.contacts_start as f64 / n,
+                    2.0 * r.contacts_end as f64 / n
+                );
+                println!(
+                    "list entries       {:.2} per particle at start, {:.2} at end (both ends of a pair, and walls)",
+                    r.entries_start as f64 / n,
+                    r.entries_end as f64 / n
+                );
                 if r.bonds > 0 {
-                    println!("bonds              {} ({} broke during the run)", r.bonds, r.bonds_broken);
+                    println!(
+                        "bonds              {} ({:.2} per particle; {} broke during the run)",
+                        r.bonds,
+                        2.0 * r.bonds as f64 / n,
+                        r.bonds_broken
+                    );
                 }
                 println!(
                     "steps              {} (dt {:.4e} s, {} neighbour rebuilds)",
@@ -236,6 +284,22 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 );
                 for (s, t) in &r.stage_seconds {
                     println!("  {s:<16} {:.3} ms per dispatch", t * 1e3);
+                }
+                for p in &peer_runs {
+                    let num = |keys: &[&str]| keys.iter().find_map(|k| p.get(*k).and_then(|x| x.as_f64()));
+                    let show = |keys: &[&str]| num(keys).map_or("-".to_string(), |v| format!("{v:.0}"));
+                    let ups = num(&["particle_updates_per_s"]).unwrap_or(f64::NAN);
+                    let ranks = num(&["mpi_ranks", "workers"]).unwrap_or(1.0);
+                    println!(
+                        "peer               {} {}, {ranks} {}: {ups:.3e} particle-updates/s, contacts {} -> {}, bonds {}; spall/peer {:.2}",
+                        p.get("peer").and_then(|x| x.as_str()).unwrap_or("peer"),
+                        p.get("version").and_then(|x| x.as_str()).unwrap_or(""),
+                        if p.get("mpi_ranks").is_some() { "MPI ranks" } else { "workers" },
+                        show(&["contacts_start"]),
+                        show(&["contacts_end"]),
+                        show(&["bonds", "bonds_created"]),
+                        r.particle_updates_per_s / ups
+                    );
                 }
             }
         }

@@ -359,3 +359,108 @@ fn every_shipped_scenario_passes_the_check_and_the_bonded_one_runs() {
     assert_eq!(bonds(&first), bonds(&last));
     assert!(col(&first, "bonds_intact") > 2000.0);
 }
+
+/// A lattice of 4 x 4 x 4 spheres of 0.5 mm pressed 1 µm into each other, as a peers' packing CSV.
+fn write_lattice_packing(path: &std::path::Path) {
+    let mut s = String::from("x,y,z,radius\n");
+    for k in 0..4 {
+        for j in 0..4 {
+            for i in 0..4 {
+                let p = |n: i32| 0.5e-3 + n as f64 * 0.999e-3;
+                s.push_str(&format!("{:.9e},{:.9e},{:.9e},5e-4\n", p(i), p(j), p(k)));
+            }
+        }
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn bench_runs_a_peer_script_back_to_back_and_reports_the_ratio() {
+    // a stand-in for shared/peers/compare-liggghts.sh: records its arguments and prints one
+    // result line per run as the real script does
+    let dir = temp_dir("peers");
+    let peers = dir.path();
+    write_lattice_packing(&peers.join("lattice.csv"));
+    let script = r#"#!/usr/bin/env bash
+echo "$@" > "$(dirname "$0")/args.txt"
+echo 'log noise that is not a result'
+echo '{"peer": "liggghts", "version": "stand-in", "mpi_ranks": 2, "particle_updates_per_s": 1000.0, "contacts_start": 144, "contacts_end": 100, "bonds": 0}'
+"#;
+    std::fs::write(peers.join("compare-liggghts.sh"), script).unwrap();
+    let packing = peers.join("lattice.csv");
+    let o = spall()
+        .args(["bench", "--steps", "20", "--json", "--compare", "liggghts", "--packing"])
+        .arg(&packing)
+        .arg("--peers")
+        .arg(peers)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(std::fs::read_to_string(peers.join("args.txt")).unwrap().trim(), "lattice.csv 20");
+    let runs = v["peers"].as_array().unwrap();
+    assert_eq!(runs.len(), 1, "{v}");
+    assert_eq!(runs[0]["particle_updates_per_s"].as_f64(), Some(1000.0));
+    // 144 touching pairs of the lattice (3 x 4 x 4 along each axis), all kept at the start
+    assert_eq!(v["particles"].as_u64(), Some(64));
+    assert_eq!(v["contacts_start"].as_u64(), Some(144), "{v}");
+    assert!(v["contact_modulus_from"].as_str().unwrap().starts_with("Hertz-matched"), "{v}");
+    // E_c = E* √(U/R*) / 3 for equal overlaps U = 1 µm, R* = 0.25 mm: 7e9/1.875 · √0.004 / 3
+    let e_c = v["contact_modulus"].as_f64().unwrap();
+    let expect = 7e9 / 1.875 * (1e-6f64 / 0.25e-3).sqrt() / 3.0;
+    assert!((e_c / expect - 1.0).abs() < 1e-6, "E_c {e_c} vs {expect}");
+    // the text report gives the ratio
+    let o = spall()
+        .args(["bench", "--steps", "20", "--compare", "liggghts", "--packing"])
+        .arg(&packing)
+        .arg("--peers")
+        .arg(peers)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("spall/peer"), "{text}");
+}
+
+#[test]
+fn bench_refuses_a_peer_it_cannot_run_and_a_bad_modulus() {
+    let dir = temp_dir("peers-bad");
+    let packing = dir.path().join("lattice.csv");
+    write_lattice_packing(&packing);
+    let err = |args: &[&std::ffi::OsStr]| {
+        let o = spall().arg("bench").args(args).output().unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    // no script in the peers' folder
+    let msg = err(&[
+        &os("--steps"),
+        &os("2"),
+        &os("--compare"),
+        &os("liggghts"),
+        &os("--peers"),
+        dir.path().as_os_str(),
+        &os("--packing"),
+        packing.as_os_str(),
+    ]);
+    assert!(msg.contains("no peer script at") && msg.contains("compare-liggghts.sh"), "{msg}");
+    // a packing outside the peers' folder
+    let peers = temp_dir("peers-other");
+    std::fs::write(peers.path().join("compare-liggghts.sh"), "exit 0\n").unwrap();
+    let msg = err(&[
+        &os("--steps"),
+        &os("2"),
+        &os("--compare"),
+        &os("liggghts"),
+        &os("--peers"),
+        peers.path().as_os_str(),
+        &os("--packing"),
+        packing.as_os_str(),
+    ]);
+    assert!(msg.contains("--compare needs --packing to be one of the packings in"), "{msg}");
+    // a comparison needs a packing
+    let msg = err(&[&os("--compare"), &os("liggghts")]);
+    assert!(msg.contains("--packing"), "{msg}");
+    let msg = err(&[&os("--contact-modulus"), &os("0"), &os("--steps"), &os("1")]);
+    assert!(msg.contains("--contact-modulus must be in [1e3, 1e13] Pa (got 0)"), "{msg}");
+}
