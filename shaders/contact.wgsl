@@ -6,9 +6,10 @@
 // The law itself is shaders/laws/linear.wgsl (contact_law, pair_stiffness, wall_stiffness,
 // free_stiffness, contact_force); this file owns the pair loop and the gather.
 //
-// Two pipelines (src/engine/kernels.rs): override WITH_SUMS = false for ordinary steps, true for the last
-// step of a submission, which also reduces the wall force/stiffness sums and the critical time
-// step over the workgroup (tree order: deterministic) for the host.
+// Two pipelines (src/engine/kernels.rs): override WITH_SUMS = false for ordinary steps, true for a
+// sums step (every steps_per_submit-th step of the run and the last step of a submission), which
+// also reduces the wall force/stiffness sums and the critical time step over the workgroup (tree
+// order: deterministic) for the host.
 
 override WITH_SUMS: bool = false;
 

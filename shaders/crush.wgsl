@@ -1,7 +1,8 @@
 // Grain crushing (SPEC §6), one thread per particle, after contact_forces: the law is
 // shaders/laws/crushing.wgsl (crush_stress, crush_recovery); this file measures the local
 // porosity n0 of a sphere of `crush_radius` diameters around a particle when it crushes, and on
-// every sums step (the last step of a submission) again for the recovery of crushed particles.
+// every sums step (every steps_per_submit-th step, and a submission's last) again for the recovery
+// of crushed particles.
 //
 // The local porosity counts each particle by its volume inside the sphere (exact sphere-sphere
 // lens volumes) and leaves contact overlaps out (they are ~1e-3 of the volume and cancel in

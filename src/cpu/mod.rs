@@ -84,7 +84,8 @@ pub struct CpuSim {
     /// Δt of the next integration and of the last one (the shear increment's interval).
     pub dt: f64,
     pub dt_prev: f64,
-    /// The GPU measures the critical step on the last step of each submission: the twin too.
+    /// The GPU measures the critical step every steps_per_submit-th step (and on a submission's
+    /// last step): the twin on the former.
     pub steps_per_submit: u32,
     pub steps: u64,
     pub time: f64,
@@ -227,7 +228,7 @@ impl CpuSim {
     }
 
     /// One step of SPEC §3 (the same order as the GPU); every `steps_per_submit`-th step is a
-    /// sums step, as on the GPU when no rebuild cuts a submission short.
+    /// sums step, as on the GPU (which also makes the last step of a submission one).
     pub fn step(&mut self) {
         self.step_with((self.steps + 1) % self.steps_per_submit as u64 == 0);
     }

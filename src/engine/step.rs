@@ -104,8 +104,14 @@ impl Simulation {
                 if self.need_rebuild {
                     self.encode_rebuild(&mut enc, self.recovering);
                 }
+                // sums steps (critical Δt, crush recovery, wall sums): every steps_per_submit-th
+                // step of the run, and the submission's last step for the wall sums the host
+                // reads. A rebuild halt that cuts a submission short skips only its last step:
+                // the next submission plans from the step actually reached, so the fixed
+                // cadence holds whatever the rebuilds do.
                 for s in 0..k {
-                    self.encode_step(&mut enc, s + 1 == k);
+                    let sums = s + 1 == k || (self.steps + s + 1) % spb == 0;
+                    self.encode_step(&mut enc, sums);
                 }
                 enc.dispatch(Kernel::WallReduce, 1, 1);
             }

@@ -60,3 +60,65 @@ fn automatic_time_step_is_safety_times_the_critical_step() {
     assert!(rel(c.dt_crit as f64, crit) < 1e-4, "critical {} vs {crit}", c.dt_crit);
     assert!(rel(c.dt as f64, safety * crit) < 1e-4, "dt {} vs {}", c.dt, safety * crit);
 }
+
+#[test]
+fn the_critical_step_is_refreshed_every_steps_per_submit_steps_when_rebuilds_cut_submissions() {
+    // a loose packing between walls that move in slowly, with a skin so small that the walls
+    // call for a neighbour rebuild every few steps: every submission of a long `step` call is
+    // cut short by a rebuild halt before its last (sums) step. The contact modulus is then
+    // raised 4x, which halves the critical step of these free particles (one rigid contact each,
+    // SPEC §7); the next time step must follow within steps_per_submit steps, not at the end of
+    // the call.
+    let (ps, side) = spall::pack::dense_cube(300, 0.4e-3, 1.3e-3, 0.45, 3);
+    let e_c = 7e9;
+    let mat = Material::linear(e_c, 2.5, 0.5, 2650.0, 0.7);
+    let kw = mat.contact.particle_normal_stiffness(1.3e-3);
+    let mut walls = box_walls(DVec3::ZERO, DVec3::splat(side), kw);
+    for (k, w) in walls.iter_mut().enumerate() {
+        let axis = [DVec3::X, DVec3::Y, DVec3::Z][k / 2];
+        w.velocity = axis * if k % 2 == 0 { 0.02 } else { -0.02 };
+    }
+    let spb = 40u64;
+    let cfg = SimConfig {
+        material: mat,
+        time_step: TimeStep::Auto { safety: 0.5, max: 1.0 },
+        steps_per_submit: spb as u32,
+        skin: Some(2e-8),
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(gpu(), &ps, &walls, cfg).unwrap();
+    sim.step(5 * spb).unwrap();
+    let d0 = sim.next_dt();
+    sim.set_contact_modulus(4.0 * e_c).unwrap();
+    let (t0, rb0) = (sim.time().unwrap(), sim.ctrl().unwrap().rebuilds);
+    sim.step(3 * spb).unwrap();
+    let elapsed = sim.time().unwrap() - t0;
+    let rebuilds = sim.ctrl().unwrap().rebuilds - rb0;
+    eprintln!(
+        "dt before {d0:.4e} s, after {:.4e} s; {rebuilds} rebuilds in {} steps; elapsed {:.3} steps of the old dt",
+        sim.next_dt(),
+        3 * spb,
+        elapsed / d0
+    );
+    assert!(
+        rebuilds as u64 >= 3 * spb / 10,
+        "the skin should force a rebuild every few steps ({rebuilds})"
+    );
+    // the refresh at step 6 spb sets dt/2 for the last 2 spb steps: spb d0 + 2 spb d0/2 = 2 spb d0
+    // (3 spb d0 if no step of the call refreshed it before the last)
+    assert!(
+        rel(sim.next_dt(), 0.5 * d0) < 0.05,
+        "dt {} after the modulus x4, before {d0}",
+        sim.next_dt()
+    );
+    assert!(
+        elapsed < 2.1 * spb as f64 * d0,
+        "the new dt came late: {:.3} spb of the old dt",
+        elapsed / (spb as f64 * d0)
+    );
+    assert!(
+        elapsed > 1.9 * spb as f64 * d0,
+        "{:.3} spb of the old dt",
+        elapsed / (spb as f64 * d0)
+    );
+}
