@@ -108,10 +108,14 @@ pub struct GenerateReport {
     pub particles: usize,
     pub floaters_removed: usize,
     pub contacts: usize,
-    /// Bonds of the specimen's particles (as in bonds.csv).
+    /// Intact bonds of the specimen's particles.
     pub bonds: usize,
     /// Bonds installed that went with a late floater removed after bonding.
     pub bonds_removed: usize,
+    /// Bonds installed that broke while the bonded specimen settled to equilibrium (in
+    /// bonds.csv with their mode): damage the specimen starts with.
+    #[serde(default)]
+    pub bonds_broken: usize,
     /// λ: bonds installed over the contacts at bonding.
     pub bonded_fraction: f64,
     /// Porosity of the specimen (its box or cylinder, overlaps subtracted).

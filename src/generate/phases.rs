@@ -430,11 +430,10 @@ pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<Ge
         Shape::Cylinder { .. } => (measure::Region::cylinder(a, rc, b.z - a.z), [rc, b.z - a.z, 0.0]),
     };
     let grains = crate::measure::grains(sim)?;
-    let bonds_removed = sim
-        .bonds()?
-        .iter()
-        .filter(|b| b.state == crate::engine::layout::BOND_REMOVED)
-        .count();
+    let states: Vec<u32> = sim.bonds()?.iter().map(|b| b.state).collect();
+    let count = |s: u32| states.iter().filter(|&&x| x == s).count();
+    let bonds_removed = count(crate::engine::layout::BOND_REMOVED);
+    let bonds_intact = count(crate::engine::layout::BOND_INTACT);
     let contacts = crate::measure::pair_contacts(sim)?;
     let cp: Vec<(usize, usize)> = contacts.iter().map(|c| (c.i, c.j)).collect();
     let porosity = measure::porosity(&region, &grains, &cp);
@@ -464,8 +463,9 @@ pub(super) fn report(sim: &Simulation, run: &Run, settled: Settled) -> Result<Ge
         particles: grains.iter().filter(|g| !g.removed).count(),
         floaters_removed: removed,
         contacts: cp.len(),
-        bonds: sim.n_bonds() - bonds_removed,
+        bonds: bonds_intact,
         bonds_removed,
+        bonds_broken: sim.n_bonds() - bonds_removed - bonds_intact,
         bonded_fraction: if pairs == 0 { 0.0 } else { sim.n_bonds() as f64 / pairs as f64 },
         porosity,
         coordination,

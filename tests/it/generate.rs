@@ -54,6 +54,14 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
     }
     let intact: Vec<_> = bonds.iter().filter(|b| b.state == BOND_INTACT).collect();
     assert_eq!(intact.len(), r.bonds, "intact bonds against the report");
+    // bonds may break while the bonded specimen settles, but a fresh specimen is barely damaged
+    assert_eq!(bonds.len(), r.bonds + r.bonds_removed + r.bonds_broken, "every bond counted once");
+    assert!(
+        r.bonds_broken * 100 <= r.bonds,
+        "{} of {} bonds broke in generation",
+        r.bonds_broken,
+        r.bonds
+    );
     for b in &intact {
         assert!(
             !ps[b.i as usize].removed && !ps[b.j as usize].removed,
