@@ -1,4 +1,4 @@
-//! `spall calibrate` end to end on the small Castlegate cylinder (scenarios/data, 412 grains):
+//! `spall calibrate` end to end on the small Castlegate cylinder (scenarios/data, 426 grains):
 //! the synthetic-truth recovery, an unreachable target, and bad calibration files. Each run is
 //! a UCS and a test at σ3 = 2.41 MPa, loaded fast (40/s, to 0.8% axial strain): about 16 s on
 //! lavapipe.
@@ -310,7 +310,7 @@ fn material_edits_change_the_bond_network_and_stiffness_of_a_made_specimen() {
     let gpu = gpu();
     let mut sim = spall::Simulation::restore(gpu.clone(), &st).unwrap();
     let before = sim.bonds().unwrap();
-    assert_eq!(before.len(), 297);
+    assert_eq!(before.len(), 303, "the shipped cylinder's bonds");
     // k̄n doubles with Ē_pb; k̄s follows the new ratio
     let raw0 = sim.raw_bonds().unwrap();
     spall::runner::apply_material(

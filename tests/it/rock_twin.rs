@@ -102,9 +102,10 @@ fn bonded_block_matches_cpu_twin() {
     eprintln!("one step: force error {worst_f:.2e}, moment error {worst_m:.2e} (relative to the sums of magnitudes)");
     assert!(worst_f < 1e-5 && worst_m < 1e-5);
 
+    // steps 22..=70: sums steps at the run's 50th step (every steps_per_submit-th) and the last
     sim.step(49).unwrap();
-    for k in 0..49 {
-        twin.step_with(k == 48);
+    for k in 0..49u64 {
+        twin.step_with(k == 48 || (21 + k + 1) % 50 == 0);
     }
     let gb = sim.raw_bonds().unwrap();
     let broken_gpu: Vec<usize> = (0..gb.len()).filter(|&k| gb[k].state != BOND_INTACT).collect();
