@@ -387,14 +387,17 @@ echo 'log noise that is not a result'
 echo '{"peer": "liggghts", "version": "stand-in", "mpi_ranks": 2, "particle_updates_per_s": 1000.0, "contacts_start": 144, "contacts_end": 100, "bonds": 0}'
 "#;
     std::fs::write(peers.join("compare-liggghts.sh"), script).unwrap();
-    let packing = peers.join("lattice.csv");
-    let o = spall()
-        .args(["bench", "--steps", "20", "--json", "--compare", "liggghts", "--packing"])
-        .arg(&packing)
-        .arg("--peers")
-        .arg(peers)
-        .output()
-        .unwrap();
+    let bench = |extra: &[&str]| {
+        spall()
+            .args(["bench", "--steps", "20", "--compare", "liggghts", "--peers"])
+            .arg(peers)
+            .arg("--packing")
+            .arg(peers.join("lattice.csv"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = bench(&["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(std::fs::read_to_string(peers.join("args.txt")).unwrap().trim(), "lattice.csv 20");
@@ -410,14 +413,7 @@ echo '{"peer": "liggghts", "version": "stand-in", "mpi_ranks": 2, "particle_upda
     let expect = 7e9 / 1.875 * (1e-6f64 / 0.25e-3).sqrt() / 3.0;
     assert!((e_c / expect - 1.0).abs() < 1e-6, "E_c {e_c} vs {expect}");
     // the text report gives the ratio
-    let o = spall()
-        .args(["bench", "--steps", "20", "--compare", "liggghts", "--packing"])
-        .arg(&packing)
-        .arg("--peers")
-        .arg(peers)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
+    let text = String::from_utf8_lossy(&bench(&[]).stdout).to_string();
     assert!(text.contains("spall/peer"), "{text}");
 }
 
