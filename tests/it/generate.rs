@@ -180,7 +180,8 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     // the wall layer: the 2 mm along the walls parallel to each axis, in the mid slab, carries
     // less than the walls' stress along it (the rest of the slab carries more, the total being
     // the walls'); measured (33 mm, seed 3): 14.5%, 16.2%, 12.1% less, the rest of the slab
-    // +4.2%, +4.7%, +3.1% (80 mm drilling cube: 18-22% less)
+    // +4.2%, +4.7%, +3.1%; after the fixed-cadence time step (2026-12-20), 21.9%, 18.9%,
+    // 15.7% less with the rest +6.4%, +5.1%, +4.7% (80 mm drilling cube: 18-22% less)
     let layer = 2e-3;
     let size = hi - lo;
     let mut core = [0.0; 3];
@@ -206,9 +207,10 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
         );
         let deficit = 1.0 - in_layer / r.stress[a];
         assert!(
-            // measured 12% to 16% on the three axes (seed 3, lavapipe): 9% to 20% holds another
-            // seed's or adapter's fabric; a layer carrying the full stress (0) or none fails
-            (0.09..=0.20).contains(&deficit),
+            // measured 12% to 22% (seed 3, lavapipe, two engine baselines; the 80 mm cube 18% to
+            // 22%): 9% to 25% holds another seed's or adapter's fabric; a layer carrying the full
+            // stress (0) or none (1) fails
+            (0.09..=0.25).contains(&deficit),
             "axis {a}: the wall layer carries {in_layer} against {} at the walls",
             r.stress[a]
         );
