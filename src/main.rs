@@ -223,11 +223,10 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                     )));
                 }
             }
-            let packing_path = packing.clone();
             let r = spall::bench::run(&spall::bench::BenchOptions {
                 particles,
                 steps,
-                packing,
+                packing: packing.clone(),
                 adapter: cli.adapter,
                 steps_per_submit,
                 profile,
@@ -235,7 +234,7 @@ fn real_main(cli: Cli) -> spall::Result<()> {
                 contact_modulus,
                 ..Default::default()
             })?;
-            let peer_runs = match (compare, &packing_path) {
+            let peer_runs = match (compare, &packing) {
                 (Some(peer), Some(p)) => spall::bench::run_peer(peer, &peers, p, steps)?,
                 _ => Vec::new(),
             };

@@ -428,31 +428,26 @@ fn bench_refuses_a_peer_it_cannot_run_and_a_bad_modulus() {
         String::from_utf8_lossy(&o.stderr).to_string()
     };
     let os = |s: &str| std::ffi::OsString::from(s);
+    let compare = |peers: &std::path::Path| {
+        let args = [
+            os("--steps"),
+            os("2"),
+            os("--compare"),
+            os("liggghts"),
+            os("--peers"),
+            peers.into(),
+            os("--packing"),
+            packing.clone().into(),
+        ];
+        err(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>())
+    };
     // no script in the peers' folder
-    let msg = err(&[
-        &os("--steps"),
-        &os("2"),
-        &os("--compare"),
-        &os("liggghts"),
-        &os("--peers"),
-        dir.path().as_os_str(),
-        &os("--packing"),
-        packing.as_os_str(),
-    ]);
+    let msg = compare(dir.path());
     assert!(msg.contains("no peer script at") && msg.contains("compare-liggghts.sh"), "{msg}");
     // a packing outside the peers' folder
     let peers = temp_dir("peers-other");
     std::fs::write(peers.path().join("compare-liggghts.sh"), "exit 0\n").unwrap();
-    let msg = err(&[
-        &os("--steps"),
-        &os("2"),
-        &os("--compare"),
-        &os("liggghts"),
-        &os("--peers"),
-        peers.path().as_os_str(),
-        &os("--packing"),
-        packing.as_os_str(),
-    ]);
+    let msg = compare(peers.path());
     assert!(msg.contains("--compare needs --packing to be one of the packings in"), "{msg}");
     // a comparison needs a packing
     let msg = err(&[&os("--compare"), &os("liggghts")]);

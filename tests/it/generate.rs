@@ -34,7 +34,7 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
         "floaters by the generator's count"
     );
 
-    use spall::engine::layout::{BOND_INTACT, WALL_CYLINDER};
+    use spall::engine::layout::{BOND_INTACT, BOND_REMOVED, WALL_CYLINDER};
     let ps = sim.particles().unwrap();
     let walls = sim.raw_walls().unwrap();
     let bonds = sim.bonds().unwrap();
@@ -55,7 +55,8 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
     let intact: Vec<_> = bonds.iter().filter(|b| b.state == BOND_INTACT).collect();
     assert_eq!(intact.len(), r.bonds, "intact bonds against the report");
     // bonds may break while the bonded specimen settles, but a fresh specimen is barely damaged
-    assert_eq!(bonds.len(), r.bonds + r.bonds_removed + r.bonds_broken, "every bond counted once");
+    let broken = bonds.iter().filter(|b| b.state != BOND_INTACT && b.state != BOND_REMOVED).count();
+    assert_eq!(broken, r.bonds_broken, "bonds broken in bonds.csv against the report");
     assert!(
         r.bonds_broken * 100 <= r.bonds,
         "{} of {} bonds broke in generation",
