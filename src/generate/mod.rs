@@ -79,6 +79,13 @@ pub struct GenerateSpec {
     pub servo: ServoSettings,
     /// Wall normal stiffness [N/m]; none: the stiffest particle's (4 R_max E_c).
     pub wall_stiffness: Option<f64>,
+    /// The thesis' order (SPEC §9 step 5): the floaters of the frictionless packing at rest are
+    /// peeled off at once, the bonds go on its contacts and only then the friction, with no
+    /// cycling in between. Off (the default): the friction goes on once the rattlers are out,
+    /// and rounds of rest under the servo at σ0 remove further floaters before the bonds
+    /// (docs/generation.md, "Deviations").
+    #[serde(default)]
+    pub friction_after_bonds: bool,
 }
 
 impl GenerateSpec {
@@ -97,6 +104,7 @@ impl GenerateSpec {
                 interval: 20,
             },
             wall_stiffness: None,
+            friction_after_bonds: false,
         }
     }
 }
@@ -377,6 +385,66 @@ pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
         .filter(|&i| !ps[i].removed && count[i] < 3)
         .map(|i| i as u32)
         .collect())
+}
+
+/// The floaters of a packing that does not move: particles with fewer than 3 contacts (walls
+/// and intact bonds count) are taken out of the contact graph, and their neighbours recounted,
+/// until none is left (SPEC §9 step 4, "repeatedly", without cycling in between).
+pub fn peel_floaters(sim: &Simulation) -> Result<Vec<u32>> {
+    let ps = sim.particles()?;
+    let out: Vec<bool> = ps.iter().map(|p| p.removed).collect();
+    let (links, walls) = contact_graph(sim)?;
+    let peeled = peel(&links, &walls, out.clone());
+    Ok((0..ps.len()).filter(|&i| peeled[i] && !out[i]).map(|i| i as u32).collect())
+}
+
+/// The contact graph of a simulation: each particle's touching or bonded (intact) neighbours,
+/// once each, and the walls it touches.
+pub(crate) fn contact_graph(sim: &Simulation) -> Result<(Vec<Vec<u32>>, Vec<usize>)> {
+    use crate::engine::layout::{BOND_INTACT, WALL_BIT};
+    let n = sim.n_particles();
+    let mut links: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut walls = vec![0usize; n];
+    let mut touching = std::collections::BTreeSet::new();
+    let bonds = sim.bonds()?;
+    let pairs = sim
+        .contacts()?
+        .into_iter()
+        .map(|c| (c.i, c.j))
+        .chain(bonds.iter().filter(|b| b.state == BOND_INTACT).map(|b| (b.i, b.j)));
+    for (i, j) in pairs {
+        if j & WALL_BIT != 0 {
+            walls[i as usize] += 1;
+        } else if touching.insert((i.min(j), i.max(j))) {
+            links[i as usize].push(j);
+            links[j as usize].push(i);
+        }
+    }
+    Ok((links, walls))
+}
+
+/// Peels a contact graph: from `out` (particles already out), takes out every particle with
+/// fewer than 3 neighbours in or walls, round after round in index order (deterministic), until
+/// none is left; returns who is out.
+pub(crate) fn peel(links: &[Vec<u32>], walls: &[usize], mut out: Vec<bool>) -> Vec<bool> {
+    let n = links.len();
+    let mut count: Vec<usize> = (0..n)
+        .map(|i| walls[i] + links[i].iter().filter(|&&j| !out[j as usize]).count())
+        .collect();
+    loop {
+        let round: Vec<usize> = (0..n).filter(|&i| !out[i] && count[i] < 3).collect();
+        if round.is_empty() {
+            return out;
+        }
+        for &i in &round {
+            out[i] = true;
+        }
+        for &i in &round {
+            for &j in &links[i] {
+                count[j as usize] = count[j as usize].saturating_sub(1);
+            }
+        }
+    }
 }
 
 /// SPALL_DEBUG set: generation prints its progress in detail.

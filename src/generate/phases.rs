@@ -287,6 +287,22 @@ pub(super) fn place(set: &Setup, run: &mut Run) -> Result<(Simulation, At)> {
 pub(super) fn grow_phase(set: &Setup, sim: &mut Simulation, run: &mut Run, g: GrowState) -> Result<At> {
     let scale = grow(sim, run, set.vol, &set.servo, g)?;
     profile(sim, &run.spec.shape, &set.slow, "handover")?;
+    if run.spec.friction_after_bonds {
+        // the thesis' order: every floater of the packing at rest peeled off at once, and on
+        // to the bonds (the floater rounds are skipped) while it is still frictionless
+        let floaters = peel_floaters(sim)?;
+        sim.remove_particles(&floaters)?;
+        sim.set_minimiser(false)?;
+        if debug() {
+            eprintln!("floaters peeled off the frictionless packing: {}", floaters.len());
+        }
+        return Ok(At::Floaters {
+            scale,
+            removed: floaters.len(),
+            round: ROUNDS,
+            offset: [0.0; 3],
+        });
+    }
     let rattlers = floaters(sim)?;
     sim.remove_particles(&rattlers)?;
     sim.set_minimiser(false)?;

@@ -131,6 +131,9 @@ pub struct GenerateSection {
     pub servo: Option<crate::servo::ServoSettings>,
     #[serde(default)]
     pub wall_stiffness: Option<f64>,
+    /// Bonds on the frictionless packing, then the friction (the thesis' order).
+    #[serde(default)]
+    pub friction_after_bonds: Option<bool>,
 }
 
 fn default_spb() -> u32 {

@@ -232,6 +232,9 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
         cx.bounded("generate.wall_stiffness", k, crate::model::limits::WALL_STIFFNESS)?;
         spec.wall_stiffness = Some(k);
     }
+    if let Some(b) = sec.friction_after_bonds {
+        spec.friction_after_bonds = b;
+    }
     Ok(spec)
 }
 

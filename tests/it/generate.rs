@@ -283,6 +283,84 @@ fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
     }
 }
 
+/// The floaters of a packing at rest are peeled off repeatedly: a grain left with fewer than 3
+/// contacts once the grains around it are out goes too, while a plain count finds only the first.
+/// A tetrahedron of touching grains (3 contacts each) stays; P touches two of its grains and Q;
+/// Q touches P, R and S; R and S touch Q alone. R and S go first, then Q (down to 1), then P.
+#[test]
+fn peeling_floaters_takes_out_what_loses_its_third_contact() {
+    use glam::DVec3;
+    use spall::model::ParticleInit;
+    let mm = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * 1e-3;
+    let a = 1.9;
+    let tetra = [
+        mm(0.0, 0.0, 0.0),
+        mm(a, 0.0, 0.0),
+        mm(0.5 * a, a * 3f64.sqrt() / 2.0, 0.0),
+        mm(0.5 * a, a / (2.0 * 3f64.sqrt()), a * (2.0f64 / 3.0).sqrt()),
+    ];
+    let p = mm(0.95, -1.2, -0.9);
+    let q = p + mm(0.0, -0.8, -0.6) * 1.8;
+    let pts: Vec<DVec3> = tetra
+        .into_iter()
+        .chain([p, q, q + mm(1.8, 0.0, 0.0), q - mm(1.8, 0.0, 0.0)])
+        .collect();
+    // radius 1 mm: touching below 2 mm between centres; the pairs as designed
+    let touching: Vec<(usize, usize)> = (0..8)
+        .flat_map(|i| (i + 1..8).map(move |j| (i, j)))
+        .filter(|&(i, j)| (pts[j] - pts[i]).length() < 2e-3)
+        .collect();
+    assert_eq!(
+        touching,
+        [
+            (0, 1),
+            (0, 2),
+            (0, 3),
+            (0, 4),
+            (1, 2),
+            (1, 3),
+            (1, 4),
+            (2, 3),
+            (4, 5),
+            (5, 6),
+            (5, 7)
+        ]
+    );
+    let ps: Vec<ParticleInit> = pts.iter().map(|&x| ParticleInit::new(x, 1e-3)).collect();
+    let cfg = spall::SimConfig {
+        material: quartz(0.0),
+        time_step: spall::TimeStep::Fixed(1e-12),
+        ..Default::default()
+    };
+    let mut sim = spall::Simulation::new(gpu(), &ps, &[], cfg).unwrap();
+    sim.step(1).unwrap(); // the contact lists; a step of 1e-12 s moves nothing
+    assert_eq!(spall::generate::floaters(&sim).unwrap(), [6, 7], "a plain count: R and S");
+    assert_eq!(spall::generate::peel_floaters(&sim).unwrap(), [4, 5, 6, 7], "peeled: P, Q, R and S");
+}
+
+/// The thesis' order (SPEC §9 step 5): the floaters of the frictionless packing are peeled off
+/// and the bonds go on before the friction, with no floater rounds under the servo in between;
+/// the specimen then meets every acceptance of the default order.
+#[test]
+fn generation_in_the_thesis_order_bonds_the_frictionless_packing() {
+    let mut spec = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [0.01; 3] }, 0.2e6, 3);
+    spec.friction_after_bonds = true;
+    let (sim, r) = generate(&gpu(), &spec, &mut |_: &str, _: u64| {}).unwrap();
+    eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
+    // measured (seed 3, lavapipe): 197 placed, 148 kept, 95 bonds, 36,600 steps of growth, 9 s
+    assert_specimen(&sim, &r, 100);
+    let phases: Vec<&str> = r.phases.iter().map(|(p, _)| p.as_str()).collect();
+    assert_eq!(
+        phases,
+        ["growth", "equilibrium"],
+        "no floater rounds between the growth and the bonds"
+    );
+    let mut default = spec.clone();
+    default.friction_after_bonds = false;
+    let (_, d) = generate(&gpu(), &default, &mut |_: &str, _: u64| {}).unwrap();
+    assert!(d.phases.iter().any(|(p, _)| p == "floaters"), "the default order: {:?}", d.phases);
+}
+
 /// Every GPU buffer and the host state of a
 /// simulation: equal for two runs that are bitwise one.
 fn fingerprint(sim: &spall::Simulation) -> (String, Vec<(String, Vec<u8>)>) {

@@ -351,6 +351,19 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
         e.contains("generate.shape.cylinder.radius: must be in [0.0026, 1000] (got 0.002)"),
         "{e}"
     );
+    let e = gen(r#"{ "cylinder": { "radius": 0.007, "height": 0.018 } }, "friction_after_bonds": 1"#);
+    assert!(
+        e.contains("generate.friction_after_bonds: invalid type: integer `1`, expected a boolean"),
+        "{e}"
+    );
+    let job = spall::scenario::parse_job(
+        r#"{ "material": "castlegate", "generate": { "shape": { "box": { "size": [0.02, 0.02, 0.02] } }, "isotropic_stress": 2e5, "friction_after_bonds": true } }"#,
+        Path::new("gen.json"),
+    );
+    match job {
+        Ok(spall::scenario::Job::Generate(g)) => assert!(g.spec.friction_after_bonds),
+        _ => panic!("refused or not a generation"),
+    }
 }
 
 /// Numbers the kernels cannot hold (f32, positions in fixed point within ±2048 m) are refused
