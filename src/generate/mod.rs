@@ -364,25 +364,10 @@ pub fn unbalanced_ratio_of(sim: &Simulation, ps: &[crate::engine::ParticleState]
 /// Live particles with fewer than 3 contacts (ball-ball, ball-wall and intact bonds; a bond
 /// where the surfaces do not touch is a connection of its own).
 pub fn floaters(sim: &Simulation) -> Result<Vec<u32>> {
-    use crate::engine::layout::{BOND_INTACT, WALL_BIT};
-    let mut count = vec![0usize; sim.n_particles()];
-    let mut touching = std::collections::BTreeSet::new();
-    for c in sim.contacts()? {
-        count[c.i as usize] += 1;
-        if c.j & WALL_BIT == 0 {
-            count[c.j as usize] += 1;
-            touching.insert((c.i.min(c.j), c.i.max(c.j)));
-        }
-    }
-    for b in sim.bonds()? {
-        if b.state == BOND_INTACT && !touching.contains(&(b.i.min(b.j), b.i.max(b.j))) {
-            count[b.i as usize] += 1;
-            count[b.j as usize] += 1;
-        }
-    }
+    let (links, walls) = contact_graph(sim)?;
     let ps = sim.particles()?;
-    Ok((0..count.len())
-        .filter(|&i| !ps[i].removed && count[i] < 3)
+    Ok((0..ps.len())
+        .filter(|&i| !ps[i].removed && walls[i] + links[i].len() < 3)
         .map(|i| i as u32)
         .collect())
 }
@@ -399,8 +384,9 @@ pub fn peel_floaters(sim: &Simulation) -> Result<Vec<u32>> {
 }
 
 /// The contact graph of a simulation: each particle's touching or bonded (intact) neighbours,
-/// once each, and the walls it touches.
-pub(crate) fn contact_graph(sim: &Simulation) -> Result<(Vec<Vec<u32>>, Vec<usize>)> {
+/// once each (a bond whose surfaces do not touch is a connection of its own), and the walls it
+/// touches.
+fn contact_graph(sim: &Simulation) -> Result<(Vec<Vec<u32>>, Vec<usize>)> {
     use crate::engine::layout::{BOND_INTACT, WALL_BIT};
     let n = sim.n_particles();
     let mut links: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -426,7 +412,7 @@ pub(crate) fn contact_graph(sim: &Simulation) -> Result<(Vec<Vec<u32>>, Vec<usiz
 /// Peels a contact graph: from `out` (particles already out), takes out every particle with
 /// fewer than 3 neighbours in or walls, round after round in index order (deterministic), until
 /// none is left; returns who is out.
-pub(crate) fn peel(links: &[Vec<u32>], walls: &[usize], mut out: Vec<bool>) -> Vec<bool> {
+fn peel(links: &[Vec<u32>], walls: &[usize], mut out: Vec<bool>) -> Vec<bool> {
     let n = links.len();
     let mut count: Vec<usize> = (0..n)
         .map(|i| walls[i] + links[i].iter().filter(|&&j| !out[j as usize]).count())

@@ -283,7 +283,9 @@ pub(super) fn place(set: &Setup, run: &mut Run) -> Result<(Simulation, At)> {
 
 /// Phase 2, grow: the radii grow in the fixed walls past jamming (`COMPRESS` σ0) and back to
 /// rest in the `HANDOVER` band of σ0 (docs/generation.md says why not to σ0 itself). Then the
-/// rattlers of the frictionless packing at rest go, the minimiser stops and the friction goes on.
+/// rattlers of the frictionless packing at rest go, the minimiser stops and the friction goes on;
+/// in the thesis' order (`friction_after_bonds`) every floater is peeled off instead and the
+/// packing goes on to its bonds frictionless, past the floater rounds.
 pub(super) fn grow_phase(set: &Setup, sim: &mut Simulation, run: &mut Run, g: GrowState) -> Result<At> {
     let scale = grow(sim, run, set.vol, &set.servo, g)?;
     profile(sim, &run.spec.shape, &set.slow, "handover")?;
