@@ -207,22 +207,58 @@ fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, RowData)>> {
     Ok(rows)
 }
 
-/// A fresh run's start: the specimen (made first if need be) with its material edits, brought
-/// to the far field; the hole's grains chosen; before.spall written.
-fn start_fresh(
+/// When a drilling run writes OUT/checkpoint.spall: at the points the run offers one, once
+/// `checkpoint_every` steps or `checkpoint_minutes` have passed since the last.
+struct Checkpoints<'a> {
+    path: std::path::PathBuf,
+    job: &'a DrillingJob,
+    hash: &'a str,
+    last: Instant,
+    next: Option<u64>,
+}
+
+impl Checkpoints<'_> {
+    fn new<'a>(out: &OutDir, job: &'a DrillingJob, hash: &'a str, step: u64) -> Checkpoints<'a> {
+        Checkpoints {
+            path: out.path.join("checkpoint.spall"),
+            job,
+            hash,
+            last: Instant::now(),
+            next: job.scenario.drilling.checkpoint_every.map(|n| step + n),
+        }
+    }
+
+    /// Writes the checkpoint at `step` if one is due; `info` says where the run is.
+    fn offer(&mut self, sim: &Simulation, step: u64, info: impl FnOnce() -> serde_json::Value) -> Result<()> {
+        let d = &self.job.scenario.drilling;
+        let by_steps = self.next.is_some_and(|n| step >= n);
+        let by_time = d.checkpoint_minutes > 0.0 && self.last.elapsed().as_secs_f64() >= 60.0 * d.checkpoint_minutes;
+        if by_steps || by_time {
+            let mut info = info();
+            super::tag(&mut info, &self.job.file, self.hash);
+            crate::state::State::of(sim, "checkpoint", info)?.save(&self.path)?;
+            self.last = Instant::now();
+            self.next = d.checkpoint_every.map(|n| step + n);
+        }
+        Ok(())
+    }
+}
+
+/// The slab made ready for the loading: the specimen (made first if need be, or its generation
+/// continued from `generation`, a checkpoint of it) with the run's material edits.
+fn prepare(
     job: &DrillingJob,
     opt: &RunOptions,
     gpu: &crate::gpu::Gpu,
     out: &OutDir,
-    servo: &BoxServo,
-    head: &str,
-) -> Result<(Simulation, At, History)> {
+    generation: Option<&std::path::Path>,
+) -> Result<Simulation> {
     let d = &job.scenario.drilling;
     let generated;
     let state = match &job.specimen {
         Ok(st) => st.as_ref(),
         Err(g) => {
-            generated = super::generated_specimen(out, opt, g)?;
+            generated = super::generated_specimen(out, opt, g, generation)?;
             &generated
         }
     };
@@ -237,23 +273,44 @@ fn start_fresh(
     if !d.crushing && sim.config().material.crushing.is_some() {
         sim.set_crush_strengths(1e30)?;
     }
-    let mut hist = History {
-        file: out.create("history.csv")?,
-        start: Instant::now(),
-        rows: Vec::new(),
-    };
-    hist.file.line(head)?;
-    if !opt.quiet {
-        eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+    Ok(sim)
+}
+
+/// The slab brought to the far field by the servo from step `from` of the loading, in chunks
+/// of 10 servo intervals (at least 500 steps), each ending with a check (walls within 1% of the
+/// far field, unbalanced ratio at most `equilibrium_ratio`) and a checkpoint when one is due.
+/// Returns the loading's steps.
+fn load(sim: &mut Simulation, servo: &BoxServo, job: &DrillingJob, from: u64, ck: &mut Checkpoints, quiet: bool) -> Result<u64> {
+    let d = &job.scenario.drilling;
+    let chunk = (10 * servo.settings.interval as u64).max(500);
+    let mut progress = Progress::new("drilling: loading", d.max_steps, quiet);
+    let mut steps = from;
+    loop {
+        let r = servo.run(sim, chunk)?;
+        steps += chunk;
+        progress.update(steps.min(d.max_steps));
+        let held = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
+        let u = crate::generate::unbalanced_ratio(sim)?;
+        if held && u <= d.equilibrium_ratio {
+            return Ok(steps);
+        }
+        if steps >= d.max_steps {
+            return Err(Error::NotConverged {
+                stage: "drilling: the far-field stresses".into(),
+                message: format!(
+                    "after {steps} steps the walls hold {:.4e}, {:.4e}, {:.4e} Pa (targets {:?}) and the unbalanced ratio is {u:.4} (at most {}): raise drilling.max_steps",
+                    r.stress[0], r.stress[1], r.stress[2], d.stress, d.equilibrium_ratio
+                ),
+            });
+        }
+        ck.offer(sim, steps, || serde_json::json!({ "drilling_loading": { "step": steps } }))?;
     }
-    let (loading, _) = super::wellbore::equilibrate(
-        &mut sim,
-        servo,
-        d.equilibrium_ratio,
-        d.max_steps,
-        "drilling: the far-field stresses",
-    )?;
-    hist.row(&sim, "loaded", loading, servo)?;
+}
+
+/// The loaded slab made ready to drill: the history's "loaded" row, the hole's grains chosen,
+/// before.spall written.
+fn begin_drilling(sim: &Simulation, job: &DrillingJob, out: &OutDir, hist: &mut History, servo: &BoxServo, loading: u64) -> Result<At> {
+    hist.row(sim, "loaded", loading, servo)?;
     let w = sim.walls()?;
     let (lo, hi) = (
         DVec3::new(w[0].point.x, w[2].point.y, w[4].point.z),
@@ -261,8 +318,8 @@ fn start_fresh(
     );
     let r_max = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.radius).fold(0.0, f64::max);
     let geometry = geometry(job, lo, hi, r_max);
-    let (hole, flaw_grains) = hole_grains(&sim, job, geometry.center)?;
-    let bd = damage(&sim);
+    let (hole, flaw_grains) = hole_grains(sim, job, geometry.center)?;
+    let bd = damage(sim);
     let at = At {
         stage: "ramp".into(),
         ramp_done: 0,
@@ -275,47 +332,89 @@ fn start_fresh(
         before_damage: [bd.0, bd.1, bd.2],
         geometry,
     };
-    let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": d.stress } });
-    crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
+    let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": job.scenario.drilling.stress } });
+    crate::state::State::of(sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
     out.wrote("before.spall");
-    Ok((sim, at, hist))
+    Ok(at)
+}
+
+/// What `--resume` names for a drilling run: a checkpoint of the run (its loading, or its
+/// drilling), or of the generation that makes its slab first.
+enum Resume<'a> {
+    Run(crate::state::State),
+    Generation(&'a std::path::Path),
 }
 
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
     let hash = super::file_hash(&job.file)?;
-    let resume = opt.resume.map(|p| super::load_checkpoint(p, &job.file, &hash, false)).transpose()?;
+    let resume = match opt.resume {
+        Some(p) => Some(match super::specimen_resume(p, job.specimen.as_ref().err().map(|g| g.as_ref()))? {
+            Some(g) => Resume::Generation(g),
+            None => Resume::Run(super::load_checkpoint(p, &job.file, &hash, false)?),
+        }),
+        None => None,
+    };
     let gpu = crate::gpu::Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
     let servo = BoxServo::new(0, d.stress, d.servo)?;
     let history_head = "step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s";
-    let (mut sim, mut at, mut hist, resumed_from) = match &resume {
-        Some(st) => {
+    // history.csv: from the start, or with an interrupted run's rows up to `step` (read before
+    // the file is made anew: its temporary file first); the loading writes none
+    let history = |step: Option<u64>| -> Result<History> {
+        let old = step.map(|s| old_history(&out, s)).transpose()?.unwrap_or_default();
+        let mut hist = History {
+            file: out.create("history.csv")?,
+            start: Instant::now(),
+            rows: Vec::new(),
+        };
+        hist.file.line(history_head)?;
+        for (line, row) in old {
+            hist.file.line(&line)?;
+            hist.rows.push(row);
+        }
+        Ok(hist)
+    };
+    let (mut sim, mut at, mut hist, resumed_from, mut ck, drill_begins) = match resume {
+        Some(Resume::Run(st)) if st.header.info.get("drilling").is_some() => {
             let at: At = serde_json::from_value(st.header.info["drilling"].clone())
                 .map_err(|e| Error::corrupt("the checkpoint", format!("not a drilling run's: {e}")))?;
-            let old = old_history(&out, at.step)?;
-            let mut hist = History {
-                file: out.create("history.csv")?,
-                start: Instant::now(),
-                rows: Vec::new(),
-            };
-            hist.file.line(history_head)?;
-            for (line, row) in old {
-                hist.file.line(&line)?;
-                hist.rows.push(row);
-            }
+            let hist = history(Some(at.step))?;
             if !opt.quiet {
                 eprintln!("drilling: resumed at step {} ({})", at.step, at.stage);
             }
+            let ck = Checkpoints::new(&out, job, &hash, at.step);
             let resumed = Some(at.step);
-            (Simulation::restore(gpu.clone(), st)?, at, hist, resumed)
+            (Simulation::restore(gpu.clone(), &st)?, at, hist, resumed, ck, false)
         }
-        None => {
-            let (sim, at, hist) = start_fresh(job, opt, &gpu, &out, &servo, history_head)?;
-            (sim, at, hist, None)
+        resume => {
+            // a fresh start, or one from a checkpoint of the loading or of the slab's generation
+            let (mut sim, from, resumed) = match resume {
+                Some(Resume::Run(st)) => {
+                    let from = st.header.info["drilling_loading"]["step"]
+                        .as_u64()
+                        .ok_or_else(|| Error::corrupt("the checkpoint", "not a drilling run's"))?;
+                    if !opt.quiet {
+                        eprintln!("drilling: resumed at step {from} (loading)");
+                    }
+                    let mut sim = Simulation::restore(gpu.clone(), &st)?;
+                    sim.set_steps_per_submit(d.steps_per_submit);
+                    (sim, from, Some(from))
+                }
+                Some(Resume::Generation(g)) => (prepare(job, opt, &gpu, &out, Some(g))?, 0, None),
+                None => (prepare(job, opt, &gpu, &out, None)?, 0, None),
+            };
+            let mut hist = history(None)?;
+            if !opt.quiet && from == 0 {
+                eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+            }
+            let mut ck = Checkpoints::new(&out, job, &hash, from);
+            let loading = load(&mut sim, &servo, job, from, &mut ck, opt.quiet)?;
+            let at = begin_drilling(&sim, job, &out, &mut hist, &servo, loading)?;
+            (sim, at, hist, resumed, ck, true)
         }
     };
     sim.set_steps_per_submit(d.steps_per_submit);
@@ -343,24 +442,10 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         }
         Ok(())
     };
-    if resumed_from.is_none() {
+    if drill_begins {
         snapshot(&sim, at.step, true)?;
     }
-    // checkpoints: every `checkpoint_every` steps or `checkpoint_minutes`, at history rows
-    let mut last_checkpoint = Instant::now();
-    let mut next_checkpoint = d.checkpoint_every.map(|n| at.step + n);
-    let mut checkpoint = |sim: &Simulation, at: &At| -> Result<()> {
-        let by_steps = next_checkpoint.is_some_and(|n| at.step >= n);
-        let by_time = d.checkpoint_minutes > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * d.checkpoint_minutes;
-        if by_steps || by_time {
-            let mut info = serde_json::json!({ "drilling": at });
-            super::tag(&mut info, &job.file, &hash);
-            crate::state::State::of(sim, "checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
-            last_checkpoint = Instant::now();
-            next_checkpoint = d.checkpoint_every.map(|n| at.step + n);
-        }
-        Ok(())
-    };
+    let mut checkpoint = |sim: &Simulation, at: &At| ck.offer(sim, at.step, || serde_json::json!({ "drilling": at }));
 
     // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
     let per = d.ramp_steps / d.ramp_stages as u64;

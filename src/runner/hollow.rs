@@ -29,11 +29,12 @@ pub(crate) fn cylinder_state<'a>(
     out: &OutDir,
     opt: &RunOptions,
     source: &'a SpecimenSource,
+    resume: Option<&std::path::Path>,
 ) -> Result<(std::borrow::Cow<'a, crate::state::State>, usize, [usize; 2])> {
     Ok(match source {
         SpecimenSource::File { state, cylinder, platens } => (std::borrow::Cow::Borrowed(state.as_ref()), *cylinder, *platens),
         SpecimenSource::Generate(g) => {
-            let generated = super::generated_specimen(out, opt, g)?;
+            let generated = super::generated_specimen(out, opt, g, resume)?;
             let (c, p) = crate::scenario::cylinder_walls(&generated)
                 .ok_or_else(|| Error::corrupt("the generated specimen", "it has no cylinder wall and two platens"))?;
             (std::borrow::Cow::Owned(generated), c, p)
@@ -42,8 +43,14 @@ pub(crate) fn cylinder_state<'a>(
 }
 
 /// The specimen of `cylinder_state`, restored on the adapter.
-pub(crate) fn cylinder_specimen(gpu: crate::gpu::Gpu, out: &OutDir, opt: &RunOptions, source: &SpecimenSource) -> Result<CylinderSpecimen> {
-    let (state, cylinder, platens) = cylinder_state(out, opt, source)?;
+pub(crate) fn cylinder_specimen(
+    gpu: crate::gpu::Gpu,
+    out: &OutDir,
+    opt: &RunOptions,
+    source: &SpecimenSource,
+    resume: Option<&std::path::Path>,
+) -> Result<CylinderSpecimen> {
+    let (state, cylinder, platens) = cylinder_state(out, opt, source, resume)?;
     Ok(CylinderSpecimen {
         sim: Simulation::restore(gpu, state.as_ref())?,
         cylinder,
@@ -150,13 +157,13 @@ pub struct HollowDiskSummary {
 /// Runs Risnes' hollow disk; writes OUT/summary.json, OUT/rings.csv and the profile plots.
 pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDiskSummary> {
     let h = &job.scenario.hollow_disk;
-    let (gpu, adapter, out) = super::start_programme("a hollow disk", opt)?;
+    let (gpu, adapter, out, resume) = super::start_programme("a hollow disk", opt, job.source.generation())?;
     let start = Instant::now();
     let CylinderSpecimen {
         mut sim,
         cylinder: c,
         platens,
-    } = cylinder_specimen(gpu, &out, opt, &job.source)?;
+    } = cylinder_specimen(gpu, &out, opt, &job.source, resume)?;
     sim.set_steps_per_submit(h.steps_per_submit);
     // the platens stay where they are (plane strain), the wall goes to the outer stress
     let servo = CylinderServo::new(c, platens, h.outer_stress, AxialControl::StrainRate(0.0), h.servo)?;
@@ -399,13 +406,13 @@ pub struct TwcSummary {
 /// Runs the TWC test; writes OUT/summary.json, OUT/stages.csv and the pressure–strain plot.
 pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
     let t = &job.scenario.twc;
-    let (gpu, adapter, out) = super::start_programme("a thick-walled cylinder test", opt)?;
+    let (gpu, adapter, out, resume) = super::start_programme("a thick-walled cylinder test", opt, job.source.generation())?;
     let start = Instant::now();
     let CylinderSpecimen {
         mut sim,
         cylinder: c,
         platens,
-    } = cylinder_specimen(gpu, &out, opt, &job.source)?;
+    } = cylinder_specimen(gpu, &out, opt, &job.source, resume)?;
     sim.set_steps_per_submit(t.steps_per_submit);
     let w = sim.walls()?;
     let drilled = drill_along_z(&mut sim, w[c].point, t.hole_radius)?;

@@ -258,32 +258,72 @@ pub(crate) fn write_programme_summary(
 }
 
 /// A programme's specimen made first by its generate scenario, into OUT/specimen, and read back.
+/// With `resume`, a checkpoint of that generation (`specimen_resume`), the generation continues
+/// from it; if it had finished (OUT/specimen holds its specimen and no INCOMPLETE marker: the
+/// programme was interrupted after it), its specimen is taken as it is.
 pub(crate) fn generated_specimen(
     out: &crate::output::OutDir,
     opt: &RunOptions,
     g: &crate::scenario::GenerateJob,
+    resume: Option<&Path>,
 ) -> Result<crate::state::State> {
     let dir = out.path.join("specimen");
-    let gopt = RunOptions {
-        out: &dir,
-        resume: None,
-        ..*opt
-    };
+    let made = dir.join("specimen.spall");
+    if resume.is_some() && made.exists() && !dir.join(crate::output::INCOMPLETE).exists() {
+        if !opt.quiet {
+            eprintln!("the specimen: {} (made before the interruption)", made.display());
+        }
+        return crate::state::State::load(&made);
+    }
+    let gopt = RunOptions { out: &dir, resume, ..*opt };
     run_generate(g, &gopt)?;
-    crate::state::State::load(&dir.join("specimen.spall"))
+    crate::state::State::load(&made)
 }
 
-/// What a programme (triaxial, wellbore) starts with: the adapter (before the folder, so that a
-/// machine without one leaves the folder as it was) and its output folder. `what` names it in
-/// the refusal of `--resume`, which programmes do not support yet.
-pub(crate) fn start_programme(what: &str, opt: &RunOptions) -> Result<(crate::gpu::Gpu, String, crate::output::OutDir)> {
-    if opt.resume.is_some() {
-        return Err(crate::Error::Usage(format!(
-            "{what} does not resume from a checkpoint yet: run it again"
-        )));
+/// Whether `--resume` names a checkpoint of the generation `g` that makes a programme's specimen
+/// first (OUT/specimen/checkpoint.spall, as an interrupted run leaves it): then it is returned,
+/// checked against `g`'s scenario, for `generated_specimen` to continue, and the programme
+/// starts afresh once the specimen is made. None: not a generation's checkpoint (the
+/// programme's own, if anything). Refused: a generation's checkpoint for a programme that reads
+/// its specimen from a file, or one of another generation.
+pub(crate) fn specimen_resume<'a>(p: &'a Path, g: Option<&crate::scenario::GenerateJob>) -> Result<Option<&'a Path>> {
+    let st = crate::state::State::load(p)?;
+    if st.header.kind != "checkpoint" || st.header.info.get("generation").is_none() {
+        return Ok(None);
     }
+    let Some(g) = g else {
+        return Err(crate::Error::CheckpointMismatch {
+            path: p.to_path_buf(),
+            message: "a generation's checkpoint, but this run reads its specimen from a file".into(),
+        });
+    };
+    load_checkpoint(p, &g.file, &file_hash(&g.file)?, true)?;
+    Ok(Some(p))
+}
+
+/// What a programme (wellbore, hollow disk, TWC) starts with: the adapter (before the folder, so
+/// that a machine without one leaves the folder as it was), its output folder, and the
+/// checkpoint of its specimen's generation `g` that `--resume` names, if it does. `what` names
+/// the programme in the refusal of any other `--resume`: these programmes do not resume from a
+/// checkpoint of their own yet.
+pub(crate) fn start_programme<'a>(
+    what: &str,
+    opt: &RunOptions<'a>,
+    g: Option<&crate::scenario::GenerateJob>,
+) -> Result<(crate::gpu::Gpu, String, crate::output::OutDir, Option<&'a Path>)> {
+    let resume = match opt.resume {
+        Some(p) => match specimen_resume(p, g)? {
+            Some(p) => Some(p),
+            None => {
+                return Err(crate::Error::Usage(format!(
+                    "{what} does not resume from a checkpoint yet, only its specimen's generation (OUT/specimen/checkpoint.spall): run it again"
+                )))
+            }
+        },
+        None => None,
+    };
     let gpu = crate::gpu::Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
-    let out = crate::output::OutDir::open(opt.out, opt.force)?;
-    Ok((gpu, adapter, out))
+    let out = crate::output::OutDir::open(opt.out, opt.force || resume.is_some())?;
+    Ok((gpu, adapter, out, resume))
 }

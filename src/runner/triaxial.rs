@@ -118,7 +118,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
                 .ok_or_else(|| Error::corrupt(made.display().to_string(), "it has no cylinder wall and two platens"))?;
             (std::borrow::Cow::Owned(st), c, p)
         }
-        _ => super::hollow::cylinder_state(&out, opt, &job.source)?,
+        _ => super::hollow::cylinder_state(&out, opt, &job.source, None)?,
     };
     let spec = Specimen {
         state: &specimen,

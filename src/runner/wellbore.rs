@@ -111,13 +111,13 @@ fn kirsch_sector(k: &Kirsch, r1: f64, r2: f64, theta0: f64, half: f64) -> Polar 
 
 pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSummary> {
     let w = &job.scenario.wellbore;
-    let (gpu, adapter, out) = super::start_programme("an elastic wellbore", opt)?;
+    let (gpu, adapter, out, resume) = super::start_programme("an elastic wellbore", opt, job.specimen.as_ref().err().map(|g| g.as_ref()))?;
     let start = Instant::now();
     let generated;
     let state = match &job.specimen {
         Ok(st) => st.as_ref(),
         Err(g) => {
-            generated = super::generated_specimen(&out, opt, g)?;
+            generated = super::generated_specimen(&out, opt, g, resume)?;
             &generated
         }
     };

@@ -67,6 +67,16 @@ pub enum SpecimenSource {
     Generate(Box<GenerateJob>),
 }
 
+impl SpecimenSource {
+    /// The generation that makes the specimen first, if it is made.
+    pub fn generation(&self) -> Option<&GenerateJob> {
+        match self {
+            SpecimenSource::File { .. } => None,
+            SpecimenSource::Generate(g) => Some(g),
+        }
+    }
+}
+
 /// A `wellbore` scenario with its slab specimen read, or the generation that makes it.
 pub struct WellboreJob {
     pub scenario: WellboreScenario,

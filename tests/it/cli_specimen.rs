@@ -1,7 +1,8 @@
 //! Specimens and checkpoints as a user runs them: a `generate` scenario writes a specimen, a run
 //! loads it under servo and writes checkpoints, a run resumed from its last checkpoint ends with
 //! bitwise the same files as one never interrupted, and a damaged checkpoint is refused without
-//! touching the results.
+//! touching the results. A drilling run on the specimen resumes from its loading, and from the
+//! generation of its slab when it makes the slab first.
 
 use crate::common::{sections, spall_cmd, temp_dir};
 use std::path::Path;
@@ -147,5 +148,112 @@ fn generate_load_checkpoint_resume() {
     let o = run(&["--resume", ck.to_str().unwrap()], &gen, &dir.join("d"));
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a generation's checkpoint"));
+    a_drilling_resumes_its_loading_and_its_slabs_generation(&dir, &gen, &gout);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The summary.json of a run folder.
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// A drilling run on the cube `gen` made (into `gout`) ends the same when it was interrupted in
+/// its loading and resumed from the checkpoint there, and when its slab is generated first and
+/// the run resumes from that generation's checkpoint: finished (the specimen is taken as it
+/// is) or not (the generation continues, to the same specimen).
+fn a_drilling_resumes_its_loading_and_its_slabs_generation(dir: &Path, gen: &Path, gout: &Path) {
+    let body = r#""stress": [10e6, 5e6, 7e6], "hole_radius": 0.003, "ramp_steps": 2000, "max_steps": 50000,
+                  "history_every": 500, "checkpoint_every": 500"#;
+    let file = dir.join("drill.json");
+    let specimen = gout.join("specimen.spall");
+    std::fs::write(
+        &file,
+        format!(r#"{{ "drilling": {{ "specimen": "{}", {body} }} }}"#, specimen.display()),
+    )
+    .unwrap();
+    let reference = dir.join("drill");
+    let o = run(&[], &file, &reference);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = summary(&reference)["results"].clone();
+    let loading = want["steps_loading"].as_u64().unwrap();
+    assert!(loading >= 1500, "the loading takes {loading} steps: too few for checkpoints in it");
+    let same = |got: &serde_json::Value, what: &str| {
+        for k in [
+            "breakout",
+            "walls_final",
+            "unbalanced_ratio_final",
+            "steps_loading",
+            "steps_equilibrium",
+            "particles",
+        ] {
+            assert_eq!(got[k], want[k], "{what}: {k}");
+        }
+    };
+    // interrupted at its first checkpoint, which falls in the loading (every 500 steps)
+    let cut = dir.join("drill-cut");
+    let mut child = spall_cmd().args(["run", "--quiet", "--out"]).arg(&cut).arg(&file).spawn().unwrap();
+    let ck = cut.join("checkpoint.spall");
+    while !ck.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let info = spall::state::State::load(&ck).unwrap().header.info;
+    let from = info["drilling_loading"]["step"].as_u64().expect("a checkpoint of the loading");
+    assert!(
+        from >= 500 && from < loading,
+        "checkpoint at step {from} of a {loading}-step loading"
+    );
+    assert!(cut.join("INCOMPLETE").exists() && !cut.join("summary.json").exists());
+    let o = run(&["--resume", ck.to_str().unwrap()], &file, &cut);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got = summary(&cut)["results"].clone();
+    assert_eq!(got["resumed_from_step"], from);
+    same(&got, "resumed in the loading");
+
+    // the slab generated first by `gen`, into OUT/specimen: a folder left with the generation
+    // finished (a copy of gout), then one left inside it (the marker on, the specimen not made)
+    let generated = dir.join("drill-gen.json");
+    std::fs::write(
+        &generated,
+        format!(
+            r#"{{ "drilling": {{ "specimen": {{ "generate": "{}" }}, {body} }} }}"#,
+            gen.display()
+        ),
+    )
+    .unwrap();
+    for finished in [true, false] {
+        let out = dir.join(format!("drill-gen-{finished}"));
+        std::fs::create_dir_all(&out).unwrap();
+        assert!(std::process::Command::new("cp")
+            .arg("-r")
+            .arg(gout)
+            .arg(out.join("specimen"))
+            .status()
+            .unwrap()
+            .success());
+        if !finished {
+            std::fs::remove_file(out.join("specimen/specimen.spall")).unwrap();
+            std::fs::write(out.join("specimen/INCOMPLETE"), "interrupted\n").unwrap();
+        }
+        let gck = out.join("specimen/checkpoint.spall");
+        let o = run(&["--resume", gck.to_str().unwrap()], &generated, &out);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let state_of = |p: &Path| sections(spall::state::State::load(p).unwrap());
+        assert!(
+            state_of(&out.join("specimen/specimen.spall")) == state_of(&specimen),
+            "finished {finished}: the specimen differs from the generation's own"
+        );
+        let got = summary(&out)["results"].clone();
+        same(&got, &format!("the slab's generation resumed, finished {finished}"));
+    }
+    // a generation's checkpoint does not resume a drilling that reads its slab from a file
+    let o = run(
+        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
+        &file,
+        &dir.join("drill-x"),
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("reads its specimen from a file"));
 }
