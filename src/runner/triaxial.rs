@@ -90,8 +90,14 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     // a resumed programme keeps the tests it finished (OUT/progress.json, tied to the scenario's
     // text) and runs the others, on the specimen it made
     let hash = super::file_hash(&job.file)?;
+    // or, interrupted while it made its specimen, the generation's checkpoint
+    let generation = match opt.resume {
+        Some(p) if p.extension().is_some_and(|e| e == "spall") => super::specimen_resume(p, job.source.generation())?,
+        _ => None,
+    };
     let done: Vec<TestResult> = match opt.resume {
         None => Vec::new(),
+        Some(_) if generation.is_some() => Vec::new(),
         Some(p) => {
             let bad = |m: String| Error::CheckpointMismatch {
                 path: p.to_path_buf(),
@@ -111,14 +117,14 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     let start = Instant::now();
     // the specimen: the file named, or made first into OUT/specimen (or made already, resuming)
     let made = out.path.join("specimen/specimen.spall");
-    let (specimen, cylinder, platens) = match (&job.source, opt.resume.is_some() && made.exists()) {
+    let (specimen, cylinder, platens) = match (&job.source, opt.resume.is_some() && generation.is_none() && made.exists()) {
         (crate::scenario::SpecimenSource::Generate(_), true) => {
             let st = crate::state::State::load(&made)?;
             let (c, p) = crate::scenario::cylinder_walls(&st)
                 .ok_or_else(|| Error::corrupt(made.display().to_string(), "it has no cylinder wall and two platens"))?;
             (std::borrow::Cow::Owned(st), c, p)
         }
-        _ => super::hollow::cylinder_state(&out, opt, &job.source, None)?,
+        _ => super::hollow::cylinder_state(&out, opt, &job.source, generation)?,
     };
     let spec = Specimen {
         state: &specimen,

@@ -256,4 +256,27 @@ fn a_drilling_resumes_its_loading_and_its_slabs_generation(dir: &Path, gen: &Pat
     );
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("reads its specimen from a file"));
+    // nor a triaxial set that does, nor one whose cylinder another generation makes
+    let o = run(
+        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/triaxial-castlegate-small-fast.json"),
+        &dir.join("tri-x"),
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("reads its specimen from a file"));
+    let o = run(
+        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/triaxial-castlegate-quick.json"),
+        &dir.join("tri-y"),
+    );
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("written by another scenario"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        !dir.join("tri-x").exists() && !dir.join("tri-y").exists(),
+        "refused before any folder is made"
+    );
 }
