@@ -732,7 +732,7 @@ impl Runner<'_> {
                     serde_json::to_value(edit).map_err(|e| HaltOr::Err(Error::corrupt("material edit", e.to_string())))?,
                 ),
             ];
-            let p = crate::sweep::write_point(&cal.base, values, &runs, &format!("run-{:03}", first + k), &fname)?;
+            let p = crate::sweep::write_point(&cal.base, values, &runs, &format!("run-{:03}", first + k), &fname, Path::new("."))?;
             plan.points.push(p);
         }
         let todo: Vec<crate::sweep::Point> = plan

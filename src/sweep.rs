@@ -140,12 +140,16 @@ pub fn load_base(file: &Path, base: &Path) -> Result<Value> {
 
 /// One point: the base with `values` set, written as OUT/<name>/scenario.json and checked as
 /// `spall check` would before anything runs (an error names the field in `fname`, the file
-/// that asked for the point). A folder that already holds this very scenario and its
-/// summary.json is left as it is (a resumed calibration reuses the run).
-pub fn write_point(base: &Value, values: Vec<(String, Value)>, out: &Path, name: &str, fname: &str) -> Result<Point> {
+/// that asked for the point, whose folder `dir` the values' relative paths are relative to: a
+/// point's `"drilling.specimen.generate": "slab.json"`). A folder that already holds this very
+/// scenario and its summary.json is left as it is (a resumed calibration reuses the run).
+pub fn write_point(base: &Value, values: Vec<(String, Value)>, out: &Path, name: &str, fname: &str, dir: &Path) -> Result<Point> {
     let mut v = base.clone();
     for (path, val) in &values {
-        set(&mut v, path, val.clone(), fname)?;
+        let mut val = val.clone();
+        let key = path.rsplit('.').next().map(|k| k.split('[').next().unwrap_or(k));
+        absolutize(&mut val, dir, key);
+        set(&mut v, path, val, fname)?;
     }
     let pdir = out.join(name);
     std::fs::create_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
@@ -234,9 +238,11 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
         });
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
     let mut points = Vec::new();
     for (k, values) in sets.into_iter().enumerate() {
-        points.push(write_point(&base, values, out, &format!("point-{k:03}"), &fname)?);
+        points.push(write_point(&base, values, out, &format!("point-{k:03}"), &fname, &dir)?);
     }
     Ok(Plan {
         out: out.to_path_buf(),

@@ -184,4 +184,25 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
             .unwrap();
         assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
     }
+    // a point's own paths are the sweep file's: the Chapter 6 sweep's λ and porosity points
+    // name the slab generations beside it
+    let out = dir.path().join("ch6");
+    let o = spall_cmd()
+        .args(["sweep", "scenarios/sweep-drilling-chapter6-quick.json", "--out"])
+        .arg(&out)
+        .arg("--emit-slurm")
+        .arg(dir.path().join("ch6-slurm"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (k, name) in [(7, "lambda20"), (8, "lambda45"), (9, "narrow-psd")] {
+        let sc = std::fs::read_to_string(out.join(format!("point-{k:03}/scenario.json"))).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&sc).unwrap();
+        let g = v["drilling"]["specimen"]["generate"].as_str().unwrap();
+        assert!(
+            std::path::Path::new(g).is_absolute() && g.ends_with(&format!("generate-castlegate-slab-quick-{name}.json")),
+            "{g}"
+        );
+        assert!(std::path::Path::new(g).exists(), "{g}");
+    }
 }
