@@ -155,36 +155,57 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Progress on stderr: a bar with steps/s and ETA on a terminal (indicatif), a plain line every
-/// 10 s otherwise (CI logs, files).
+/// 10 s otherwise (CI logs, files). The rate counts from the first step reported, so a resumed
+/// run's does not include the steps before its checkpoint. A phase that ends when it comes to
+/// rest (`Progress::budget`) has no ETA: its total is the most steps it may take.
 pub struct Progress {
     total: u64,
     start: Instant,
+    /// The step and time of the first report, which the rate counts from.
+    first: Option<(u64, Instant)>,
     last: Instant,
     bar: Option<indicatif::ProgressBar>,
     quiet: bool,
     label: String,
+    open_ended: bool,
 }
 
 impl Progress {
+    /// A phase of `total` steps.
     pub fn new(label: &str, total: u64, quiet: bool) -> Progress {
-        let now = Instant::now();
+        Progress::make(label, total, quiet, false)
+    }
+
+    /// A phase that ends when it comes to rest, within at most `max_steps`.
+    pub fn budget(label: &str, max_steps: u64, quiet: bool) -> Progress {
+        Progress::make(label, max_steps, quiet, true)
+    }
+
+    fn make(label: &str, total: u64, quiet: bool, open_ended: bool) -> Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
-            let style =
-                indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {percent:>3}% {pos}/{len} steps  {per_sec}  ETA {eta_precise}")
-                    .expect("a valid progress template")
-                    .progress_chars("=> ");
+            let template = if open_ended {
+                "{msg} {pos} steps (at most {len})  {per_sec}  {elapsed_precise}"
+            } else {
+                "{msg} [{bar:30}] {percent:>3}% {pos}/{len} steps  {per_sec}  ETA {eta_precise}"
+            };
+            let style = indicatif::ProgressStyle::with_template(template)
+                .expect("a valid progress template")
+                .progress_chars("=> ");
             b.set_style(style);
             b.set_message(label.to_string());
             b
         });
+        let now = Instant::now();
         Progress {
             total,
             start: now,
+            first: None,
             last: now,
             bar,
             quiet,
             label: label.to_string(),
+            open_ended,
         }
     }
 
@@ -192,35 +213,48 @@ impl Progress {
         if self.quiet {
             return;
         }
+        let now = Instant::now();
+        let (from, since) = *self.first.get_or_insert((done, now));
         let finished = done >= self.total;
         if let Some(bar) = &self.bar {
             bar.set_position(done.min(self.total));
+            if done == from {
+                // a resumed run's first report: the steps before it are not this run's rate
+                bar.reset_eta();
+            }
             if finished {
                 bar.finish();
             }
             return;
         }
-        let now = Instant::now();
         if !finished && now.duration_since(self.last).as_secs_f64() < 10.0 {
             return;
         }
         self.last = now;
-        let el = now.duration_since(self.start).as_secs_f64().max(1e-9);
-        let rate = done as f64 / el;
-        let eta = if rate > 0.0 {
-            (self.total - done.min(self.total)) as f64 / rate
+        let el = now.duration_since(since).as_secs_f64();
+        let rate = if done > from && el > 0.0 {
+            (done - from) as f64 / el
         } else {
-            0.0
+            // nothing since the first report: the rate since the phase began
+            done as f64 / now.duration_since(self.start).as_secs_f64().max(1e-9)
+        };
+        if self.open_ended {
+            eprintln!("{}: {done} steps (at most {}), {rate:.0} steps/s", self.label, self.total);
+            return;
+        }
+        let eta = if rate > 0.0 {
+            format!("ETA {}", hms((self.total - done.min(self.total)) as f64 / rate))
+        } else {
+            "ETA unknown".to_string()
         };
         let frac = done as f64 / self.total.max(1) as f64;
         eprintln!(
-            "{}: {}/{} steps ({:.1}%), {:.0} steps/s, ETA {}",
+            "{}: {}/{} steps ({:.1}%), {:.0} steps/s, {eta}",
             self.label,
             done,
             self.total,
             frac * 100.0,
             rate,
-            hms(eta)
         );
     }
 }

@@ -283,7 +283,7 @@ fn prepare(
 fn load(sim: &mut Simulation, servo: &BoxServo, job: &DrillingJob, from: u64, ck: &mut Checkpoints, quiet: bool) -> Result<u64> {
     let d = &job.scenario.drilling;
     let chunk = (10 * servo.settings.interval as u64).max(500);
-    let mut progress = Progress::new("drilling: loading", d.max_steps, quiet);
+    let mut progress = Progress::budget("drilling: loading", d.max_steps, quiet);
     let mut steps = from;
     loop {
         let r = servo.run(sim, chunk)?;
@@ -450,7 +450,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
     let per = d.ramp_steps / d.ramp_stages as u64;
     let (t_drill, step_drill) = (Instant::now(), at.step);
-    let mut progress = Progress::new("drilling", d.ramp_steps + d.max_steps, opt.quiet);
+    let mut progress = Progress::budget("drilling", d.ramp_steps + d.max_steps, opt.quiet);
     if at.stage == "ramp" {
         if !opt.quiet && at.ramp_done == 0 {
             eprintln!(

@@ -22,7 +22,7 @@ pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Res
     } else {
         sc.name.clone()
     };
-    let mut progress = Progress::new(&name, spec.max_steps, opt.quiet);
+    let mut progress = Progress::budget(&name, spec.max_steps, opt.quiet);
     let mut phase = String::new();
     let quiet = opt.quiet;
     let mut report_phase = |p: &str, steps: u64| {

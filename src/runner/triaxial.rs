@@ -371,7 +371,7 @@ fn run_one(
     // the loading takes axial_strain_max / rate of simulated time: a budget of 3x that in steps
     let dt = sim.ctrl()?.dt as f64;
     let budget = (3.0 * t.axial_strain_max / t.strain_rate / dt).ceil() as u64 + t.history_every;
-    let mut progress = Progress::new(label, budget, quiet);
+    let mut progress = Progress::budget(label, budget, quiet);
     // the wall's servo is proportional: while the specimen dilates it lags and the lateral
     // stress runs above σ3 by the wall's speed over the gain. An integral term on its target,
     // `LATERAL_INTEGRAL` × the error per row (at most half of σ3), takes the lag out
