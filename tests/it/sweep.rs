@@ -184,8 +184,8 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
             .unwrap();
         assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
     }
-    // a point's own paths are the sweep file's: the Chapter 6 sweep's λ and porosity points
-    // name the slab generations beside it
+    // a point's own paths are the sweep file's: the Chapter 6 sweep's porosity point names the
+    // slab generation beside it; its λ points re-bond the base's slab
     let out = dir.path().join("ch6");
     let o = spall_cmd()
         .args(["sweep", "scenarios/sweep-drilling-chapter6-quick.json", "--out"])
@@ -195,12 +195,17 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for (k, name) in [(7, "lambda20"), (8, "lambda45"), (9, "narrow-psd")] {
-        let sc = std::fs::read_to_string(out.join(format!("point-{k:03}/scenario.json"))).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&sc).unwrap();
+    let point = |k: usize| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(format!("point-{k:03}/scenario.json"))).unwrap()).unwrap()
+    };
+    for (k, lambda) in [(7, 0.2), (8, 0.45)] {
+        assert_eq!(point(k)["drilling"]["material"]["bonded_fraction"].as_f64(), Some(lambda));
+    }
+    {
+        let v = point(9);
         let g = v["drilling"]["specimen"]["generate"].as_str().unwrap();
         assert!(
-            std::path::Path::new(g).is_absolute() && g.ends_with(&format!("generate-castlegate-slab-quick-{name}.json")),
+            std::path::Path::new(g).is_absolute() && g.ends_with("generate-castlegate-slab-quick-narrow-psd.json"),
             "{g}"
         );
         assert!(std::path::Path::new(g).exists(), "{g}");
