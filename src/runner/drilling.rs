@@ -345,6 +345,103 @@ enum Resume<'a> {
     Generation(&'a std::path::Path),
 }
 
+/// A drilling run at the start of its ramp, or where its checkpoint left it.
+struct Started<'a> {
+    sim: Simulation,
+    at: At,
+    hist: History,
+    /// The step a resumed run continued from.
+    resumed_from: Option<u64>,
+    ck: Checkpoints<'a>,
+    /// Whether the drilling begins now (not resumed inside it): its first snapshot is due.
+    drill_begins: bool,
+}
+
+/// The run's start: from its drilling checkpoint; or the slab (made first, its generation
+/// continued, or from a checkpoint of its loading) brought to the far field and made ready to
+/// drill.
+fn start_run<'a>(
+    job: &'a DrillingJob,
+    opt: &RunOptions,
+    gpu: &crate::gpu::Gpu,
+    out: &OutDir,
+    servo: &BoxServo,
+    resume: Option<Resume>,
+    hash: &'a str,
+) -> Result<Started<'a>> {
+    let d = &job.scenario.drilling;
+    let history_head = "step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s";
+    // history.csv: from the start, or with an interrupted run's rows up to `step` (read before
+    // the file is made anew: its temporary file first); the loading writes none
+    let history = |step: Option<u64>| -> Result<History> {
+        let old = step.map(|s| old_history(out, s)).transpose()?.unwrap_or_default();
+        let mut hist = History {
+            file: out.create("history.csv")?,
+            start: Instant::now(),
+            rows: Vec::new(),
+        };
+        hist.file.line(history_head)?;
+        for (line, row) in old {
+            hist.file.line(&line)?;
+            hist.rows.push(row);
+        }
+        Ok(hist)
+    };
+    Ok(match resume {
+        Some(Resume::Run(st)) if st.header.info.get("drilling").is_some() => {
+            let at: At = serde_json::from_value(st.header.info["drilling"].clone())
+                .map_err(|e| Error::corrupt("the checkpoint", format!("not a drilling run's: {e}")))?;
+            let hist = history(Some(at.step))?;
+            if !opt.quiet {
+                eprintln!("drilling: resumed at step {} ({})", at.step, at.stage);
+            }
+            let ck = Checkpoints::new(out, job, hash, at.step);
+            let resumed = Some(at.step);
+            Started {
+                sim: Simulation::restore(gpu.clone(), &st)?,
+                at,
+                hist,
+                resumed_from: resumed,
+                ck,
+                drill_begins: false,
+            }
+        }
+        resume => {
+            // a fresh start, or one from a checkpoint of the loading or of the slab's generation
+            let (mut sim, from, resumed) = match resume {
+                Some(Resume::Run(st)) => {
+                    let from = st.header.info["drilling_loading"]["step"]
+                        .as_u64()
+                        .ok_or_else(|| Error::corrupt("the checkpoint", "not a drilling run's"))?;
+                    if !opt.quiet {
+                        eprintln!("drilling: resumed at step {from} (loading)");
+                    }
+                    let mut sim = Simulation::restore(gpu.clone(), &st)?;
+                    sim.set_steps_per_submit(d.steps_per_submit);
+                    (sim, from, Some(from))
+                }
+                Some(Resume::Generation(g)) => (prepare(job, opt, gpu, out, Some(g))?, 0, None),
+                None => (prepare(job, opt, gpu, out, None)?, 0, None),
+            };
+            let mut hist = history(None)?;
+            if !opt.quiet && from == 0 {
+                eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
+            }
+            let mut ck = Checkpoints::new(out, job, hash, from);
+            let loading = load(&mut sim, servo, job, from, &mut ck, opt.quiet)?;
+            let at = begin_drilling(&sim, job, out, &mut hist, servo, loading)?;
+            Started {
+                sim,
+                at,
+                hist,
+                resumed_from: resumed,
+                ck,
+                drill_begins: true,
+            }
+        }
+    })
+}
+
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
@@ -361,62 +458,14 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
     let servo = BoxServo::new(0, d.stress, d.servo)?;
-    let history_head = "step,stage,time,sigma_x,sigma_y,sigma_z,unbalanced_ratio,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,wall_clock_s";
-    // history.csv: from the start, or with an interrupted run's rows up to `step` (read before
-    // the file is made anew: its temporary file first); the loading writes none
-    let history = |step: Option<u64>| -> Result<History> {
-        let old = step.map(|s| old_history(&out, s)).transpose()?.unwrap_or_default();
-        let mut hist = History {
-            file: out.create("history.csv")?,
-            start: Instant::now(),
-            rows: Vec::new(),
-        };
-        hist.file.line(history_head)?;
-        for (line, row) in old {
-            hist.file.line(&line)?;
-            hist.rows.push(row);
-        }
-        Ok(hist)
-    };
-    let (mut sim, mut at, mut hist, resumed_from, mut ck, drill_begins) = match resume {
-        Some(Resume::Run(st)) if st.header.info.get("drilling").is_some() => {
-            let at: At = serde_json::from_value(st.header.info["drilling"].clone())
-                .map_err(|e| Error::corrupt("the checkpoint", format!("not a drilling run's: {e}")))?;
-            let hist = history(Some(at.step))?;
-            if !opt.quiet {
-                eprintln!("drilling: resumed at step {} ({})", at.step, at.stage);
-            }
-            let ck = Checkpoints::new(&out, job, &hash, at.step);
-            let resumed = Some(at.step);
-            (Simulation::restore(gpu.clone(), &st)?, at, hist, resumed, ck, false)
-        }
-        resume => {
-            // a fresh start, or one from a checkpoint of the loading or of the slab's generation
-            let (mut sim, from, resumed) = match resume {
-                Some(Resume::Run(st)) => {
-                    let from = st.header.info["drilling_loading"]["step"]
-                        .as_u64()
-                        .ok_or_else(|| Error::corrupt("the checkpoint", "not a drilling run's"))?;
-                    if !opt.quiet {
-                        eprintln!("drilling: resumed at step {from} (loading)");
-                    }
-                    let mut sim = Simulation::restore(gpu.clone(), &st)?;
-                    sim.set_steps_per_submit(d.steps_per_submit);
-                    (sim, from, Some(from))
-                }
-                Some(Resume::Generation(g)) => (prepare(job, opt, &gpu, &out, Some(g))?, 0, None),
-                None => (prepare(job, opt, &gpu, &out, None)?, 0, None),
-            };
-            let mut hist = history(None)?;
-            if !opt.quiet && from == 0 {
-                eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
-            }
-            let mut ck = Checkpoints::new(&out, job, &hash, from);
-            let loading = load(&mut sim, &servo, job, from, &mut ck, opt.quiet)?;
-            let at = begin_drilling(&sim, job, &out, &mut hist, &servo, loading)?;
-            (sim, at, hist, resumed, ck, true)
-        }
-    };
+    let Started {
+        mut sim,
+        mut at,
+        mut hist,
+        resumed_from,
+        mut ck,
+        drill_begins,
+    } = start_run(job, opt, &gpu, &out, &servo, resume, &hash)?;
     sim.set_steps_per_submit(d.steps_per_submit);
     let g = at.geometry;
     // the state before drilling, for the porosity it started from and the bonds' own stiffness
