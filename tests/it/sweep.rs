@@ -188,7 +188,7 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
     // slab generation beside it; its λ points re-bond the base's slab
     let out = dir.path().join("ch6");
     let o = spall_cmd()
-        .args(["sweep", "scenarios/sweep-drilling-chapter6-quick.json", "--out"])
+        .args(["sweep", "scenarios/sweep-drilling-chapter6.json", "--out"])
         .arg(&out)
         .arg("--emit-slurm")
         .arg(dir.path().join("ch6-slurm"))
@@ -205,7 +205,7 @@ fn a_shipped_sweep_named_relative_to_the_working_folder_plans_its_points() {
         let v = point(9);
         let g = v["drilling"]["specimen"]["generate"].as_str().unwrap();
         assert!(
-            std::path::Path::new(g).is_absolute() && g.ends_with("generate-castlegate-slab-quick-narrow-psd.json"),
+            std::path::Path::new(g).is_absolute() && g.ends_with("generate-castlegate-slab-narrow-psd.json"),
             "{g}"
         );
         assert!(std::path::Path::new(g).exists(), "{g}");
