@@ -883,7 +883,9 @@ fn resume_from(gpu: &Gpu, spec: &GenerateSpec, run: &mut Run, st: &crate::state:
     let bad = |m: String| Error::corrupt("checkpoint", m);
     let r: Resume =
         serde_json::from_value(st.header.info["generation"].clone()).map_err(|e| bad(format!("not a generation checkpoint ({e})")))?;
-    let same = serde_json::to_value(&r.spec).ok() == serde_json::to_value(spec).ok();
+    // the step budget may have been raised since (the error that stops a generation asks for it)
+    let unbudgeted = |s: &GenerateSpec| serde_json::to_value(GenerateSpec { max_steps: 0, ..s.clone() }).ok();
+    let same = unbudgeted(&r.spec) == unbudgeted(spec);
     if !same {
         return Err(bad(
             "written by a generation of another specimen (material, shape, stress, seed or settings differ)".into(),

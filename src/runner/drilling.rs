@@ -445,7 +445,7 @@ fn start_run<'a>(
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
-    let hash = super::file_hash(&job.file)?;
+    let hash = super::resume_hash(&job.file)?;
     let resume = match opt.resume {
         Some(p) => Some(match super::specimen_resume(p, job.specimen.as_ref().err().map(|g| g.as_ref()))? {
             Some(g) => Resume::Generation(g),

@@ -1,6 +1,6 @@
 //! The `generate` kind: a specimen generation (SPEC §9), checkpointed, writing specimen.spall.
 
-use super::{f3, file_hash, load_checkpoint, summary_text, tag, RunOptions};
+use super::{f3, load_checkpoint, resume_hash, summary_text, tag, RunOptions};
 use crate::error::Result;
 use crate::gpu::Gpu;
 use crate::output::{OutDir, Progress};
@@ -10,7 +10,7 @@ use crate::output::{OutDir, Progress};
 /// generation report, particles.csv and bonds.csv.
 pub fn run_generate(job: &crate::scenario::GenerateJob, opt: &RunOptions) -> Result<crate::generate::GenerateReport> {
     let (sc, spec, file) = (&job.scenario, &job.spec, &job.file);
-    let scenario_hash = file_hash(file)?;
+    let scenario_hash = resume_hash(file)?;
     // a checkpoint is read before anything in the output folder changes
     let resume = opt.resume.map(|p| load_checkpoint(p, file, &scenario_hash, true)).transpose()?;
     // the adapter first: a machine without one leaves the folder as it was

@@ -190,6 +190,33 @@ pub(crate) fn file_hash(path: &Path) -> Result<String> {
     Ok(format!("{:08x}-{}", crc32fast::hash(&bytes), bytes.len()))
 }
 
+/// The fields of a scenario that a resumed run may change: its name, its step budget and its
+/// checkpoint cadence, at the top level or in its kind's section.
+const BUDGET_KEYS: &[&str] = &["name", "max_steps", "checkpoint_every", "checkpoint_minutes"];
+
+/// What ties a generation's or a drilling's checkpoint to its scenario: a CRC-32 of the
+/// scenario's JSON (keys sorted) without the `BUDGET_KEYS`, so that a run stopped by its step
+/// budget resumes after the user raised `max_steps`, as its error asks. A file that is not JSON
+/// hashes as its bytes.
+pub(crate) fn resume_hash(path: &Path) -> Result<String> {
+    let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?;
+    let Ok(mut v) = serde_json::from_str::<serde_json::Value>(text.strip_prefix('\u{feff}').unwrap_or(&text)) else {
+        return file_hash(path);
+    };
+    if let Some(top) = v.as_object_mut() {
+        for k in BUDGET_KEYS {
+            top.remove(*k);
+        }
+        for section in top.values_mut().filter_map(|s| s.as_object_mut()) {
+            for k in BUDGET_KEYS.iter().filter(|k| **k != "name") {
+                section.remove(*k);
+            }
+        }
+    }
+    let canon = serde_json::to_string(&v).map_err(|e| crate::Error::corrupt(path.display().to_string(), e.to_string()))?;
+    Ok(format!("r1-{:08x}-{}", crc32fast::hash(canon.as_bytes()), canon.len()))
+}
+
 /// Ties a checkpoint's info to the scenario writing it (its path, and the hash `load_checkpoint`
 /// checks).
 pub(crate) fn tag(info: &mut serde_json::Value, scenario: &Path, hash: &str) {
@@ -214,7 +241,9 @@ pub(crate) fn load_checkpoint(p: &Path, scenario: &Path, hash: &str, generation:
             message: format!("a {is}'s checkpoint, not a {not}'s checkpoint"),
         });
     }
-    if st.header.info["scenario_hash"].as_str() != Some(hash) {
+    // the hash the run writes, or the bytes' hash that earlier builds wrote
+    let stored = st.header.info["scenario_hash"].as_str();
+    if stored != Some(hash) && stored != Some(file_hash(scenario)?.as_str()) {
         return Err(crate::Error::CheckpointMismatch {
             path: p.to_path_buf(),
             message: format!("written by another scenario, or {} changed since", scenario.display()),
@@ -297,7 +326,7 @@ pub(crate) fn specimen_resume<'a>(p: &'a Path, g: Option<&crate::scenario::Gener
             message: "a generation's checkpoint, but this run reads its specimen from a file".into(),
         });
     };
-    load_checkpoint(p, &g.file, &file_hash(&g.file)?, true)?;
+    load_checkpoint(p, &g.file, &resume_hash(&g.file)?, true)?;
     Ok(Some(p))
 }
 

@@ -79,6 +79,32 @@ fn generate_load_checkpoint_resume() {
         );
     }
 
+    // a generation stopped by its step budget resumes once the budget is raised, as its error
+    // asks: the scenario's name, max_steps and checkpoint cadence may change, nothing else
+    let raised = dir.join("gen-raised.json");
+    std::fs::write(
+        &raised,
+        std::fs::read_to_string(&gen)
+            .unwrap()
+            .replace("\"small cube\"", "\"small cube, more steps\"")
+            .replace("\"isotropic_stress\": 2e5 }", "\"isotropic_stress\": 2e5, \"max_steps\": 300000 }")
+            .replace("\"checkpoint_every\": 2000", "\"checkpoint_every\": 4000"),
+    )
+    .unwrap();
+    assert_ne!(std::fs::read(&raised).unwrap(), std::fs::read(&gen).unwrap());
+    let rout = dir.join("gen-raised");
+    let o = run(&["--resume", gck.to_str().unwrap()], &raised, &rout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        state_of(&rout.join("specimen.spall")) == first,
+        "the raised budget's specimen differs"
+    );
+    let stressed = dir.join("gen-stressed.json");
+    std::fs::write(&stressed, std::fs::read_to_string(&gen).unwrap().replace("2e5", "3e5")).unwrap();
+    let o = run(&["--resume", gck.to_str().unwrap()], &stressed, &dir.join("gen-stressed"));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("written by another scenario"));
+
     // a run on the specimen: the box servo takes it to (0.6, 0.4, 0.2) MPa, checkpoints every 200
     let sc = dir.join("load.json");
     std::fs::write(
