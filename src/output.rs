@@ -160,7 +160,6 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// rest (`Progress::budget`) has no ETA: its total is the most steps it may take.
 pub struct Progress {
     total: u64,
-    start: Instant,
     /// The step and time of the first report, which the rate counts from.
     first: Option<(u64, Instant)>,
     last: Instant,
@@ -199,7 +198,6 @@ impl Progress {
         let now = Instant::now();
         Progress {
             total,
-            start: now,
             first: None,
             last: now,
             bar,
@@ -232,30 +230,19 @@ impl Progress {
         }
         self.last = now;
         let el = now.duration_since(since).as_secs_f64();
-        let rate = if done > from && el > 0.0 {
-            (done - from) as f64 / el
-        } else {
-            // nothing since the first report: the rate since the phase began
-            done as f64 / now.duration_since(self.start).as_secs_f64().max(1e-9)
-        };
+        // none until a second report: the steps of the first may be another process's (resumed)
+        let rate = (done > from && el > 0.0).then(|| (done - from) as f64 / el);
+        let per_s = rate.map_or(String::new(), |r| format!(", {r:.0} steps/s"));
         if self.open_ended {
-            eprintln!("{}: {done} steps (at most {}), {rate:.0} steps/s", self.label, self.total);
+            eprintln!("{}: {done} steps (at most {}){per_s}", self.label, self.total);
             return;
         }
-        let eta = if rate > 0.0 {
-            format!("ETA {}", hms((self.total - done.min(self.total)) as f64 / rate))
-        } else {
-            "ETA unknown".to_string()
+        let eta = match rate {
+            Some(r) if r > 0.0 => format!(", ETA {}", hms((self.total - done.min(self.total)) as f64 / r)),
+            _ => String::new(),
         };
         let frac = done as f64 / self.total.max(1) as f64;
-        eprintln!(
-            "{}: {}/{} steps ({:.1}%), {:.0} steps/s, {eta}",
-            self.label,
-            done,
-            self.total,
-            frac * 100.0,
-            rate,
-        );
+        eprintln!("{}: {}/{} steps ({:.1}%){per_s}{eta}", self.label, done, self.total, frac * 100.0,);
     }
 }
 
