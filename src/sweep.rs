@@ -121,6 +121,12 @@ fn set(root: &mut Value, path: &str, value: Value, file: &str) -> Result<()> {
     Ok(())
 }
 
+/// The folder a file's relative paths are relative to, made absolute where it exists.
+fn folder_of(file: &Path) -> std::path::PathBuf {
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf())
+}
+
 /// A sweep's (or calibration's) base scenario, named relative to `file`, with its relative paths
 /// made absolute: the points' scenarios live elsewhere, and their paths must not depend on
 /// where spall runs.
@@ -132,9 +138,7 @@ pub fn load_base(file: &Path, base: &Path) -> Result<Value> {
         std::fs::read_to_string(&base_path).map_err(|e| Error::scenario(&fname, "base", format!("{}: {e}", base_path.display())))?;
     let mut v: Value = serde_json::from_str(base_text.strip_prefix('\u{feff}').unwrap_or(&base_text))
         .map_err(|e| Error::scenario(base_path.display().to_string(), "(syntax)", e.to_string()))?;
-    let base_dir = base_path.parent().unwrap_or(Path::new("."));
-    let base_dir = std::fs::canonicalize(base_dir).unwrap_or_else(|_| base_dir.to_path_buf());
-    absolutize(&mut v, &base_dir, None);
+    absolutize(&mut v, &folder_of(&base_path), None);
     Ok(v)
 }
 
@@ -238,8 +242,7 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
         });
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    let dir = folder_of(file);
     let mut points = Vec::new();
     for (k, values) in sets.into_iter().enumerate() {
         points.push(write_point(&base, values, out, &format!("point-{k:03}"), &fname, &dir)?);

@@ -228,6 +228,12 @@ pub(crate) fn tag(info: &mut serde_json::Value, scenario: &Path, hash: &str) {
 /// `generation` a generation's.
 pub(crate) fn load_checkpoint(p: &Path, scenario: &Path, hash: &str, generation: bool) -> Result<crate::state::State> {
     let st = crate::state::State::load(p)?;
+    check_checkpoint(&st, p, scenario, hash, generation)?;
+    Ok(st)
+}
+
+/// `load_checkpoint`'s checks on a state file `p` already read.
+fn check_checkpoint(st: &crate::state::State, p: &Path, scenario: &Path, hash: &str, generation: bool) -> Result<()> {
     if st.header.kind != "checkpoint" {
         return Err(crate::Error::CheckpointMismatch {
             path: p.to_path_buf(),
@@ -249,7 +255,7 @@ pub(crate) fn load_checkpoint(p: &Path, scenario: &Path, hash: &str, generation:
             message: format!("written by another scenario, or {} changed since", scenario.display()),
         });
     }
-    Ok(st)
+    Ok(())
 }
 
 /// Counts of the log so far: (broken in tension, broken in shear, crushed).
@@ -326,7 +332,7 @@ pub(crate) fn specimen_resume<'a>(p: &'a Path, g: Option<&crate::scenario::Gener
             message: "a generation's checkpoint, but this run reads its specimen from a file".into(),
         });
     };
-    load_checkpoint(p, &g.file, &resume_hash(&g.file)?, true)?;
+    check_checkpoint(&st, p, &g.file, &resume_hash(&g.file)?, true)?;
     Ok(Some(p))
 }
 

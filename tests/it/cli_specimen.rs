@@ -274,33 +274,42 @@ fn a_drilling_resumes_its_loading_and_its_slabs_generation(dir: &Path, gen: &Pat
         let got = summary(&out)["results"].clone();
         same(&got, &format!("the slab's generation resumed, finished {finished}"));
     }
-    // a generation's checkpoint does not resume a drilling that reads its slab from a file
-    let o = run(
-        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
-        &file,
-        &dir.join("drill-x"),
-    );
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("reads its specimen from a file"));
-    // nor a triaxial set that does, nor one whose cylinder another generation makes
-    let o = run(
-        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/triaxial-castlegate-small-fast.json"),
-        &dir.join("tri-x"),
-    );
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("reads its specimen from a file"));
-    let o = run(
-        &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/triaxial-castlegate-quick.json"),
-        &dir.join("tri-y"),
-    );
-    assert!(!o.status.success());
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("written by another scenario"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    // a generation's checkpoint does not resume a drilling that reads its slab from a file, nor
+    // a triaxial set that does, nor one whose cylinder another generation makes
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    for (scenario, out, why) in [
+        (file.clone(), "drill-x", "reads its specimen from a file"),
+        (
+            scenarios.join("triaxial-castlegate-small-fast.json"),
+            "tri-x",
+            "reads its specimen from a file",
+        ),
+        (
+            scenarios.join("triaxial-castlegate-quick.json"),
+            "tri-y",
+            "written by another scenario",
+        ),
+    ] {
+        let o = run(
+            &["--resume", gout.join("checkpoint.spall").to_str().unwrap()],
+            &scenario,
+            &dir.join(out),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(why), "{}: {err}", scenario.display());
+    }
+    // a loading that runs out of steps says which budget to raise
+    let short = dir.join("drill-short.json");
+    std::fs::write(
+        &short,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("\"max_steps\": 50000", "\"max_steps\": 500"),
+    )
+    .unwrap();
+    let o = run(&[], &short, &dir.join("drill-short"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("raise drilling.max_steps"), "{err}");
     assert!(
         !dir.join("tri-x").exists() && !dir.join("tri-y").exists(),
         "refused before any folder is made"
