@@ -96,20 +96,8 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
         _ => None,
     };
     let done: Vec<TestResult> = match opt.resume {
-        None => Vec::new(),
-        Some(_) if generation.is_some() => Vec::new(),
-        Some(p) => {
-            let bad = |m: String| Error::CheckpointMismatch {
-                path: p.to_path_buf(),
-                message: m,
-            };
-            let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not a programme's progress.json: {e}")))?;
-            if v["scenario_hash"].as_str() != Some(hash.as_str()) {
-                return Err(bad(format!("written by another scenario, or {} changed since", job.file.display())));
-            }
-            serde_json::from_value(v["tests"].clone()).map_err(|e| bad(format!("unreadable tests: {e}")))?
-        }
+        Some(p) if generation.is_none() => finished_tests(p, &hash, &job.file)?,
+        _ => Vec::new(),
     };
     let gpu = crate::gpu::Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
@@ -138,20 +126,10 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
         let folder = format!("test{k}-s3-{:.3}MPa", s3 / 1e6);
         if let Some(r) = done.get(k).filter(|r| r.confinement == s3 && r.folder == folder) {
             // finished before the interruption: its result, and its curve from its history
-            let hist = out.path.join(&folder).join("history.csv");
-            let text = std::fs::read_to_string(&hist).map_err(|e| Error::io(&hist, e))?;
-            let rows: Vec<[f64; 3]> = text
-                .lines()
-                .skip(1)
-                .filter_map(|l| {
-                    let c: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
-                    (c.len() >= 9).then(|| [c[2], c[8], c[5]])
-                })
-                .collect();
             if !opt.quiet {
                 eprintln!("σ3 {:.3} MPa: kept from the interrupted run", s3 / 1e6);
             }
-            curves.push((s3, rows));
+            curves.push((s3, kept_curve(&out.path.join(&folder).join("history.csv"))?));
             tests.push(r.clone());
             continue;
         }
@@ -160,33 +138,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
         dir.close()?;
         curves.push((s3, rows));
         if !opt.quiet {
-            match &r.properties {
-                Some(p) => eprintln!(
-                    "σ3 {:.3} MPa: peak σ1 {:.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, stopped at {} ({} steps)",
-                    s3 / 1e6,
-                    p.peak / 1e6,
-                    p.peak_strain,
-                    p.young / 1e9,
-                    p.poisson,
-                    r.stopped_at,
-                    r.loading_steps
-                ),
-                None => eprintln!("σ3 {:.3} MPa: no peak above the start", s3 / 1e6),
-            }
-            if r.lateral_stress_error_max > 0.05 {
-                eprintln!(
-                    "warning: σ3 {:.3} MPa: the wall's servo let the confinement stray by up to {:.1}% while loading (the specimen dilating faster than it follows); lower triaxial.strain_rate",
-                    s3 / 1e6,
-                    100.0 * r.lateral_stress_error_max
-                );
-            }
-            if !r.quasi_static {
-                eprintln!(
-                    "warning: σ3 {:.3} MPa was not quasi-static: kinetic energy reached {:.3} of the strain energy (at most {QUASI_STATIC_RATIO}); lower triaxial.strain_rate",
-                    s3 / 1e6,
-                    r.kinetic_to_strain_max
-                );
-            }
+            say_test(&r);
         }
         tests.push(r);
         let progress = serde_json::json!({ "scenario": job.file.display().to_string(), "scenario_hash": hash, "tests": tests });
@@ -204,26 +156,7 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     }
     let peaks: Vec<(f64, f64)> = tests.iter().filter_map(|r| r.properties.map(|p| (r.confinement, p.peak))).collect();
     let mc = mohr_coulomb(&peaks);
-    let mut f = out.create("peaks.csv")?;
-    f.line("confinement,peak,peak_strain,young,poisson,residual,post_peak_modulus,dilation_angle")?;
-    for r in &tests {
-        let opt_f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
-        match &r.properties {
-            Some(p) => f.line(&format!(
-                "{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{:.4}",
-                r.confinement,
-                p.peak,
-                p.peak_strain,
-                p.young,
-                p.poisson,
-                opt_f(p.residual),
-                opt_f(p.post_peak_modulus),
-                p.dilation_angle
-            ))?,
-            None => f.line(&format!("{:.6e},,,,,,,", r.confinement))?,
-        }
-    }
-    f.finish()?;
+    write_peaks(&out, &tests)?;
     plot_programme(&out, &curves, &peaks, mc.as_ref())?;
     let summary = TriaxialSummary {
         scenario: job.file.display().to_string(),
@@ -240,11 +173,104 @@ pub fn run_triaxial(job: &TriaxialJob, opt: &RunOptions) -> Result<TriaxialSumma
     Ok(summary)
 }
 
+/// The tests an interrupted programme finished, from its progress.json at `p`, written by the
+/// scenario `file` whose text hashes to `hash`.
+fn finished_tests(p: &std::path::Path, hash: &str, file: &std::path::Path) -> Result<Vec<TestResult>> {
+    let bad = |m: String| Error::CheckpointMismatch {
+        path: p.to_path_buf(),
+        message: m,
+    };
+    let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not a programme's progress.json: {e}")))?;
+    if v["scenario_hash"].as_str() != Some(hash) {
+        return Err(bad(format!("written by another scenario, or {} changed since", file.display())));
+    }
+    serde_json::from_value(v["tests"].clone()).map_err(|e| bad(format!("unreadable tests: {e}")))
+}
+
+/// OUT/peaks.csv: each test's macro-properties, a row a confinement.
+fn write_peaks(out: &OutDir, tests: &[TestResult]) -> Result<()> {
+    let mut f = out.create("peaks.csv")?;
+    f.line("confinement,peak,peak_strain,young,poisson,residual,post_peak_modulus,dilation_angle")?;
+    for r in tests {
+        let opt_f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
+        match &r.properties {
+            Some(p) => f.line(&format!(
+                "{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{:.4}",
+                r.confinement,
+                p.peak,
+                p.peak_strain,
+                p.young,
+                p.poisson,
+                opt_f(p.residual),
+                opt_f(p.post_peak_modulus),
+                p.dilation_angle
+            ))?,
+            None => f.line(&format!("{:.6e},,,,,,,", r.confinement))?,
+        }
+    }
+    f.finish()
+}
+
+/// A finished test's curve (axial strain, deviator, volumetric strain) from its history.
+fn kept_curve(hist: &std::path::Path) -> Result<Vec<[f64; 3]>> {
+    let text = std::fs::read_to_string(hist).map_err(|e| Error::io(hist, e))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let c: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
+            (c.len() >= 9).then(|| [c[2], c[8], c[5]])
+        })
+        .collect())
+}
+
+/// A test's result on the terminal, with a warning where its confinement strayed or it was
+/// not quasi-static.
+fn say_test(r: &TestResult) {
+    let s3 = r.confinement;
+    match &r.properties {
+        Some(p) => eprintln!(
+            "σ3 {:.3} MPa: peak σ1 {:.3} MPa at ε_a {:.4}, E {:.3} GPa, ν {:.3}, stopped at {} ({} steps)",
+            s3 / 1e6,
+            p.peak / 1e6,
+            p.peak_strain,
+            p.young / 1e9,
+            p.poisson,
+            r.stopped_at,
+            r.loading_steps
+        ),
+        None => eprintln!("σ3 {:.3} MPa: no peak above the start", s3 / 1e6),
+    }
+    if r.lateral_stress_error_max > 0.05 {
+        eprintln!(
+            "warning: σ3 {:.3} MPa: the wall's servo let the confinement stray by up to {:.1}% while loading (the specimen dilating faster than it follows); lower triaxial.strain_rate",
+            s3 / 1e6,
+            100.0 * r.lateral_stress_error_max
+        );
+    }
+    if !r.quasi_static {
+        eprintln!(
+            "warning: σ3 {:.3} MPa was not quasi-static: kinetic energy reached {:.3} of the strain energy (at most {QUASI_STATIC_RATIO}); lower triaxial.strain_rate",
+            s3 / 1e6,
+            r.kinetic_to_strain_max
+        );
+    }
+}
+
 /// The specimen a programme tests, and its walls.
 struct Specimen<'a> {
     state: &'a crate::state::State,
     cylinder: usize,
     platens: [usize; 2],
+}
+
+impl Specimen<'_> {
+    /// The platens' distance apart.
+    fn height(&self, w: &[crate::engine::WallState]) -> f64 {
+        let [b, top] = self.platens;
+        (w[top].point - w[b].point).dot(w[top].normal).abs()
+    }
 }
 
 /// One test at σ3 into `dir`; `geometry` gets the specimen's particles, radius and height.
@@ -266,7 +292,56 @@ fn run_one(
     if let Some(m) = &t.material {
         apply_material(&mut sim, m)?;
     }
-    // density scaling: the masses for the time step asked, from the step the specimen has
+    let mass_scale = density_scaling(&mut sim, t)?;
+    let w = sim.walls()?;
+    *geometry = (
+        sim.particles()?.iter().filter(|p| !p.removed).count(),
+        w[spec.cylinder].radius,
+        spec.height(&w),
+    );
+    let consolidation_steps = if s3 > 0.0 {
+        consolidate(&mut sim, spec, t, s3)?
+    } else {
+        relax_platens(&mut sim, spec, t)?
+    };
+    let l = load(&mut sim, spec, t, (s3, geometry.1), dir, quiet, label)?;
+    let properties = l.curve.properties();
+    // the largest kinetic over strain energy from a tenth of the strain to the peak
+    let from = 0.1 * l.peak_strain;
+    let ratio = l
+        .energies
+        .iter()
+        .filter(|(ea, _, se)| *ea >= from && *ea <= l.peak_strain && *se > 0.0)
+        .map(|(_, ke, se)| ke / se)
+        .fold(0.0, f64::max);
+    let (bt, bs, cr) = damage(&sim);
+    plot_test(dir, s3, &l.rows)?;
+    Ok((
+        TestResult {
+            confinement: s3,
+            folder: label.to_string(),
+            consolidation_steps,
+            loading_steps: l.steps,
+            wall_clock_s: t0.elapsed().as_secs_f64(),
+            stopped_at: l.stopped_at.to_string(),
+            axial_strain_final: *l.curve.axial_strain.last().unwrap_or(&0.0),
+            properties,
+            kinetic_to_strain_max: ratio,
+            quasi_static: ratio <= QUASI_STATIC_RATIO,
+            lateral_stress_error_max: l.lateral_error,
+            bonds_broken_tension: bt,
+            bonds_broken_shear: bs,
+            particles_crushed: cr,
+            mass_scale,
+            time_step: l.dt,
+        },
+        l.rows,
+    ))
+}
+
+/// Density scaling: every mass scaled for the time step asked, from the step the specimen has;
+/// returns the factor (1: none).
+fn density_scaling(sim: &mut Simulation, t: &crate::scenario::TriaxialSpec) -> Result<f64> {
     let dt_own = sim.ctrl()?.dt as f64;
     if t.density_scaling.is_some() && !(dt_own > 0.0) {
         return Err(Error::corrupt(
@@ -281,72 +356,99 @@ fn run_one(
     if mass_scale > 1.0 {
         sim.scale_masses(mass_scale)?;
     }
-    let (c, [b, top]) = (spec.cylinder, spec.platens);
-    let height = |w: &[crate::engine::WallState]| (w[top].point - w[b].point).dot(w[top].normal).abs();
-    let w = sim.walls()?;
-    let r_spec = w[c].radius;
-    let axis_point = w[c].point;
-    *geometry = (sim.particles()?.iter().filter(|p| !p.removed).count(), r_spec, height(&w));
+    Ok(mass_scale)
+}
 
-    // consolidation to σ3 all round (a UCS starts from the specimen as made, its wall gone)
-    let mut consolidation_steps = 0;
-    if s3 > 0.0 {
-        let servo = CylinderServo::new(c, [b, top], s3, AxialControl::Stress(s3), t.servo)?;
-        let chunk = 10 * t.servo.interval as u64;
-        loop {
-            let r = servo.run(&mut sim, chunk)?;
-            consolidation_steps += chunk;
-            let tol = (t.consolidation_tolerance * s3).max(1e3);
-            let ok = (r.radial_stress - s3).abs() <= tol && r.platen_stress.iter().all(|p| (p - s3).abs() <= tol);
-            if ok {
-                break;
-            }
-            if consolidation_steps >= t.consolidation_steps {
-                return Err(Error::NotConverged {
-                    stage: format!("triaxial consolidation to σ3 = {s3:e} Pa"),
-                    message: format!(
-                        "after {consolidation_steps} steps the wall holds {:.4e} Pa and the platens {:.4e}, {:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps or the servo's max_speed",
-                        r.radial_stress, r.platen_stress[0], r.platen_stress[1]
-                    ),
-                });
-            }
+/// Consolidation to σ3 all round, wall and platens under the servo, until each holds σ3 within
+/// the tolerance; returns the steps.
+fn consolidate(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec, s3: f64) -> Result<u64> {
+    let servo = CylinderServo::new(spec.cylinder, spec.platens, s3, AxialControl::Stress(s3), t.servo)?;
+    let chunk = 10 * t.servo.interval as u64;
+    let tol = (t.consolidation_tolerance * s3).max(1e3);
+    let mut steps = 0;
+    loop {
+        let r = servo.run(sim, chunk)?;
+        steps += chunk;
+        if (r.radial_stress - s3).abs() <= tol && r.platen_stress.iter().all(|p| (p - s3).abs() <= tol) {
+            return Ok(steps);
         }
-    } else {
-        // a UCS has no lateral wall: it goes, and the platens let the specimen relax from its
-        // generation stress to (nearly) none before the loading starts
-        sim.set_wall_enabled(c, false)?;
-        let servo = CylinderServo::new(c, [b, top], 0.0, AxialControl::Stress(0.0), t.servo)?;
-        let chunk = 10 * t.servo.interval as u64;
-        let tol = 1e3_f64.max(t.consolidation_tolerance * 1e5);
-        loop {
-            // the platen stresses over the specimen's own cross-section (the wall's radius is
-            // not the specimen's once the wall has gone)
-            servo.run(&mut sim, chunk)?;
-            sim.set_wall_radial_velocity(c, 0.0)?;
-            consolidation_steps += chunk;
-            let w = sim.walls()?;
-            let cap = PI * r_spec * r_spec;
-            let worst = [b, top].iter().map(|&p| (w[p].normal_force / cap).abs()).fold(0.0, f64::max);
-            if worst <= tol {
-                break;
-            }
-            if consolidation_steps >= t.consolidation_steps {
-                return Err(Error::NotConverged {
-                    stage: "UCS: relaxing the platens".into(),
-                    message: format!(
-                        "after {consolidation_steps} steps the platens still carry {worst:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps"
-                    ),
-                });
-            }
-        }
-        for p in [b, top] {
-            sim.set_wall_velocity(p, DVec3::ZERO)?;
+        if steps >= t.consolidation_steps {
+            return Err(Error::NotConverged {
+                stage: format!("triaxial consolidation to σ3 = {s3:e} Pa"),
+                message: format!(
+                    "after {steps} steps the wall holds {:.4e} Pa and the platens {:.4e}, {:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps or the servo's max_speed",
+                    r.radial_stress, r.platen_stress[0], r.platen_stress[1]
+                ),
+            });
         }
     }
+}
 
-    // loading
+/// A UCS has no lateral wall: it goes, and the platens let the specimen relax from its
+/// generation stress to (nearly) none before the loading starts; returns the steps.
+fn relax_platens(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec) -> Result<u64> {
+    let (c, [b, top]) = (spec.cylinder, spec.platens);
+    // the platen stresses over the specimen's own cross-section (the wall's radius is not the
+    // specimen's once the wall has gone)
+    let cap = PI * sim.walls()?[c].radius.powi(2);
+    sim.set_wall_enabled(c, false)?;
+    let servo = CylinderServo::new(c, [b, top], 0.0, AxialControl::Stress(0.0), t.servo)?;
+    let chunk = 10 * t.servo.interval as u64;
+    let tol = 1e3_f64.max(t.consolidation_tolerance * 1e5);
+    let mut steps = 0;
+    loop {
+        servo.run(sim, chunk)?;
+        sim.set_wall_radial_velocity(c, 0.0)?;
+        steps += chunk;
+        let w = sim.walls()?;
+        let worst = [b, top].iter().map(|&p| (w[p].normal_force / cap).abs()).fold(0.0, f64::max);
+        if worst <= tol {
+            break;
+        }
+        if steps >= t.consolidation_steps {
+            return Err(Error::NotConverged {
+                stage: "UCS: relaxing the platens".into(),
+                message: format!(
+                    "after {steps} steps the platens still carry {worst:.4e} Pa (tolerance {tol:.3e} Pa): raise triaxial.consolidation_steps"
+                ),
+            });
+        }
+    }
+    for p in [b, top] {
+        sim.set_wall_velocity(p, DVec3::ZERO)?;
+    }
+    Ok(steps)
+}
+
+/// What a test's loading leaves: its curve, its history's rows (axial strain, deviator,
+/// volumetric strain), the energies (axial strain, kinetic, strain) and why it stopped.
+struct Loading {
+    curve: Curve,
+    rows: Vec<[f64; 3]>,
+    energies: Vec<(f64, f64, f64)>,
+    lateral_error: f64,
+    steps: u64,
+    peak_strain: f64,
+    stopped_at: &'static str,
+    dt: f64,
+}
+
+/// The loading: the platens at the strain rate, the wall's servo holding σ3 (none for a UCS),
+/// a history row every `history_every` steps into `dir`, until the set axial strain or the
+/// residual; `r_spec` is the specimen's radius as made.
+fn load(
+    sim: &mut Simulation,
+    spec: &Specimen,
+    t: &crate::scenario::TriaxialSpec,
+    (s3, r_spec): (f64, f64),
+    dir: &OutDir,
+    quiet: bool,
+    label: &str,
+) -> Result<Loading> {
+    let (c, [b, top]) = (spec.cylinder, spec.platens);
     let w = sim.walls()?;
-    let (h0, rc0) = (height(&w), w[c].radius);
+    let (h0, rc0) = (spec.height(&w), w[c].radius);
+    let axis_point = w[c].point;
     let p0: Vec<DVec3> = sim.particles()?.iter().map(|p| p.pos).collect();
     let (zb, zt) = (w[b].point.z.min(w[top].point.z), w[b].point.z.max(w[top].point.z));
     let core: Vec<bool> = p0
@@ -359,24 +461,29 @@ fn run_one(
     let area_ucs = PI * r_spec * r_spec;
     let mut hist = dir.create("history.csv")?;
     hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy")?;
-    let mut curve = Curve {
-        confinement: s3,
-        ..Default::default()
+    let mut l = Loading {
+        curve: Curve {
+            confinement: s3,
+            ..Default::default()
+        },
+        rows: Vec::new(),
+        energies: Vec::new(),
+        lateral_error: 0.0,
+        steps: 0,
+        peak_strain: 0.0,
+        stopped_at: "",
+        dt: sim.ctrl()?.dt as f64,
     };
-    let mut energies = Vec::new();
-    let mut rows = Vec::new();
-    let mut lateral_error: f64 = 0.0;
-    let (mut steps, mut peak_dev, mut peak_strain) = (0u64, f64::MIN, 0.0);
+    let mut peak_dev = f64::MIN;
     let time0 = sim.time()?;
     // the loading takes axial_strain_max / rate of simulated time: a budget of 3x that in steps
-    let dt = sim.ctrl()?.dt as f64;
-    let budget = (3.0 * t.axial_strain_max / t.strain_rate / dt).ceil() as u64 + t.history_every;
+    let budget = (3.0 * t.axial_strain_max / t.strain_rate / l.dt).ceil() as u64 + t.history_every;
     let mut progress = Progress::budget(label, budget, quiet);
     // the wall's servo is proportional: while the specimen dilates it lags and the lateral
     // stress runs above σ3 by the wall's speed over the gain. An integral term on its target,
     // `LATERAL_INTEGRAL` × the error per row (at most half of σ3), takes the lag out
     let mut offset = 0.0;
-    let stopped_at = loop {
+    l.stopped_at = loop {
         if s3 > 0.0 {
             let servo = CylinderServo::new(
                 c,
@@ -385,18 +492,18 @@ fn run_one(
                 AxialControl::StrainRate(t.strain_rate),
                 t.servo,
             )?;
-            servo.run(&mut sim, t.history_every)?;
+            servo.run(sim, t.history_every)?;
         } else {
             let w = sim.walls()?;
-            let h = height(&w);
+            let h = spec.height(&w);
             for p in [b, top] {
                 sim.set_wall_velocity(p, w[p].normal * (-t.strain_rate * 0.5 * h))?;
             }
             sim.step(t.history_every)?;
         }
-        steps += t.history_every;
+        l.steps += t.history_every;
         let w = sim.walls()?;
-        let h = height(&w);
+        let h = spec.height(&w);
         let ea = (h0 - h) / h0;
         let er_wall = -(w[c].radius - rc0) / rc0;
         let ps = sim.particles()?;
@@ -410,80 +517,52 @@ fn run_one(
             0.0
         };
         if s3 > 0.0 {
-            lateral_error = lateral_error.max((sl - s3).abs() / s3);
+            l.lateral_error = l.lateral_error.max((sl - s3).abs() / s3);
             offset = (offset + LATERAL_INTEGRAL * (s3 - sl)).clamp(-0.5 * s3, 0.5 * s3);
         }
         // the particles already read, the bonds' energy once (`Simulation::energy` adds it)
         let (ke, se) = crate::engine::energy_of(&ps, &sim.forces()?);
         let se = se + sim.bond_energy()?;
-        let (bt, bs, cr) = damage(&sim);
+        let (bt, bs, cr) = damage(sim);
         hist.line(&format!(
-            "{steps},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e}",
+            "{},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e}",
+            l.steps,
             sim.time()? - time0,
             ea + 2.0 * er,
             sa - s3
         ))?;
         hist.flush()?;
-        curve.axial_strain.push(ea);
-        curve.radial_strain.push(er);
-        curve.axial_stress.push(sa);
-        rows.push([ea, sa - s3, ea + 2.0 * er]);
-        energies.push((ea, ke, se));
+        l.curve.axial_strain.push(ea);
+        l.curve.radial_strain.push(er);
+        l.curve.axial_stress.push(sa);
+        l.rows.push([ea, sa - s3, ea + 2.0 * er]);
+        l.energies.push((ea, ke, se));
         if sa - s3 > peak_dev {
             peak_dev = sa - s3;
-            peak_strain = ea;
+            l.peak_strain = ea;
         }
-        progress.update(steps.min(budget));
+        progress.update(l.steps.min(budget));
         if ea >= t.axial_strain_max {
             break "axial strain";
         }
         // past a peak (one clear of the start: the first rows may settle) the deviator has
         // fallen by the set fraction: the residual is reached
-        let clear = peak_strain >= 0.05 * t.axial_strain_max;
-        if clear && ea > peak_strain && peak_dev > 0.0 && sa - s3 <= (1.0 - t.stop_after_drop) * peak_dev {
+        let clear = l.peak_strain >= 0.05 * t.axial_strain_max;
+        if clear && ea > l.peak_strain && peak_dev > 0.0 && sa - s3 <= (1.0 - t.stop_after_drop) * peak_dev {
             break "residual";
         }
-        if steps >= budget {
+        if l.steps >= budget {
             return Err(Error::NotConverged {
                 stage: format!("triaxial loading at σ3 = {s3:e} Pa"),
                 message: format!(
-                    "{steps} steps reached an axial strain of {ea:.4e} of {:.4e}: the platens are not shortening the specimen",
-                    t.axial_strain_max
+                    "{} steps reached an axial strain of {ea:.4e} of {:.4e}: the platens are not shortening the specimen",
+                    l.steps, t.axial_strain_max
                 ),
             });
         }
     };
     hist.finish()?;
-    let properties = curve.properties();
-    let from = 0.1 * peak_strain;
-    let ratio = energies
-        .iter()
-        .filter(|(ea, _, se)| *ea >= from && *ea <= peak_strain && *se > 0.0)
-        .map(|(_, ke, se)| ke / se)
-        .fold(0.0, f64::max);
-    let (bt, bs, cr) = damage(&sim);
-    plot_test(dir, s3, &rows)?;
-    Ok((
-        TestResult {
-            confinement: s3,
-            folder: label.to_string(),
-            consolidation_steps,
-            loading_steps: steps,
-            wall_clock_s: t0.elapsed().as_secs_f64(),
-            stopped_at: stopped_at.to_string(),
-            axial_strain_final: *curve.axial_strain.last().unwrap_or(&0.0),
-            properties,
-            kinetic_to_strain_max: ratio,
-            quasi_static: ratio <= QUASI_STATIC_RATIO,
-            lateral_stress_error_max: lateral_error,
-            bonds_broken_tension: bt,
-            bonds_broken_shear: bs,
-            particles_crushed: cr,
-            mass_scale,
-            time_step: dt,
-        },
-        rows,
-    ))
+    Ok(l)
 }
 
 /// A programme's material edit on its specimen.
