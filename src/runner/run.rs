@@ -80,19 +80,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let adapter = gpu.describe();
     let sc = &res.scenario;
-    let mut start_step = 0u64;
-    let mut sim = if let Some(st) = &resume {
-        start_step = st.header.info["done"]
-            .as_u64()
-            .ok_or_else(|| crate::Error::corrupt("checkpoint", "it does not say how many steps of the run were done (\"done\")"))?;
-        Simulation::restore(gpu, st)?
-    } else if let Some(st) = &res.specimen {
-        let mut sim = Simulation::restore(gpu, st)?;
-        sim.set_steps_per_submit(sc.steps_per_submit);
-        sim
-    } else {
-        Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?
-    };
+    let (mut sim, start_step) = start_simulation(res, gpu, resume.as_ref())?;
     // where this run began on the simulation's clock (a specimen carries its generation's
     // steps and time; a checkpoint says where its run began)
     let origin = match &resume {
@@ -115,17 +103,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let (ke_bound, v_bound) = kinetic_energy_bound(&sim, res)?;
 
     // the history an interrupted run left (read before the new one is opened)
-    let old_history = match &resume {
-        None => None,
-        Some(_) => {
-            let old = [".history.csv.tmp", "history.csv"]
-                .iter()
-                .map(|f| out.path.join(f))
-                .find(|p| p.exists())
-                .ok_or_else(|| crate::Error::corrupt(out.path.display().to_string(), "no history.csv to continue"))?;
-            Some((std::fs::read_to_string(&old).map_err(|e| crate::Error::io(&old, e))?, old))
-        }
-    };
+    let old_history = resume.as_ref().map(|_| read_old_history(&out)).transpose()?;
     let mut hist = out.create("history.csv")?;
     // bonds that went with particles removed before the run (a specimen's late floaters)
     let bonds_gone = if sim.n_bonds() == 0 {
@@ -137,20 +115,7 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
     let header_line = history.header();
     hist.line(&header_line)?;
     if let Some((text, old)) = &old_history {
-        // the rows up to the checkpoint
-        let mut lines = text.lines();
-        if lines.next() != Some(header_line.as_str()) {
-            return Err(crate::Error::corrupt(
-                old.display().to_string(),
-                "its columns are not this scenario's",
-            ));
-        }
-        for l in lines {
-            match l.split(',').next().and_then(|v| v.parse::<u64>().ok()) {
-                Some(step) if step <= start_step => hist.line(l)?,
-                _ => break,
-            }
-        }
+        copy_rows(&mut hist, text, old, &header_line, start_step)?;
     }
     // a row, and the kinetic energy it read
     let write_row = |hist: &mut crate::output::AtomicFile, sim: &Simulation, step: u64, servo_reading: Option<[f64; 3]>| -> Result<f64> {
@@ -164,70 +129,78 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
 
     let mut progress = Progress::new(if sc.name.is_empty() { "run" } else { &sc.name }, sc.steps, opt.quiet);
     let start = Instant::now();
-    let mut last_checkpoint = start;
     let mut done = start_step;
-    while done < sc.steps {
-        let k = (sc.steps - done).min(sc.output.history_every);
-        let stepped = match &servo {
-            Some(s) => s.run(&mut sim, k).map(Some),
-            None => sim.step(k).map(|_| None),
-        };
-        let reading = match stepped {
-            Ok(r) => r,
-            // the run guard (or anything else) stopped it: what it has is a failed result
-            Err(e) => {
-                hist.finish()?;
-                write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
-                out.close()?;
+    let mut last_checkpoint = start;
+    let stepped = (|| -> Result<()> {
+        while done < sc.steps {
+            let k = (sc.steps - done).min(sc.output.history_every);
+            let reading = match &servo {
+                Some(s) => Some(s.run(&mut sim, k)?),
+                None => sim.step(k).map(|_| None)?,
+            };
+            done += k;
+            check_time_step(res, &sim)?;
+            let ke = write_row(&mut hist, &sim, done, reading)?;
+            hist.flush()?;
+            if let Some(e) = kinetic_energy_fault(&sim, ke, (ke_bound, v_bound), sim.steps_done() - origin.0)? {
                 return Err(e);
             }
-        };
-        done += k;
-        if let (crate::model::TimeStep::Fixed(dt), crit) = (res.config.time_step, sim.critical_dt()) {
-            // a fixed step beyond twice the critical one is past the stability limit of the
-            // stiffest particle's springs: stop before it blows up
-            if crit > 0.0 && dt > 2.0 * crit {
-                hist.finish()?;
-                let e = crate::Error::input(
-                    "time_step.fixed",
-                    format!("{dt:e} s is more than twice the critical time step {crit:.3e} s of this packing (SPEC §7): use {{\"auto\": ..}} or at most {crit:.3e} s"),
-                );
-                write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
-                out.close()?;
-                return Err(e);
+            let by_steps = sc.checkpoint_every.is_some_and(|every| done % every == 0);
+            let by_time = sc
+                .checkpoint_minutes
+                .is_some_and(|m| m > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m);
+            if (by_steps || by_time) && done < sc.steps {
+                last_checkpoint = Instant::now();
+                let mut info = serde_json::json!({ "done": done, "origin_step": origin.0, "origin_time": origin.1 });
+                tag(&mut info, &res.file, &scenario_hash);
+                crate::state::State::of(&sim, "checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
             }
+            progress.update(done);
         }
-        let ke = write_row(&mut hist, &sim, done, reading)?;
-        hist.flush()?;
-        if let Some(e) = kinetic_energy_fault(&sim, ke, (ke_bound, v_bound), sim.steps_done() - origin.0)? {
-            hist.finish()?;
-            write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
-            out.close()?;
-            return Err(e);
-        }
-        let by_steps = sc.checkpoint_every.is_some_and(|every| done % every == 0);
-        let by_time = sc
-            .checkpoint_minutes
-            .is_some_and(|m| m > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m);
-        if (by_steps || by_time) && done < sc.steps {
-            last_checkpoint = Instant::now();
-            let mut info = serde_json::json!({ "done": done, "origin_step": origin.0, "origin_time": origin.1 });
-            tag(&mut info, &res.file, &scenario_hash);
-            crate::state::State::of(&sim, "checkpoint", info)?.save(&out.path.join("checkpoint.spall"))?;
-        }
-        progress.update(done);
+        Ok(())
+    })();
+    if let Err(e) = stepped {
+        // the run guard (or anything else) stopped it: what it has is a failed result
+        hist.finish()?;
+        write_failed(&out, &e, &sim, done, sc, &mat, (start_step, origin.0))?;
+        out.close()?;
+        return Err(e);
     }
     let wall = start.elapsed().as_secs_f64();
     hist.finish()?;
 
+    write_final_state(&out, &sim, res)?;
+    let summary = summarize(res, &sim, adapter, (origin, start_step, bonds_gone), (dt0, wall, ke_bound))?;
+    let doc = serde_json::json!({
+        "spall_version": env!("CARGO_PKG_VERSION"),
+        "status": "completed",
+        "inputs": sc,
+        "material": mat,
+        "resumed_from_step": start_step,
+        "results": summary,
+    });
+    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
+    out.close()?;
+    Ok(summary)
+}
+
+/// The run's summary, from the simulation at its end: the run began at `origin` (step, time)
+/// of the simulation's clock, resumed at `start_step` of its own, with `bonds_gone` removed
+/// before it; `dt0` its first time step, `wall` its seconds, `ke_bound` the guard's bound.
+fn summarize(
+    res: &Resolved,
+    sim: &Simulation,
+    adapter: String,
+    (origin, start_step, bonds_gone): ((u64, f64), u64, usize),
+    (dt0, wall, ke_bound): (f64, f64, f64),
+) -> Result<RunSummary> {
     let ctrl = sim.ctrl()?;
     let contacts = sim.contacts()?;
     let (ke, se) = sim.energy()?;
-    write_final_state(&out, &sim, res)?;
-    let (broken_t, broken_s, crushed) = damage(&sim);
+    let (broken_t, broken_s, crushed) = damage(sim);
     let n = sim.n_particles();
     let removed = sim.particles()?.iter().filter(|p| p.removed).count();
-    let summary = RunSummary {
+    Ok(RunSummary {
         scenario: res.file.display().to_string(),
         adapter,
         particles: n - removed,
@@ -239,8 +212,8 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         time_step_final_s: ctrl.dt_prev as f64,
         critical_time_step_s: ctrl.dt_crit as f64,
         wall_clock_s: wall,
-        steps_per_s: (sc.steps - start_step) as f64 / wall,
-        particle_updates_per_s: n as f64 * (sc.steps - start_step) as f64 / wall,
+        steps_per_s: (res.scenario.steps - start_step) as f64 / wall,
+        particle_updates_per_s: n as f64 * (res.scenario.steps - start_step) as f64 / wall,
         contacts_final: contacts.iter().filter(|c| c.j & WALL_BIT == 0).count(),
         neighbour_rebuilds: ctrl.rebuilds,
         list_overflows_recovered: sim.overflows_recovered,
@@ -253,18 +226,67 @@ pub fn run(res: &Resolved, opt: &RunOptions) -> Result<RunSummary> {
         bonds_broken_tension: broken_t,
         bonds_broken_shear: broken_s,
         particles_crushed: crushed,
-    };
-    let doc = serde_json::json!({
-        "spall_version": env!("CARGO_PKG_VERSION"),
-        "status": "completed",
-        "inputs": sc,
-        "material": mat,
-        "resumed_from_step": start_step,
-        "results": summary,
-    });
-    out.write("summary.json", summary_text(&doc)?.as_bytes())?;
-    out.close()?;
-    Ok(summary)
+    })
+}
+
+/// The run's simulation, and the steps of the run it had done: from the checkpoint resumed,
+/// the specimen, or the scenario's particles and walls.
+fn start_simulation(res: &Resolved, gpu: Gpu, resume: Option<&crate::state::State>) -> Result<(Simulation, u64)> {
+    Ok(if let Some(st) = resume {
+        let done = st.header.info["done"]
+            .as_u64()
+            .ok_or_else(|| crate::Error::corrupt("checkpoint", "it does not say how many steps of the run were done (\"done\")"))?;
+        (Simulation::restore(gpu, st)?, done)
+    } else if let Some(st) = &res.specimen {
+        let mut sim = Simulation::restore(gpu, st)?;
+        sim.set_steps_per_submit(res.scenario.steps_per_submit);
+        (sim, 0)
+    } else {
+        (Simulation::new(gpu, &res.particles, &res.walls, res.config.clone())?, 0)
+    })
+}
+
+/// The history an interrupted run left in `out` (its unfinished file, or its last), and where.
+fn read_old_history(out: &OutDir) -> Result<(String, std::path::PathBuf)> {
+    let old = [".history.csv.tmp", "history.csv"]
+        .iter()
+        .map(|f| out.path.join(f))
+        .find(|p| p.exists())
+        .ok_or_else(|| crate::Error::corrupt(out.path.display().to_string(), "no history.csv to continue"))?;
+    Ok((std::fs::read_to_string(&old).map_err(|e| crate::Error::io(&old, e))?, old))
+}
+
+/// The rows of an interrupted run's history `text` (read from `old`) up to the checkpoint's
+/// step, into the new history; refused when its columns are not `header`.
+fn copy_rows(hist: &mut crate::output::AtomicFile, text: &str, old: &std::path::Path, header: &str, upto: u64) -> Result<()> {
+    let mut lines = text.lines();
+    if lines.next() != Some(header) {
+        return Err(crate::Error::corrupt(
+            old.display().to_string(),
+            "its columns are not this scenario's",
+        ));
+    }
+    for l in lines {
+        match l.split(',').next().and_then(|v| v.parse::<u64>().ok()) {
+            Some(step) if step <= upto => hist.line(l)?,
+            _ => break,
+        }
+    }
+    Ok(())
+}
+
+/// A fixed step beyond twice the critical one is past the stability limit of the stiffest
+/// particle's springs: the run stops before it blows up.
+fn check_time_step(res: &Resolved, sim: &Simulation) -> Result<()> {
+    if let (crate::model::TimeStep::Fixed(dt), crit) = (res.config.time_step, sim.critical_dt()) {
+        if crit > 0.0 && dt > 2.0 * crit {
+            return Err(crate::Error::input(
+                "time_step.fixed",
+                format!("{dt:e} s is more than twice the critical time step {crit:.3e} s of this packing (SPEC §7): use {{\"auto\": ..}} or at most {crit:.3e} s"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// e9 of three components (the history's and particles.csv's vectors).
