@@ -314,13 +314,44 @@ pub fn load(file: &Path) -> Result<Calibration> {
         }
         _ => return Err(err("base", "triaxial.specimen: a specimen file or {\"generate\": file}".into())),
     };
-    // targets
-    if cf.targets.is_empty() {
+    let targets = check_targets(&cf.targets, &confining, &err)?;
+    let own = material.as_ref().or(generated.as_ref());
+    let params = check_parameters(&cf.parameters, own, &base_edit, &err)?;
+    if cf.budget.runs == 0 {
+        return Err(err("budget.runs", "0: give at least one run".into()));
+    }
+    if let Some(w) = cf.budget.wall_clock_s {
+        if !(w > 0.0) {
+            return Err(err("budget.wall_clock_s", format!("{w} must be > 0")));
+        }
+    }
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "calibrated".into());
+    Ok(Calibration {
+        file: file.to_path_buf(),
+        name: cf.name,
+        material_name: cf.material_name.unwrap_or(stem),
+        base,
+        confining,
+        targets,
+        params,
+        budget: cf.budget,
+        specimen,
+        material,
+        base_edit,
+    })
+}
+
+/// The targets of a calibration file, checked against the base's confinements.
+fn check_targets(specs: &[TargetSpec], confining: &[f64], err: &dyn Fn(&str, String) -> Error) -> Result<Vec<Target>> {
+    if specs.is_empty() {
         return Err(err("targets", "give at least one target".into()));
     }
     let has = |c: f64| confining.iter().any(|&s| (s - c).abs() <= 1e-9 * s.abs().max(1.0));
     let mut targets = Vec::new();
-    for (k, ts) in cf.targets.iter().enumerate() {
+    for (k, ts) in specs.iter().enumerate() {
         let f = |name: &str| format!("targets[{k}].{name}");
         if !PROPERTIES.contains(&ts.property.as_str()) {
             return Err(err(
@@ -399,8 +430,18 @@ pub fn load(file: &Path) -> Result<Calibration> {
         }
         targets.push(t);
     }
-    // parameters
-    if cf.parameters.is_empty() {
+    Ok(targets)
+}
+
+/// The parameters of a calibration file, checked, each starting from its `start`, else from
+/// the specimen's material `own` (within the range), else from the range's geometric middle.
+fn check_parameters(
+    specs: &serde_json::Map<String, Value>,
+    own: Option<&Material>,
+    base_edit: &crate::scenario::MaterialEdit,
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<Vec<Param>> {
+    if specs.is_empty() {
         return Err(err(
             "parameters",
             format!("give at least one parameter to change ({})", PARAMETERS.join(", ")),
@@ -408,7 +449,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
     }
     let mut params = Vec::new();
     for name in PARAMETERS {
-        let Some(spec) = cf.parameters.get(name) else { continue };
+        let Some(spec) = specs.get(name) else { continue };
         let field = format!("parameters.{name}");
         let ps: ParamSpec = serde_json::from_value(spec.clone()).map_err(|e| err(&field, e.to_string()))?;
         let [lo, hi] = ps.range;
@@ -426,7 +467,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
                 return Err(err(&format!("{field}.start"), format!("{s} is outside the range [{lo}, {hi}]")));
             }
         }
-        let own = material.as_ref().or(generated.as_ref()).and_then(|m| current(name, m));
+        let own = own.and_then(|m| current(name, m));
         let start = ps.start.or(own).map(|s| s.clamp(lo, hi)).unwrap_or((lo * hi).sqrt());
         params.push(Param {
             name: name.to_string(),
@@ -434,7 +475,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
             start,
         });
     }
-    if let Some(k) = cf.parameters.keys().find(|k| !PARAMETERS.contains(&k.as_str())) {
+    if let Some(k) = specs.keys().find(|k| !PARAMETERS.contains(&k.as_str())) {
         return Err(err(
             &format!("parameters.{k}"),
             format!("unknown parameter (known: {})", PARAMETERS.join(", ")),
@@ -456,31 +497,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
             "the base's triaxial.material sets the α range already".into(),
         ));
     }
-    if cf.budget.runs == 0 {
-        return Err(err("budget.runs", "0: give at least one run".into()));
-    }
-    if let Some(w) = cf.budget.wall_clock_s {
-        if !(w > 0.0) {
-            return Err(err("budget.wall_clock_s", format!("{w} must be > 0")));
-        }
-    }
-    let stem = file
-        .file_stem()
-        .map(|s| s.to_string_lossy().to_string())
-        .unwrap_or_else(|| "calibrated".into());
-    Ok(Calibration {
-        file: file.to_path_buf(),
-        name: cf.name,
-        material_name: cf.material_name.unwrap_or(stem),
-        base,
-        confining,
-        targets,
-        params,
-        budget: cf.budget,
-        specimen,
-        material,
-        base_edit,
-    })
+    Ok(params)
 }
 
 /// A parameter's value in a material (bond_strength_scale: 1, the material's own strengths).
