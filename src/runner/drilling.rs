@@ -5,7 +5,7 @@
 //! drawn. The run folder keeps the state before drilling (before.spall) and at the end
 //! (final.spall), from which `spall analyze` redoes the analysis and the pictures.
 
-use super::{damage, RunOptions};
+use super::{damage, equilibrate, Checkpoints, Equilibrium, Resume, RunOptions};
 use crate::breakout::{Breakout, Damage, DamageKind, Geometry};
 use crate::engine::EventKind;
 use crate::error::{Error, Result};
@@ -207,43 +207,6 @@ fn old_history(out: &OutDir, step: u64) -> Result<Vec<(String, RowData)>> {
     Ok(rows)
 }
 
-/// When a drilling run writes OUT/checkpoint.spall: at the points the run offers one, once
-/// `checkpoint_every` steps or `checkpoint_minutes` have passed since the last.
-struct Checkpoints<'a> {
-    path: std::path::PathBuf,
-    job: &'a DrillingJob,
-    hash: &'a str,
-    last: Instant,
-    next: Option<u64>,
-}
-
-impl Checkpoints<'_> {
-    fn new<'a>(out: &OutDir, job: &'a DrillingJob, hash: &'a str, step: u64) -> Checkpoints<'a> {
-        Checkpoints {
-            path: out.path.join("checkpoint.spall"),
-            job,
-            hash,
-            last: Instant::now(),
-            next: job.scenario.drilling.checkpoint_every.map(|n| step + n),
-        }
-    }
-
-    /// Writes the checkpoint at `step` if one is due; `info` says where the run is.
-    fn offer(&mut self, sim: &Simulation, step: u64, info: impl FnOnce() -> serde_json::Value) -> Result<()> {
-        let d = &self.job.scenario.drilling;
-        let by_steps = self.next.is_some_and(|n| step >= n);
-        let by_time = d.checkpoint_minutes > 0.0 && self.last.elapsed().as_secs_f64() >= 60.0 * d.checkpoint_minutes;
-        if by_steps || by_time {
-            let mut info = info();
-            super::tag(&mut info, &self.job.file, self.hash);
-            crate::state::State::of(sim, "checkpoint", info)?.save(&self.path)?;
-            self.last = Instant::now();
-            self.next = d.checkpoint_every.map(|n| step + n);
-        }
-        Ok(())
-    }
-}
-
 /// The slab made ready for the loading: the specimen (made first if need be, or its generation
 /// continued from `generation`, a checkpoint of it) with the run's material edits.
 fn prepare(
@@ -276,35 +239,19 @@ fn prepare(
     Ok(sim)
 }
 
-/// The slab brought to the far field by the servo from step `from` of the loading, in chunks
-/// of 10 servo intervals (at least 500 steps), each ending with a check (walls within 1% of the
-/// far field, unbalanced ratio at most `equilibrium_ratio`) and a checkpoint when one is due.
-/// Returns the loading's steps.
+/// The slab brought to the far field by the servo from step `from` of the loading, a
+/// checkpoint offered after each check; returns the loading's steps.
 fn load(sim: &mut Simulation, servo: &BoxServo, job: &DrillingJob, from: u64, ck: &mut Checkpoints, quiet: bool) -> Result<u64> {
     let d = &job.scenario.drilling;
-    let chunk = (10 * servo.settings.interval as u64).max(500);
+    let eq = Equilibrium {
+        ratio: d.equilibrium_ratio,
+        max_steps: d.max_steps,
+        stage: "drilling: the far-field stresses",
+        budget: "drilling.max_steps",
+    };
     let mut progress = Progress::budget("drilling: loading", d.max_steps, quiet);
-    let mut steps = from;
-    loop {
-        let r = servo.run(sim, chunk)?;
-        steps += chunk;
-        progress.update(steps.min(d.max_steps));
-        let held = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
-        let u = crate::generate::unbalanced_ratio(sim)?;
-        if held && u <= d.equilibrium_ratio {
-            return Ok(steps);
-        }
-        if steps >= d.max_steps {
-            return Err(Error::NotConverged {
-                stage: "drilling: the far-field stresses".into(),
-                message: format!(
-                    "after {steps} steps the walls hold {:.4e}, {:.4e}, {:.4e} Pa (targets {:?}) and the unbalanced ratio is {u:.4} (at most {}): raise drilling.max_steps",
-                    r.stress[0], r.stress[1], r.stress[2], d.stress, d.equilibrium_ratio
-                ),
-            });
-        }
-        ck.offer(sim, steps, || serde_json::json!({ "drilling_loading": { "step": steps } }))?;
-    }
+    let info = |steps: u64| serde_json::json!({ "drilling_loading": { "step": steps } });
+    Ok(equilibrate(sim, servo, &eq, from, ck, &info, &mut progress)?.0)
 }
 
 /// The loaded slab made ready to drill: the history's "loaded" row, the hole's grains chosen,
@@ -336,13 +283,6 @@ fn begin_drilling(sim: &Simulation, job: &DrillingJob, out: &OutDir, hist: &mut 
     crate::state::State::of(sim, "specimen", info)?.save(&out.path.join("before.spall"))?;
     out.wrote("before.spall");
     Ok(at)
-}
-
-/// What `--resume` names for a drilling run: a checkpoint of the run (its loading, or its
-/// drilling), or of the generation that makes its slab first.
-enum Resume<'a> {
-    Run(crate::state::State),
-    Generation(&'a std::path::Path),
 }
 
 /// A drilling run at the start of its ramp, or where its checkpoint left it.
@@ -395,7 +335,7 @@ fn start_run<'a>(
             if !opt.quiet {
                 eprintln!("drilling: resumed at step {} ({})", at.step, at.stage);
             }
-            let ck = Checkpoints::new(out, job, hash, at.step);
+            let ck = Checkpoints::new(out, &job.file, hash, (d.checkpoint_every, d.checkpoint_minutes), at.step);
             let resumed = Some(at.step);
             Started {
                 sim: Simulation::restore(gpu.clone(), &st)?,
@@ -427,7 +367,7 @@ fn start_run<'a>(
             if !opt.quiet && from == 0 {
                 eprintln!("drilling: the slab to σH, σh, σv = {:?} Pa", d.stress);
             }
-            let mut ck = Checkpoints::new(out, job, hash, from);
+            let mut ck = Checkpoints::new(out, &job.file, hash, (d.checkpoint_every, d.checkpoint_minutes), from);
             let loading = load(&mut sim, servo, job, from, &mut ck, opt.quiet)?;
             let at = begin_drilling(&sim, job, out, &mut hist, servo, loading)?;
             Started {
@@ -446,13 +386,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
     let hash = super::resume_hash(&job.file)?;
-    let resume = match opt.resume {
-        Some(p) => Some(match super::specimen_resume(p, job.specimen.as_ref().err().map(|g| g.as_ref()))? {
-            Some(g) => Resume::Generation(g),
-            None => Resume::Run(super::load_checkpoint(p, &job.file, &hash, false)?),
-        }),
-        None => None,
-    };
+    let resume = Resume::of(opt, &job.file, &hash, job.specimen.as_ref().err().map(|g| g.as_ref()))?;
     let gpu = crate::gpu::Gpu::new(opt.adapter)?;
     let adapter = gpu.describe();
     let out = OutDir::open(opt.out, opt.force || resume.is_some())?;

@@ -258,6 +258,134 @@ fn check_checkpoint(st: &crate::state::State, p: &Path, scenario: &Path, hash: &
     Ok(())
 }
 
+/// When a run writes OUT/checkpoint.spall: at the points the run offers one, once `every`
+/// steps or `minutes` have passed since the last. Each is tied to the scenario `file` by its
+/// `resume_hash`.
+pub(crate) struct Checkpoints<'a> {
+    path: std::path::PathBuf,
+    file: &'a Path,
+    hash: &'a str,
+    every: Option<u64>,
+    minutes: f64,
+    last: std::time::Instant,
+    next: Option<u64>,
+}
+
+impl Checkpoints<'_> {
+    /// From step `step`, at the cadence (`every` steps, `minutes`) of the scenario's section.
+    pub(crate) fn new<'a>(
+        out: &crate::output::OutDir,
+        file: &'a Path,
+        hash: &'a str,
+        (every, minutes): (Option<u64>, f64),
+        step: u64,
+    ) -> Checkpoints<'a> {
+        Checkpoints {
+            path: out.path.join("checkpoint.spall"),
+            file,
+            hash,
+            every,
+            minutes,
+            last: std::time::Instant::now(),
+            next: every.map(|n| step + n),
+        }
+    }
+
+    /// Writes the checkpoint at `step` if one is due; `info` says where the run is.
+    pub(crate) fn offer(&mut self, sim: &Simulation, step: u64, info: impl FnOnce() -> serde_json::Value) -> Result<()> {
+        let by_steps = self.next.is_some_and(|n| step >= n);
+        let by_time = self.minutes > 0.0 && self.last.elapsed().as_secs_f64() >= 60.0 * self.minutes;
+        if by_steps || by_time {
+            let mut info = info();
+            tag(&mut info, self.file, self.hash);
+            crate::state::State::of(sim, "checkpoint", info)?.save(&self.path)?;
+            self.last = std::time::Instant::now();
+            self.next = self.every.map(|n| step + n);
+        }
+        Ok(())
+    }
+}
+
+/// What `--resume` names for a programme that makes its specimen first or reads it: a
+/// checkpoint of the run itself, or of the generation that makes its specimen.
+pub(crate) enum Resume<'a> {
+    Run(crate::state::State),
+    Generation(&'a Path),
+}
+
+impl<'a> Resume<'a> {
+    /// The checkpoint `--resume` names (none: a fresh start), read and checked before anything
+    /// in the output folder changes: a generation's of `g`, or one of the run of `file`, whose
+    /// `resume_hash` is `hash`.
+    pub(crate) fn of(
+        opt: &RunOptions<'a>,
+        file: &Path,
+        hash: &str,
+        g: Option<&crate::scenario::GenerateJob>,
+    ) -> Result<Option<Resume<'a>>> {
+        let Some(p) = opt.resume else { return Ok(None) };
+        Ok(Some(match specimen_resume(p, g)? {
+            Some(g) => Resume::Generation(g),
+            None => Resume::Run(load_checkpoint(p, file, hash, false)?),
+        }))
+    }
+
+    /// The generation's checkpoint, if that is what it is.
+    pub(crate) fn generation(&self) -> Option<&'a Path> {
+        match self {
+            Resume::Generation(g) => Some(g),
+            Resume::Run(_) => None,
+        }
+    }
+}
+
+/// How a box specimen is brought to equilibrium under its servo: the unbalanced ratio at most
+/// `ratio` with the walls within 1% of their targets (and 1 kPa), within `max_steps` in all;
+/// `stage` names it in the error, which asks to raise `budget` (the scenario's field).
+pub(crate) struct Equilibrium<'a> {
+    pub ratio: f64,
+    pub max_steps: u64,
+    pub stage: &'a str,
+    pub budget: &'a str,
+}
+
+/// The servo run to `eq` from step `from` of this equilibrium, in chunks of 10 servo intervals
+/// (at least 500 steps), each ending with the check, the progress and a checkpoint when one is
+/// due (`info` of the steps says where the run is). Returns the steps (from 0) and the walls'
+/// stresses at the end.
+pub(crate) fn equilibrate(
+    sim: &mut Simulation,
+    servo: &crate::servo::BoxServo,
+    eq: &Equilibrium,
+    from: u64,
+    ck: &mut Checkpoints,
+    info: &dyn Fn(u64) -> serde_json::Value,
+    progress: &mut crate::output::Progress,
+) -> Result<(u64, [f64; 3])> {
+    let chunk = (10 * servo.settings.interval as u64).max(500);
+    let mut steps = from;
+    loop {
+        let r = servo.run(sim, chunk)?;
+        steps += chunk;
+        progress.update(steps.min(eq.max_steps));
+        let held = (0..3).all(|k| (r.stress[k] - servo.targets[k]).abs() <= (0.01 * servo.targets[k]).max(1e3));
+        let u = crate::generate::unbalanced_ratio(sim)?;
+        if held && u <= eq.ratio {
+            return Ok((steps, r.stress));
+        }
+        if steps >= eq.max_steps {
+            return Err(crate::Error::NotConverged {
+                stage: eq.stage.into(),
+                message: format!(
+                    "after {steps} steps the walls hold {:.4e}, {:.4e}, {:.4e} Pa (targets {:?}) and the unbalanced ratio is {u:.4} (at most {}): raise {}",
+                    r.stress[0], r.stress[1], r.stress[2], servo.targets, eq.ratio, eq.budget
+                ),
+            });
+        }
+        ck.offer(sim, steps, || info(steps))?;
+    }
+}
+
 /// Counts of the log so far: (broken in tension, broken in shear, crushed).
 pub(crate) fn damage(sim: &Simulation) -> (usize, usize, usize) {
     use crate::engine::EventKind;
@@ -336,7 +464,7 @@ pub(crate) fn specimen_resume<'a>(p: &'a Path, g: Option<&crate::scenario::Gener
     Ok(Some(p))
 }
 
-/// What a programme (wellbore, hollow disk, TWC) starts with: the adapter (before the folder, so
+/// What a programme (hollow disk, TWC) starts with: the adapter (before the folder, so
 /// that a machine without one leaves the folder as it was), its output folder, and the
 /// checkpoint of its specimen's generation `g` that `--resume` names, if it does. `what` names
 /// the programme in the refusal of any other `--resume`: these programmes do not resume from a
