@@ -5,10 +5,11 @@
 //! hole, in polar components, beside Kirsch's field averaged over the same sectors.
 
 use super::hollow::polar;
-use super::RunOptions;
+use super::{equilibrate, Checkpoints, Equilibrium, Resume, RunOptions};
 use crate::analytic::{Kirsch, Polar};
 use crate::error::{Error, Result};
 use crate::measure::{average_stress, porosity, Region};
+use crate::output::Progress;
 use crate::scenario::WellboreJob;
 use crate::servo::BoxServo;
 use crate::Simulation;
@@ -52,29 +53,61 @@ pub struct WellboreSummary {
     pub wall_clock_s: f64,
 }
 
-/// Servo to the targets until they hold within 1% (and 1 kPa) with the unbalanced ratio at most
-/// `ratio`; returns the steps taken and the last reading's stresses.
-pub(crate) fn equilibrate(sim: &mut Simulation, servo: &BoxServo, ratio: f64, max_steps: u64, stage: &str) -> Result<(u64, [f64; 3])> {
-    let chunk = (10 * servo.settings.interval as u64).max(500);
-    let mut steps = 0;
-    loop {
-        let r = servo.run(sim, chunk)?;
-        steps += chunk;
-        let held = (0..3).all(|k| (r.stress[k] - servo.targets[k]).abs() <= (0.01 * servo.targets[k]).max(1e3));
-        let u = crate::generate::unbalanced_ratio(sim)?;
-        if held && u <= ratio {
-            return Ok((steps, r.stress));
+/// Where a wellbore run is, as its checkpoints record it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "phase", rename_all = "snake_case")]
+enum At {
+    /// Bringing the slab to the far field, `step` steps in.
+    Loading { step: u64 },
+    /// Drilled after `before` steps (`drilled` grains of the slab [lo, hi] as it stood), back to
+    /// equilibrium `step` steps in.
+    Drilled {
+        before: u64,
+        drilled: usize,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        step: u64,
+    },
+}
+
+/// The slab made ready: the specimen (made first if need be, or its generation continued from
+/// `generation`, a checkpoint of it), elastic: bonds that do not break, grains that do not crush.
+fn prepare(
+    job: &WellboreJob,
+    opt: &RunOptions,
+    gpu: crate::gpu::Gpu,
+    out: &crate::output::OutDir,
+    generation: Option<&std::path::Path>,
+) -> Result<Simulation> {
+    let generated;
+    let state = match &job.specimen {
+        Ok(st) => st.as_ref(),
+        Err(g) => {
+            generated = super::generated_specimen(out, opt, g, generation)?;
+            &generated
         }
-        if steps >= max_steps {
-            return Err(Error::NotConverged {
-                stage: stage.into(),
-                message: format!(
-                    "after {steps} steps the walls hold {:.4e}, {:.4e}, {:.4e} Pa (targets {:?}) and the unbalanced ratio is {u:.4} (at most {ratio}): raise wellbore.max_steps",
-                    r.stress[0], r.stress[1], r.stress[2], servo.targets
-                ),
-            });
-        }
+    };
+    crate::scenario::box_extent(state).ok_or_else(|| Error::corrupt("the specimen", "it is not a box of six walls"))?;
+    let mut sim = Simulation::restore(gpu, state)?;
+    if sim.n_bonds() > 0 {
+        sim.set_bond_strengths(1e30, 1e30)?;
     }
+    if sim.config().material.crushing.is_some() {
+        sim.set_crush_strengths(1e30)?;
+    }
+    Ok(sim)
+}
+
+/// Drills the hole: the particles whose centres lie within `radius` of the slab's axis (along
+/// z) go. Returns how many, and the slab's corners as the walls stand.
+fn drill(sim: &mut Simulation, radius: f64) -> Result<(usize, DVec3, DVec3)> {
+    let walls = sim.walls()?;
+    let (lo, hi) = (
+        DVec3::new(walls[0].point.x, walls[2].point.y, walls[4].point.z),
+        DVec3::new(walls[1].point.x, walls[3].point.y, walls[5].point.z),
+    );
+    let inside = super::hollow::drill_along_z(sim, 0.5 * (lo + hi), radius)?;
+    Ok((inside.len(), lo, hi))
 }
 
 /// Kirsch's stresses averaged over the sector r1..r2, θ0 ± half (area weights r dr dθ), each in
@@ -109,66 +142,87 @@ fn kirsch_sector(k: &Kirsch, r1: f64, r2: f64, theta0: f64, half: f64) -> Polar 
     polar(&(acc * (1.0 / w)), theta0)
 }
 
+/// Runs the elastic wellbore; writes OUT/summary.json, OUT/rings.csv and the ring plots, and
+/// checkpoints (OUT/checkpoint.spall) that `--resume` continues from, as it does a checkpoint of
+/// the slab's generation.
 pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSummary> {
     let w = &job.scenario.wellbore;
-    let (gpu, adapter, out, resume) = super::start_programme("an elastic wellbore", opt, job.specimen.as_ref().err().map(|g| g.as_ref()))?;
+    // a checkpoint is read before anything in the output folder changes
+    let hash = super::resume_hash(&job.file)?;
+    let resume = Resume::of(opt, &job.file, &hash, job.specimen.as_ref().err().map(|g| g.as_ref()))?;
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = crate::output::OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
-    let generated;
-    let state = match &job.specimen {
-        Ok(st) => st.as_ref(),
-        Err(g) => {
-            generated = super::generated_specimen(&out, opt, g, resume)?;
-            &generated
+    let (mut sim, at) = match resume {
+        Some(Resume::Run(st)) => {
+            let at: At = serde_json::from_value(st.header.info["wellbore"].clone())
+                .map_err(|e| Error::corrupt("the checkpoint", format!("not an elastic wellbore's: {e}")))?;
+            if !opt.quiet {
+                eprintln!("wellbore: resumed at {at:?}");
+            }
+            (Simulation::restore(gpu, &st)?, at)
         }
+        r => (
+            prepare(job, opt, gpu, &out, r.and_then(|r| r.generation()))?,
+            At::Loading { step: 0 },
+        ),
     };
-    crate::scenario::box_extent(state).ok_or_else(|| Error::corrupt("the specimen", "it is not a box of six walls"))?;
-    let mut sim = Simulation::restore(gpu, state)?;
     sim.set_steps_per_submit(w.steps_per_submit);
-    // elastic: bonds that do not break, grains that do not crush
-    if sim.n_bonds() > 0 {
-        sim.set_bond_strengths(1e30, 1e30)?;
-    }
-    if sim.config().material.crushing.is_some() {
-        sim.set_crush_strengths(1e30)?;
-    }
     let servo = BoxServo::new(0, w.stress, w.servo)?;
-    if !opt.quiet {
-        eprintln!("wellbore: to σH, σh, σv = {:?} Pa", w.stress);
-    }
-    let (before, _) = equilibrate(
-        &mut sim,
-        &servo,
-        w.equilibrium_ratio,
-        w.max_steps,
-        "wellbore: the far-field stresses",
-    )?;
-    // drill: the particles whose centres lie within the hole's radius of the slab's axis
-    let walls = sim.walls()?;
-    let (lo, hi) = (
-        DVec3::new(walls[0].point.x, walls[2].point.y, walls[4].point.z),
-        DVec3::new(walls[1].point.x, walls[3].point.y, walls[5].point.z),
-    );
-    let c = 0.5 * (lo + hi);
-    let ps = sim.particles()?;
-    let inside: Vec<u32> = (0..ps.len())
-        .filter(|&i| !ps[i].removed && ((ps[i].pos.x - c.x).powi(2) + (ps[i].pos.y - c.y).powi(2)).sqrt() < w.hole_radius)
-        .map(|i| i as u32)
-        .collect();
-    sim.remove_particles(&inside)?;
-    if !opt.quiet {
-        eprintln!(
-            "wellbore: drilled {} particles (r < {} m), back to equilibrium",
-            inside.len(),
-            w.hole_radius
-        );
-    }
+    // the checkpoints' cadence from `step` of an equilibrium
+    let checkpoints = |step| Checkpoints::new(&out, &job.file, &hash, (w.checkpoint_every, w.checkpoint_minutes), step);
+    let eq = |stage| Equilibrium {
+        ratio: w.equilibrium_ratio,
+        max_steps: w.max_steps,
+        stage,
+        budget: "wellbore.max_steps",
+    };
+    let (before, drilled, lo, hi, from) = match at {
+        At::Loading { step } => {
+            if !opt.quiet && step == 0 {
+                eprintln!("wellbore: to σH, σh, σv = {:?} Pa", w.stress);
+            }
+            let mut progress = Progress::budget("wellbore: loading", w.max_steps, opt.quiet);
+            let info = |step| serde_json::json!({ "wellbore": At::Loading { step } });
+            let (before, _) = equilibrate(
+                &mut sim,
+                &servo,
+                &eq("wellbore: the far-field stresses"),
+                step,
+                &mut checkpoints(step),
+                &info,
+                &mut progress,
+            )?;
+            let (drilled, lo, hi) = drill(&mut sim, w.hole_radius)?;
+            if !opt.quiet {
+                eprintln!(
+                    "wellbore: drilled {drilled} particles (r < {} m), back to equilibrium",
+                    w.hole_radius
+                );
+            }
+            (before, drilled, lo, hi, 0)
+        }
+        At::Drilled {
+            before,
+            drilled,
+            lo,
+            hi,
+            step,
+        } => (before, drilled, DVec3::from(lo), DVec3::from(hi), step),
+    };
+    let mut progress = Progress::budget("wellbore: equilibrium after drilling", w.max_steps, opt.quiet);
+    let info = |step| serde_json::json!({ "wellbore": At::Drilled { before, drilled, lo: lo.to_array(), hi: hi.to_array(), step } });
     let (after, held) = equilibrate(
         &mut sim,
         &servo,
-        w.equilibrium_ratio,
-        w.max_steps,
-        "wellbore: equilibrium after drilling",
+        &eq("wellbore: equilibrium after drilling"),
+        from,
+        &mut checkpoints(from),
+        &info,
+        &mut progress,
     )?;
+    let c = 0.5 * (lo + hi);
 
     // the rings
     let grains = crate::measure::grains(&sim)?;
@@ -242,7 +296,7 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
         scenario: job.file.display().to_string(),
         adapter,
         particles: grains.iter().filter(|g| !g.removed).count(),
-        drilled: inside.len(),
+        drilled,
         hole_radius: w.hole_radius,
         slab: (hi - lo).to_array(),
         applied: w.stress,

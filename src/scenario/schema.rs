@@ -521,6 +521,12 @@ pub struct WellboreSpec {
     pub steps_per_submit: u32,
     #[serde(default)]
     pub servo: crate::servo::ServoSettings,
+    /// Checkpoints (OUT/checkpoint.spall, for `--resume`) every this many steps...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...and every this many minutes (0: never).
+    #[serde(default = "default_checkpoint_minutes")]
+    pub checkpoint_minutes: f64,
 }
 
 fn default_rings() -> usize {
@@ -589,6 +595,12 @@ pub struct HollowDiskSpec {
     pub steps_per_submit: u32,
     #[serde(default)]
     pub servo: crate::servo::ServoSettings,
+    /// Checkpoints (OUT/checkpoint.spall, for `--resume`) every this many steps...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...and every this many minutes (0: never).
+    #[serde(default = "default_checkpoint_minutes")]
+    pub checkpoint_minutes: f64,
 }
 
 /// The thick-walled cylinder test (SPEC §11; thesis 4.5): a hollow cylinder, its hole drilled

@@ -493,6 +493,10 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
     cx.range("wellbore.sector_deg", w.sector_deg, 1.0, 45.0)?;
     cx.range("wellbore.poisson", w.poisson, 0.0, 0.5)?;
     cx.range("wellbore.equilibrium_ratio", w.equilibrium_ratio, 1e-5, 0.5)?;
+    if let Some(n) = w.checkpoint_every {
+        cx.range("wellbore.checkpoint_every", n as f64, 1.0, 1e10)?;
+    }
+    cx.range("wellbore.checkpoint_minutes", w.checkpoint_minutes, 0.0, 1e6)?;
     cx.range("wellbore.max_steps", w.max_steps as f64, 1.0, 1e9)?;
     cx.range("wellbore.steps_per_submit", w.steps_per_submit as f64, 1.0, 10_000.0)?;
     w.servo.validate().map_err(|e| cx.err("wellbore.servo", e.to_string()))?;

@@ -268,6 +268,67 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
     }
     let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 8);
+    a_wellbore_resumes_in_its_loading_and_after_drilling(&scenario, &out);
+}
+
+/// The quick wellbore `scenario` with a checkpoint every 1,000 steps, interrupted at its first
+/// checkpoint (in the loading: measured 10,500 steps), resumed and interrupted again at its first
+/// checkpoint after the drilling (of 4,000 steps), then resumed to its end, ends with the same
+/// rings (byte for byte) and results as the run `reference` never interrupted.
+fn a_wellbore_resumes_in_its_loading_and_after_drilling(scenario: &std::path::Path, reference: &std::path::Path) {
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(scenario).unwrap()).unwrap();
+    v["wellbore"]["checkpoint_every"] = 1000.into();
+    let file = scenario.with_file_name("wellbore-ck.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let cut = scenario.with_file_name("cut");
+    let ck = cut.join("checkpoint.spall");
+    // runs until the checkpoint's phase is `phase` (each checkpoint is written whole, then renamed)
+    let interrupt = |resume: Option<&std::path::Path>, phase: &str| -> Value {
+        let mut cmd = spall_cmd();
+        cmd.args(["run", "--quiet", "--out"]).arg(&cut);
+        if let Some(r) = resume {
+            cmd.arg("--resume").arg(r);
+        }
+        let mut child = cmd.arg(&file).spawn().unwrap();
+        let seen = resume.map(|r| std::fs::metadata(r).unwrap().modified().unwrap());
+        loop {
+            assert!(child.try_wait().unwrap().is_none(), "the run ended before a checkpoint {phase}");
+            let fresh = std::fs::metadata(&ck).is_ok_and(|m| Some(m.modified().unwrap()) != seen);
+            if fresh {
+                let info = spall::state::State::load(&ck).unwrap().header.info;
+                if info["wellbore"]["phase"] == phase {
+                    child.kill().unwrap();
+                    child.wait().unwrap();
+                    return info["wellbore"].clone();
+                }
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    };
+    let at = interrupt(None, "loading");
+    assert_eq!(at["step"], 1000, "{at}");
+    let at = interrupt(Some(&ck), "drilled");
+    assert!(at["before"] == 10500 && at["step"] == 1000, "{at}");
+    assert!(cut.join("INCOMPLETE").exists() && !cut.join("summary.json").exists());
+    let o = spall_cmd()
+        .args(["run", "--quiet", "--out"])
+        .arg(&cut)
+        .arg("--resume")
+        .arg(&ck)
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&cut, "rings.csv"), read(reference, "rings.csv"));
+    let results = |d: &std::path::Path| -> Value {
+        let mut r: Value = serde_json::from_str::<Value>(&read(d, "summary.json")).unwrap()["results"].clone();
+        for k in ["wall_clock_s", "scenario"] {
+            r.as_object_mut().unwrap().remove(k);
+        }
+        r
+    };
+    assert_eq!(results(&cut), results(reference));
 }
 
 #[test]
