@@ -4,7 +4,7 @@
 //! at one outer stress, the TWC raises the outer and axial pressure together until the
 //! specimen collapses.
 
-use super::{damage, RunOptions};
+use super::{damage, Checkpoints, Resume, RunOptions};
 use crate::analytic::{Polar, Risnes};
 use crate::error::{Error, Result};
 use crate::measure::{average_stress, porosity, Region};
@@ -71,18 +71,20 @@ pub(crate) fn drill_along_z(sim: &mut Simulation, axis: DVec3, radius: f64) -> R
 }
 
 /// Servo the cell until the wall and the platens hold their targets (within `tol` of each, and
-/// 10 kPa) and the unbalanced ratio is at most `ratio`, checking every `10 × interval` steps (at
-/// least 500); returns the steps taken and the last reading, and whether it held in
-/// `max_steps`.
+/// 10 kPa) and the unbalanced ratio is at most `ratio`, from step `from` of this hold, checking
+/// every `10 × interval` steps (at least 500) and offering a checkpoint after each check that
+/// fails (`info` of the steps says where the run is); returns the steps (from 0) and the last
+/// reading, and whether it held in `max_steps`.
 pub(crate) fn hold_cylinder(
     sim: &mut Simulation,
     servo: &CylinderServo,
-    tol: f64,
-    ratio: f64,
-    max_steps: u64,
+    (tol, ratio, max_steps): (f64, f64, u64),
+    from: u64,
+    ck: &mut Checkpoints,
+    info: &dyn Fn(u64) -> serde_json::Value,
 ) -> Result<(u64, crate::servo::CylinderReading, bool)> {
     let chunk = (10 * servo.settings.interval as u64).max(500);
-    let mut steps = 0;
+    let mut steps = from;
     loop {
         let r = servo.run(sim, chunk)?;
         steps += chunk;
@@ -97,7 +99,41 @@ pub(crate) fn hold_cylinder(
         if steps >= max_steps {
             return Ok((steps, r, false));
         }
+        ck.offer(sim, steps, || info(steps))?;
     }
+}
+
+/// Where a programme's `--resume` starts it: on its specimen (made first, its generation
+/// continued, or read), or from its own checkpoint, whose info's `key` says where it was.
+fn start_cylinder<T: serde::de::DeserializeOwned>(
+    gpu: crate::gpu::Gpu,
+    out: &OutDir,
+    opt: &RunOptions,
+    source: &SpecimenSource,
+    resume: Option<Resume>,
+    key: &str,
+) -> Result<(CylinderSpecimen, Option<T>)> {
+    Ok(match resume {
+        Some(Resume::Run(st)) => {
+            let at: T = serde_json::from_value(st.header.info[key].clone())
+                .map_err(|e| Error::corrupt("the checkpoint", format!("not a {key} run's: {e}")))?;
+            let (cylinder, platens) = crate::scenario::cylinder_walls(&st)
+                .ok_or_else(|| Error::corrupt("the checkpoint", "it has no cylinder wall and two platens"))?;
+            let sim = Simulation::restore(gpu, &st)?;
+            (CylinderSpecimen { sim, cylinder, platens }, Some(at))
+        }
+        r => (cylinder_specimen(gpu, out, opt, source, r.and_then(|r| r.generation()))?, None),
+    })
+}
+
+/// Where a hollow disk is, as its checkpoints record it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "phase", rename_all = "snake_case")]
+enum DiskAt {
+    /// The wall going to the outer stress, `step` steps in.
+    Loading { step: u64 },
+    /// Drilled (`drilled` grains) after `before` steps, back to equilibrium `step` steps in.
+    Drilled { before: u64, drilled: usize, step: u64 },
 }
 
 /// The polar components of a Cartesian stress in the axes of azimuth θ (z the axis).
@@ -157,35 +193,62 @@ pub struct HollowDiskSummary {
 /// Runs Risnes' hollow disk; writes OUT/summary.json, OUT/rings.csv and the profile plots.
 pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDiskSummary> {
     let h = &job.scenario.hollow_disk;
-    let (gpu, adapter, out, resume) = super::start_programme("a hollow disk", opt, job.source.generation())?;
+    // a checkpoint is read before anything in the output folder changes
+    let hash = super::resume_hash(&job.file)?;
+    let resume = Resume::of(opt, &job.file, &hash, job.source.generation())?;
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
-    let CylinderSpecimen {
-        mut sim,
-        cylinder: c,
-        platens,
-    } = cylinder_specimen(gpu, &out, opt, &job.source, resume)?;
+    let (
+        CylinderSpecimen {
+            mut sim,
+            cylinder: c,
+            platens,
+        },
+        at,
+    ) = start_cylinder(gpu, &out, opt, &job.source, resume, "hollow_disk")?;
+    let at = at.unwrap_or(DiskAt::Loading { step: 0 });
     sim.set_steps_per_submit(h.steps_per_submit);
     // the platens stay where they are (plane strain), the wall goes to the outer stress
     let servo = CylinderServo::new(c, platens, h.outer_stress, AxialControl::StrainRate(0.0), h.servo)?;
-    if !opt.quiet {
-        eprintln!("hollow disk: the wall to {:.3e} Pa, the platens fixed", h.outer_stress);
-    }
-    let (before, r, ok) = hold_cylinder(&mut sim, &servo, 0.01, h.equilibrium_ratio, h.max_steps)?;
-    not_held(ok, "hollow disk: the outer stress", before, &r, h.outer_stress)?;
-    let w = sim.walls()?;
-    let axis = w[c].point;
-    let drilled = drill_along_z(&mut sim, axis, h.hole_radius)?;
-    if !opt.quiet {
-        eprintln!(
-            "hollow disk: drilled {} particles (r < {} m), back to equilibrium",
-            drilled.len(),
-            h.hole_radius
-        );
-    }
-    let (after, held, ok) = hold_cylinder(&mut sim, &servo, 0.01, h.equilibrium_ratio, h.max_steps)?;
+    let hold = (0.01, h.equilibrium_ratio, h.max_steps);
+    let step = match at {
+        DiskAt::Loading { step } | DiskAt::Drilled { step, .. } => step,
+    };
+    let mut ck = Checkpoints::new(&out, &job.file, &hash, (h.checkpoint_every, h.checkpoint_minutes), step);
+    let (before, drilled, from) = match at {
+        DiskAt::Loading { step } => {
+            if !opt.quiet {
+                eprintln!("hollow disk: the wall to {:.3e} Pa, the platens fixed", h.outer_stress);
+            }
+            let info = |step| serde_json::json!({ "hollow_disk": DiskAt::Loading { step } });
+            let (before, r, ok) = hold_cylinder(&mut sim, &servo, hold, step, &mut ck, &info)?;
+            not_held(ok, "hollow disk: the outer stress", before, &r, h.outer_stress)?;
+            let w = sim.walls()?;
+            let drilled = drill_along_z(&mut sim, w[c].point, h.hole_radius)?.len();
+            if !opt.quiet {
+                eprintln!(
+                    "hollow disk: drilled {drilled} particles (r < {} m), back to equilibrium",
+                    h.hole_radius
+                );
+            }
+            ck.from_step(0);
+            (before, drilled, 0)
+        }
+        DiskAt::Drilled { before, drilled, step } => {
+            if !opt.quiet {
+                eprintln!("hollow disk: resumed {step} steps after the drilling");
+            }
+            (before, drilled, step)
+        }
+    };
+    let info = |step| serde_json::json!({ "hollow_disk": DiskAt::Drilled { before, drilled, step } });
+    let (after, held, ok) = hold_cylinder(&mut sim, &servo, hold, from, &mut ck, &info)?;
     not_held(ok, "hollow disk: equilibrium after drilling", after, &held, h.outer_stress)?;
 
     let w = sim.walls()?;
+    let axis = w[c].point;
     let (r_o, z) = (
         w[c].radius,
         [
@@ -294,7 +357,7 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
         scenario: job.file.display().to_string(),
         adapter,
         particles: grains.iter().filter(|g| !g.removed).count(),
-        drilled: drilled.len(),
+        drilled,
         hole_radius: h.hole_radius,
         outer_radius: r_o,
         height: z[1] - z[0],
@@ -369,7 +432,7 @@ fn plot_disk(out: &OutDir, rings: &[Ring], risnes: &Risnes, plastic: bool) -> Re
 }
 
 /// One stage of the TWC test.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TwcStage {
     pub pressure: f64,
     pub radial_stress: f64,
@@ -403,40 +466,104 @@ pub struct TwcSummary {
     pub wall_clock_s: f64,
 }
 
+/// Where a TWC test is, as its checkpoints record it: drilled (`drilled` grains, the specimen
+/// then `h0` high and of radius `r0`), the stages done, and `step` steps into the next.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct TwcAt {
+    drilled: usize,
+    h0: f64,
+    r0: f64,
+    stages: Vec<TwcStage>,
+    step: u64,
+}
+
+/// A stage's row of stages.csv.
+fn stage_line(st: &TwcStage) -> String {
+    format!(
+        "{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.9e},{},{},{},{},{}",
+        st.pressure,
+        st.radial_stress,
+        st.axial_stress,
+        st.axial_strain,
+        st.radial_strain,
+        st.volumetric_strain,
+        st.steps,
+        st.held,
+        st.bonds_broken_tension,
+        st.bonds_broken_shear,
+        st.particles_crushed
+    )
+}
+
 /// Runs the TWC test; writes OUT/summary.json, OUT/stages.csv and the pressure–strain plot.
 pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
     let t = &job.scenario.twc;
-    let (gpu, adapter, out, resume) = super::start_programme("a thick-walled cylinder test", opt, job.source.generation())?;
+    // a checkpoint is read before anything in the output folder changes
+    let hash = super::resume_hash(&job.file)?;
+    let resume = Resume::of(opt, &job.file, &hash, job.source.generation())?;
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
     let start = Instant::now();
-    let CylinderSpecimen {
-        mut sim,
-        cylinder: c,
-        platens,
-    } = cylinder_specimen(gpu, &out, opt, &job.source, resume)?;
+    let (
+        CylinderSpecimen {
+            mut sim,
+            cylinder: c,
+            platens,
+        },
+        at,
+    ) = start_cylinder::<TwcAt>(gpu, &out, opt, &job.source, resume, "twc")?;
     sim.set_steps_per_submit(t.steps_per_submit);
-    let w = sim.walls()?;
-    let drilled = drill_along_z(&mut sim, w[c].point, t.hole_radius)?;
     let height = |w: &[crate::engine::WallState]| (w[platens[1]].point - w[platens[0]].point).dot(w[platens[1]].normal).abs();
-    let (h0, r0) = (height(&w), w[c].radius);
-    if !opt.quiet {
-        eprintln!(
-            "twc: drilled {} particles (r < {} m); pressure in steps of {:.3e} Pa to {:.3e} Pa",
-            drilled.len(),
-            t.hole_radius,
-            t.pressure_step,
-            t.max_pressure
-        );
-    }
+    let mut at = match at {
+        Some(at) => {
+            if !opt.quiet {
+                eprintln!("twc: resumed in stage {}, {} steps in", at.stages.len() + 1, at.step);
+            }
+            at
+        }
+        None => {
+            let w = sim.walls()?;
+            let drilled = drill_along_z(&mut sim, w[c].point, t.hole_radius)?.len();
+            if !opt.quiet {
+                eprintln!(
+                    "twc: drilled {drilled} particles (r < {} m); pressure in steps of {:.3e} Pa to {:.3e} Pa",
+                    t.hole_radius, t.pressure_step, t.max_pressure
+                );
+            }
+            TwcAt {
+                drilled,
+                h0: height(&w),
+                r0: w[c].radius,
+                stages: Vec::new(),
+                step: 0,
+            }
+        }
+    };
+    let (h0, r0) = (at.h0, at.r0);
     let n_stages = (t.max_pressure / t.pressure_step).round().max(1.0) as usize;
     let mut progress = Progress::new("twc", n_stages as u64, opt.quiet);
     let mut f = out.create("stages.csv")?;
     f.line("pressure,radial_stress,axial_stress,axial_strain,radial_strain,volumetric_strain,steps,held,bonds_broken_tension,bonds_broken_shear,crushed")?;
-    let mut stages: Vec<TwcStage> = Vec::new();
+    for st in &at.stages {
+        f.line(&stage_line(st))?;
+    }
+    let mut ck = Checkpoints::new(&out, &job.file, &hash, (t.checkpoint_every, t.checkpoint_minutes), at.step);
     let mut collapse = None;
-    for k in 1..=n_stages {
+    for k in at.stages.len() + 1..=n_stages {
         let p = (k as f64 * t.pressure_step).min(t.max_pressure);
         let servo = CylinderServo::new(c, platens, p, AxialControl::Stress(p), t.servo)?;
-        let (steps, r, held) = hold_cylinder(&mut sim, &servo, 0.02, t.equilibrium_ratio, t.stage_steps)?;
+        let info = |step| serde_json::json!({ "twc": TwcAt { step, ..at.clone() } });
+        let (steps, r, held) = hold_cylinder(
+            &mut sim,
+            &servo,
+            (0.02, t.equilibrium_ratio, t.stage_steps),
+            at.step,
+            &mut ck,
+            &info,
+        )?;
+        at.step = 0;
+        ck.from_step(0);
         let w = sim.walls()?;
         let ea = (h0 - height(&w)) / h0;
         let er = (r0 - w[c].radius) / r0;
@@ -454,17 +581,14 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
             bonds_broken_shear: bs,
             particles_crushed: cr,
         };
-        f.line(&format!(
-            "{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.9e},{},{},{bt},{bs},{cr}",
-            st.pressure, st.radial_stress, st.axial_stress, st.axial_strain, st.radial_strain, st.volumetric_strain, st.steps, st.held
-        ))?;
+        f.line(&stage_line(&st))?;
         f.flush()?;
         progress.update(k as u64);
         // the collapse: a stage the servo could not hold, or a volumetric strain increment far
         // beyond the elastic stages' (the first third of the stages so far, at least two)
         let jump = {
             let dv: Vec<f64> = std::iter::once(0.0)
-                .chain(stages.iter().map(|s| s.volumetric_strain))
+                .chain(at.stages.iter().map(|s| s.volumetric_strain))
                 .chain(std::iter::once(st.volumetric_strain))
                 .collect::<Vec<_>>()
                 .windows(2)
@@ -478,8 +602,8 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
                 false
             }
         };
-        let held_p = stages.last().map_or(0.0, |s| s.pressure);
-        stages.push(st);
+        let held_p = at.stages.last().map_or(0.0, |s| s.pressure);
+        at.stages.push(st);
         if !held {
             collapse = Some((held_p, "pressure not held"));
             break;
@@ -490,18 +614,18 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
         }
     }
     f.finish()?;
-    plot_twc(&out, &stages, collapse.map(|c| c.0))?;
+    plot_twc(&out, &at.stages, collapse.map(|c| c.0))?;
     let summary = TwcSummary {
         scenario: job.file.display().to_string(),
         adapter,
         particles: sim.particles()?.iter().filter(|p| !p.removed).count(),
-        drilled: drilled.len(),
+        drilled: at.drilled,
         hole_radius: t.hole_radius,
         outer_radius: r0,
         height: h0,
         collapse_pressure: collapse.map(|c| c.0),
         collapse_by: collapse.map(|c| c.1.to_string()),
-        stages,
+        stages: at.stages,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
     if !opt.quiet {

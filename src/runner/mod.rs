@@ -291,6 +291,12 @@ impl Checkpoints<'_> {
         }
     }
 
+    /// The step cadence counted again from `step` (a new phase counting its steps from 0); the
+    /// minutes go on from the last checkpoint.
+    pub(crate) fn from_step(&mut self, step: u64) {
+        self.next = self.every.map(|n| step + n);
+    }
+
     /// Writes the checkpoint at `step` if one is due; `info` says where the run is.
     pub(crate) fn offer(&mut self, sim: &Simulation, step: u64, info: impl FnOnce() -> serde_json::Value) -> Result<()> {
         let by_steps = self.next.is_some_and(|n| step >= n);
@@ -462,31 +468,4 @@ pub(crate) fn specimen_resume<'a>(p: &'a Path, g: Option<&crate::scenario::Gener
     };
     check_checkpoint(&st, p, &g.file, &resume_hash(&g.file)?, true)?;
     Ok(Some(p))
-}
-
-/// What a programme (hollow disk, TWC) starts with: the adapter (before the folder, so
-/// that a machine without one leaves the folder as it was), its output folder, and the
-/// checkpoint of its specimen's generation `g` that `--resume` names, if it does. `what` names
-/// the programme in the refusal of any other `--resume`: these programmes do not resume from a
-/// checkpoint of their own yet.
-pub(crate) fn start_programme<'a>(
-    what: &str,
-    opt: &RunOptions<'a>,
-    g: Option<&crate::scenario::GenerateJob>,
-) -> Result<(crate::gpu::Gpu, String, crate::output::OutDir, Option<&'a Path>)> {
-    let resume = match opt.resume {
-        Some(p) => match specimen_resume(p, g)? {
-            Some(p) => Some(p),
-            None => {
-                return Err(crate::Error::Usage(format!(
-                    "{what} does not resume from a checkpoint yet, only its specimen's generation (OUT/specimen/checkpoint.spall): run it again"
-                )))
-            }
-        },
-        None => None,
-    };
-    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
-    let adapter = gpu.describe();
-    let out = crate::output::OutDir::open(opt.out, opt.force || resume.is_some())?;
-    Ok((gpu, adapter, out, resume))
 }

@@ -642,6 +642,12 @@ pub struct TwcSpec {
     pub steps_per_submit: u32,
     #[serde(default)]
     pub servo: crate::servo::ServoSettings,
+    /// Checkpoints (OUT/checkpoint.spall, for `--resume`) every this many steps of a stage...
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// ...and every this many minutes (0: never).
+    #[serde(default = "default_checkpoint_minutes")]
+    pub checkpoint_minutes: f64,
 }
 
 fn default_twc_step() -> f64 {

@@ -406,6 +406,10 @@ pub(super) fn hollow_disk(cx: &Ctx, sc: HollowDiskScenario, path: &Path) -> Resu
         cx.range("hollow_disk.rings", n as f64, 1.0, 200.0)?;
     }
     cx.range("hollow_disk.equilibrium_ratio", h.equilibrium_ratio, 1e-5, 0.5)?;
+    if let Some(n) = h.checkpoint_every {
+        cx.range("hollow_disk.checkpoint_every", n as f64, 1.0, 1e10)?;
+    }
+    cx.range("hollow_disk.checkpoint_minutes", h.checkpoint_minutes, 0.0, 1e6)?;
     cx.range("hollow_disk.max_steps", h.max_steps as f64, 1.0, 1e9)?;
     cx.range("hollow_disk.steps_per_submit", h.steps_per_submit as f64, 1.0, 10_000.0)?;
     h.servo.validate().map_err(|e| cx.err("hollow_disk.servo", e.to_string()))?;
@@ -424,6 +428,10 @@ pub(super) fn twc(cx: &Ctx, sc: TwcScenario, path: &Path) -> Result<super::TwcJo
     cx.range("twc.pressure_step", t.pressure_step, 1e3, 1e9)?;
     cx.range("twc.max_pressure", t.max_pressure, t.pressure_step, 1e9)?;
     cx.range("twc.equilibrium_ratio", t.equilibrium_ratio, 1e-5, 0.5)?;
+    if let Some(n) = t.checkpoint_every {
+        cx.range("twc.checkpoint_every", n as f64, 1.0, 1e10)?;
+    }
+    cx.range("twc.checkpoint_minutes", t.checkpoint_minutes, 0.0, 1e6)?;
     cx.range("twc.stage_steps", t.stage_steps as f64, 1.0, 1e9)?;
     cx.range("twc.collapse_strain_jump", t.collapse_strain_jump, 1.5, 1e6)?;
     cx.range("twc.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;

@@ -276,59 +276,93 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
 /// checkpoint after the drilling (of 4,000 steps), then resumed to its end, ends with the same
 /// rings (byte for byte) and results as the run `reference` never interrupted.
 fn a_wellbore_resumes_in_its_loading_and_after_drilling(scenario: &std::path::Path, reference: &std::path::Path) {
-    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(scenario).unwrap()).unwrap();
-    v["wellbore"]["checkpoint_every"] = 1000.into();
-    let file = scenario.with_file_name("wellbore-ck.json");
-    std::fs::write(&file, v.to_string()).unwrap();
-    let cut = scenario.with_file_name("cut");
-    let ck = cut.join("checkpoint.spall");
-    // runs until the checkpoint's phase is `phase` (each checkpoint is written whole, then renamed)
-    let interrupt = |resume: Option<&std::path::Path>, phase: &str| -> Value {
+    let cut = Interrupted::new(scenario, "wellbore");
+    let at = cut.run_until(None, |w| w["phase"] == "loading");
+    assert_eq!(at["step"], 1000, "{at}");
+    let at = cut.run_until(Some(&cut.checkpoint()), |w| w["phase"] == "drilled");
+    assert!(at["before"] == 10500 && at["step"] == 1000, "{at}");
+    cut.resume_to_the_end(reference, "rings.csv");
+}
+
+/// A programme's scenario with a checkpoint every 1,000 steps, run into a folder of its own,
+/// stopped at checkpoints and resumed.
+struct Interrupted {
+    file: std::path::PathBuf,
+    out: std::path::PathBuf,
+    /// The programme's section, and its checkpoints' key.
+    kind: &'static str,
+}
+
+impl Interrupted {
+    fn new(scenario: &std::path::Path, kind: &'static str) -> Interrupted {
+        let mut v: Value = serde_json::from_str(&std::fs::read_to_string(scenario).unwrap()).unwrap();
+        v[kind]["checkpoint_every"] = 1000.into();
+        let file = scenario.with_file_name(format!("{kind}-ck.json"));
+        std::fs::write(&file, v.to_string()).unwrap();
+        Interrupted {
+            file,
+            out: scenario.with_file_name(format!("{kind}-cut")),
+            kind,
+        }
+    }
+
+    fn checkpoint(&self) -> std::path::PathBuf {
+        self.out.join("checkpoint.spall")
+    }
+
+    /// Runs (from `resume`) until a new checkpoint's info satisfies `stop`, kills the run there
+    /// and returns that info (each checkpoint is written whole, then renamed into place).
+    fn run_until(&self, resume: Option<&std::path::Path>, stop: impl Fn(&Value) -> bool) -> Value {
         let mut cmd = spall_cmd();
-        cmd.args(["run", "--quiet", "--out"]).arg(&cut);
+        cmd.args(["run", "--quiet", "--out"]).arg(&self.out);
         if let Some(r) = resume {
             cmd.arg("--resume").arg(r);
         }
-        let mut child = cmd.arg(&file).spawn().unwrap();
+        let mut child = cmd.arg(&self.file).spawn().unwrap();
         let seen = resume.map(|r| std::fs::metadata(r).unwrap().modified().unwrap());
+        let ck = self.checkpoint();
         loop {
-            assert!(child.try_wait().unwrap().is_none(), "the run ended before a checkpoint {phase}");
-            let fresh = std::fs::metadata(&ck).is_ok_and(|m| Some(m.modified().unwrap()) != seen);
-            if fresh {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "{}: the run ended before the checkpoint asked for",
+                self.kind
+            );
+            if std::fs::metadata(&ck).is_ok_and(|m| Some(m.modified().unwrap()) != seen) {
                 let info = spall::state::State::load(&ck).unwrap().header.info;
-                if info["wellbore"]["phase"] == phase {
+                if stop(&info[self.kind]) {
                     child.kill().unwrap();
                     child.wait().unwrap();
-                    return info["wellbore"].clone();
+                    assert!(self.out.join("INCOMPLETE").exists() && !self.out.join("summary.json").exists());
+                    return info[self.kind].clone();
                 }
             }
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
-    };
-    let at = interrupt(None, "loading");
-    assert_eq!(at["step"], 1000, "{at}");
-    let at = interrupt(Some(&ck), "drilled");
-    assert!(at["before"] == 10500 && at["step"] == 1000, "{at}");
-    assert!(cut.join("INCOMPLETE").exists() && !cut.join("summary.json").exists());
-    let o = spall_cmd()
-        .args(["run", "--quiet", "--out"])
-        .arg(&cut)
-        .arg("--resume")
-        .arg(&ck)
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-    assert_eq!(read(&cut, "rings.csv"), read(reference, "rings.csv"));
-    let results = |d: &std::path::Path| -> Value {
-        let mut r: Value = serde_json::from_str::<Value>(&read(d, "summary.json")).unwrap()["results"].clone();
-        for k in ["wall_clock_s", "scenario"] {
-            r.as_object_mut().unwrap().remove(k);
-        }
-        r
-    };
-    assert_eq!(results(&cut), results(reference));
+    }
+
+    /// Resumed from the last checkpoint to the end: the table `csv` byte for byte and the
+    /// summary's results (less its clock and file) as the uninterrupted run `reference` wrote.
+    fn resume_to_the_end(&self, reference: &std::path::Path, csv: &str) {
+        let o = spall_cmd()
+            .args(["run", "--quiet", "--out"])
+            .arg(&self.out)
+            .arg("--resume")
+            .arg(self.checkpoint())
+            .arg(&self.file)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+        assert_eq!(read(&self.out, csv), read(reference, csv), "{}: {csv}", self.kind);
+        let results = |d: &std::path::Path| -> Value {
+            let mut r: Value = serde_json::from_str::<Value>(&read(d, "summary.json")).unwrap()["results"].clone();
+            for k in ["wall_clock_s", "scenario"] {
+                r.as_object_mut().unwrap().remove(k);
+            }
+            r
+        };
+        assert_eq!(results(&self.out), results(reference), "{}", self.kind);
+    }
 }
 
 #[test]
@@ -393,6 +427,12 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
         let b = std::fs::read(out.join(png)).unwrap();
         assert_eq!(&b[1..4], b"PNG", "{png}");
     }
+    // interrupted at its first checkpoint after the drilling (measured: 10,000 steps to the
+    // outer stress, 40,500 after the drilling) and resumed, it ends as the run above
+    let cut = Interrupted::new(&scenario, "hollow_disk");
+    let at = cut.run_until(None, |h| h["phase"] == "drilled");
+    assert!(at["step"] == 1000 && at["before"] == r["steps_before_drilling"], "{at}");
+    cut.resume_to_the_end(&out, "rings.csv");
 }
 
 #[test]
@@ -438,6 +478,15 @@ fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + stages.len());
     assert_eq!(&std::fs::read(out.join("pressure_volumetric.png")).unwrap()[1..4], b"PNG");
+    // interrupted inside its last stage (measured: 5,000, 3,500, 3,500, 2,500 and 36,500
+    // steps), with the stages before it in the checkpoint, and resumed, it ends as the run above
+    let cut = Interrupted::new(&scenario, "twc");
+    let done = stages.len() - 1;
+    let at = cut.run_until(None, |t| {
+        t["stages"].as_array().unwrap().len() == done && t["step"].as_u64() >= Some(1000)
+    });
+    assert_eq!(at["stages"].as_array().unwrap()[..], stages[..done], "{at}");
+    cut.resume_to_the_end(&out, "stages.csv");
 }
 
 #[test]
