@@ -233,7 +233,7 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
                     h.hole_radius
                 );
             }
-            ck.from_step(0);
+            ck.count_from(0);
             (before, drilled, 0)
         }
         DiskAt::Drilled { before, drilled, step } => {
@@ -563,7 +563,7 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
             &info,
         )?;
         at.step = 0;
-        ck.from_step(0);
+        ck.count_from(0);
         let w = sim.walls()?;
         let ea = (h0 - height(&w)) / h0;
         let er = (r0 - w[c].radius) / r0;

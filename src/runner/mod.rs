@@ -293,7 +293,7 @@ impl Checkpoints<'_> {
 
     /// The step cadence counted again from `step` (a new phase counting its steps from 0); the
     /// minutes go on from the last checkpoint.
-    pub(crate) fn from_step(&mut self, step: u64) {
+    pub(crate) fn count_from(&mut self, step: u64) {
         self.next = self.every.map(|n| step + n);
     }
 
