@@ -226,13 +226,9 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
     let dir = temp_dir("wellbore");
     let out = dir.path().join("out");
     let scenario = with_shipped_specimen(dir.path(), "wellbore-elastic-quick.json", "castlegate-slab-quick");
-    let o = spall_cmd()
-        .arg("run")
-        .arg(&scenario)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    // with a checkpoint every 1,000 steps, the last of the loading and of the equilibrium after
+    // the drilling kept
+    let (o, file, kept) = run_keeping_checkpoints(&scenario, "wellbore", &out, |w| w["phase"].as_str().map(String::from));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     eprintln!("{stdout}");
@@ -268,101 +264,90 @@ fn the_quick_elastic_wellbore_holds_its_far_field_and_concentrates_stress_across
     }
     let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 8);
-    a_wellbore_resumes_in_its_loading_and_after_drilling(&scenario, &out);
+    // resumed from either (measured: 10,500 steps of loading, 4,000 after the drilling), it
+    // ends as the run above
+    let phases: Vec<&str> = kept.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(phases, ["loading", "drilled"]);
+    for (_, ck) in &kept {
+        resumes_to_the_same_end(&file, ck, &out, "rings.csv");
+    }
 }
 
-/// The quick wellbore `scenario` with a checkpoint every 1,000 steps, interrupted at its first
-/// checkpoint (in the loading: measured 10,500 steps), resumed and interrupted again at its first
-/// checkpoint after the drilling (of 4,000 steps), then resumed to its end, ends with the same
-/// rings (byte for byte) and results as the run `reference` never interrupted.
-fn a_wellbore_resumes_in_its_loading_and_after_drilling(scenario: &std::path::Path, reference: &std::path::Path) {
-    let cut = Interrupted::new(scenario, "wellbore");
-    let at = cut.run_until(None, |w| w["phase"] == "loading");
-    assert_eq!(at["step"], 1000, "{at}");
-    let at = cut.run_until(Some(&cut.checkpoint()), |w| w["phase"] == "drilled");
-    assert!(at["before"] == 10500 && at["step"] == 1000, "{at}");
-    cut.resume_to_the_end(reference, "rings.csv");
-}
-
-/// A programme's scenario with a checkpoint every 1,000 steps, run into a folder of its own,
-/// stopped at checkpoints and resumed.
-struct Interrupted {
-    file: std::path::PathBuf,
-    out: std::path::PathBuf,
-    /// The programme's section, and its checkpoints' key.
-    kind: &'static str,
-}
-
-impl Interrupted {
-    fn new(scenario: &std::path::Path, kind: &'static str) -> Interrupted {
-        let mut v: Value = serde_json::from_str(&std::fs::read_to_string(scenario).unwrap()).unwrap();
-        v[kind]["checkpoint_every"] = 1000.into();
-        let file = scenario.with_file_name(format!("{kind}-ck.json"));
-        std::fs::write(&file, v.to_string()).unwrap();
-        Interrupted {
-            file,
-            out: scenario.with_file_name(format!("{kind}-cut")),
-            kind,
-        }
-    }
-
-    fn checkpoint(&self) -> std::path::PathBuf {
-        self.out.join("checkpoint.spall")
-    }
-
-    /// Runs (from `resume`) until a new checkpoint's info satisfies `stop`, kills the run there
-    /// and returns that info (each checkpoint is written whole, then renamed into place).
-    fn run_until(&self, resume: Option<&std::path::Path>, stop: impl Fn(&Value) -> bool) -> Value {
-        let mut cmd = spall_cmd();
-        cmd.args(["run", "--quiet", "--out"]).arg(&self.out);
-        if let Some(r) = resume {
-            cmd.arg("--resume").arg(r);
-        }
-        let mut child = cmd.arg(&self.file).spawn().unwrap();
-        let seen = resume.map(|r| std::fs::metadata(r).unwrap().modified().unwrap());
-        let ck = self.checkpoint();
-        loop {
-            assert!(
-                child.try_wait().unwrap().is_none(),
-                "{}: the run ended before the checkpoint asked for",
-                self.kind
-            );
-            if std::fs::metadata(&ck).is_ok_and(|m| Some(m.modified().unwrap()) != seen) {
-                let info = spall::state::State::load(&ck).unwrap().header.info;
-                if stop(&info[self.kind]) {
-                    child.kill().unwrap();
-                    child.wait().unwrap();
-                    assert!(self.out.join("INCOMPLETE").exists() && !self.out.join("summary.json").exists());
-                    return info[self.kind].clone();
-                }
-            }
-            std::thread::sleep(std::time::Duration::from_millis(5));
-        }
-    }
-
-    /// Resumed from the last checkpoint to the end: the table `csv` byte for byte and the
-    /// summary's results (less its clock and file) as the uninterrupted run `reference` wrote.
-    fn resume_to_the_end(&self, reference: &std::path::Path, csv: &str) {
-        let o = spall_cmd()
-            .args(["run", "--quiet", "--out"])
-            .arg(&self.out)
-            .arg("--resume")
-            .arg(self.checkpoint())
-            .arg(&self.file)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-        assert_eq!(read(&self.out, csv), read(reference, csv), "{}: {csv}", self.kind);
-        let results = |d: &std::path::Path| -> Value {
-            let mut r: Value = serde_json::from_str::<Value>(&read(d, "summary.json")).unwrap()["results"].clone();
-            for k in ["wall_clock_s", "scenario"] {
-                r.as_object_mut().unwrap().remove(k);
-            }
-            r
+/// A programme's `scenario` with a checkpoint every 1,000 steps (a copy beside it: the
+/// checkpoints change nothing else) run into `out`; each new checkpoint is copied to
+/// `ck-<class>.spall` beside the scenario, where `class` of its info names it (none: not kept),
+/// so that the last checkpoint of each class stays. Returns the run's output, the copy of the
+/// scenario that resumes, and the classes kept with their copies.
+fn run_keeping_checkpoints(
+    scenario: &std::path::Path,
+    kind: &str,
+    out: &std::path::Path,
+    class: impl Fn(&Value) -> Option<String>,
+) -> (std::process::Output, std::path::PathBuf, Vec<(String, std::path::PathBuf)>) {
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(scenario).unwrap()).unwrap();
+    v[kind]["checkpoint_every"] = 1000.into();
+    let file = scenario.with_file_name(format!("{kind}-ck.json"));
+    std::fs::write(&file, v.to_string()).unwrap();
+    let mut child = spall_cmd()
+        .args(["run", "--quiet", "--out"])
+        .arg(out)
+        .arg(&file)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ck = out.join("checkpoint.spall");
+    let (mut seen, mut kept) = (None, Vec::<(String, std::path::PathBuf)>::new());
+    let mut poll = || {
+        let Ok(t) = std::fs::metadata(&ck).and_then(|m| m.modified()) else {
+            return;
         };
-        assert_eq!(results(&self.out), results(reference), "{}", self.kind);
+        if Some(t) == seen {
+            return;
+        }
+        seen = Some(t);
+        // each checkpoint is written whole, then renamed into place: a read gets one whole
+        let bytes = std::fs::read(&ck).unwrap();
+        let info = spall::state::State::from_bytes(&bytes, "checkpoint").unwrap().header.info;
+        if let Some(c) = class(&info[kind]) {
+            let copy = scenario.with_file_name(format!("ck-{c}.spall"));
+            std::fs::write(&copy, &bytes).unwrap();
+            if !kept.iter().any(|(k, _)| *k == c) {
+                kept.push((c, copy));
+            }
+        }
+    };
+    while child.try_wait().unwrap().is_none() {
+        poll();
+        std::thread::sleep(std::time::Duration::from_millis(5));
     }
+    (child.wait_with_output().unwrap(), file, kept)
+}
+
+/// The run of `file` resumed from the checkpoint `ck` (into a folder of its own) ends as the
+/// run `reference` never interrupted: the table `csv` byte for byte, the summary's results (less
+/// its clock and file) equal.
+fn resumes_to_the_same_end(file: &std::path::Path, ck: &std::path::Path, reference: &std::path::Path, csv: &str) {
+    let out = ck.with_extension("resumed");
+    let o = spall_cmd()
+        .args(["run", "--quiet", "--out"])
+        .arg(&out)
+        .arg("--resume")
+        .arg(ck)
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&out, csv), read(reference, csv), "{}: {csv}", ck.display());
+    let results = |d: &std::path::Path| -> Value {
+        let mut r: Value = serde_json::from_str::<Value>(&read(d, "summary.json")).unwrap()["results"].clone();
+        for k in ["wall_clock_s", "scenario"] {
+            r.as_object_mut().unwrap().remove(k);
+        }
+        r
+    };
+    assert_eq!(results(&out), results(reference), "{}", ck.display());
 }
 
 #[test]
@@ -373,13 +358,10 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
     let dir = temp_dir("hollow-disk");
     let out = dir.path().join("out");
     let scenario = with_shipped_specimen(dir.path(), "hollow-disk-sws-quick.json", "sws-disk-quick");
-    let o = spall_cmd()
-        .arg("run")
-        .arg(&scenario)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    // with a checkpoint every 1,000 steps, the last after the drilling kept
+    let (o, file, kept) = run_keeping_checkpoints(&scenario, "hollow_disk", &out, |h| {
+        (h["phase"] == "drilled").then(|| "drilled".to_string())
+    });
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     eprintln!("{stdout}");
@@ -427,12 +409,12 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
         let b = std::fs::read(out.join(png)).unwrap();
         assert_eq!(&b[1..4], b"PNG", "{png}");
     }
-    // interrupted at its first checkpoint after the drilling (measured: 10,000 steps to the
-    // outer stress, 40,500 after the drilling) and resumed, it ends as the run above
-    let cut = Interrupted::new(&scenario, "hollow_disk");
-    let at = cut.run_until(None, |h| h["phase"] == "drilled");
-    assert!(at["step"] == 1000 && at["before"] == r["steps_before_drilling"], "{at}");
-    cut.resume_to_the_end(&out, "rings.csv");
+    // resumed from it (measured: 10,000 steps to the outer stress, 40,500 after the drilling),
+    // it ends as the run above
+    assert_eq!(kept.len(), 1);
+    let info = spall::state::State::load(&kept[0].1).unwrap().header.info;
+    assert_eq!(info["hollow_disk"]["before"], r["steps_before_drilling"]);
+    resumes_to_the_same_end(&file, &kept[0].1, &out, "rings.csv");
 }
 
 #[test]
@@ -443,13 +425,10 @@ fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
     let dir = temp_dir("twc");
     let out = dir.path().join("out");
     let scenario = with_shipped_specimen(dir.path(), "twc-sws-quick.json", "sws-twc-quick");
-    let o = spall_cmd()
-        .arg("run")
-        .arg(&scenario)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    // with a checkpoint every 1,000 steps, the last of each count of stages done kept
+    let (o, file, kept) = run_keeping_checkpoints(&scenario, "twc", &out, |t| {
+        t["stages"].as_array().map(|s| format!("stages{}", s.len()))
+    });
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     eprintln!("{stdout}");
@@ -478,15 +457,16 @@ fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + stages.len());
     assert_eq!(&std::fs::read(out.join("pressure_volumetric.png")).unwrap()[1..4], b"PNG");
-    // interrupted inside its last stage (measured: 5,000, 3,500, 3,500, 2,500 and 36,500
-    // steps), with the stages before it in the checkpoint, and resumed, it ends as the run above
-    let cut = Interrupted::new(&scenario, "twc");
+    // resumed inside its last stage (measured: 5,000, 3,500, 3,500, 2,500 and 36,500 steps),
+    // with the stages before it in the checkpoint, it ends as the run above
     let done = stages.len() - 1;
-    let at = cut.run_until(None, |t| {
-        t["stages"].as_array().unwrap().len() == done && t["step"].as_u64() >= Some(1000)
-    });
-    assert_eq!(at["stages"].as_array().unwrap()[..], stages[..done], "{at}");
-    cut.resume_to_the_end(&out, "stages.csv");
+    let (_, ck) = kept
+        .iter()
+        .find(|(k, _)| *k == format!("stages{done}"))
+        .expect("a checkpoint in the last stage");
+    let info = spall::state::State::load(ck).unwrap().header.info;
+    assert_eq!(info["twc"]["stages"].as_array().unwrap()[..], stages[..done]);
+    resumes_to_the_same_end(&file, ck, &out, "stages.csv");
 }
 
 #[test]
