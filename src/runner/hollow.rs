@@ -105,15 +105,32 @@ pub(crate) fn hold_cylinder(
 
 /// Where a programme's `--resume` starts it: on its specimen (made first, its generation
 /// continued, or read), or from its own checkpoint, whose info's `key` says where it was.
-fn start_cylinder<T: serde::de::DeserializeOwned>(
-    gpu: crate::gpu::Gpu,
-    out: &OutDir,
+/// A cylinder programme as it opens: its checkpoint read (`--resume`) before anything in the
+/// output folder changes, the folder opened, and the specimen on the adapter with where the
+/// programme's own checkpoint left it (`None`: from the start).
+struct CylinderRun<T> {
+    hash: String,
+    adapter: String,
+    out: OutDir,
+    start: Instant,
+    specimen: CylinderSpecimen,
+    at: Option<T>,
+}
+
+/// Opens a cylinder programme run by `file`; `key` is its checkpoints' info key.
+fn open_cylinder_run<T: serde::de::DeserializeOwned>(
+    file: &std::path::Path,
     opt: &RunOptions,
     source: &SpecimenSource,
-    resume: Option<Resume>,
     key: &str,
-) -> Result<(CylinderSpecimen, Option<T>)> {
-    Ok(match resume {
+) -> Result<CylinderRun<T>> {
+    let hash = super::resume_hash(file)?;
+    let resume = Resume::of(opt, file, &hash, source.generation())?;
+    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
+    let adapter = gpu.describe();
+    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
+    let start = Instant::now();
+    let (specimen, at) = match resume {
         Some(Resume::Run(st)) => {
             let at: T = serde_json::from_value(st.header.info[key].clone())
                 .map_err(|e| Error::corrupt("the checkpoint", format!("not a {key} run's: {e}")))?;
@@ -122,7 +139,15 @@ fn start_cylinder<T: serde::de::DeserializeOwned>(
             let sim = Simulation::restore(gpu, &st)?;
             (CylinderSpecimen { sim, cylinder, platens }, Some(at))
         }
-        r => (cylinder_specimen(gpu, out, opt, source, r.and_then(|r| r.generation()))?, None),
+        r => (cylinder_specimen(gpu, &out, opt, source, r.and_then(|r| r.generation()))?, None),
+    };
+    Ok(CylinderRun {
+        hash,
+        adapter,
+        out,
+        start,
+        specimen,
+        at,
     })
 }
 
@@ -193,21 +218,18 @@ pub struct HollowDiskSummary {
 /// Runs Risnes' hollow disk; writes OUT/summary.json, OUT/rings.csv and the profile plots.
 pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDiskSummary> {
     let h = &job.scenario.hollow_disk;
-    // a checkpoint is read before anything in the output folder changes
-    let hash = super::resume_hash(&job.file)?;
-    let resume = Resume::of(opt, &job.file, &hash, job.source.generation())?;
-    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
-    let adapter = gpu.describe();
-    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
-    let start = Instant::now();
-    let (
-        CylinderSpecimen {
+    let CylinderRun {
+        hash,
+        adapter,
+        out,
+        start,
+        specimen: CylinderSpecimen {
             mut sim,
             cylinder: c,
             platens,
         },
         at,
-    ) = start_cylinder(gpu, &out, opt, &job.source, resume, "hollow_disk")?;
+    } = open_cylinder_run(&job.file, opt, &job.source, "hollow_disk")?;
     let at = at.unwrap_or(DiskAt::Loading { step: 0 });
     sim.set_steps_per_submit(h.steps_per_submit);
     // the platens stay where they are (plane strain), the wall goes to the outer stress
@@ -247,6 +269,62 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
     let (after, held, ok) = hold_cylinder(&mut sim, &servo, hold, from, &mut ck, &info)?;
     not_held(ok, "hollow disk: equilibrium after drilling", after, &held, h.outer_stress)?;
 
+    let Profile {
+        rings,
+        risnes,
+        r_o,
+        z,
+        particles,
+    } = disk_profile(&sim, c, platens, h)?;
+    let peak_r = rings
+        .iter()
+        .max_by(|a, b| a.measured.tt.total_cmp(&b.measured.tt))
+        .map(|r| 0.5 * (r.r_in + r.r_out))
+        .unwrap_or(0.0);
+    write_rings(&out, &rings)?;
+    plot_disk(&out, &rings, &risnes, h.analytic.is_some())?;
+    let (bt, bs, cr) = damage(&sim);
+    let summary = HollowDiskSummary {
+        scenario: job.file.display().to_string(),
+        adapter,
+        particles,
+        drilled,
+        hole_radius: h.hole_radius,
+        outer_radius: r_o,
+        height: z[1] - z[0],
+        outer_stress: h.outer_stress,
+        outer_stress_ratio: held.radial_stress / h.outer_stress,
+        steps_before_drilling: before,
+        steps_after_drilling: after,
+        unbalanced_ratio_final: crate::generate::unbalanced_ratio(&sim)?,
+        analytic: risnes,
+        measured_peak_tt_radius: peak_r,
+        bonds_broken_tension: bt,
+        bonds_broken_shear: bs,
+        particles_crushed: cr,
+        rings,
+        wall_clock_s: start.elapsed().as_secs_f64(),
+    };
+    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
+    out.close()?;
+    Ok(summary)
+}
+
+/// The hollow disk's measured profiles beside Risnes' (or Lamé's) solution.
+struct Profile {
+    rings: Vec<Ring>,
+    risnes: Risnes,
+    /// The wall's radius.
+    r_o: f64,
+    /// The platens' heights (bottom, top).
+    z: [f64; 2],
+    /// Grains left.
+    particles: usize,
+}
+
+/// Measures the rings around the drilled disk: in each, the stress and porosity of eight 45°
+/// sectors averaged, and the coordination of its grains.
+fn disk_profile(sim: &Simulation, c: usize, platens: [usize; 2], h: &crate::scenario::HollowDiskSpec) -> Result<Profile> {
     let w = sim.walls()?;
     let axis = w[c].point;
     let (r_o, z) = (
@@ -256,8 +334,8 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
             w[platens[0]].point.z.max(w[platens[1]].point.z),
         ],
     );
-    let grains = crate::measure::grains(&sim)?;
-    let pairs = crate::measure::pair_contacts(&sim)?;
+    let grains = crate::measure::grains(sim)?;
+    let pairs = crate::measure::pair_contacts(sim)?;
     let ij: Vec<(usize, usize)> = pairs.iter().map(|p| (p.i, p.j)).collect();
     let mut contacts_of = vec![0usize; grains.len()];
     for &(i, j) in &ij {
@@ -326,14 +404,19 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
             analytic_tt: at,
         });
     }
-    let peak_r = rings
-        .iter()
-        .max_by(|a, b| a.measured.tt.total_cmp(&b.measured.tt))
-        .map(|r| 0.5 * (r.r_in + r.r_out))
-        .unwrap_or(0.0);
+    Ok(Profile {
+        rings,
+        risnes,
+        r_o,
+        z,
+        particles: grains.iter().filter(|g| !g.removed).count(),
+    })
+}
+
+fn write_rings(out: &OutDir, rings: &[Ring]) -> Result<()> {
     let mut f = out.create("rings.csv")?;
     f.line("r_in,r_out,r_mid,particles,porosity,coordination,srr,stt,srt,szz,analytic_srr,analytic_stt")?;
-    for r in &rings {
+    for r in rings {
         f.line(&format!(
             "{:.6e},{:.6e},{:.6e},{},{:.5},{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
             r.r_in,
@@ -350,33 +433,7 @@ pub fn run_hollow_disk(job: &HollowDiskJob, opt: &RunOptions) -> Result<HollowDi
             r.analytic_tt
         ))?;
     }
-    f.finish()?;
-    plot_disk(&out, &rings, &risnes, h.analytic.is_some())?;
-    let (bt, bs, cr) = damage(&sim);
-    let summary = HollowDiskSummary {
-        scenario: job.file.display().to_string(),
-        adapter,
-        particles: grains.iter().filter(|g| !g.removed).count(),
-        drilled,
-        hole_radius: h.hole_radius,
-        outer_radius: r_o,
-        height: z[1] - z[0],
-        outer_stress: h.outer_stress,
-        outer_stress_ratio: held.radial_stress / h.outer_stress,
-        steps_before_drilling: before,
-        steps_after_drilling: after,
-        unbalanced_ratio_final: crate::generate::unbalanced_ratio(&sim)?,
-        analytic: risnes,
-        measured_peak_tt_radius: peak_r,
-        bonds_broken_tension: bt,
-        bonds_broken_shear: bs,
-        particles_crushed: cr,
-        rings,
-        wall_clock_s: start.elapsed().as_secs_f64(),
-    };
-    super::write_programme_summary(&out, "completed", &job.scenario, &summary)?;
-    out.close()?;
-    Ok(summary)
+    f.finish()
 }
 
 fn not_held(ok: bool, stage: &str, steps: u64, r: &crate::servo::CylinderReading, target: f64) -> Result<()> {
@@ -498,21 +555,18 @@ fn stage_line(st: &TwcStage) -> String {
 /// Runs the TWC test; writes OUT/summary.json, OUT/stages.csv and the pressure–strain plot.
 pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
     let t = &job.scenario.twc;
-    // a checkpoint is read before anything in the output folder changes
-    let hash = super::resume_hash(&job.file)?;
-    let resume = Resume::of(opt, &job.file, &hash, job.source.generation())?;
-    let gpu = crate::gpu::Gpu::new(opt.adapter)?;
-    let adapter = gpu.describe();
-    let out = OutDir::open(opt.out, opt.force || resume.is_some())?;
-    let start = Instant::now();
-    let (
-        CylinderSpecimen {
+    let CylinderRun {
+        hash,
+        adapter,
+        out,
+        start,
+        specimen: CylinderSpecimen {
             mut sim,
             cylinder: c,
             platens,
         },
         at,
-    ) = start_cylinder::<TwcAt>(gpu, &out, opt, &job.source, resume, "twc")?;
+    } = open_cylinder_run::<TwcAt>(&job.file, opt, &job.source, "twc")?;
     sim.set_steps_per_submit(t.steps_per_submit);
     let height = |w: &[crate::engine::WallState]| (w[platens[1]].point - w[platens[0]].point).dot(w[platens[1]].normal).abs();
     let mut at = match at {
