@@ -217,25 +217,12 @@ fn prepare(
     generation: Option<&std::path::Path>,
 ) -> Result<Simulation> {
     let d = &job.scenario.drilling;
-    let generated;
-    let state = match &job.specimen {
-        Ok(st) => st.as_ref(),
-        Err(g) => {
-            generated = super::generated_specimen(out, opt, g, generation)?;
-            &generated
-        }
-    };
-    let mut sim = Simulation::restore(gpu.clone(), state)?;
+    let mut sim = super::box_specimen(gpu.clone(), out, opt, &job.specimen, generation)?;
     sim.set_steps_per_submit(d.steps_per_submit);
     if let Some(m) = &d.material {
         super::triaxial::apply_material(&mut sim, m)?;
     }
-    if !d.breakage && sim.n_bonds() > 0 {
-        sim.set_bond_strengths(1e30, 1e30)?;
-    }
-    if !d.crushing && sim.config().material.crushing.is_some() {
-        sim.set_crush_strengths(1e30)?;
-    }
+    super::switch_off_failure(&mut sim, d.breakage, d.crushing)?;
     Ok(sim)
 }
 

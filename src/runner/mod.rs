@@ -449,6 +449,40 @@ pub(crate) fn generated_specimen(
     crate::state::State::load(&made)
 }
 
+/// A box programme's specimen (the elastic wellbore's and the drilling's slab) on the adapter,
+/// checked to be a box of six walls: the file's state, or made first by its generate scenario (continued from `generation`, a
+/// checkpoint of it) as `generated_specimen` makes it.
+pub(crate) fn box_specimen(
+    gpu: crate::gpu::Gpu,
+    out: &crate::output::OutDir,
+    opt: &RunOptions,
+    specimen: &std::result::Result<Box<crate::state::State>, Box<crate::scenario::GenerateJob>>,
+    generation: Option<&Path>,
+) -> Result<Simulation> {
+    let generated;
+    let state = match specimen {
+        Ok(st) => st.as_ref(),
+        Err(g) => {
+            generated = generated_specimen(out, opt, g, generation)?;
+            &generated
+        }
+    };
+    crate::scenario::box_extent(state).ok_or_else(|| crate::error::Error::corrupt("the specimen", "it is not a box of six walls"))?;
+    Simulation::restore(gpu, state)
+}
+
+/// Switches off what the run leaves out: bond breakage (`breakage` false) and grain crushing
+/// (`crushing` false), by strengths no stress reaches.
+pub(crate) fn switch_off_failure(sim: &mut Simulation, breakage: bool, crushing: bool) -> Result<()> {
+    if !breakage && sim.n_bonds() > 0 {
+        sim.set_bond_strengths(1e30, 1e30)?;
+    }
+    if !crushing && sim.config().material.crushing.is_some() {
+        sim.set_crush_strengths(1e30)?;
+    }
+    Ok(())
+}
+
 /// Whether `--resume` names a checkpoint of the generation `g` that makes a programme's specimen
 /// first (OUT/specimen/checkpoint.spall, as an interrupted run leaves it): then it is returned,
 /// checked against `g`'s scenario, for `generated_specimen` to continue, and the programme

@@ -79,22 +79,8 @@ fn prepare(
     out: &crate::output::OutDir,
     generation: Option<&std::path::Path>,
 ) -> Result<Simulation> {
-    let generated;
-    let state = match &job.specimen {
-        Ok(st) => st.as_ref(),
-        Err(g) => {
-            generated = super::generated_specimen(out, opt, g, generation)?;
-            &generated
-        }
-    };
-    crate::scenario::box_extent(state).ok_or_else(|| Error::corrupt("the specimen", "it is not a box of six walls"))?;
-    let mut sim = Simulation::restore(gpu, state)?;
-    if sim.n_bonds() > 0 {
-        sim.set_bond_strengths(1e30, 1e30)?;
-    }
-    if sim.config().material.crushing.is_some() {
-        sim.set_crush_strengths(1e30)?;
-    }
+    let mut sim = super::box_specimen(gpu, out, opt, &job.specimen, generation)?;
+    super::switch_off_failure(&mut sim, false, false)?;
     Ok(sim)
 }
 
