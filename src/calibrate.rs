@@ -1336,11 +1336,12 @@ fn lm_step(jac: &[Vec<f64>], r: &[f64], mu: f64) -> Vec<f64> {
         if d.abs() < 1e-300 {
             continue;
         }
-        for i in 0..n {
+        let pivot = a[c].clone();
+        for (i, row) in a.iter_mut().enumerate() {
             if i != c {
-                let f = a[i][c] / d;
-                for j in c..=n {
-                    a[i][j] -= f * a[c][j];
+                let f = row[c] / d;
+                for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                    *x -= f * p;
                 }
             }
         }

@@ -61,7 +61,7 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
         device_type: format!("{:?}", info.device_type),
         driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
         max_storage_buffers_per_stage: l.max_storage_buffers_per_shader_stage,
-        max_storage_binding_bytes: l.max_storage_buffer_binding_size as u64,
+        max_storage_binding_bytes: l.max_storage_buffer_binding_size,
         max_buffer_bytes: l.max_buffer_size,
         max_workgroups_per_dimension: l.max_compute_workgroups_per_dimension,
         shader_f64: f.contains(wgpu::Features::SHADER_F64),

@@ -2,6 +2,9 @@
 //!
 //! Data flows one way: scenario -> runner -> engine -> kernels; results come back as readbacks.
 
+// Input checks are written `!(x > 0.0)` on purpose: unlike `x <= 0.0`, they refuse NaN too.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
+
 pub mod analytic;
 pub mod bench;
 pub mod breakout;

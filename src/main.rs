@@ -265,7 +265,7 @@ fn cmd_bench(
         particles,
         steps,
         packing: packing.clone(),
-        adapter: adapter,
+        adapter,
         steps_per_submit,
         profile,
         bonded_fraction,

@@ -338,6 +338,10 @@ fn flatten(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
     }
 }
 
+/// One point's row of the table: its folder's name, the varied fields' values, its status and
+/// its flattened results (column, value).
+type Row = (String, Vec<String>, String, Vec<(String, String)>);
+
 /// Gathers the table from the point folders under `out` (each with scenario.json and, once run,
 /// summary.json): OUT/table.csv and OUT/table.md, a row per point, the varied fields first (read
 /// back from each point's scenario), then status, then every derived number.
@@ -360,7 +364,7 @@ pub fn gather(out: &Path, fields: &[String]) -> Result<usize> {
     } else {
         fields.to_vec()
     };
-    let mut rows: Vec<(String, Vec<String>, String, Vec<(String, String)>)> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     let mut columns: Vec<String> = Vec::new();
     for d in &dirs {
         let name = d.file_name().unwrap().to_string_lossy().to_string();
@@ -500,16 +504,15 @@ SPALL="${{SPALL:-{exe}}}"
         log = out.display(),
         exe = exe.display(),
     );
-    let submit = format!(
-        r#"#!/bin/bash
+    let submit = r#"#!/bin/bash
 # submits the sweep's array, then its gather step to run after every task (whatever their end)
 set -euo pipefail
 cd "$(dirname "$0")"
 jid=$(sbatch --parsable run.sbatch)
-sbatch --dependency=afterany:"${{jid%%;*}}" gather.sbatch
+sbatch --dependency=afterany:"${jid%%;*}" gather.sbatch
 echo "submitted array $jid and its gather step"
 "#
-    );
+    .to_string();
     for (name, text) in [("run.sbatch", run), ("gather.sbatch", gather), ("submit.sh", submit)] {
         crate::output::write_atomic(&dir.join(name), text.as_bytes())?;
         #[cfg(unix)]

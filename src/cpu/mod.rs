@@ -230,7 +230,7 @@ impl CpuSim {
     /// One step of SPEC §3 (the same order as the GPU); every `steps_per_submit`-th step is a
     /// sums step, as on the GPU (which also makes the last step of a submission one).
     pub fn step(&mut self) {
-        self.step_with((self.steps + 1) % self.steps_per_submit as u64 == 0);
+        self.step_with((self.steps + 1).is_multiple_of(self.steps_per_submit as u64));
     }
 
     /// One step; `sums`: the last step of a GPU submission (critical Δt, crush recovery).

@@ -225,7 +225,7 @@ impl Simulation {
     /// quasi-static runs only: inertia grows with it, which the run's kinetic-to-strain energy
     /// check sees.
     pub fn scale_masses(&mut self, factor: f64) -> Result<()> {
-        if !(factor >= 1.0 && factor <= 1e12) {
+        if !(1.0..=1e12).contains(&factor) {
             return Err(Error::Usage(format!("a mass scale must be in [1, 1e12] (got {factor})")));
         }
         let mut raw = self.raw_particles()?;

@@ -330,8 +330,8 @@ pub fn from_fixed3(hi: [i32; 3], lo: [u32; 3]) -> glam::DVec3 {
 
 /// The f32 position the kernels bin with (`approx_pos`), computed the same way.
 pub fn approx_pos(hi: [i32; 3], lo: [u32; 3]) -> [f32; 3] {
-    let a = 4294967296.0f32 * 2.220446049250313e-16f32;
-    let u = 2.220446049250313e-16f32;
+    let a = 4294967296.0f32 * 2.220_446e-16_f32;
+    let u = 2.220_446e-16_f32;
     [0, 1, 2].map(|k| hi[k] as f32 * a + lo[k] as f32 * u)
 }
 

@@ -23,6 +23,7 @@
 //!    `step_end` (Δt, time, wall motion, and a halt when some particle or wall moved more than
 //!    half the skin).
 //! 3. One small readback of the control block: steps done, halts (rebuild needed, list overflow).
+//!
 //! On overflow the lists grow and the rebuild is redone from the saved old lists: a contact is
 //! never dropped and the result is the same as with large buffers from the start.
 

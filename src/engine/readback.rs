@@ -379,7 +379,7 @@ impl Simulation {
             });
         }
         // concurrent appends land in any order: sort for a deterministic log
-        batch.sort_by(|a, b| (a.step, a.kind, a.id).cmp(&(b.step, b.kind, b.id)));
+        batch.sort_by_key(|a| (a.step, a.kind, a.id));
         self.events.extend(batch);
         self.events_drained = n_events;
         Ok(())

@@ -163,10 +163,8 @@ impl Simulation {
             return Err(bad("the control block is truncated".into()));
         }
         let next_dt = bytemuck::pod_read_unaligned::<GpuCtrl>(&cb[..size_of::<GpuCtrl>()]).dt as f64;
-        if params.minimise != 0 {
-            if (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(host.disp.0 * host.disp.1) {
-                return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
-            }
+        if params.minimise != 0 && (state.section("wall_sums")?.len() as u64) < wall_sums_bytes(host.disp.0 * host.disp.1) {
+            return Err(bad("it minimises (FIRE) but its wall-sum block has no room for FIRE's sums".into()));
         }
         let n = host.n as u64;
         let n_blocks = params.n_blocks_cells.max(params.n_blocks_nbr) as u64;
@@ -305,7 +303,7 @@ fn check_consistent(
     }
     for spec in BUFFERS.iter().filter(|b| b.saved) {
         let len = state.section(spec.name).map_err(|e| e.to_string())?.len() as u64;
-        if len < need(spec.name) || len % 16 != 0 {
+        if len < need(spec.name) || !len.is_multiple_of(16) {
             return Err(format!(
                 "section '{}' is {len} bytes; a GPU buffer is a multiple of 16 bytes, and the counts need {}",
                 spec.name,

@@ -110,7 +110,7 @@ impl Simulation {
                 // the next submission plans from the step actually reached, so the fixed
                 // cadence holds whatever the rebuilds do.
                 for s in 0..k {
-                    let sums = s + 1 == k || (self.steps + s + 1) % spb == 0;
+                    let sums = s + 1 == k || (self.steps + s + 1).is_multiple_of(spb);
                     self.encode_step(&mut enc, sums);
                 }
                 enc.dispatch(Kernel::WallReduce, 1, 1);

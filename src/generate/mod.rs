@@ -12,6 +12,7 @@
 //! 5. `equilibrium_phase`: cycling under servo to equilibrium (unbalanced-force ratio ≤ 0.01,
 //!    the thesis' criterion, and every wall within 1% of σ0), late floaters removed.
 //! 6. `report`: porosity, coordination, the interior sphere's stress against the walls'.
+//!
 //! Every random choice comes from the seed. What was measured on the way to this protocol, and
 //! where it departs from SPEC §9 and why, is in docs/generation.md.
 
@@ -357,7 +358,7 @@ impl Run<'_> {
             at,
         };
         let info = serde_json::json!({ "generation": resume });
-        let mut st = crate::state::State::of(&sim, "checkpoint", info)?;
+        let mut st = crate::state::State::of(sim, "checkpoint", info)?;
         st.header.sections.push((RADII_SECTION.into(), 8 * self.full.len() as u64));
         st.data.push(self.full.iter().flat_map(|r| r.to_le_bytes()).collect());
         (c.write)(st)?;
@@ -559,7 +560,7 @@ fn profile(sim: &Simulation, shape: &Shape, ctl: &WallServo, label: &str) -> Res
     }
     eprintln!("{line}");
     if let Some(dir) = std::env::var_os("SPALL_PROFILE_SAVE") {
-        let st = crate::state::State::of(&sim, "checkpoint", serde_json::json!({}))?;
+        let st = crate::state::State::of(sim, "checkpoint", serde_json::json!({}))?;
         st.save(&std::path::Path::new(&dir).join(format!("{}.spall", label.replace(' ', "_"))))?;
     }
     Ok(())

@@ -325,7 +325,7 @@ fn start_run<'a>(
             let ck = Checkpoints::new(out, &job.file, hash, (d.checkpoint_every, d.checkpoint_minutes), at.step);
             let resumed = Some(at.step);
             Started {
-                sim: Simulation::restore(gpu.clone(), &st)?,
+                sim: Simulation::restore(gpu.clone(), st.as_ref())?,
                 at,
                 hist,
                 resumed_from: resumed,
@@ -343,7 +343,7 @@ fn start_run<'a>(
                     if !opt.quiet {
                         eprintln!("drilling: resumed at step {from} (loading)");
                     }
-                    let mut sim = Simulation::restore(gpu.clone(), &st)?;
+                    let mut sim = Simulation::restore(gpu.clone(), st.as_ref())?;
                     sim.set_steps_per_submit(d.steps_per_submit);
                     (sim, from, Some(from))
                 }

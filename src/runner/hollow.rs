@@ -136,7 +136,7 @@ fn open_cylinder_run<T: serde::de::DeserializeOwned>(
                 .map_err(|e| Error::corrupt("the checkpoint", format!("not a {key} run's: {e}")))?;
             let (cylinder, platens) = crate::scenario::cylinder_walls(&st)
                 .ok_or_else(|| Error::corrupt("the checkpoint", "it has no cylinder wall and two platens"))?;
-            let sim = Simulation::restore(gpu, &st)?;
+            let sim = Simulation::restore(gpu, st.as_ref())?;
             (CylinderSpecimen { sim, cylinder, platens }, Some(at))
         }
         r => (cylinder_specimen(gpu, &out, opt, source, r.and_then(|r| r.generation()))?, None),

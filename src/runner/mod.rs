@@ -6,6 +6,7 @@
 //! - `wellbore`: the elastic wellbore in a slab against Kirsch;
 //! - `hollow_disk`, `twc`: Risnes' disk and the thick-walled cylinder test (hollow.rs);
 //! - `drilling`: the main job, a hole drilled in a slab and its breakout (drilling.rs).
+//!
 //! What they share lives here: options, checkpoints tied to their scenario, summary files.
 
 mod drilling;
@@ -47,7 +48,7 @@ pub const MAX_START_OVERLAP: f64 = 0.25;
 /// Refuses a packing whose particles overlap by more than `MAX_START_OVERLAP` of the smaller
 /// radius, naming the worst pair.
 fn check_start_overlaps(pos: &[DVec3], rad: &[f64]) -> Result<()> {
-    let worst = crate::rock::contact_pairs(&pos, &rad, 0.0)
+    let worst = crate::rock::contact_pairs(pos, rad, 0.0)
         .into_iter()
         .map(|(i, j)| {
             let (i, j) = (i as usize, j as usize);
@@ -315,7 +316,7 @@ impl Checkpoints<'_> {
 /// What `--resume` names for a programme that makes its specimen first or reads it: a
 /// checkpoint of the run itself, or of the generation that makes its specimen.
 pub(crate) enum Resume<'a> {
-    Run(crate::state::State),
+    Run(Box<crate::state::State>),
     Generation(&'a Path),
 }
 
@@ -332,7 +333,7 @@ impl<'a> Resume<'a> {
         let Some(p) = opt.resume else { return Ok(None) };
         Ok(Some(match specimen_resume(p, g)? {
             Some(g) => Resume::Generation(g),
-            None => Resume::Run(load_checkpoint(p, file, hash, false)?),
+            None => Resume::Run(Box::new(load_checkpoint(p, file, hash, false)?)),
         }))
     }
 

@@ -147,7 +147,7 @@ pub fn run_wellbore(job: &WellboreJob, opt: &RunOptions) -> Result<WellboreSumma
             if !opt.quiet {
                 eprintln!("wellbore: resumed at {at:?}");
             }
-            (Simulation::restore(gpu, &st)?, at)
+            (Simulation::restore(gpu, st.as_ref())?, at)
         }
         r => (
             prepare(job, opt, gpu, &out, r.and_then(|r| r.generation()))?,

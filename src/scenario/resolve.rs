@@ -478,9 +478,12 @@ fn resolve_output(
     Ok(regions)
 }
 
+/// A particle read from a CSV file, with its group's name and the line that named it, if any.
+pub type CsvParticle = (ParticleInit, Option<(String, usize)>);
+
 /// Reads `x,y,z,radius[,vx,vy,vz][,group]` rows (header required, SI units; the `csv` crate
 /// reads them, so quoted fields are fine). Errors name the file and the line.
-pub fn read_particle_csv(path: &Path) -> Result<Vec<(ParticleInit, Option<(String, usize)>)>> {
+pub fn read_particle_csv(path: &Path) -> Result<Vec<CsvParticle>> {
     let csv_err = |line: u64, message: String| Error::Csv {
         path: path.to_path_buf(),
         line: line as usize,

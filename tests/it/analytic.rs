@@ -149,6 +149,8 @@ fn mohr_coulomb_from_peaks() {
     assert!((mc.friction_angle - (2.0 * 2f64.atan().to_degrees() - 90.0)).abs() < 1e-9);
     assert!(rel(mc.cohesion, 5e6) < 1e-12 && (mc.r_squared - 1.0).abs() < 1e-12);
     // the thesis' Castlegate line (C.4): slope 6.28, intercept 21.54 MPa -> φ 46.5°, C 4.3 MPa
+    // (6.28 is the thesis' slope, not 2π)
+    #[allow(clippy::approx_constant)]
     let mc = mohr_coulomb(&[(0.0, 21.54e6), (2.41e6, 21.54e6 + 6.28 * 2.41e6), (7.58e6, 21.54e6 + 6.28 * 7.58e6)]).unwrap();
     assert!(
         (mc.friction_angle - 46.5).abs() < 0.05 && (mc.cohesion / 1e6 - 4.3).abs() < 0.01,

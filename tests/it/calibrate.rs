@@ -30,7 +30,7 @@ fn json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }
 
-fn test_at<'a>(s: &'a Value, s3: f64) -> &'a Value {
+fn test_at(s: &Value, s3: f64) -> &Value {
     s["results"]["tests"]
         .as_array()
         .unwrap()

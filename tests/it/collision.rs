@@ -165,8 +165,8 @@ fn a_contacts_shear_force_turns_with_a_rigidly_rotating_pair() {
     let arm = [ps[0].pos - mid, ps[1].pos - mid];
     let rot = |k: u64, v: DVec3| glam::DQuat::from_rotation_z(theta * k as f64) * v;
     for k in 0..steps {
-        for g in 0..2 {
-            let v = (rot(k + 1, arm[g]) - rot(k, arm[g])) / dt;
+        for (g, a) in arm.iter().enumerate() {
+            let v = (rot(k + 1, *a) - rot(k, *a)) / dt;
             sim.set_group_motion(g + 1, v, w).unwrap();
         }
         sim.step(1).unwrap();

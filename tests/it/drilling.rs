@@ -72,8 +72,7 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     let ps = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
     let last = ps
         .lines()
-        .filter(|l| l.contains("part=\"0\""))
-        .last()
+        .rfind(|l| l.contains("part=\"0\""))
         .unwrap()
         .split("file=\"")
         .nth(1)

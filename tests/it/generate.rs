@@ -379,7 +379,7 @@ fn generation_in_the_thesis_order_bonds_the_frictionless_packing() {
 /// Every GPU buffer and the host state of a
 /// simulation: equal for two runs that are bitwise one.
 fn fingerprint(sim: &spall::Simulation) -> (String, Vec<(String, Vec<u8>)>) {
-    let st = spall::state::State::of(&sim, "specimen", serde_json::Value::Null).unwrap();
+    let st = spall::state::State::of(sim, "specimen", serde_json::Value::Null).unwrap();
     (st.header.sim.to_string(), sections(st))
 }
 

@@ -437,11 +437,11 @@ fn the_quick_twc_raises_its_pressure_until_the_hollow_cylinder_collapses() {
     let stages = r["stages"].as_array().unwrap();
     let f = |k: usize, name: &str| stages[k][name].as_f64().unwrap();
     // every stage before the last was held: the walls at its pressure within 2%
-    for k in 0..stages.len() - 1 {
-        assert_eq!(stages[k]["held"], true, "stage {k}");
+    for (k, stage) in stages.iter().enumerate().take(stages.len() - 1) {
+        assert_eq!(stage["held"], true, "stage {k}");
         let p = f(k, "pressure");
-        assert!((f(k, "radial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {}", stages[k]);
-        assert!((f(k, "axial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {}", stages[k]);
+        assert!((f(k, "radial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {stage}");
+        assert!((f(k, "axial_stress") - p).abs() <= 0.02 * p + 1e4, "stage {k}: {stage}");
     }
     // the specimen compacts stage by stage
     for k in 1..stages.len() {

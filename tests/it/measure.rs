@@ -374,7 +374,7 @@ fn average_stress_in_an_annular_sector_across_the_theta_seam() {
 #[test]
 fn annular_sector_volumes_are_exact() {
     let r: f64 = 1e-3;
-    let full = 4.0 / 3.0 * PI * (r as f64).powi(3);
+    let full = 4.0 / 3.0 * PI * r.powi(3);
     let ring = Region::Annulus {
         center: DVec3::ZERO,
         r_in: 0.01,

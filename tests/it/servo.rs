@@ -52,8 +52,8 @@ fn settings() -> ServoSettings {
 }
 
 fn region_stress(sim: &Simulation, region: &Region) -> glam::DMat3 {
-    let grains = spall::measure::grains(&sim).unwrap();
-    let pairs = spall::measure::pair_contacts(&sim).unwrap();
+    let grains = spall::measure::grains(sim).unwrap();
+    let pairs = spall::measure::pair_contacts(sim).unwrap();
     let res: Vec<DVec3> = sim.forces().unwrap().iter().map(|f| f.force).collect();
     measure_region(region, &grains, &pairs, &res).stress
 }
@@ -77,8 +77,8 @@ fn box_reaches_and_holds_three_different_stresses() {
     let mut worst: f64 = 0.0;
     for _ in 0..500 {
         let r = servo.run(&mut sim, 20).unwrap();
-        for a in 0..3 {
-            worst = worst.max(rel(r.stress[a], targets[a]));
+        for (s, t) in r.stress.iter().zip(targets) {
+            worst = worst.max(rel(*s, t));
         }
     }
     let r = servo.read(&sim.walls().unwrap()).unwrap();
