@@ -300,9 +300,11 @@ fn run_one(
         spec.height(&w),
     );
     let consolidation_steps = if s3 > 0.0 {
-        consolidate(&mut sim, spec, t, s3)?
+        let mut progress = Progress::budget(&format!("{label}: consolidation"), t.consolidation_steps, quiet);
+        consolidate(&mut sim, spec, t, s3, &mut progress)?
     } else {
-        relax_platens(&mut sim, spec, t)?
+        let mut progress = Progress::budget(&format!("{label}: platens relaxing"), t.consolidation_steps, quiet);
+        relax_platens(&mut sim, spec, t, &mut progress)?
     };
     let l = load(&mut sim, spec, t, (s3, geometry.1), dir, quiet, label)?;
     let properties = l.curve.properties();
@@ -361,7 +363,7 @@ fn density_scaling(sim: &mut Simulation, t: &crate::scenario::TriaxialSpec) -> R
 
 /// Consolidation to σ3 all round, wall and platens under the servo, until each holds σ3 within
 /// the tolerance; returns the steps.
-fn consolidate(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec, s3: f64) -> Result<u64> {
+fn consolidate(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec, s3: f64, progress: &mut Progress) -> Result<u64> {
     let servo = CylinderServo::new(spec.cylinder, spec.platens, s3, AxialControl::Stress(s3), t.servo)?;
     let chunk = 10 * t.servo.interval as u64;
     let tol = (t.consolidation_tolerance * s3).max(1e3);
@@ -369,6 +371,7 @@ fn consolidate(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::Triax
     loop {
         let r = servo.run(sim, chunk)?;
         steps += chunk;
+        progress.update(steps);
         if (r.radial_stress - s3).abs() <= tol && r.platen_stress.iter().all(|p| (p - s3).abs() <= tol) {
             return Ok(steps);
         }
@@ -386,7 +389,7 @@ fn consolidate(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::Triax
 
 /// A UCS has no lateral wall: it goes, and the platens let the specimen relax from its
 /// generation stress to (nearly) none before the loading starts; returns the steps.
-fn relax_platens(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec) -> Result<u64> {
+fn relax_platens(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec, progress: &mut Progress) -> Result<u64> {
     let (c, [b, top]) = (spec.cylinder, spec.platens);
     // the platen stresses over the specimen's own cross-section (the wall's radius is not the
     // specimen's once the wall has gone)
@@ -400,6 +403,7 @@ fn relax_platens(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::Tri
         servo.run(sim, chunk)?;
         sim.set_wall_radial_velocity(c, 0.0)?;
         steps += chunk;
+        progress.update(steps);
         let w = sim.walls()?;
         let worst = [b, top].iter().map(|&p| (w[p].normal_force / cap).abs()).fold(0.0, f64::max);
         if worst <= tol {
