@@ -21,7 +21,7 @@ pub use drilling::{analyze_dir, breakout_of, run_drilling, DrillingSummary, Fiel
 pub use generate::run_generate;
 pub use hollow::{run_hollow_disk, run_twc, HollowDiskSummary, Ring, TwcStage, TwcSummary};
 pub use run::{run, RunSummary};
-pub use triaxial::{apply_material, run_triaxial, TestResult, TriaxialSummary, QUASI_STATIC_RATIO};
+pub use triaxial::{apply_material, run_triaxial, TestResult, TriaxialSummary, QUASI_STATIC_RATIO, QUASI_STATIC_WAVE};
 pub use wellbore::{run_wellbore, RingSector, WellboreSummary};
 
 use crate::error::Result;

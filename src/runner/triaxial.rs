@@ -19,6 +19,15 @@ use std::time::Instant;
 /// The kinetic energy a quasi-static test may carry, as a fraction of its strain energy.
 pub const QUASI_STATIC_RATIO: f64 = 0.01;
 
+/// The stress step a quasi-static test's platens may send through it, as a fraction of its
+/// peak deviator. Platens closing at speed v on a specimen of bulk density ρ and modulus E send
+/// a step of ρcv = v √(Eρ) through it with each wave transit, and the stress-strain curve rises
+/// in stairs of that height: on the 100 mm SWS cylinder at 10/s (v 1 m/s) they were 2.2 MPa,
+/// 11% of the peak deviator (ρcv 2.4 MPa), while the kinetic energy stayed at 0.5% of the
+/// strain energy. The ratio is also the wave's transit time over the time the loading takes to
+/// reach the peak elastically.
+pub const QUASI_STATIC_WAVE: f64 = 0.05;
+
 /// The integral gain on the lateral wall's target while loading, per history row.
 pub const LATERAL_INTEGRAL: f64 = 0.5;
 
@@ -39,6 +48,17 @@ pub struct TestResult {
     /// The largest kinetic over strain energy while loading (after the first tenth of the
     /// strain to the peak), and whether it stayed under `QUASI_STATIC_RATIO`.
     pub kinetic_to_strain_max: f64,
+    /// The platens' wave step ρcv over the peak deviator (`QUASI_STATIC_WAVE`), with ρ the
+    /// specimen's bulk density (its grains' masses, scaled ones included, over its volume) and
+    /// c = √(E/ρ) of the measured E. A quasi-static test stays under both `QUASI_STATIC_RATIO`
+    /// and `QUASI_STATIC_WAVE`.
+    #[serde(default)]
+    pub wave_step_ratio: f64,
+    /// The largest |σ_bottom - σ_top| of the platens over the peak deviator, over the same
+    /// range: the wave seen, with the grains' own noise (about 5% on the 426-grain Castlegate
+    /// cylinder at any rate from 10/s to 40/s, 11% at 400/s). Reported, not judged.
+    #[serde(default)]
+    pub platen_difference_max: f64,
     pub quasi_static: bool,
     /// The largest |σ_lateral - σ3| / σ3 while loading: how well the wall's servo held the
     /// confinement (it lags when the specimen dilates fast); 0 for a UCS.
@@ -251,9 +271,10 @@ fn say_test(r: &TestResult) {
     }
     if !r.quasi_static {
         eprintln!(
-            "warning: σ3 {:.3} MPa was not quasi-static: kinetic energy reached {:.3} of the strain energy (at most {QUASI_STATIC_RATIO}); lower triaxial.strain_rate",
+            "warning: σ3 {:.3} MPa was not quasi-static: kinetic energy reached {:.3} of the strain energy (at most {QUASI_STATIC_RATIO}) and the platens' wave steps {:.3} of the peak deviator (at most {QUASI_STATIC_WAVE}); lower triaxial.strain_rate",
             s3 / 1e6,
-            r.kinetic_to_strain_max
+            r.kinetic_to_strain_max,
+            r.wave_step_ratio
         );
     }
 }
@@ -316,6 +337,25 @@ fn run_one(
         .filter(|(ea, _, se)| *ea >= from && *ea <= l.peak_strain && *se > 0.0)
         .map(|(_, ke, se)| ke / se)
         .fold(0.0, f64::max);
+    let peak_deviator = properties.as_ref().map_or(0.0, |p| p.peak - s3);
+    let platens = if peak_deviator > 0.0 {
+        l.platen_difference
+            .iter()
+            .filter(|(ea, _)| *ea >= from && *ea <= l.peak_strain)
+            .map(|(_, d)| d / peak_deviator)
+            .fold(0.0, f64::max)
+    } else {
+        0.0
+    };
+    let wave = match &properties {
+        Some(p) if peak_deviator > 0.0 && p.young > 0.0 => {
+            let (_, radius, height) = *geometry;
+            let mass: f64 = sim.particles()?.iter().filter(|p| !p.removed).map(|p| p.mass).sum();
+            let rho = mass / (PI * radius * radius * height);
+            t.strain_rate * height * (p.young * rho).sqrt() / peak_deviator
+        }
+        _ => 0.0,
+    };
     let (bt, bs, cr) = damage(&sim);
     plot_test(dir, s3, &l.rows)?;
     Ok((
@@ -329,7 +369,9 @@ fn run_one(
             axial_strain_final: *l.curve.axial_strain.last().unwrap_or(&0.0),
             properties,
             kinetic_to_strain_max: ratio,
-            quasi_static: ratio <= QUASI_STATIC_RATIO,
+            wave_step_ratio: wave,
+            platen_difference_max: platens,
+            quasi_static: ratio <= QUASI_STATIC_RATIO && wave <= QUASI_STATIC_WAVE,
             lateral_stress_error_max: l.lateral_error,
             bonds_broken_tension: bt,
             bonds_broken_shear: bs,
@@ -430,6 +472,8 @@ struct Loading {
     curve: Curve,
     rows: Vec<[f64; 3]>,
     energies: Vec<(f64, f64, f64)>,
+    /// (axial strain, |σ_bottom - σ_top|) of each row.
+    platen_difference: Vec<(f64, f64)>,
     lateral_error: f64,
     steps: u64,
     peak_strain: f64,
@@ -464,7 +508,7 @@ fn load(
         .collect();
     let area_ucs = PI * r_spec * r_spec;
     let mut hist = dir.create("history.csv")?;
-    hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy")?;
+    hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy,platen_difference")?;
     let mut l = Loading {
         curve: Curve {
             confinement: s3,
@@ -472,6 +516,7 @@ fn load(
         },
         rows: Vec::new(),
         energies: Vec::new(),
+        platen_difference: Vec::new(),
         lateral_error: 0.0,
         steps: 0,
         peak_strain: 0.0,
@@ -515,6 +560,7 @@ fn load(
         let er = if s3 > 0.0 { er_wall } else { er_p };
         let area = if s3 > 0.0 { PI * w[c].radius * w[c].radius } else { area_ucs };
         let sa = 0.5 * (w[b].normal_force + w[top].normal_force) / area;
+        let dp = (w[b].normal_force - w[top].normal_force).abs() / area;
         let sl = if s3 > 0.0 {
             w[c].normal_force / (2.0 * PI * w[c].radius * h)
         } else {
@@ -529,7 +575,7 @@ fn load(
         let se = se + sim.bond_energy()?;
         let (bt, bs, cr) = damage(sim);
         hist.line(&format!(
-            "{},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e}",
+            "{},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e},{dp:.9e}",
             l.steps,
             sim.time()? - time0,
             ea + 2.0 * er,
@@ -541,6 +587,7 @@ fn load(
         l.curve.axial_stress.push(sa);
         l.rows.push([ea, sa - s3, ea + 2.0 * er]);
         l.energies.push((ea, ke, se));
+        l.platen_difference.push((ea, dp));
         if sa - s3 > peak_dev {
             peak_dev = sa - s3;
             l.peak_strain = ea;

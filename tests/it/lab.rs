@@ -152,6 +152,61 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
     assert!(t2["kinetic_to_strain_max"].as_f64().unwrap().is_finite());
 }
 
+/// A test loaded so fast that its platens send stress steps through the specimen is flagged,
+/// and a slow one is not: the wave step ρcv = v √(Eρ) over the peak deviator, with v the
+/// platens' closing speed, ρ the bulk density and E the measured modulus.
+#[test]
+fn a_test_loaded_too_fast_for_its_stress_waves_is_flagged_and_a_slow_one_is_not() {
+    let dir = temp_dir("waves");
+    let specimen = crate::common::shipped_specimen("castlegate-cylinder-small");
+    let run = |rate: f64, strain: f64| -> (Value, String) {
+        let sc = dir.path().join(format!("r{rate}.json"));
+        std::fs::write(
+            &sc,
+            format!(
+                r#"{{ "name": "rate {rate}", "triaxial": {{ "specimen": "{}", "confining": [2.41e6],
+                     "strain_rate": {rate}, "axial_strain_max": {strain}, "history_every": 20 }} }}"#,
+                specimen.display()
+            ),
+        )
+        .unwrap();
+        let out = dir.path().join(format!("o{rate}"));
+        let o = spall_cmd().args(["run", "--out"]).arg(&out).arg(&sc).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{stderr}");
+        let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        (s["results"].clone(), stderr)
+    };
+    // measured 2026-12-22: at 400/s the wave step is 0.53 of the peak deviator (kinetic energy
+    // 0.18 of the strain energy); at 10/s to 0.4%, 0.039 (kinetic 0.0007)
+    let (fast, fast_err) = run(400.0, 0.008);
+    let (slow, slow_err) = run(10.0, 0.004);
+    let (f, s) = (&fast["tests"][0], &slow["tests"][0]);
+    let num = |t: &Value, k: &str| t[k].as_f64().unwrap_or_else(|| panic!("{k}: {t}"));
+    let prop = |t: &Value, k: &str| t["properties"][k].as_f64().unwrap();
+    assert_eq!(f["quasi_static"], false, "{f}");
+    assert!(num(f, "wave_step_ratio") > 0.05, "{f}");
+    assert!(fast_err.contains("wave steps"), "the warning says why: {fast_err}");
+    assert_eq!(s["quasi_static"], true, "{s}");
+    assert!(num(s, "wave_step_ratio") < 0.05, "{s}");
+    assert!(!slow_err.contains("not quasi-static"), "{slow_err}");
+    // the step against a hand estimate: the shipped cylinder's porosity is 0.468 (grains of
+    // 2650 kg/m³), its height the summary's; within 10% (the porosity is that of the whole
+    // cylinder at its walls, the height the one before consolidation)
+    for (t, rate, r) in [(f, 400.0, &fast), (s, 10.0, &slow)] {
+        let rho = 2650.0 * (1.0 - 0.468);
+        let h = r["specimen_height_m"].as_f64().unwrap();
+        let expect = rate * h * (prop(t, "young") * rho).sqrt() / (prop(t, "peak") - 2.41e6);
+        let got = num(t, "wave_step_ratio");
+        assert!(
+            (got / expect - 1.0).abs() < 0.1,
+            "rate {rate}: wave step ratio {got}, hand estimate {expect}"
+        );
+    }
+    // the platens' measured difference is reported beside it
+    assert!(num(f, "platen_difference_max") > 0.0 && num(s, "platen_difference_max") > 0.0);
+}
+
 #[test]
 fn bad_programmes_are_refused_by_name() {
     let dir = temp_dir("triaxial-bad");
