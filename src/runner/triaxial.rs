@@ -55,8 +55,8 @@ pub struct TestResult {
     #[serde(default)]
     pub wave_step_ratio: f64,
     /// The largest |σ_bottom - σ_top| of the platens over the peak deviator, over the same
-    /// range: the wave seen, with the grains' own noise (about 5% on the 426-grain Castlegate
-    /// cylinder at any rate from 10/s to 40/s, 11% at 400/s). Reported, not judged.
+    /// range: the wave seen, with the grains' own noise (0.027–0.061 on the 426-grain Castlegate
+    /// cylinder at 10/s and 40/s, whatever the rate; 0.11 at 400/s). Reported, not judged.
     #[serde(default)]
     pub platen_difference_max: f64,
     pub quasi_static: bool,
