@@ -54,6 +54,16 @@ const HANDOVER: [f64; 2] = [0.2, 1.1];
 const RESTLESS: u32 = 3;
 /// Floater removal: at most this many rounds before the bonds, and as many after them.
 const ROUNDS: u32 = 50;
+/// Floater removal cascades when a round removes more than `CASCADE` times the fewest an
+/// earlier round removed, and more than `CASCADE_MIN`: the packing is creeping, each removal
+/// feeds it, and the rounds before the bonds stop (docs/generation.md, "Floaters").
+const CASCADE: usize = 2;
+const CASCADE_MIN: usize = 50;
+/// Late floaters (after the bonds) stall when this many rounds in a row find no fewer than the
+/// fewest an earlier round found, more than `CASCADE_MIN` each: the rounds stop, and those
+/// floaters stay in the specimen as loose grains (the report's `loose`; docs/generation.md,
+/// "Equilibrium").
+const STALL: u32 = 3;
 /// Generation's servo: integral gain per check (see `settle`).
 const INTEGRAL: f64 = 0.3;
 
@@ -249,6 +259,10 @@ pub enum At {
         removed: usize,
         round: u32,
         offset: [f64; 3],
+        /// The fewest floaters an earlier round removed (absent: no round yet, or a checkpoint
+        /// written before it was kept).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        fewest: Option<usize>,
     },
     /// The compact specimen of the kept particles, friction on, about to be bonded.
     Bond { scale: f64, removed: usize },
@@ -260,7 +274,17 @@ pub enum At {
         pairs: usize,
         late: u32,
         offset: [f64; 3],
+        /// The fewest late floaters a round found, and the rounds since in a row that found no
+        /// fewer (absent: none yet, or a checkpoint written before they were kept).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        fewest: Option<usize>,
+        #[serde(default, skip_serializing_if = "is_zero")]
+        stalled: u32,
     },
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// The growth's state at the head of its loop (see `grow`).
@@ -735,8 +759,9 @@ pub fn generate_from<'a>(
                 removed,
                 round,
                 offset,
+                fewest,
             } => {
-                let (next, compact) = floaters_phase(stage(&sim)?, &mut sim, &mut run, scale, removed, (round, offset))?;
+                let (next, compact) = floaters_phase(stage(&sim)?, &mut sim, &mut run, scale, removed, (round, offset, fewest))?;
                 sim = compact;
                 next
             }
@@ -747,9 +772,11 @@ pub fn generate_from<'a>(
                 pairs,
                 late,
                 offset,
+                fewest,
+                stalled,
             } => {
                 let set = stage(&sim)?;
-                let settled = equilibrium_phase(set, &mut sim, &mut run, (scale, removed, pairs), (late, offset))?;
+                let settled = equilibrium_phase(set, &mut sim, &mut run, (scale, removed, pairs), (late, offset, (fewest, stalled)))?;
                 if set.rule != Rule::Peel {
                     break settled;
                 }
@@ -768,6 +795,8 @@ pub fn generate_from<'a>(
                     pairs,
                     late: 0,
                     offset: [0.0; 3],
+                    fewest: None,
+                    stalled: 0,
                 }
             }
         };
@@ -959,6 +988,49 @@ mod tests {
     }
 
     /// A growth checkpoint written before the restless count existed resumes with the count at 0.
+    /// The floater rounds stop on a cascade: more than twice the fewest an earlier round
+    /// removed, and more than 50; never on the first round, nor on a small count's noise.
+    #[test]
+    fn floater_rounds_stop_on_a_round_past_twice_the_fewest_and_fifty() {
+        use super::phases::cascading;
+        assert!(!cascading(30_360, None), "the first round");
+        assert!(!cascading(1_137, Some(30_360)));
+        assert!(!cascading(112, Some(56)), "twice the fewest is not yet a cascade");
+        assert!(cascading(113, Some(56)));
+        assert!(!cascading(40, Some(1)), "a small count's noise (33 mm cube: 35, 6, 1, 4)");
+        assert!(cascading(51, Some(1)));
+        assert!(!cascading(50, Some(1)));
+        // the full-size slab (2026-12-22): 56 at the fewest, then 60, 76, 96, 94, 112, 127
+        let seq = [1_137, 460, 238, 164, 148, 106, 70, 57, 57, 56, 60, 60, 76, 96, 94, 112, 127];
+        let mut fewest = None;
+        let stop = seq.iter().position(|&n| {
+            let c = cascading(n, fewest);
+            fewest = Some(fewest.map_or(n, |m: usize| m.min(n)));
+            c
+        });
+        assert_eq!(stop, Some(16), "stops on the round of 127");
+    }
+
+    /// Late floaters stall on the third round in a row that finds no fewer than the fewest,
+    /// more than 50 each; a fall starts the count again, and small counts never stall.
+    #[test]
+    fn late_floaters_stall_on_three_rounds_in_a_row_without_a_fall() {
+        use super::phases::late_count;
+        let run = |seq: &[usize]| {
+            let (mut fewest, mut stalled) = (None, 0);
+            seq.iter().position(|&n| {
+                (fewest, stalled) = late_count(n, fewest, stalled);
+                stalled >= super::STALL
+            })
+        };
+        // the full-size slab (2026-12-22)
+        assert_eq!(run(&[769, 498, 454, 520, 532, 539, 560]), Some(5));
+        assert_eq!(run(&[769, 498, 454, 520, 453, 532, 539]), None, "a fall starts it again");
+        assert_eq!(run(&[769, 498, 454, 520, 453, 532, 539, 600]), Some(7));
+        assert_eq!(run(&[20, 3, 20, 20, 20, 20, 3, 1]), None, "a cut block's drip of 3-20 a round");
+        assert_eq!(run(&[100, 51, 51, 51, 51]), Some(4));
+    }
+
     #[test]
     fn a_growth_state_without_a_restless_count_reads_as_zero() {
         let g: GrowState =

@@ -4,15 +4,17 @@
 use super::*;
 
 /// Floaters out, round after round, each after the packing has come to rest, from `round`
-/// (with the servo's `offset`, both 0 but on resume); `removed` counts those out so far.
-/// Returns the total removed.
+/// (with the servo's `offset`, both 0 but on resume, and the `fewest` an earlier round
+/// removed); `removed` counts those out so far. The rounds stop when none is left, after
+/// `ROUNDS`, or on the round that shows a cascade (`CASCADE`): the floaters left are then
+/// counted with the bonds on, as late floaters. Returns the total removed.
 pub(super) fn remove_floaters(
     sim: &mut Simulation,
     (ctl, rule): (&WallServo, Rule),
     run: &mut Run,
     scale: f64,
     mut removed: usize,
-    (round, mut offset): (u32, [f64; 3]),
+    (round, mut offset, mut fewest): (u32, [f64; 3], Option<usize>),
 ) -> Result<usize> {
     // each round comes to rest before the count: removing from a packing in motion cascades
     for round in round..ROUNDS {
@@ -21,6 +23,7 @@ pub(super) fn remove_floaters(
             removed,
             round,
             offset,
+            fewest,
         };
         settle(sim, ctl, run, "floaters", run.spec.isotropic_stress, (0.02, 0.05), offset, &at)?;
         offset = [0.0; 3];
@@ -37,8 +40,36 @@ pub(super) fn remove_floaters(
         }
         removed += f.len();
         sim.remove_particles(&f)?;
+        if cascading(f.len(), fewest) {
+            if debug() {
+                eprintln!(
+                    "floaters: cascading ({} after {:?} at the fewest): on to the bonds",
+                    f.len(),
+                    fewest
+                );
+            }
+            break;
+        }
+        fewest = Some(fewest.map_or(f.len(), |m| m.min(f.len())));
     }
     Ok(removed)
+}
+
+/// Whether a round that found `n` floaters, after rounds that found `fewest` at the fewest,
+/// shows a cascade (see `CASCADE`).
+pub(super) fn cascading(n: usize, fewest: Option<usize>) -> bool {
+    fewest.is_some_and(|m| n > CASCADE * m && n > CASCADE_MIN)
+}
+
+/// A late-floater round that found `n` after rounds that found `fewest` at the fewest, with
+/// `stalled` rounds in a row since that found no fewer: the new fewest and stall count (a count
+/// of `CASCADE_MIN` or fewer never stalls).
+pub(super) fn late_count(n: usize, fewest: Option<usize>, stalled: u32) -> (Option<usize>, u32) {
+    match fewest {
+        Some(m) if n >= m && n > CASCADE_MIN => (Some(m), stalled + 1),
+        Some(m) if n >= m => (Some(m), 0),
+        _ => (Some(n), 0),
+    }
 }
 
 /// Cycles under servo until the ratio and the stresses are reached (checked every 10 intervals;
@@ -315,6 +346,7 @@ pub(super) fn grow_phase(set: &Setup, sim: &mut Simulation, run: &mut Run, g: Gr
             removed: floaters.len(),
             round: ROUNDS,
             offset: [0.0; 3],
+            fewest: None,
         });
     }
     // a restless packing's contacts come and go: its floaters are counted once it rests
@@ -330,6 +362,7 @@ pub(super) fn grow_phase(set: &Setup, sim: &mut Simulation, run: &mut Run, g: Gr
         removed: rattlers.len(),
         round: 0,
         offset: [0.0; 3],
+        fewest: None,
     })
 }
 
@@ -342,7 +375,7 @@ pub(super) fn floaters_phase(
     run: &mut Run,
     scale: f64,
     removed: usize,
-    from: (u32, [f64; 3]),
+    from: (u32, [f64; 3], Option<usize>),
 ) -> Result<(At, Simulation)> {
     let spec = run.spec;
     let removed = remove_floaters(sim, (&set.slow, set.rule), run, scale, removed, from)?;
@@ -389,6 +422,8 @@ pub(super) fn bond_phase(sim: &mut Simulation, run: &Run, scale: f64, removed: u
         pairs: pairs.len(),
         late: 0,
         offset: [0.0; 3],
+        fewest: None,
+        stalled: 0,
     })
 }
 
@@ -474,7 +509,7 @@ pub(super) fn equilibrium_phase(
     sim: &mut Simulation,
     run: &mut Run,
     (scale, mut removed, pairs): (f64, usize, usize),
-    (mut late, mut offset): (u32, [f64; 3]),
+    (mut late, mut offset, (mut fewest, mut stalled)): (u32, [f64; 3], (Option<usize>, u32)),
 ) -> Result<Settled> {
     let spec = run.spec;
     loop {
@@ -484,6 +519,8 @@ pub(super) fn equilibrium_phase(
             pairs,
             late,
             offset,
+            fewest,
+            stalled,
         };
         let (stress, ratio) = settle(
             sim,
@@ -508,6 +545,23 @@ pub(super) fn equilibrium_phase(
         }
         if debug() {
             eprintln!("late floaters (round {late}): {}", f.len());
+        }
+        (fewest, stalled) = late_count(f.len(), fewest, stalled);
+        if stalled >= STALL {
+            // the count no longer falls: the packing creeps and each removal feeds it; the
+            // floaters stay, loose, in a specimen at equilibrium
+            eprintln!(
+                "generation: {} late floaters kept as loose grains: {STALL} rounds in a row found no fewer than {}",
+                f.len(),
+                fewest.unwrap_or(0)
+            );
+            return Ok(Settled {
+                stress,
+                ratio,
+                scale,
+                removed,
+                pairs,
+            });
         }
         if late + 1 == ROUNDS {
             return Err(Error::NotConverged {
