@@ -987,12 +987,12 @@ mod tests {
         assert_eq!(handover(1.1 * s0, s0, true, 0).0, Some(Handover::AtRest));
     }
 
-    /// A growth checkpoint written before the restless count existed resumes with the count at 0.
     /// The floater rounds stop on a cascade: more than twice the fewest an earlier round
     /// removed, and more than 50; never on the first round, nor on a small count's noise.
     #[test]
     fn floater_rounds_stop_on_a_round_past_twice_the_fewest_and_fifty() {
-        use super::phases::cascading;
+        use super::phases::floater_round;
+        let cascading = |n, fewest| floater_round(n, fewest).0;
         assert!(!cascading(30_360, None), "the first round");
         assert!(!cascading(1_137, Some(30_360)));
         assert!(!cascading(112, Some(56)), "twice the fewest is not yet a cascade");
@@ -1004,8 +1004,8 @@ mod tests {
         let seq = [1_137, 460, 238, 164, 148, 106, 70, 57, 57, 56, 60, 60, 76, 96, 94, 112, 127];
         let mut fewest = None;
         let stop = seq.iter().position(|&n| {
-            let c = cascading(n, fewest);
-            fewest = Some(fewest.map_or(n, |m: usize| m.min(n)));
+            let (c, next) = floater_round(n, fewest);
+            fewest = next;
             c
         });
         assert_eq!(stop, Some(16), "stops on the round of 127");
@@ -1031,6 +1031,7 @@ mod tests {
         assert_eq!(run(&[100, 51, 51, 51, 51]), Some(4));
     }
 
+    /// A growth checkpoint written before the restless count existed resumes with the count at 0.
     #[test]
     fn a_growth_state_without_a_restless_count_reads_as_zero() {
         let g: GrowState =

@@ -40,7 +40,8 @@ pub(super) fn remove_floaters(
         }
         removed += f.len();
         sim.remove_particles(&f)?;
-        if cascading(f.len(), fewest) {
+        let (cascade, next) = floater_round(f.len(), fewest);
+        if cascade {
             if debug() {
                 eprintln!(
                     "floaters: cascading ({} after {:?} at the fewest): on to the bonds",
@@ -50,15 +51,16 @@ pub(super) fn remove_floaters(
             }
             break;
         }
-        fewest = Some(fewest.map_or(f.len(), |m| m.min(f.len())));
+        fewest = next;
     }
     Ok(removed)
 }
 
-/// Whether a round that found `n` floaters, after rounds that found `fewest` at the fewest,
-/// shows a cascade (see `CASCADE`).
-pub(super) fn cascading(n: usize, fewest: Option<usize>) -> bool {
-    fewest.is_some_and(|m| n > CASCADE * m && n > CASCADE_MIN)
+/// A floater round that found `n`, after rounds that found `fewest` at the fewest: whether it
+/// shows a cascade (see `CASCADE`), and the new fewest.
+pub(super) fn floater_round(n: usize, fewest: Option<usize>) -> (bool, Option<usize>) {
+    let cascade = fewest.is_some_and(|m| n > CASCADE * m && n > CASCADE_MIN);
+    (cascade, Some(fewest.map_or(n, |m| m.min(n))))
 }
 
 /// A late-floater round that found `n` after rounds that found `fewest` at the fewest, with
