@@ -536,27 +536,22 @@ pub(super) fn equilibrium_phase(
         )?;
         offset = [0.0; 3];
         let f = floaters_by(sim, set.rule)?;
-        if f.is_empty() {
-            return Ok(Settled {
-                stress,
-                ratio,
-                scale,
-                removed,
-                pairs,
-            });
+        if !f.is_empty() {
+            if debug() {
+                eprintln!("late floaters (round {late}): {}", f.len());
+            }
+            (fewest, stalled) = late_count(f.len(), fewest, stalled);
+            if stalled >= STALL {
+                // the count no longer falls: the packing creeps and each removal feeds it; the
+                // floaters stay, loose, in a specimen at equilibrium
+                eprintln!(
+                    "generation: {} late floaters kept as loose grains: {STALL} rounds in a row found no fewer than {}",
+                    f.len(),
+                    fewest.unwrap_or(0)
+                );
+            }
         }
-        if debug() {
-            eprintln!("late floaters (round {late}): {}", f.len());
-        }
-        (fewest, stalled) = late_count(f.len(), fewest, stalled);
-        if stalled >= STALL {
-            // the count no longer falls: the packing creeps and each removal feeds it; the
-            // floaters stay, loose, in a specimen at equilibrium
-            eprintln!(
-                "generation: {} late floaters kept as loose grains: {STALL} rounds in a row found no fewer than {}",
-                f.len(),
-                fewest.unwrap_or(0)
-            );
+        if f.is_empty() || stalled >= STALL {
             return Ok(Settled {
                 stress,
                 ratio,
