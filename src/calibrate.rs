@@ -16,7 +16,11 @@
 //!    parameter moved it by less than a quarter of its tolerance (the quick Castlegate
 //!    cylinder's UCS against the bond strengths, its bonds too few to carry the failure). The
 //!    joint stage leaves such a target out rather than chase it.
-//! 2. **Jointly.** While a reachable target is off, a Levenberg–Marquardt iteration on every
+//! 2. **Round again.** The one-to-one steps once more, in the same order, from the best run and
+//!    on the slopes the runs measured, as the thesis goes round its order by hand; each step
+//!    starts from the run before it (at most `REFINE_SWEEPS` sweeps, ending at one that takes
+//!    no step).
+//! 3. **Jointly.** While a reachable target is off, a Levenberg–Marquardt iteration on every
 //!    parameter at once: the Jacobian from the first stage's runs (columns it did not give by
 //!    forward differences, one round run in parallel), updated by Broyden's rule after each
 //!    step, the damping raised on a step that does not lower the cost and lowered on one that
@@ -60,6 +64,8 @@ pub const MAX_FACTOR: f64 = 4.0;
 pub const JACOBIAN_STEP: f64 = 0.15;
 /// Joint steps in a row that do not lower the cost before the calibration stops.
 pub const JOINT_FAILS: usize = 3;
+/// Sweeps of the one-to-one steps between the stages, at most (`refine`).
+pub const REFINE_SWEEPS: usize = 3;
 
 /// A calibration file.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -1130,7 +1136,84 @@ fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
     if let Some(done) = one_to_one(r, &bounds, cur, &mut jac)? {
         return Ok(done);
     }
+    if let Some(done) = refine(r, &bounds)? {
+        return Ok(done);
+    }
     joint(r, &bounds, jac)
+}
+
+/// The measured d g / d ln(p) of target `t`: the secant through the latest two runs that differ
+/// in parameter `p` alone, where it agrees with the prior's sign and is not lost in the noise
+/// (a tenth of the prior); else the prior.
+fn measured_slope(evals: &[Eval], target: &Target, t: usize, p: usize, prior: f64) -> f64 {
+    let alone = |a: &Eval, b: &Eval| (0..a.x.len()).all(|j| (j == p) != (a.x[j] == b.x[j]));
+    for (i, b) in evals.iter().enumerate().rev() {
+        for a in evals[..i].iter().rev() {
+            if let (true, Some(ma), Some(mb)) = (alone(a, b), a.measured[t], b.measured[t]) {
+                let sec = (target.g(mb) - target.g(ma)) / (b.x[p].ln() - a.x[p].ln());
+                return if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
+                    sec
+                } else {
+                    prior
+                };
+            }
+        }
+    }
+    prior
+}
+
+/// Between the stages, the one-to-one steps again from the best run, in the same order, on the
+/// slopes the runs measured: the thesis' hand calibration goes round its order until every
+/// property matches. Each step starts from the run before it, as by hand: on the SWS cylinder
+/// of 2,457 grains (docs/validation.md) doubling μ brought φ within and E 1.5× high, which only
+/// the next sweep's E_c step mends, so a cost test on each step would refuse the first and
+/// stop. The joint stage's first step there moved every parameter at once on columns measured
+/// at other points and lost φ. At most `REFINE_SWEEPS` sweeps, ending early at one that takes
+/// no step; the joint stage then starts from the best run of all. Returns why the search ends
+/// here, if it does.
+fn refine(r: &mut Runner, bounds: &[(f64, f64)]) -> std::result::Result<Option<String>, HaltOr> {
+    let cal = r.cal;
+    let reach = r.reach.clone();
+    let on: Vec<bool> = reach.iter().map(|x| x.is_none()).collect();
+    let Some(mut cur) = best_eval(&r.evals, &on, &reach).cloned() else {
+        return Ok(None);
+    };
+    let act: Vec<usize> = (0..cal.targets.len()).filter(|&k| on[k]).collect();
+    if act.is_empty() || !cur.cost(&on).is_finite() {
+        return Ok(None);
+    }
+    for _ in 0..REFINE_SWEEPS {
+        let mut stepped = false;
+        for (t, p, prior) in pairing(&cal.targets, &cal.params) {
+            let Some(m) = cur.measured[t].filter(|_| on[t] && !cur.within(t)) else {
+                continue;
+            };
+            let target = &cal.targets[t];
+            let slope = measured_slope(&r.evals, target, t, p, prior);
+            let lp = cur.x[p].ln();
+            let f = target.g(m) - target.g(target.value);
+            let next = (lp - (f / slope).clamp(-MAX_FACTOR.ln(), MAX_FACTOR.ln())).clamp(bounds[p].0, bounds[p].1);
+            if (next - lp).abs() < 1e-9 {
+                continue;
+            }
+            let x = with_param(cal, bounds, &cur.x, p, next);
+            let e = r
+                .round(vec![(x, format!("refine {} -> {}", cal.params[p].name, target.property))])?
+                .remove(0);
+            stepped = true;
+            if !e.cost(&on).is_finite() {
+                return Ok(None); // a failed run: the joint stage starts from the best one
+            }
+            cur = e;
+            if act.iter().all(|&k| cur.within(k)) {
+                return Ok(Some("every reachable target within tolerance after the refinement".into()));
+            }
+        }
+        if !stepped {
+            break;
+        }
+    }
+    Ok(None)
 }
 
 /// `x` with parameter `j` set to e^`lnv`, within its range (`bounds`: the ranges' logarithms).
@@ -1423,6 +1506,39 @@ fn plot_convergence(out: &crate::output::OutDir, cal: &Calibration, evals: &[Eva
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_refinement_steps_on_the_secant_of_two_runs_that_moved_its_parameter_alone() {
+        let young = Target {
+            property: "young".into(),
+            confinement: Some(1e6),
+            value: 2e9,
+            tolerance: 0.1,
+        };
+        let ev = |x: Vec<f64>, e: Option<f64>| Eval {
+            run: 0,
+            stage: String::new(),
+            x,
+            measured: vec![e],
+            residual: vec![f64::NAN],
+            wall_clock_s: 0.0,
+        };
+        // E_c doubled alone: E 1 -> 1.5 GPa, d ln E / d ln E_c = ln 1.5 / ln 2 = 0.585
+        let a = ev(vec![4e9, 0.5], Some(1e9));
+        let b = ev(vec![8e9, 0.5], Some(1.5e9));
+        // a later run that moved both parameters: not a secant of E_c alone
+        let c = ev(vec![2e9, 1.0], Some(3e9));
+        let want = 1.5f64.ln() / 2f64.ln();
+        let got = measured_slope(&[a.clone(), b.clone(), c.clone()], &young, 0, 0, 0.5);
+        assert!((got - want).abs() < 1e-12, "{got} against {want}");
+        // no pair moved parameter 1 alone: the prior
+        assert_eq!(measured_slope(&[a.clone(), b.clone(), c.clone()], &young, 0, 1, 0.2), 0.2);
+        // a secant against the prior's sign, or under a tenth of it, is noise: the prior
+        let flat = ev(vec![8e9, 0.5], Some(1.01e9));
+        assert_eq!(measured_slope(&[a.clone(), flat], &young, 0, 0, 0.5), 0.5);
+        let down = ev(vec![8e9, 0.5], Some(0.8e9));
+        assert_eq!(measured_slope(&[a, down], &young, 0, 0, 0.5), 0.5);
+    }
 
     #[test]
     fn the_lm_step_solves_a_linear_system_when_undamped() {
