@@ -129,6 +129,20 @@ pub fn draw_err(e: impl std::fmt::Display) -> Error {
 }
 
 /// The chart as RGB pixels, `WIDTH` × `HEIGHT`.
+/// Characters of a title that the caption holds across the picture (24 px type, 960 px wide).
+const TITLE_CHARS: usize = 72;
+
+/// The title as the caption shows it: cut with an ellipsis where it would run off the picture
+/// (a calibration's or scenario's name is often a sentence).
+fn fit_title(t: &str) -> String {
+    if t.chars().count() <= TITLE_CHARS {
+        t.to_string()
+    } else {
+        let cut: String = t.chars().take(TITLE_CHARS - 1).collect();
+        format!("{}…", cut.trim_end())
+    }
+}
+
 pub fn render(chart: &Chart) -> Result<Vec<u8>> {
     ensure_font();
     let mut buf = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
@@ -139,7 +153,7 @@ pub fn render(chart: &Chart) -> Result<Vec<u8>> {
         let (x0, x1) = chart.x_range.unwrap_or_else(|| fit(pts().map(|p| p.0)));
         let (y0, y1) = chart.y_range.unwrap_or_else(|| fit(pts().map(|p| p.1)));
         let mut c = ChartBuilder::on(&root)
-            .caption(&chart.title, (FAMILY, 24))
+            .caption(fit_title(&chart.title), (FAMILY, 24))
             .margin(16)
             .x_label_area_size(56)
             .y_label_area_size(88)
@@ -248,5 +262,17 @@ mod tests {
         if let Ok(p) = std::env::var("SPALL_PLOT_SAMPLE") {
             std::fs::write(p, &bytes).unwrap();
         }
+    }
+
+    #[test]
+    fn a_title_too_long_for_the_picture_is_cut_with_an_ellipsis() {
+        assert_eq!(
+            fit_title("triaxial at σ3 = 6.80 MPa: deviator"),
+            "triaxial at σ3 = 6.80 MPa: deviator"
+        );
+        let long = "calibration: SWS to the thesis' Tables 4.2-4.3 (lab) at sigma3 = 6.8 MPa and over the confined set";
+        let t = fit_title(long);
+        assert!(t.chars().count() <= TITLE_CHARS && t.chars().count() > TITLE_CHARS - 4, "{t}");
+        assert!(t.ends_with('…') && long.starts_with(t.trim_end_matches('…')), "{t}");
     }
 }
