@@ -1142,6 +1142,12 @@ fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
     joint(r, &bounds, jac)
 }
 
+/// A measured secant worth stepping on: the prior's sign, and not lost in the noise (at least a
+/// tenth of the prior).
+fn agrees(sec: f64, prior: f64) -> bool {
+    sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs()
+}
+
 /// The measured d g / d ln(p) of target `t`: the secant through the latest two runs that differ
 /// in parameter `p` alone, where it agrees with the prior's sign and is not lost in the noise
 /// (a tenth of the prior); else the prior.
@@ -1151,11 +1157,7 @@ fn measured_slope(evals: &[Eval], target: &Target, t: usize, p: usize, prior: f6
         for a in evals[..i].iter().rev() {
             if let (true, Some(ma), Some(mb)) = (alone(a, b), a.measured[t], b.measured[t]) {
                 let sec = (target.g(mb) - target.g(ma)) / (b.x[p].ln() - a.x[p].ln());
-                return if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
-                    sec
-                } else {
-                    prior
-                };
+                return if agrees(sec, prior) { sec } else { prior };
             }
         }
     }
@@ -1279,7 +1281,7 @@ fn one_to_one(
                 break;
             }
             // the secant, where it agrees with the prior's sign and is not lost in the noise
-            if sec * prior > 0.0 && sec.abs() >= 0.1 * prior.abs() {
+            if agrees(sec, prior) {
                 slope = sec;
             }
             // keep the move unless it made this target worse
