@@ -43,6 +43,14 @@
 //! results, so the same inputs on the same adapter give the same parameters bitwise, whatever
 //! `--jobs`, and a resumed calibration reuses the runs it finds done.
 //!
+//! On one packing the calibration is exact for that specimen, not for the material: at 2,400
+//! grains one packing's E and φ differ from the next one's by more than a lab's tolerances
+//! (docs/validation.md). `"seeds": [1, 2, 3]` makes the base's generated specimen once per
+//! seed (OUT/specimen-seed-S) and measures every run on each (OUT/runs/run-NNN-seed-S): the
+//! targets are judged on the means over the specimens, φ and c on one Mohr–Coulomb fit through
+//! every specimen's peaks, as a lab fits its envelope through every sample's; the spread (the
+//! specimens' sample standard deviation) is logged beside each.
+//!
 //! The result, OUT/material.json, is a material file: the specimen's material with the
 //! calibrated parameters, the specimen and the properties measured on it recorded beside it.
 //! Scenarios use it by path or by name (`"material": "castlegate-calibrated"` finds
@@ -83,6 +91,11 @@ pub struct CalibrationFile {
     /// The name of the material file written (default: the calibration file's stem).
     #[serde(default)]
     pub material_name: Option<String>,
+    /// Calibrate on the mean of several packings: the base's generated specimen made once per
+    /// seed, every run measured on each, the targets judged on the means (φ and c from one fit
+    /// through every specimen's peaks). Default: the base's one specimen.
+    #[serde(default)]
+    pub seeds: Option<Vec<u64>>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -113,7 +126,7 @@ pub struct ParamSpec {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BudgetSpec {
-    /// Triaxial programmes at most.
+    /// Runs at most: parameter sets tried, each a triaxial programme on every specimen.
     #[serde(default = "default_runs")]
     pub runs: usize,
     /// No new round starts after this many seconds.
@@ -267,6 +280,9 @@ pub struct Calibration {
     pub budget: BudgetSpec,
     /// The specimen file, or the generate scenario that makes it into OUT/specimen.
     specimen: std::result::Result<PathBuf, PathBuf>,
+    /// The seeds the generated specimen is made with, one specimen each (OUT/specimen-seed-S);
+    /// empty: the base's one specimen.
+    pub seeds: Vec<u64>,
     /// The specimen's material with the base's own material edit (none when it is generated:
     /// read once it exists).
     material: Option<Material>,
@@ -331,6 +347,10 @@ pub fn load(file: &Path) -> Result<Calibration> {
             return Err(err("budget.wall_clock_s", format!("{w} must be > 0")));
         }
     }
+    let seeds = match &cf.seeds {
+        None => Vec::new(),
+        Some(s) => check_seeds(s, &specimen, &err)?,
+    };
     let stem = file
         .file_stem()
         .map(|s| s.to_string_lossy().to_string())
@@ -345,9 +365,36 @@ pub fn load(file: &Path) -> Result<Calibration> {
         params,
         budget: cf.budget,
         specimen,
+        seeds,
         material,
         base_edit,
     })
+}
+
+/// The seeds of a calibration on several packings: at least one, each once, for a base that
+/// generates its specimen.
+fn check_seeds(seeds: &[u64], specimen: &std::result::Result<PathBuf, PathBuf>, err: &dyn Fn(&str, String) -> Error) -> Result<Vec<u64>> {
+    if let Ok(p) = specimen {
+        return Err(err(
+            "seeds",
+            format!(
+                "{seeds:?}: the base's specimen is a file ({}); seeds need a base that generates its specimen (\"specimen\": {{\"generate\": file}})",
+                p.display()
+            ),
+        ));
+    }
+    if seeds.is_empty() {
+        return Err(err(
+            "seeds",
+            "[]: give at least one seed, or leave seeds out for the base's own".into(),
+        ));
+    }
+    for (k, s) in seeds.iter().enumerate() {
+        if seeds[..k].contains(s) {
+            return Err(err(&format!("seeds[{k}]"), format!("{s} appears twice: each seed is one packing")));
+        }
+    }
+    Ok(seeds.to_vec())
 }
 
 /// The targets of a calibration file, checked against the base's confinements.
@@ -622,6 +669,10 @@ pub struct Eval {
     pub measured: Vec<Option<f64>>,
     /// Per target, scaled by the tolerance; NaN where not measured.
     pub residual: Vec<f64>,
+    /// Per target, over several specimens: the sample standard deviation of the specimens'
+    /// own values (φ and c from each one's fit); `None` for one specimen or where one failed.
+    pub spread: Vec<Option<f64>>,
+    /// The runs' wall-clock, summed over the specimens.
     pub wall_clock_s: f64,
 }
 
@@ -652,6 +703,9 @@ pub struct TargetResult {
     pub achieved: Option<f64>,
     /// achieved / value.
     pub ratio: Option<f64>,
+    /// Over several specimens: the sample standard deviation of their own values.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spread: Option<f64>,
     pub tolerance: f64,
     /// "within", "missed" (the budget ended first, or no step helped) or "not reachable".
     pub status: String,
@@ -668,6 +722,8 @@ pub struct CalibrationSummary {
     /// Why it stopped.
     pub stopped: String,
     pub runs: usize,
+    /// The specimens each run was made on (one per seed).
+    pub specimens: usize,
     /// The run whose parameters are the result.
     pub best_run: usize,
     pub parameters: Vec<(String, f64)>,
@@ -700,7 +756,8 @@ struct Runner<'a> {
     cal: &'a Calibration,
     opt: &'a CalibrateOptions<'a>,
     exe: PathBuf,
-    specimen: PathBuf,
+    /// One per seed (or the base's one).
+    specimens: Vec<PathBuf>,
     material: Material,
     evals: Vec<Eval>,
     start: Instant,
@@ -711,6 +768,14 @@ struct Runner<'a> {
 }
 
 impl Runner<'_> {
+    /// The folder of run `run` on specimen `s`, under OUT/runs.
+    fn run_name(&self, run: usize, s: usize) -> String {
+        match self.cal.seeds.get(s) {
+            Some(seed) if self.specimens.len() > 1 => format!("run-{run:03}-seed-{seed}"),
+            _ => format!("run-{run:03}"),
+        }
+    }
+
     fn say(&mut self, s: String) {
         if !self.opt.quiet {
             eprintln!("{s}");
@@ -748,15 +813,16 @@ impl Runner<'_> {
         let first = self.evals.len();
         for (k, (x, _)) in points.iter().enumerate() {
             let edit = edit_of(&cal.base_edit, &cal.params, x, Some(&self.material));
-            let values = vec![
-                ("triaxial.specimen".to_string(), Value::String(self.specimen.display().to_string())),
-                (
-                    "triaxial.material".to_string(),
-                    serde_json::to_value(edit).map_err(|e| HaltOr::Err(Error::corrupt("material edit", e.to_string())))?,
-                ),
-            ];
-            let p = crate::sweep::write_point(&cal.base, values, &runs, &format!("run-{:03}", first + k), &fname, Path::new("."))?;
-            plan.points.push(p);
+            let edit = serde_json::to_value(edit).map_err(|e| HaltOr::Err(Error::corrupt("material edit", e.to_string())))?;
+            for (s, specimen) in self.specimens.iter().enumerate() {
+                let values = vec![
+                    ("triaxial.specimen".to_string(), Value::String(specimen.display().to_string())),
+                    ("triaxial.material".to_string(), edit.clone()),
+                ];
+                let name = self.run_name(first + k, s);
+                plan.points
+                    .push(crate::sweep::write_point(&cal.base, values, &runs, &name, &fname, Path::new("."))?);
+            }
         }
         let todo: Vec<crate::sweep::Point> = plan
             .points
@@ -801,8 +867,11 @@ impl Runner<'_> {
                     .join(", "),
                 cal.targets
                     .iter()
-                    .zip(&e.measured)
-                    .map(|(t, m)| format!("{} {}", t.property, m.map_or("failed".into(), |m| t.units(m))))
+                    .zip(e.measured.iter().zip(&e.spread))
+                    .map(|(t, (m, sd))| {
+                        let sd = sd.map_or(String::new(), |sd| format!(" (sd {})", t.units(sd)));
+                        format!("{} {}{sd}", t.property, m.map_or("failed".into(), |m| t.units(m)))
+                    })
                     .collect::<Vec<_>>()
                     .join(", ")
             );
@@ -814,33 +883,44 @@ impl Runner<'_> {
         Ok(out)
     }
 
-    /// A run's measurements from its summary.json (none for a run that failed).
+    /// A run's measurements from its summary.json on each specimen (none where a run failed):
+    /// per target the mean over the specimens, φ and c from one Mohr–Coulomb fit through every
+    /// specimen's peaks (a lab fits its envelope through every sample's), and the spread.
     fn read(&self, run: usize, x: Vec<f64>, stage: String) -> Result<Eval> {
-        let dir = self.opt.out.join("runs").join(format!("run-{run:03}"));
-        let s: Option<Value> = std::fs::read_to_string(dir.join("summary.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let res = s.as_ref().filter(|s| s["status"] == "completed").map(|s| &s["results"]);
-        let test = |c: f64| -> Option<&Value> {
-            res?["tests"]
-                .as_array()?
-                .iter()
-                .find(|t| t["confinement"].as_f64().is_some_and(|s| (s - c).abs() <= 1e-9 * c.abs().max(1.0)))
-        };
-        let measured: Vec<Option<f64>> = self
-            .cal
-            .targets
-            .iter()
-            .map(|t| {
-                let prop = |name: &str| test(t.confinement.unwrap_or(0.0))?["properties"][name].as_f64();
-                match t.property.as_str() {
-                    "ucs" => prop("peak"),
-                    "friction_angle" => res?["mohr_coulomb"]["friction_angle"].as_f64(),
-                    "cohesion" => res?["mohr_coulomb"]["cohesion"].as_f64(),
-                    p => prop(p),
-                }
+        let summaries: Vec<Option<Value>> = (0..self.specimens.len())
+            .map(|s| {
+                let dir = self.opt.out.join("runs").join(self.run_name(run, s));
+                std::fs::read_to_string(dir.join("summary.json"))
+                    .ok()
+                    .and_then(|t| serde_json::from_str(&t).ok())
             })
             .collect();
+        let results: Vec<Option<&Value>> = summaries
+            .iter()
+            .map(|s| s.as_ref().filter(|s| s["status"] == "completed").map(|s| &s["results"]))
+            .collect();
+        let (mut measured, mut spread) = (Vec::new(), Vec::new());
+        for t in &self.cal.targets {
+            // each specimen's own value
+            let own: Vec<Option<f64>> = results.iter().map(|r| specimen_value(*r, t)).collect();
+            let all: Option<Vec<f64>> = own.iter().copied().collect();
+            let m = match t.property.as_str() {
+                // one specimen: its programme's own fit, as it wrote it
+                _ if results.len() == 1 => own[0],
+                "friction_angle" | "cohesion" if results.iter().all(|r| r.is_some()) => {
+                    let peaks: Vec<(f64, f64)> = results.iter().flatten().flat_map(|r| test_peaks(r)).collect();
+                    crate::macroprops::mohr_coulomb(&peaks).map(|mc| if t.property == "cohesion" { mc.cohesion } else { mc.friction_angle })
+                }
+                "friction_angle" | "cohesion" => None,
+                _ => all.as_ref().map(|v| v.iter().sum::<f64>() / v.len() as f64),
+            };
+            measured.push(m);
+            spread.push(all.filter(|v| v.len() > 1).map(|v| {
+                let n = v.len() as f64;
+                let mean = v.iter().sum::<f64>() / n;
+                (v.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            }));
+        }
         let residual = self
             .cal
             .targets
@@ -848,13 +928,14 @@ impl Runner<'_> {
             .zip(&measured)
             .map(|(t, m)| m.map_or(f64::NAN, |m| t.residual(m)))
             .collect();
-        let wall_clock_s = res.and_then(|r| r["wall_clock_s"].as_f64()).unwrap_or(0.0);
+        let wall_clock_s = results.iter().flatten().filter_map(|r| r["wall_clock_s"].as_f64()).sum();
         Ok(Eval {
             run,
             stage,
             x,
             measured,
             residual,
+            spread,
             wall_clock_s,
         })
     }
@@ -868,6 +949,9 @@ impl Runner<'_> {
         for t in &cal.targets {
             let l = t.label().replace(' ', "_").replace("σ3_=_", "s3_").replace(',', "");
             s += &format!(",{l},{l}_residual");
+            if self.specimens.len() > 1 {
+                s += &format!(",{l}_sd");
+            }
         }
         s += ",max_abs_residual\n";
         for e in &self.evals {
@@ -875,10 +959,13 @@ impl Runner<'_> {
             for v in &e.x {
                 s += &format!(",{v:e}");
             }
-            for (m, r) in e.measured.iter().zip(&e.residual) {
+            for ((m, r), sd) in e.measured.iter().zip(&e.residual).zip(&e.spread) {
                 match m {
                     Some(m) => s += &format!(",{m:e},{r:.4}"),
                     None => s += ",,",
+                }
+                if self.specimens.len() > 1 {
+                    s += &sd.map_or(",".into(), |v| format!(",{v:e}"));
                 }
             }
             let worst = e
@@ -889,6 +976,33 @@ impl Runner<'_> {
         }
         crate::output::write_atomic(&self.opt.out.join("iterations.csv"), s.as_bytes())
     }
+}
+
+/// A target's value in one specimen's triaxial summary (`results`): its test's property, or
+/// the programme's Mohr–Coulomb φ or c.
+fn specimen_value(res: Option<&Value>, t: &Target) -> Option<f64> {
+    let res = res?;
+    let c = t.confinement.unwrap_or(0.0);
+    let test = res["tests"]
+        .as_array()?
+        .iter()
+        .find(|t| t["confinement"].as_f64().is_some_and(|s| (s - c).abs() <= 1e-9 * c.abs().max(1.0)));
+    let prop = |name: &str| test?["properties"][name].as_f64();
+    match t.property.as_str() {
+        "ucs" => prop("peak"),
+        "friction_angle" => res["mohr_coulomb"]["friction_angle"].as_f64(),
+        "cohesion" => res["mohr_coulomb"]["cohesion"].as_f64(),
+        p => prop(p),
+    }
+}
+
+/// The (σ3, peak σ1) of every test of a triaxial summary's `results` that has a peak, in order.
+fn test_peaks(res: &Value) -> Vec<(f64, f64)> {
+    res["tests"].as_array().map_or(Vec::new(), |ts| {
+        ts.iter()
+            .filter_map(|t| Some((t["confinement"].as_f64()?, t["properties"]["peak"].as_f64()?)))
+            .collect()
+    })
 }
 
 enum HaltOr {
@@ -938,43 +1052,17 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         }
     }
     let exe = std::env::current_exe().map_err(|e| Error::io("spall", e))?;
-    // the specimen: named, or made once into OUT/specimen for every run
-    let specimen = match &cal.specimen {
-        Ok(p) => p.clone(),
-        Err(g) => {
-            // absolute: each run's scenario sits in its own folder, OUT/runs/run-NNN
-            let dir = std::path::absolute(opt.out.join("specimen")).map_err(|e| Error::io(opt.out, e))?;
-            let file = dir.join("specimen.spall");
-            if !(opt.resume && file.exists()) {
-                if opt.emit_slurm.is_some() {
-                    return Err(Error::input(
-                        "--emit-slurm",
-                        "the base generates its specimen: make it first (spall run on the generate scenario) and name the file in the base",
-                    ));
-                }
-                let mut c = std::process::Command::new(&exe);
-                c.arg("run").arg(g).arg("--out").arg(&dir).args(["--force", "--quiet"]);
-                if let Some(a) = opt.adapter {
-                    c.args(["--adapter", a]);
-                }
-                let st = c.status().map_err(|e| Error::io(&exe, e))?;
-                if !st.success() {
-                    return Err(Error::input("base", format!("the specimen's generation ({}) failed", g.display())));
-                }
-            }
-            file
-        }
-    };
+    let specimens = prepare_specimens(cal, opt, &exe)?;
     let material = match &cal.material {
         Some(m) => m.clone(),
-        None => material_with(&crate::state::State::load(&specimen)?.header.material, &cal.base_edit),
+        None => material_with(&crate::state::State::load(&specimens[0])?.header.material, &cal.base_edit),
     };
     let adapter = crate::gpu::Gpu::new(opt.adapter).map(|g| g.describe()).unwrap_or_default();
     let mut r = Runner {
         cal,
         opt,
         exe,
-        specimen: specimen.clone(),
+        specimens,
         material,
         evals: Vec::new(),
         start: Instant::now(),
@@ -994,21 +1082,89 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
             return Err(e);
         }
     };
-    let reach = r.reach.clone();
     let all_on = vec![true; cal.targets.len()];
-    let best = best_eval(&r.evals, &all_on, &reach)
+    let best = best_eval(&r.evals, &all_on, &r.reach)
         .ok_or_else(|| Error::input("calibration", "no run was made (the budget allows none)"))?
         .clone();
-    // the result
-    let edit = edit_of(&cal.base_edit, &cal.params, &best.x, Some(&r.material));
-    let mat = material_with(&r.material, &edit);
+    let targets = target_results(cal, &best, &r.evals, &r.reach);
+    let converged = targets.iter().all(|t| t.status == "within");
+    let summary = CalibrationSummary {
+        calibration: cal.file.display().to_string(),
+        name: cal.name.clone(),
+        adapter,
+        status: if converged { "converged" } else { "missed" }.into(),
+        stopped,
+        runs: r.evals.len(),
+        specimens: r.specimens.len(),
+        best_run: best.run,
+        parameters: cal.params.iter().zip(&best.x).map(|(p, v)| (p.name.clone(), *v)).collect(),
+        targets,
+        material_file: opt.out.join("material.json").display().to_string(),
+        wall_clock_s: r.start.elapsed().as_secs_f64(),
+    };
+    write_result(&out, &r, &best, &summary)?;
+    out.close()?;
+    Ok(Some(summary))
+}
+
+/// The specimens every run is made on: the base's file; or its generation, made once into
+/// OUT/specimen (or, one per seed, OUT/specimen-seed-S) and kept there for every run.
+fn prepare_specimens(cal: &Calibration, opt: &CalibrateOptions, exe: &Path) -> Result<Vec<PathBuf>> {
+    let g = match &cal.specimen {
+        Ok(p) => return Ok(vec![p.clone()]),
+        Err(g) => g,
+    };
+    let seeds: Vec<Option<u64>> = if cal.seeds.is_empty() {
+        vec![None]
+    } else {
+        cal.seeds.iter().map(|&s| Some(s)).collect()
+    };
+    let mut files = Vec::new();
+    for seed in seeds {
+        // absolute: each run's scenario sits in its own folder, OUT/runs/run-NNN
+        let name = seed.map_or("specimen".into(), |s| format!("specimen-seed-{s}"));
+        let dir = std::path::absolute(opt.out.join(name)).map_err(|e| Error::io(opt.out, e))?;
+        let file = dir.join("specimen.spall");
+        if !(opt.resume && file.exists()) {
+            if opt.emit_slurm.is_some() {
+                return Err(Error::input(
+                    "--emit-slurm",
+                    "the base generates its specimen: make it first (spall run on the generate scenario) and name the file in the base",
+                ));
+            }
+            if !opt.quiet {
+                eprintln!(
+                    "making the specimen{} into {}",
+                    seed.map_or(String::new(), |s| format!(" with seed {s}")),
+                    dir.display()
+                );
+            }
+            let mut c = std::process::Command::new(exe);
+            c.arg("run").arg(g).arg("--out").arg(&dir).args(["--force", "--quiet"]);
+            if let Some(s) = seed {
+                c.args(["--seed", &s.to_string()]);
+            }
+            if let Some(a) = opt.adapter {
+                c.args(["--adapter", a]);
+            }
+            let st = c.status().map_err(|e| Error::io(exe, e))?;
+            if !st.success() {
+                return Err(Error::input("base", format!("the specimen's generation ({}) failed", g.display())));
+            }
+        }
+        files.push(file);
+    }
+    Ok(files)
+}
+
+/// How each target ended at the best run: within, missed (by how much), or not reachable (a
+/// range end, or a flat response), with the closest value any run reached.
+fn target_results(cal: &Calibration, best: &Eval, evals: &[Eval], reach: &Reach) -> Vec<TargetResult> {
     let mut targets = Vec::new();
     for (k, t) in cal.targets.iter().enumerate() {
         let m = best.measured[k];
-        // the closest value any run reached, against the target
         let closest = || {
-            let v = r
-                .evals
+            let v = evals
                 .iter()
                 .filter_map(|e| e.measured[k])
                 .min_by(|a, b| t.residual(*a).abs().total_cmp(&t.residual(*b).abs()))
@@ -1048,52 +1204,48 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
             value: t.value,
             achieved: m,
             ratio: m.map(|m| m / t.value),
+            spread: best.spread[k],
             tolerance: t.tolerance,
             status,
             note,
         });
     }
-    let converged = targets.iter().all(|t| t.status == "within");
-    let mat_path = opt.out.join("material.json");
-    let summary = CalibrationSummary {
-        calibration: cal.file.display().to_string(),
-        name: cal.name.clone(),
-        adapter,
-        status: if converged { "converged" } else { "missed" }.into(),
-        stopped,
-        runs: r.evals.len(),
-        best_run: best.run,
-        parameters: cal.params.iter().zip(&best.x).map(|(p, v)| (p.name.clone(), *v)).collect(),
-        targets,
-        material_file: mat_path.display().to_string(),
-        wall_clock_s: r.start.elapsed().as_secs_f64(),
-    };
-    let record = serde_json::json!({
-        "name": cal.material_name,
-        "material": mat,
-        "calibration": {
-            "file": cal.file.display().to_string(),
-            "specimen": specimen.display().to_string(),
-            "base": cal.base,
-            "status": summary.status,
-            "run": best.run,
-            "runs": summary.runs,
-            "adapter": summary.adapter,
-            "parameters": summary.parameters.iter().map(|(n, v)| (n.clone(), Value::from(*v))).collect::<serde_json::Map<_, _>>(),
-            "measured": summary.targets,
-        },
+    targets
+}
+
+/// OUT/material.json (the specimen's material with the best run's parameters, and the
+/// calibration recorded beside it), the convergence plot, summary.json and the log.
+fn write_result(out: &crate::output::OutDir, r: &Runner, best: &Eval, summary: &CalibrationSummary) -> Result<()> {
+    let cal = r.cal;
+    let edit = edit_of(&cal.base_edit, &cal.params, &best.x, Some(&r.material));
+    let mat = material_with(&r.material, &edit);
+    let mut record = serde_json::json!({
+        "file": cal.file.display().to_string(),
+        "base": cal.base,
+        "status": summary.status,
+        "run": best.run,
+        "runs": summary.runs,
+        "adapter": summary.adapter,
+        "parameters": summary.parameters.iter().map(|(n, v)| (n.clone(), Value::from(*v))).collect::<serde_json::Map<_, _>>(),
+        "measured": summary.targets,
     });
+    let files: Vec<String> = r.specimens.iter().map(|p| p.display().to_string()).collect();
+    if let [one] = files.as_slice() {
+        record["specimen"] = Value::from(one.clone());
+    } else {
+        record["specimens"] = Value::from(files);
+        record["seeds"] = Value::from(cal.seeds.clone());
+    }
+    let record = serde_json::json!({ "name": cal.material_name, "material": mat, "calibration": record });
     out.write("material.json", crate::runner::summary_text(&record)?.as_bytes())?;
-    plot_convergence(&out, cal, &r.evals)?;
+    plot_convergence(out, cal, &r.evals)?;
     crate::runner::write_programme_summary(
-        &out,
-        if converged { "completed" } else { "missed" },
-        &serde_json::json!({ "calibration": cal.file.display().to_string(), "targets": cal.targets, "parameters": cal.params, "budget": cal.budget }),
-        &summary,
+        out,
+        if summary.status == "converged" { "completed" } else { "missed" },
+        &serde_json::json!({ "calibration": cal.file.display().to_string(), "targets": cal.targets, "parameters": cal.params, "budget": cal.budget, "seeds": cal.seeds }),
+        summary,
     )?;
-    out.write("log.txt", (r.log.join("\n") + "\n").as_bytes())?;
-    out.close()?;
-    Ok(Some(summary))
+    out.write("log.txt", (r.log.join("\n") + "\n").as_bytes())
 }
 
 fn tol_text(t: &Target) -> String {
@@ -1523,6 +1675,7 @@ mod tests {
             x,
             measured: vec![e],
             residual: vec![f64::NAN],
+            spread: vec![None],
             wall_clock_s: 0.0,
         };
         // E_c doubled alone: E 1 -> 1.5 GPa, d ln E / d ln E_c = ln 1.5 / ln 2 = 0.585

@@ -50,6 +50,10 @@ struct RunArgs {
     /// Start even when particles overlap by more than a quarter of a radius
     #[arg(long)]
     allow_overlap: bool,
+    /// Replace the scenario's own seed (a generation or a run scenario): another packing of the
+    /// same specimen; the summary records the seed used
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -196,10 +200,14 @@ fn cmd_run(
         quiet,
         resume,
         allow_overlap,
+        seed,
     }: RunArgs,
     adapter: Option<String>,
 ) -> spall::Result<()> {
-    let job = spall::scenario::load_job(&scenario)?;
+    let job = match seed {
+        None => spall::scenario::load_job(&scenario)?,
+        Some(seed) => spall::scenario::load_job_with_seed(&scenario, seed)?,
+    };
     let out =
         out.unwrap_or_else(|| PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into())));
     let opt = spall::runner::RunOptions {
@@ -487,10 +495,15 @@ fn cmd_check(CheckArgs { scenarios, allow_overlap }: CheckArgs) -> spall::Result
         if spall::calibrate::is_calibration_file(s) {
             match spall::calibrate::load(s) {
                 Ok(c) => println!(
-                    "{}: ok (a calibration of {} parameters to {} targets)",
+                    "{}: ok (a calibration of {} parameters to {} targets{})",
                     s.display(),
                     c.params.len(),
-                    c.targets.len()
+                    c.targets.len(),
+                    if c.seeds.is_empty() {
+                        String::new()
+                    } else {
+                        format!(", on the mean of {} packings: seeds {:?}", c.seeds.len(), c.seeds)
+                    }
                 ),
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -578,10 +591,15 @@ fn cmd_check(CheckArgs { scenarios, allow_overlap }: CheckArgs) -> spall::Result
 /// an error naming the targets missed, so that the command fails when any was.
 fn report_calibration(calibration: &std::path::Path, s: &spall::calibrate::CalibrationSummary) -> spall::Result<()> {
     println!(
-        "{}: {} after {} runs ({:.0} s on {}): {}",
+        "{}: {} after {} runs{} ({:.0} s on {}): {}",
         calibration.display(),
         s.status,
         s.runs,
+        if s.specimens > 1 {
+            format!(" on {} specimens each", s.specimens)
+        } else {
+            String::new()
+        },
         s.wall_clock_s,
         s.adapter,
         s.stopped
@@ -594,7 +612,11 @@ fn report_calibration(calibration: &std::path::Path, s: &spall::calibrate::Calib
             "  {:<32} target {:.4e}, achieved {}, {}{}",
             t.target,
             t.value,
-            t.achieved.map_or("none".into(), |a| format!("{a:.4e} (ratio {:.3})", a / t.value)),
+            t.achieved.map_or("none".into(), |a| format!(
+                "{a:.4e}{} (ratio {:.3})",
+                t.spread.map_or(String::new(), |sd| format!(", sd {sd:.3e} over the specimens")),
+                a / t.value
+            )),
             t.status,
             if t.note.is_empty() {
                 String::new()

@@ -126,6 +126,31 @@ pub fn load_job(path: &Path) -> Result<Job> {
     parse_job(&text, path)
 }
 
+/// Reads a scenario file with its seed replaced by `seed` (`spall run --seed`): another packing
+/// of the same specimen. Only the kinds with a seed of their own take one (a generation and a
+/// run scenario); a test on a generated specimen takes its seed from its generation's file.
+pub fn load_job_with_seed(path: &Path, seed: u64) -> Result<Job> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut value = json_of(&text, &file)?;
+    let obj = value
+        .as_object_mut()
+        .ok_or_else(|| Error::scenario(&file, "(scenario)", "not a JSON object"))?;
+    if let Some(kind) = ["wellbore", "drilling", "hollow_disk", "twc", "triaxial"]
+        .into_iter()
+        .find(|k| obj.contains_key(*k))
+    {
+        return Err(Error::input(
+            "--seed",
+            format!(
+                "{seed}: a {kind} scenario has no seed of its own (a generation or a run scenario has): give the seed to the generation that makes its specimen"
+            ),
+        ));
+    }
+    obj.insert("seed".into(), serde_json::Value::from(seed));
+    parse_job(&value.to_string(), path)
+}
+
 /// Parses and validates scenario text of either kind; `path` names it in errors and anchors
 /// relative paths.
 pub fn parse_job(text: &str, path: &Path) -> Result<Job> {

@@ -206,10 +206,11 @@ fn a_target_that_does_not_respond_to_its_parameter_is_reported_flat_after_two_ru
 }
 
 #[test]
-fn a_base_that_generates_its_specimen_starts_from_its_material_with_a_relative_out() {
-    // the base makes a small cylinder first (into OUT/specimen, once); the starts default to
-    // the generated material's values (Castlegate: E_c 7 GPa, not the range's middle), and an
-    // OUT given relative to the working folder still reaches the specimen from every run's folder
+fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
+    // the base makes a small cylinder, once per seed (OUT/specimen-seed-S); every run is made on
+    // both and judged on the means, φ on one fit through both specimens' peaks. The starts
+    // default to the generated material's values (Castlegate: E_c 7 GPa, not the range's
+    // middle), and an OUT given relative to the working folder still reaches the specimens
     let dir = temp_dir("calibrate-generated");
     std::fs::write(
         dir.path().join("gen.json"),
@@ -219,30 +220,103 @@ fn a_base_that_generates_its_specimen_starts_from_its_material_with_a_relative_o
     .unwrap();
     std::fs::write(
         dir.path().join("base.json"),
-        r#"{ "triaxial": { "specimen": { "generate": "gen.json" }, "confining": [2.41e6], "strain_rate": 40,
+        r#"{ "triaxial": { "specimen": { "generate": "gen.json" }, "confining": [0, 2.41e6], "strain_rate": 40,
                           "axial_strain_max": 0.004, "history_every": 20 } }"#,
     )
     .unwrap();
-    std::fs::write(
-        dir.path().join("cal.json"),
-        r#"{ "base": "base.json",
-             "targets": [ { "property": "young", "confinement": 2.41e6, "value": 2e9, "tolerance": 10 } ],
-             "parameters": { "contact_modulus": { "range": [1e9, 1e11] } },
-             "budget": { "runs": 2 } }"#,
-    )
-    .unwrap();
+    let cal = |seeds: &str| {
+        format!(
+            r#"{{ "base": "base.json", "seeds": {seeds},
+                 "targets": [ {{ "property": "young", "confinement": 2.41e6, "value": 2e9, "tolerance": 10 }},
+                              {{ "property": "friction_angle", "value": 30, "tolerance": 60 }} ],
+                 "parameters": {{ "contact_modulus": {{ "range": [1e9, 1e11] }} }},
+                 "budget": {{ "runs": 2 }} }}"#
+        )
+    };
+    // a seed twice is refused by name; `spall run --seed` refuses a test, which has no seed
+    std::fs::write(dir.path().join("twice.json"), cal("[3, 5, 3]")).unwrap();
+    let o = spall_cmd().current_dir(dir.path()).args(["check", "twice.json"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("seeds[2]") && e.contains("appears twice"), "{e}");
+    let o = spall_cmd()
+        .current_dir(dir.path())
+        .args(["run", "base.json", "--seed", "4", "--out", "nope"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("--seed") && e.contains("triaxial"), "{e}");
+    assert!(!dir.path().join("nope").exists());
+
+    // (seed 4 does not make this 10 × 12 mm cylinder: its late floaters go in 7 rounds, 141 grains
+    // to about 80, and the rest never comes to rest)
+    std::fs::write(dir.path().join("cal.json"), cal("[3, 5]")).unwrap();
+    let o = spall_cmd().current_dir(dir.path()).args(["check", "cal.json"]).output().unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("on the mean of 2 packings: seeds [3, 5]"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     let o = spall_cmd()
         .current_dir(dir.path())
         .args(["calibrate", "cal.json", "--out", "out", "--quiet"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(dir.path().join("out/specimen/specimen.spall").exists());
-    let s = json(&dir.path().join("out/summary.json"));
+    let out = dir.path().join("out");
+    // two packings: the seed recorded in each generation's summary, different specimens
+    let mut grains = Vec::new();
+    for seed in [3, 5] {
+        let g = json(&out.join(format!("specimen-seed-{seed}/summary.json")));
+        assert_eq!(g["inputs"]["seed"].as_u64(), Some(seed), "{}", g["inputs"]);
+        grains.push(std::fs::read(out.join(format!("specimen-seed-{seed}/specimen.spall"))).unwrap());
+    }
+    assert_ne!(grains[0], grains[1], "the two seeds made the same specimen");
+    let s = json(&out.join("summary.json"));
     let r = &s["results"];
     assert_eq!(r["status"], "converged", "{r}");
     assert_eq!(r["runs"].as_u64(), Some(1), "{r}");
+    assert_eq!(r["specimens"].as_u64(), Some(2), "{r}");
     assert_eq!(r["parameters"][0][1].as_f64(), Some(7e9), "the start is the specimen's E_c: {r}");
+    // the means, from the two runs' own summaries
+    let runs: Vec<Value> = [3, 5]
+        .iter()
+        .map(|seed| json(&out.join(format!("runs/run-000-seed-{seed}/summary.json"))))
+        .collect();
+    let e: Vec<f64> = runs
+        .iter()
+        .map(|s| test_at(s, 2.41e6)["properties"]["young"].as_f64().unwrap())
+        .collect();
+    let got = r["targets"][0]["achieved"].as_f64().unwrap();
+    eprintln!("E on the two packings {e:?}, mean {got}");
+    assert!(rel(got, 0.5 * (e[0] + e[1])) < 1e-12, "E {got} against {e:?}");
+    let sd = r["targets"][0]["spread"].as_f64().unwrap();
+    assert!(rel(sd, (e[0] - e[1]).abs() / 2f64.sqrt()) < 1e-9, "sd {sd} against {e:?}");
+    // φ: the least-squares line σ1 = m σ3 + b through all four peaks, tan²(45° + φ/2) = m
+    let pts: Vec<(f64, f64)> = runs
+        .iter()
+        .flat_map(|s| [0.0, 2.41e6].map(|c| (c, test_at(s, c)["properties"]["peak"].as_f64().unwrap())))
+        .collect();
+    let n = pts.len() as f64;
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let m = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let phi = 2.0 * m.sqrt().atan().to_degrees() - 90.0;
+    let got = r["targets"][1]["achieved"].as_f64().unwrap();
+    eprintln!("peaks {pts:?}: φ {got} against {phi} by hand");
+    assert!((got - phi).abs() < 1e-6, "φ {got} against {phi}");
+    let own: Vec<f64> = runs
+        .iter()
+        .map(|s| s["results"]["mohr_coulomb"]["friction_angle"].as_f64().unwrap())
+        .collect();
+    assert!(
+        own.iter().all(|&f| (f - got).abs() > 1e-9),
+        "the pooled fit is one specimen's own: {own:?}"
+    );
+    // the log has the spread, the material file both specimens and their seeds
+    let head = std::fs::read_to_string(out.join("iterations.csv")).unwrap();
+    assert!(head.lines().next().unwrap().contains("young_at_s3_2.41_MPa_sd"), "{head}");
+    let mat = json(&out.join("material.json"));
+    assert_eq!(mat["calibration"]["seeds"], serde_json::json!([3, 5]));
+    assert_eq!(mat["calibration"]["specimens"].as_array().map(|a| a.len()), Some(2));
 }
 
 #[test]
@@ -291,6 +365,19 @@ fn bad_calibrations_are_refused_by_name() {
     assert!(e.contains("targets[0].confinement") && e.contains("say which test"), "{e}");
     let e = check(ok_t, "");
     assert!(e.contains("parameters") && e.contains("at least one parameter"), "{e}");
+    // seeds need a base that generates its specimen: this one names a file
+    let f = dir.path().join("seeds.json");
+    std::fs::write(
+        &f,
+        format!(r#"{{ "base": "base.json", "seeds": [1, 2], "targets": [{ok_t}], "parameters": {{ {ok_p} }} }}"#),
+    )
+    .unwrap();
+    let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("seeds") && e.contains("generates its specimen"),
+        "{e}"
+    );
     // a good one passes the same check
     let f = dir.path().join("good.json");
     std::fs::write(
