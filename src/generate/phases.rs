@@ -94,8 +94,10 @@ pub(super) fn settle(
     loop {
         run.checkpoint(sim, at(offset))?;
         let s = ctl.with_targets([0, 1, 2].map(|a| target + offset[a]))?.run(sim, chunk)?;
-        run.spend(phase, chunk)?;
         let r = unbalanced_ratio(sim)?;
+        if let Err(e) = run.spend(phase, chunk) {
+            return Err(unsettled(e, sim, phase, (s, r), (target, ratio, band)));
+        }
         if debug() {
             eprintln!("{phase} {}: stress {s:?} ratio {r:.4} offset {offset:?}", run.steps);
         }
@@ -106,6 +108,29 @@ pub(super) fn settle(
             offset[a] = (offset[a] + INTEGRAL * (target - s[a])).clamp(-0.5 * target, 0.5 * target);
         }
     }
+}
+
+/// A generation out of steps while settling, with where it stood: the unbalanced ratio and the
+/// walls' stresses against what was asked, and the grains left (a small specimen that keeps
+/// losing late floaters can circle without rest: a 10 × 12 mm cylinder of seed 4 went from 141
+/// grains to about 80 in 7 rounds and never came to rest).
+fn unsettled(e: Error, sim: &Simulation, phase: &str, (s, r): ([f64; 3], f64), (target, ratio, band): (f64, f64, f64)) -> Error {
+    let Error::NotConverged { stage, message } = e else {
+        return e;
+    };
+    let live = sim.particles().map_or(0, |ps| ps.iter().filter(|p| !p.removed).count());
+    let mpa = |v: f64| format!("{:.4}", v / 1e6);
+    let mut message = format!(
+        "{message}: at the end the unbalanced ratio was {r:.4} (at most {ratio}) and the walls' stresses [{}] MPa (within {}% of {} MPa asked), {live} grains left",
+        s.map(mpa).join(", "),
+        100.0 * band,
+        mpa(target)
+    );
+    if phase == "equilibrium" {
+        message +=
+            "; a specimen of few grains whose late floaters go round after round may never rest: try another seed or a larger specimen";
+    }
+    Error::NotConverged { stage, message }
 }
 
 /// The radius growth of phase 2: the radii grow together, frictionless, inside the fixed walls,

@@ -315,3 +315,35 @@ fn a_drilling_resumes_its_loading_and_its_slabs_generation(dir: &Path, gen: &Pat
         "refused before any folder is made"
     );
 }
+
+#[test]
+fn a_generation_out_of_steps_says_where_it_stood_and_writes_no_specimen() {
+    // seed 4 of this 10 × 12 mm cylinder settles its bonded specimen from step 38,200 and,
+    // losing late floaters round after round, never comes to rest (measured: still circling at
+    // 200,000); with 45,000 steps allowed it runs out in the equilibrium. The error says how far
+    // from rest it was and how many grains were left, and no specimen is written
+    let scratch = temp_dir("spec-steps");
+    let gen = scratch.path().join("gen.json");
+    std::fs::write(
+        &gen,
+        r#"{ "seed": 3, "material": "castlegate",
+             "generate": { "shape": { "cylinder": { "radius": 0.005, "height": 0.012 } }, "isotropic_stress": 2e5,
+                           "max_steps": 45000 } }"#,
+    )
+    .unwrap();
+    let out = scratch.path().join("out");
+    let o = run(&["--seed", "4"], &gen, &out);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{e}");
+    for want in [
+        "generation (equilibrium)",
+        "max_steps = 45000",
+        "the unbalanced ratio was",
+        "(at most 0.01)",
+        "grains left",
+        "try another seed or a larger specimen",
+    ] {
+        assert!(e.contains(want), "no '{want}' in: {e}");
+    }
+    assert!(!out.join("specimen.spall").exists());
+}
