@@ -771,7 +771,7 @@ impl Runner<'_> {
     /// The folder of run `run` on specimen `s`, under OUT/runs.
     fn run_name(&self, run: usize, s: usize) -> String {
         match self.cal.seeds.get(s) {
-            Some(seed) if self.specimens.len() > 1 => format!("run-{run:03}-seed-{seed}"),
+            Some(seed) => format!("run-{run:03}-seed-{seed}"),
             _ => format!("run-{run:03}"),
         }
     }
@@ -907,7 +907,12 @@ impl Runner<'_> {
             let m = match t.property.as_str() {
                 // one specimen: its programme's own fit, as it wrote it
                 _ if results.len() == 1 => own[0],
-                "friction_angle" | "cohesion" if results.iter().all(|r| r.is_some()) => {
+                // every specimen gives a peak at every confinement, or the fit is not theirs
+                "friction_angle" | "cohesion"
+                    if results
+                        .iter()
+                        .all(|r| r.is_some_and(|r| test_peaks(r).len() == self.cal.confining.len())) =>
+                {
                     let peaks: Vec<(f64, f64)> = results.iter().flatten().flat_map(|r| test_peaks(r)).collect();
                     crate::macroprops::mohr_coulomb(&peaks).map(|mc| if t.property == "cohesion" { mc.cohesion } else { mc.friction_angle })
                 }
@@ -1129,7 +1134,12 @@ fn prepare_specimens(cal: &Calibration, opt: &CalibrateOptions, exe: &Path) -> R
             if opt.emit_slurm.is_some() {
                 return Err(Error::input(
                     "--emit-slurm",
-                    "the base generates its specimen: make it first (spall run on the generate scenario) and name the file in the base",
+                    format!(
+                        "the base generates its specimen: make it first (spall run {} --out {}{}; one for each seed not made yet), then run this calibration with --resume --emit-slurm",
+                        g.display(),
+                        dir.display(),
+                        seed.map_or(String::new(), |s| format!(" --seed {s}"))
+                    ),
                 ));
             }
             if !opt.quiet {
@@ -1149,7 +1159,15 @@ fn prepare_specimens(cal: &Calibration, opt: &CalibrateOptions, exe: &Path) -> R
             }
             let st = c.status().map_err(|e| Error::io(exe, e))?;
             if !st.success() {
-                return Err(Error::input("base", format!("the specimen's generation ({}) failed", g.display())));
+                return Err(Error::input(
+                    "base",
+                    format!(
+                        "the specimen's generation ({}{}) failed; its folder: {}",
+                        g.display(),
+                        seed.map_or(String::new(), |s| format!(" with seed {s}")),
+                        dir.display()
+                    ),
+                ));
             }
         }
         files.push(file);
@@ -1234,6 +1252,8 @@ fn write_result(out: &crate::output::OutDir, r: &Runner, best: &Eval, summary: &
         record["specimen"] = Value::from(one.clone());
     } else {
         record["specimens"] = Value::from(files);
+    }
+    if !cal.seeds.is_empty() {
         record["seeds"] = Value::from(cal.seeds.clone());
     }
     let record = serde_json::json!({ "name": cal.material_name, "material": mat, "calibration": record });

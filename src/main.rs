@@ -208,6 +208,15 @@ fn cmd_run(
         None => spall::scenario::load_job(&scenario)?,
         Some(seed) => spall::scenario::load_job_with_seed(&scenario, seed)?,
     };
+    if let (Some(s), Some(_), spall::scenario::Job::Run(_)) = (seed, &resume, &job) {
+        // a generation's checkpoint records its seed and refuses another; a run's does not
+        return Err(spall::Error::input(
+            "--seed",
+            format!(
+                "{s} with --resume: a run resumed from its checkpoint goes on with the particles it started with; resume it without --seed"
+            ),
+        ));
+    }
     let out =
         out.unwrap_or_else(|| PathBuf::from("out").join(scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into())));
     let opt = spall::runner::RunOptions {
@@ -502,7 +511,10 @@ fn cmd_check(CheckArgs { scenarios, allow_overlap }: CheckArgs) -> spall::Result
                     if c.seeds.is_empty() {
                         String::new()
                     } else {
-                        format!(", on the mean of {} packings: seeds {:?}", c.seeds.len(), c.seeds)
+                        match c.seeds.as_slice() {
+                            [one] => format!(", on the packing of seed {one}"),
+                            many => format!(", on the mean of {} packings: seeds {many:?}", many.len()),
+                        }
                     }
                 ),
                 Err(e) => {

@@ -246,6 +246,17 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("--seed") && e.contains("triaxial"), "{e}");
     assert!(!dir.path().join("nope").exists());
+    let collision = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/collision.json");
+    let o = spall_cmd()
+        .current_dir(dir.path())
+        .arg("run")
+        .arg(&collision)
+        .args(["--seed", "2", "--resume", "nope/checkpoint.spall", "--out", "nope"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("--seed") && e.contains("with --resume"), "{e}");
+    assert!(!dir.path().join("nope").exists());
 
     // (seed 4 does not make this 10 × 12 mm cylinder: its late floaters go in 7 rounds, 141 grains
     // to about 80, and the rest never comes to rest)
@@ -317,6 +328,29 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
     let mat = json(&out.join("material.json"));
     assert_eq!(mat["calibration"]["seeds"], serde_json::json!([3, 5]));
     assert_eq!(mat["calibration"]["specimens"].as_array().map(|a| a.len()), Some(2));
+    // resumed, it reads both specimens' runs again and runs nothing: the same result, bitwise
+    let stamp = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let before = stamp(&out.join("runs/run-000-seed-5/summary.json"));
+    let o = spall_cmd()
+        .current_dir(dir.path())
+        .args(["calibrate", "cal.json", "--out", "out", "--quiet", "--resume"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = json(&out.join("summary.json"));
+    assert_eq!(again["results"]["targets"], r["targets"]);
+    assert_eq!(stamp(&out.join("runs/run-000-seed-5/summary.json")), before, "a run was made again");
+    // a cluster's round needs the specimens first: the error says how to make each
+    let o = spall_cmd()
+        .current_dir(dir.path())
+        .args(["calibrate", "cal.json", "--out", "elsewhere", "--emit-slurm", "slurm"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("--emit-slurm") && e.contains("--seed 3") && e.contains("--resume --emit-slurm"),
+        "{e}"
+    );
 }
 
 #[test]
