@@ -132,14 +132,16 @@ pub fn load_job(path: &Path) -> Result<Job> {
 pub fn load_job_with_seed(path: &Path, seed: u64) -> Result<Job> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut value = json_of(&text, &file)?;
-    let obj = value
-        .as_object_mut()
-        .ok_or_else(|| Error::scenario(&file, "(scenario)", "not a JSON object"))?;
-    if let Some(kind) = ["wellbore", "drilling", "hollow_disk", "twc", "triaxial"]
-        .into_iter()
-        .find(|k| obj.contains_key(*k))
-    {
+    // the kind as the file says it, checked as it is
+    let kind = match parse_job(&text, path)? {
+        Job::Run(_) | Job::Generate(_) => None,
+        Job::Triaxial(_) => Some("triaxial"),
+        Job::Wellbore(_) => Some("wellbore"),
+        Job::HollowDisk(_) => Some("hollow_disk"),
+        Job::Twc(_) => Some("twc"),
+        Job::Drilling(_) => Some("drilling"),
+    };
+    if let Some(kind) = kind {
         return Err(Error::input(
             "--seed",
             format!(
@@ -147,7 +149,10 @@ pub fn load_job_with_seed(path: &Path, seed: u64) -> Result<Job> {
             ),
         ));
     }
-    obj.insert("seed".into(), serde_json::Value::from(seed));
+    let mut value = json_of(&text, &file)?;
+    if let Some(obj) = value.as_object_mut() {
+        obj.insert("seed".into(), serde_json::Value::from(seed));
+    }
     parse_job(&value.to_string(), path)
 }
 

@@ -233,29 +233,34 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
                  "budget": {{ "runs": 2 }} }}"#
         )
     };
+    // a command refused with an error holding every `want`
+    let refused = |args: &[&str], want: &[&str]| {
+        let o = spall_cmd().current_dir(dir.path()).args(args).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && want.iter().all(|w| e.contains(w)), "{args:?}: {e}");
+    };
     // a seed twice is refused by name; `spall run --seed` refuses a test, which has no seed
     std::fs::write(dir.path().join("twice.json"), cal("[3, 5, 3]")).unwrap();
-    let o = spall_cmd().current_dir(dir.path()).args(["check", "twice.json"]).output().unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && e.contains("seeds[2]") && e.contains("appears twice"), "{e}");
-    let o = spall_cmd()
-        .current_dir(dir.path())
-        .args(["run", "base.json", "--seed", "4", "--out", "nope"])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && e.contains("--seed") && e.contains("triaxial"), "{e}");
+    refused(&["check", "twice.json"], &["seeds[2]", "appears twice"]);
+    refused(&["run", "base.json", "--seed", "4", "--out", "nope"], &["--seed", "triaxial"]);
     assert!(!dir.path().join("nope").exists());
-    let collision = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/collision.json");
-    let o = spall_cmd()
-        .current_dir(dir.path())
-        .arg("run")
-        .arg(&collision)
-        .args(["--seed", "2", "--resume", "nope/checkpoint.spall", "--out", "nope"])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && e.contains("--seed") && e.contains("with --resume"), "{e}");
+    let collision = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios/collision.json")
+        .display()
+        .to_string();
+    refused(
+        &[
+            "run",
+            &collision,
+            "--seed",
+            "2",
+            "--resume",
+            "nope/checkpoint.spall",
+            "--out",
+            "nope",
+        ],
+        &["--seed", "with --resume"],
+    );
     assert!(!dir.path().join("nope").exists());
 
     // (seed 4 does not make this 10 × 12 mm cylinder: its late floaters go in 7 rounds, 141 grains
@@ -341,15 +346,9 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
     assert_eq!(again["results"]["targets"], r["targets"]);
     assert_eq!(stamp(&out.join("runs/run-000-seed-5/summary.json")), before, "a run was made again");
     // a cluster's round needs the specimens first: the error says how to make each
-    let o = spall_cmd()
-        .current_dir(dir.path())
-        .args(["calibrate", "cal.json", "--out", "elsewhere", "--emit-slurm", "slurm"])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && e.contains("--emit-slurm") && e.contains("--seed 3") && e.contains("--resume --emit-slurm"),
-        "{e}"
+    refused(
+        &["calibrate", "cal.json", "--out", "elsewhere", "--emit-slurm", "slurm"],
+        &["--emit-slurm", "--seed 3", "--resume --emit-slurm"],
     );
 }
 
