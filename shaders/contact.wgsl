@@ -33,7 +33,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     var crit = 3.0e38;
     let valid = i < params.n_particles && !frozen();
     if (valid) {
-        let me = particles[i];
+        let me = load_particle(i);
         var f = vec3<f32>(0.0);
         var mom = vec3<f32>(0.0);
         var energy = 0.0;
@@ -50,7 +50,8 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
             // SIMD lanes from stepping through the wall code for particle entries
             var k = s;
             for (; k < e; k++) {
-                let raw = nbr[k].id;
+                let id_z = entry_id_z(k);
+                let raw = id_z.x;
                 if ((raw & WALL_BIT) != 0u) { break; }
                 // HIST_BIT: the entry holds a non-zero shear history; entries without it need
                 // no history read (most candidates are not in contact)
@@ -58,9 +59,10 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                 {
                     let j = raw & ID_MASK;
                     // only the neighbour's position and radius first: most candidates are apart
-                    let o_hi = particles[j].pos_hi;
-                    let o_lo = particles[j].pos_lo;
-                    let o_r = particles[j].radius;
+                    let o = load_pos(j);
+                    let o_hi = o.hi;
+                    let o_lo = o.lo;
+                    let o_r = o.radius;
                     let i_is_a = i < j;
                     let a_hi = select(o_hi, me.pos_hi, i_is_a);
                     let a_lo = select(o_lo, me.pos_lo, i_is_a);
@@ -84,9 +86,10 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                         if (has_hist) { end_history(k, raw); }
                         continue;
                     }
-                    let o_vel = particles[j].vel;
-                    let o_spin = particles[j].spin;
-                    let o_sf = particles[j].stiffness_factor;
+                    let om = load_motion(j);
+                    let o_vel = om.vel;
+                    let o_spin = om.spin;
+                    let o_sf = om.stiffness_factor;
                     let va = select(o_vel, me.vel, i_is_a);
                     let vb = select(me.vel, o_vel, i_is_a);
                     let wa = select(o_spin, me.spin, i_is_a);
@@ -101,7 +104,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let v_rel = (vb + cross(wb, rb)) - (va + cross(wa, ra));
                     let spin_n = 0.5 * dot(wa + wb, n) * n;
                     var old_shear = vec3<f32>(0.0);
-                    if (has_hist) { old_shear = nbr[k].shear; }
+                    if (has_hist) { old_shear = entry_shear(k, id_z); }
                     let out = contact_force(n, u, kn, ks, law.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
                     if (!has_hist) { nbr[k].id = raw | HIST_BIT; }
@@ -116,7 +119,8 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                 }
             }
             for (; k < e; k++) {
-                let raw = nbr[k].id;
+                let id_z = entry_id_z(k);
+                let raw = id_z.x;
                 let has_hist = (raw & HIST_BIT) != 0u;
                 {
                     let w = raw & 0xFFu;
@@ -167,7 +171,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                     let v_rel = wall_vel - (me.vel + cross(me.spin, lever));
                     let spin_n = 0.5 * dot(me.spin, n) * n;
                     var old_shear = vec3<f32>(0.0);
-                    if (has_hist) { old_shear = nbr[k].shear; }
+                    if (has_hist) { old_shear = entry_shear(k, id_z); }
                     let out = contact_force(n, u, kn, ks, wall.friction, v_rel, spin_n, old_shear, dt);
                     nbr[k].shear = out.shear;
                     if (!has_hist) { nbr[k].id = raw | HIST_BIT; }

@@ -14,7 +14,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
              @builtin(local_invocation_index) lid: u32) {
     let i = (wid.y * nwg.x + wid.x) * WG + lid;
     if (i >= params.n_particles || frozen()) { return; }
-    var p = particles[i];
+    var p = load_particle(i);
     if ((p.flags & FLAG_REMOVED) != 0u) { return; }
     let dt = ctrl.dt;
     var back = vec3<f32>(0.0);
@@ -23,8 +23,9 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         p.spin = params.group_spin[group_of(p.flags)].xyz;
     } else if (params.minimise != 0u) {
         // FIRE (fire.wgsl): undamped, v mixed towards the force; uphill: half a step back, stop
-        let f = fm[2u * i].xyz + p.mass * params.gravity;
-        let m = fm[2u * i + 1u].xyz;
+        let fmi = load_force_moment(i);
+        let f = fmi.f + p.mass * params.gravity;
+        let m = fmi.m;
         if (ctrl.fire_count == 0u) {
             back = -0.5 * dt * p.vel;
             p.vel = vec3<f32>(0.0);
@@ -33,8 +34,9 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         p.vel = (1.0 - a) * (p.vel + f / p.mass * dt) + a * ctrl.fire_mix * f;
         p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
     } else {
-        let f = fm[2u * i].xyz + p.mass * params.gravity;
-        let m = fm[2u * i + 1u].xyz;
+        let fmi = load_force_moment(i);
+        let f = fmi.f + p.mass * params.gravity;
+        let m = fmi.m;
         p.vel = p.vel + damp(f, p.vel) / p.mass * dt;
         p.spin = p.spin + damp(m, p.spin) / p.inertia * dt;
     }
@@ -59,7 +61,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         atomicMin(&ctrl.fault, i);
         atomicMax(&ctrl.fault_kind, FAULT_OUT_OF_RANGE);
     }
-    let moved = approx_pos(p.pos_hi, p.pos_lo) - refpos[i].xyz;
+    let moved = approx_pos(p.pos_hi, p.pos_lo) - load_refpos_xyz(i);
     let half = 0.5 * params.skin;
     if (dot(moved, moved) > half * half) { atomicMax(&ctrl.rebuild, 1u); }
 }

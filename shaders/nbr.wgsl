@@ -44,12 +44,12 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
                 let s = atomicLoad(&cell_start[cell]);
                 let e = atomicLoad(&cell_start[cell + 1u]);
                 for (var k = s; k < e; k++) {
-                    let q = sorted[k];
-                    let d = q.xyz - xi;
+                    let q = load_sorted(k);
+                    let d = q.pos - xi;
                     let d2 = dot(d, d);
                     // prefilter with the largest radius, then the candidate's own
                     if (d2 >= pre * pre) { continue; }
-                    let j = bitcast<u32>(q.w);
+                    let j = q.id;
                     if (j == i) { continue; }
                     let cut = me.w + refpos[j].w + params.skin;
                     if (d2 < cut * cut) {

@@ -1,12 +1,39 @@
 //! GPU context: adapter choice, device with the limits a run needs, readback helpers.
 
 use crate::error::{Error, Result};
+pub use crate::shaders::LoadWidth;
 
 use std::sync::{Arc, Mutex};
 
-/// Storage buffers the busiest kernel binds at once (from naga's analysis of the shaders).
+/// Storage buffers the busiest kernel binds at once with the 32-bit loads, which every adapter
+/// can run (from naga's analysis of the shaders): what an adapter must allow.
 pub fn storage_buffers_needed() -> Result<u32> {
-    crate::engine::kernels::storage_buffers_needed()
+    crate::engine::kernels::storage_buffers_needed(LoadWidth::W32)
+}
+
+/// The load width spall uses on an adapter with these features and limits: 64-bit where it has
+/// 64-bit integers in shaders and binds enough storage buffers for the 64-bit views.
+fn best_loads(features: wgpu::Features, limits: &wgpu::Limits) -> LoadWidth {
+    let fits =
+        crate::engine::kernels::storage_buffers_needed(LoadWidth::W64).is_ok_and(|n| limits.max_storage_buffers_per_shader_stage >= n);
+    if features.contains(wgpu::Features::SHADER_INT64) && fits {
+        LoadWidth::W64
+    } else {
+        LoadWidth::W32
+    }
+}
+
+/// The load width asked for by `SPALL_LOADS` (32 or 64), if set.
+fn loads_from_env() -> Result<Option<LoadWidth>> {
+    match std::env::var("SPALL_LOADS").ok().filter(|s| !s.is_empty()).as_deref() {
+        None => Ok(None),
+        Some("32") => Ok(Some(LoadWidth::W32)),
+        Some("64") => Ok(Some(LoadWidth::W64)),
+        Some(v) => Err(Error::Usage(format!(
+            "SPALL_LOADS is '{v}': allowed are 32 (one 32-bit word per loaded component, every adapter) \
+             and 64 (64-bit loads, adapters with SHADER_INT64); unset, spall picks 64 where it can"
+        ))),
+    }
 }
 
 /// One adapter as `spall adapters` reports it.
@@ -23,6 +50,9 @@ pub struct AdapterReport {
     pub shader_f64: bool,
     pub float32_atomics: bool,
     pub timestamp_query: bool,
+    pub shader_int64: bool,
+    /// The load width spall uses on it (32 or 64 bits).
+    pub loads: u32,
     pub usable: bool,
 }
 
@@ -33,6 +63,8 @@ pub struct Gpu {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// How the kernels load the hot state (the same bits either way).
+    pub loads: LoadWidth,
     /// The engine's pipelines, compiled on first use and shared by every simulation on this device.
     kernels: Arc<Mutex<Option<Arc<crate::engine::kernels::Kernels>>>>,
 }
@@ -67,6 +99,8 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
         shader_f64: f.contains(wgpu::Features::SHADER_F64),
         float32_atomics: f.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC),
         timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
+        shader_int64: f.contains(wgpu::Features::SHADER_INT64),
+        loads: best_loads(f, &l).bits(),
         usable: storage_buffers_needed().is_ok_and(|n| l.max_storage_buffers_per_shader_stage >= n),
     }
 }
@@ -84,8 +118,14 @@ driver (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`, which provides lav
 
 impl Gpu {
     /// Opens the adapter whose name contains `selector` (case-insensitive), or the environment
-    /// variable `SPALL_ADAPTER` when `selector` is None, or else the fastest one.
+    /// variable `SPALL_ADAPTER` when `selector` is None, or else the fastest one, with the widest
+    /// loads it runs (or those `SPALL_LOADS` asks for).
     pub fn new(selector: Option<&str>) -> Result<Gpu> {
+        Gpu::open(selector, loads_from_env()?)
+    }
+
+    /// As `new`, with the load width given (None: the widest the adapter runs).
+    pub fn open(selector: Option<&str>, loads: Option<LoadWidth>) -> Result<Gpu> {
         let env = std::env::var("SPALL_ADAPTER").ok().filter(|s| !s.is_empty());
         let wanted = selector.map(str::to_string).or(env);
         let inst = instance();
@@ -130,6 +170,21 @@ impl Gpu {
                 ),
             });
         }
+        let best = best_loads(adapter.features(), &al);
+        let loads = loads.unwrap_or(best);
+        if loads == LoadWidth::W64 && best != LoadWidth::W64 {
+            return Err(Error::AdapterLacks {
+                adapter: info.name.clone(),
+                what: "64-bit loads (SPALL_LOADS=64) need SHADER_INT64 and enough storage buffers per stage; \
+                       unset SPALL_LOADS or set it to 32"
+                    .into(),
+            });
+        }
+        let needed = crate::engine::kernels::storage_buffers_needed(loads)?;
+        let required_features = match loads {
+            LoadWidth::W64 => wgpu::Features::SHADER_INT64,
+            LoadWidth::W32 => wgpu::Features::empty(),
+        };
         let required_limits = wgpu::Limits {
             max_storage_buffers_per_shader_stage: needed.max(wgpu::Limits::default().max_storage_buffers_per_shader_stage),
             max_storage_buffer_binding_size: al.max_storage_buffer_binding_size,
@@ -140,7 +195,7 @@ impl Gpu {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("spall device"),
-            required_features: wgpu::Features::empty(),
+            required_features,
             required_limits: required_limits.clone(),
             ..Default::default()
         }))
@@ -150,6 +205,7 @@ impl Gpu {
             queue,
             info,
             limits: required_limits,
+            loads,
             kernels: Arc::new(Mutex::new(None)),
         })
     }
@@ -167,7 +223,13 @@ impl Gpu {
 
     /// A one-line description: name, backend, type.
     pub fn describe(&self) -> String {
-        format!("{} ({:?}, {:?})", self.info.name, self.info.backend, self.info.device_type)
+        format!(
+            "{} ({:?}, {:?}, {}-bit loads)",
+            self.info.name,
+            self.info.backend,
+            self.info.device_type,
+            self.loads.bits()
+        )
     }
 
     /// Copies `size` bytes of `buffer` from `offset` into host memory (blocks).

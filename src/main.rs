@@ -371,11 +371,12 @@ fn cmd_adapters(AdaptersArgs { json }: AdaptersArgs) -> spall::Result<()> {
         println!("no adapters found (install mesa-vulkan-drivers for the software adapter lavapipe)");
     } else {
         if let Ok(n) = spall::gpu::storage_buffers_needed() {
-            println!("spall's busiest kernel binds {n} storage buffers");
+            let wide = spall::engine::kernels::storage_buffers_needed(spall::gpu::LoadWidth::W64).unwrap_or(n);
+            println!("spall's busiest kernel binds {n} storage buffers ({wide} with 64-bit loads)");
         }
         for a in list {
             println!(
-                "{} [{} {}] driver: {}\n  storage buffers/stage {}, storage binding {} MiB, buffer {} MiB, workgroups/dim {}, f64 {}, f32 atomics {}, timestamps {}{}",
+                "{} [{} {}] driver: {}\n  storage buffers/stage {}, storage binding {} MiB, buffer {} MiB, workgroups/dim {}, f64 {}, f32 atomics {}, timestamps {}, int64 {} ({}-bit loads){}",
                 a.name,
                 a.backend,
                 a.device_type,
@@ -387,6 +388,8 @@ fn cmd_adapters(AdaptersArgs { json }: AdaptersArgs) -> spall::Result<()> {
                 a.shader_f64,
                 a.float32_atomics,
                 a.timestamp_query,
+                a.shader_int64,
+                a.loads,
                 if a.usable { "" } else { "  (too few storage buffers: unusable)" }
             );
         }

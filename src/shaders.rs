@@ -5,11 +5,38 @@
 //! override constants, not text templates. `validate` runs naga on a module without a device;
 //! `bindings_used` tells which bindings each entry point touches, which is what its bind-group
 //! layout holds (`engine::kernels`).
+//!
+//! The hot loads (particles, neighbour entries, forces, build positions) go through the
+//! functions of `shaders/shared/loads32.wgsl` or, on adapters with 64-bit integers,
+//! `loads64.wgsl`: the same values, bit for bit, from half as many loaded components
+//! (`LoadWidth`).
 
 use crate::error::{Error, Result};
 use std::collections::BTreeSet;
 
 pub const PRELUDE: &str = include_str!("../shaders/shared/prelude.wgsl");
+const LOADS32: &str = include_str!("../shaders/shared/loads32.wgsl");
+const LOADS64: &str = include_str!("../shaders/shared/loads64.wgsl");
+
+/// How the kernels load the state of the hot paths: one 32-bit word per loaded component
+/// (every adapter), or two words per component through 64-bit views of the same buffers
+/// (adapters with `SHADER_INT64`). Both give the same bits; on CPU adapters, where each loaded
+/// component of each lane costs the same whatever its width, the wide loads are faster.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LoadWidth {
+    W32,
+    W64,
+}
+
+impl LoadWidth {
+    pub fn bits(self) -> u32 {
+        match self {
+            LoadWidth::W32 => 32,
+            LoadWidth::W64 => 64,
+        }
+    }
+}
 /// The contact law (SPEC §4): linear springs with slip.
 pub const LAW_LINEAR: &str = include_str!("../shaders/laws/linear.wgsl");
 /// The bond law (SPEC §5): parallel bonds that break in tension or shear.
@@ -32,10 +59,15 @@ pub struct ShaderSource {
     pub code: String,
 }
 
-fn module(name: &'static str, laws: &[&str], body: &str) -> ShaderSource {
+fn module(name: &'static str, laws: &[&str], body: &str, width: LoadWidth) -> ShaderSource {
     let mut code = crate::engine::layout::wgsl_constants();
     code.push('\n');
     code.push_str(PRELUDE);
+    code.push('\n');
+    code.push_str(match width {
+        LoadWidth::W32 => LOADS32,
+        LoadWidth::W64 => LOADS64,
+    });
     for law in laws {
         code.push('\n');
         code.push_str(law);
@@ -48,25 +80,31 @@ fn module(name: &'static str, laws: &[&str], body: &str) -> ShaderSource {
 /// The head every module starts with: the generated constants and the prelude (for probes and
 /// tests that add a kernel of their own).
 pub fn prelude() -> String {
-    module("prelude", &[], "").code
+    module("prelude", &[], "", LoadWidth::W32).code
 }
 
-/// Every module the engine uses.
+/// Every module the engine uses, with the 32-bit loads (what every adapter runs).
 pub fn all() -> Vec<ShaderSource> {
+    all_with(LoadWidth::W32)
+}
+
+/// Every module the engine uses, with loads of `width`.
+pub fn all_with(width: LoadWidth) -> Vec<ShaderSource> {
+    let m = |name, laws: &[&str], body| module(name, laws, body, width);
     vec![
-        module("grid", &[], GRID),
-        module("nbr", &[], NBR),
-        module("contact", &[LAW_LINEAR], CONTACT),
-        module("bond", &[LAW_PARALLEL_BOND], BOND),
-        module("crush", &[LAW_CRUSHING], CRUSH),
-        module("integrate", &[], INTEGRATE),
-        module("step", &[], STEP),
-        module("fire", &[], FIRE),
-        module("scan", &[], SCAN),
+        m("grid", &[], GRID),
+        m("nbr", &[], NBR),
+        m("contact", &[LAW_LINEAR], CONTACT),
+        m("bond", &[LAW_PARALLEL_BOND], BOND),
+        m("crush", &[LAW_CRUSHING], CRUSH),
+        m("integrate", &[], INTEGRATE),
+        m("step", &[], STEP),
+        m("fire", &[], FIRE),
+        m("scan", &[], SCAN),
     ]
 }
 
-/// The module of this name.
+/// The module of this name (32-bit loads).
 pub fn named(name: &str) -> Option<ShaderSource> {
     all().into_iter().find(|s| s.name == name)
 }
@@ -83,7 +121,7 @@ pub fn validate(src: &ShaderSource) -> Result<Checked> {
         name: src.name.to_string(),
         message: e.emit_to_string(&src.code),
     })?;
-    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::SHADER_INT64)
         .validate(&module)
         .map_err(|e| Error::Shader {
             name: src.name.to_string(),
@@ -92,10 +130,12 @@ pub fn validate(src: &ShaderSource) -> Result<Checked> {
     Ok(Checked { module, info })
 }
 
-/// Validates every module.
+/// Validates every module, with both load widths.
 pub fn validate_all() -> Result<()> {
-    for s in all() {
-        validate(&s)?;
+    for w in [LoadWidth::W32, LoadWidth::W64] {
+        for s in all_with(w) {
+            validate(&s)?;
+        }
     }
     Ok(())
 }
@@ -117,8 +157,8 @@ pub fn bindings_used(checked: &Checked, entry: &str) -> Option<BTreeSet<(u32, St
 }
 
 /// Every group-0 binding the prelude declares, with the variable's name.
-pub fn bindings_declared() -> Result<Vec<(u32, String)>> {
-    let checked = validate(&module("prelude", &[], ""))?;
+pub fn bindings_declared(width: LoadWidth) -> Result<Vec<(u32, String)>> {
+    let checked = validate(&module("prelude", &[], "", width))?;
     let mut out: Vec<(u32, String)> = checked
         .module
         .global_variables

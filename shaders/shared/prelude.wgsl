@@ -97,6 +97,29 @@ struct NbrEntry {
     id: u32,            // neighbour particle index, or WALL_BIT | wall index; HIST_BIT if shear != 0
 }
 
+// What the contact pass loads of a neighbour (shaders/shared/loads32.wgsl, loads64.wgsl).
+struct PosRadius {
+    hi: vec3<i32>,
+    lo: vec3<u32>,
+    radius: f32,
+}
+
+struct Motion {
+    vel: vec3<f32>,
+    spin: vec3<f32>,
+    stiffness_factor: f32,
+}
+
+struct SortedEntry {
+    pos: vec3<f32>,
+    id: u32,
+}
+
+struct ForceMoment {
+    f: vec3<f32>,
+    m: vec3<f32>,
+}
+
 struct Wall {
     p_hi: vec3<i32>,          // plane: a point on it; cylinder: a point on the axis (fixed point)
     kind: u32,

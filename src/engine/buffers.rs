@@ -69,6 +69,28 @@ pub const BUFFERS: [BufferSpec; 20] = [
     b(Buf::Events, "events", "event log", true),
 ];
 
+/// The 64-bit views of `shaders/shared/loads64.wgsl`: (binding, the buffer it views, its WGSL
+/// name). They follow the table's bindings.
+pub const VIEWS64: [(u32, Buf, &str); 5] = [
+    (20, Buf::Particles, "particles64"),
+    (21, Buf::Nbr, "nbr64"),
+    (22, Buf::Sorted, "sorted64"),
+    (23, Buf::Fm, "fm64"),
+    (24, Buf::Refpos, "refpos64"),
+];
+
+/// The buffer bound at `binding`: the table's, or the one a 64-bit view views.
+pub fn buffer_at(binding: u32) -> Buf {
+    match BUFFERS.get(binding as usize) {
+        Some(spec) => spec.buf,
+        None => VIEWS64
+            .iter()
+            .find(|v| v.0 == binding)
+            .map(|v| v.1)
+            .unwrap_or_else(|| panic!("no buffer at binding {binding}")),
+    }
+}
+
 impl Buf {
     pub fn spec(self) -> &'static BufferSpec {
         &BUFFERS[self as usize]

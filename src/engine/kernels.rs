@@ -2,9 +2,10 @@
 //! bind-group layout of exactly the bindings it uses (naga's analysis of the module), compiled
 //! once per device and shared by every simulation on it (`Gpu::kernels`).
 
-use super::buffers::{Buf, Buffers, BUFFERS};
+use super::buffers::{buffer_at, Buf, Buffers};
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
+use crate::shaders::LoadWidth;
 use std::collections::{BTreeSet, HashMap};
 
 /// Every pipeline of the engine.
@@ -90,10 +91,11 @@ impl Kernel {
     }
 }
 
-/// The bindings each kernel uses, from naga's analysis of its module (no device needed).
-pub fn bindings_per_kernel() -> Result<Vec<BTreeSet<u32>>> {
+/// The bindings each kernel uses with loads of `width`, from naga's analysis of its module (no
+/// device needed).
+pub fn bindings_per_kernel(width: LoadWidth) -> Result<Vec<BTreeSet<u32>>> {
     let mut checked = HashMap::new();
-    for src in crate::shaders::all() {
+    for src in crate::shaders::all_with(width) {
         checked.insert(src.name, crate::shaders::validate(&src)?);
     }
     KERNELS
@@ -109,10 +111,13 @@ pub fn bindings_per_kernel() -> Result<Vec<BTreeSet<u32>>> {
         .collect()
 }
 
-/// The most storage buffers one kernel binds: what an adapter must allow per shader stage.
-pub fn storage_buffers_needed() -> Result<u32> {
-    static NEEDED: std::sync::OnceLock<std::result::Result<u32, (String, String)>> = std::sync::OnceLock::new();
-    let r = NEEDED.get_or_init(|| match bindings_per_kernel() {
+/// The most storage buffers one kernel binds with loads of `width`: what an adapter must allow
+/// per shader stage to run them.
+pub fn storage_buffers_needed(width: LoadWidth) -> Result<u32> {
+    type Needed = std::sync::OnceLock<std::result::Result<u32, (String, String)>>;
+    static NEEDED: [Needed; 2] = [Needed::new(), Needed::new()];
+    let slot = &NEEDED[(width == LoadWidth::W64) as usize];
+    let r = slot.get_or_init(|| match bindings_per_kernel(width) {
         Ok(per) => Ok(per
             .iter()
             .map(|set| set.iter().filter(|&&b| b != Buf::Params as u32).count() as u32)
@@ -153,9 +158,9 @@ impl Kernels {
     /// Compiles every kernel on `gpu`'s device.
     pub fn compile(gpu: &Gpu) -> Result<Kernels> {
         let dev = &gpu.device;
-        let bindings = bindings_per_kernel()?;
+        let bindings = bindings_per_kernel(gpu.loads)?;
         let mut modules = HashMap::new();
-        for src in crate::shaders::all() {
+        for src in crate::shaders::all_with(gpu.loads) {
             // SAFETY: spall's own shaders, validated by naga in bindings_per_kernel. Every loop is
             // bounded by construction (list and cell ranges, fixed trip counts), so wgpu's injected
             // loop counters are not needed; integer divisions have constant non-zero divisors;
@@ -226,7 +231,7 @@ impl Kernels {
                     .iter()
                     .map(|&b| wgpu::BindGroupEntry {
                         binding: b,
-                        resource: bufs.get(BUFFERS[b as usize].buf).as_entire_binding(),
+                        resource: bufs.get(buffer_at(b)).as_entire_binding(),
                     })
                     .collect();
                 gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -80,12 +80,15 @@ pub const FIRE_F_ALPHA: f64 = 0.99;
 pub const BOND_OUT_VEC4S: u32 = 3;
 /// Bytes of one bond's `bond_out` entry.
 pub const BOND_OUT_BYTES: u64 = BOND_OUT_VEC4S as u64 * 16;
+/// 64-bit words of one `GpuParticle` (the 64-bit views of shaders/shared/loads64.wgsl).
+pub const PARTICLE_U64S: u32 = (std::mem::size_of::<GpuParticle>() / 8) as u32;
+const _: () = assert!(std::mem::size_of::<GpuParticle>().is_multiple_of(16));
 /// `GpuCtrl::dt_min_bits` when no critical step was measured (+inf).
 pub const EMPTY_DT_BITS: u32 = 0x7F80_0000;
 
 /// Every integer constant the kernels share with the host, by its WGSL name. `wgsl_constants`
 /// writes them at the head of every module, so WGSL and Rust cannot disagree.
-pub const SHARED_U32: [(&str, u32); 35] = [
+pub const SHARED_U32: [(&str, u32); 36] = [
     ("WG", WG),
     ("SCAN_WG", SCAN_WG),
     ("SCAN_PER_THREAD", SCAN_PER_THREAD),
@@ -121,6 +124,7 @@ pub const SHARED_U32: [(&str, u32); 35] = [
     ("BOND_OUT_VEC4S", BOND_OUT_VEC4S),
     ("WALL_SLOTS", WG * MAX_WALLS as u32),
     ("EMPTY_DT_BITS", EMPTY_DT_BITS),
+    ("PARTICLE_U64S", PARTICLE_U64S),
 ];
 
 /// Every signed integer constant the kernels share with the host, by its WGSL name.

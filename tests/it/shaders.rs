@@ -3,16 +3,19 @@
 //! WGSL twin, and the same size; the buffer table binds what the prelude declares; the generated
 //! constants are the Rust values; each kernel's layout holds exactly the bindings it uses.
 
-use spall::engine::buffers::BUFFERS;
+use spall::engine::buffers::{buffer_at, BUFFERS, VIEWS64};
 use spall::engine::kernels::{bindings_per_kernel, storage_buffers_needed, KERNELS};
 use spall::engine::layout::*;
+use spall::shaders::LoadWidth;
 use std::mem::{offset_of, size_of};
 
 #[test]
 fn all_shaders_validate() {
-    for s in spall::shaders::all() {
-        if let Err(e) = spall::shaders::validate(&s) {
-            panic!("{e}");
+    for w in [LoadWidth::W32, LoadWidth::W64] {
+        for s in spall::shaders::all_with(w) {
+            if let Err(e) = spall::shaders::validate(&s) {
+                panic!("{w:?}: {e}");
+            }
         }
     }
 }
@@ -83,9 +86,18 @@ fn struct_layouts_match_wgsl() {
 
 #[test]
 fn buffer_table_binds_what_the_prelude_declares() {
-    let declared = spall::shaders::bindings_declared().unwrap();
+    let declared = spall::shaders::bindings_declared(LoadWidth::W32).unwrap();
     let table: Vec<(u32, String)> = BUFFERS.iter().map(|b| (b.buf as u32, b.name.to_string())).collect();
     assert_eq!(declared, table);
+    // the 64-bit loads add their views, each over the buffer it is named for
+    let declared = spall::shaders::bindings_declared(LoadWidth::W64).unwrap();
+    let mut with_views = table.clone();
+    with_views.extend(VIEWS64.iter().map(|(b, _, name)| (*b, name.to_string())));
+    assert_eq!(declared, with_views);
+    for (b, buf, name) in VIEWS64 {
+        assert_eq!(buffer_at(b), buf);
+        assert_eq!(format!("{}64", buf.spec().name), name, "view {b} is named for its buffer");
+    }
 }
 
 #[test]
@@ -119,7 +131,7 @@ fn generated_constants_are_the_rust_values() {
 
 #[test]
 fn each_kernel_binds_only_what_it_uses() {
-    let per = bindings_per_kernel().unwrap();
+    let per = bindings_per_kernel(LoadWidth::W32).unwrap();
     assert_eq!(per.len(), KERNELS.len());
     let name = |b: u32| BUFFERS[b as usize].name;
     let uses = |k: &str| -> Vec<&str> {
@@ -137,7 +149,23 @@ fn each_kernel_binds_only_what_it_uses() {
     assert_eq!(uses("StepEnd"), ["params", "ctrl", "walls"]);
     // the busiest kernel sets what an adapter must allow per stage (Metal and DX12 allow 31,
     // WebGPU's default is 8): 9 today, the contact kernel's (the README says so)
-    let most = storage_buffers_needed().unwrap();
+    let most = storage_buffers_needed(LoadWidth::W32).unwrap();
     assert_eq!(most, 9, "a kernel binds {most} storage buffers: update the README's figure");
     assert!(most >= contact.len() as u32 - 1);
+    // the 64-bit loads: the contact kernel loads through the views and stores through the
+    // table's bindings, so it binds both (adapters that allow fewer run the 32-bit loads)
+    let wide = bindings_per_kernel(LoadWidth::W64).unwrap();
+    let i = KERNELS.iter().position(|s| format!("{:?}", s.kernel) == "ContactForces").unwrap();
+    let names: Vec<String> = wide[i]
+        .iter()
+        .map(|&b| {
+            BUFFERS
+                .get(b as usize)
+                .map_or_else(|| VIEWS64.iter().find(|v| v.0 == b).unwrap().2.to_string(), |s| s.name.to_string())
+        })
+        .collect();
+    for want in ["particles64", "nbr64", "particles", "nbr", "fm"] {
+        assert!(names.iter().any(|n| n == want), "64-bit contact_forces binds {want}: {names:?}");
+    }
+    assert_eq!(storage_buffers_needed(LoadWidth::W64).unwrap(), 11, "the README's figure");
 }

@@ -9,6 +9,10 @@ use spall::state::State;
 use spall::Simulation;
 
 fn bonded_block() -> Simulation {
+    bonded_block_on(gpu())
+}
+
+fn bonded_block_on(gpu: spall::gpu::Gpu) -> Simulation {
     let (mut ps, side) = dense_cube(1000, 0.4e-3, 1.3e-3, 0.58, 21);
     let mut rng = Pcg32::new(22);
     for p in ps.iter_mut() {
@@ -47,7 +51,7 @@ fn bonded_block() -> Simulation {
         seed: 9,
         ..Default::default()
     };
-    let mut sim = Simulation::new(gpu(), &ps, &walls, cfg).unwrap();
+    let mut sim = Simulation::new(gpu, &ps, &walls, cfg).unwrap();
     sim.install_bonds(&bonds).unwrap();
     sim
 }
@@ -113,6 +117,47 @@ fn resumed_run_is_bitwise_identical() {
         );
     }
     assert_eq!((straight.3, straight.4), (resumed.3, resumed.4));
+}
+
+#[test]
+fn the_64_bit_loads_give_the_bits_of_the_32_bit_loads() {
+    // the same run (bonds breaking, grains crushing, walls closing in, rebuilds, then FIRE)
+    // with each load width: every particle, bond and event bitwise the same
+    use spall::gpu::LoadWidth;
+    let g = gpu();
+    let int64 = g.device.features().contains(wgpu::Features::SHADER_INT64);
+    if g.info.name.contains("llvmpipe") {
+        assert!(int64, "lavapipe has SHADER_INT64");
+        assert_eq!(
+            g.loads,
+            LoadWidth::W64,
+            "the widest loads are the default where the adapter has them"
+        );
+    }
+    if !int64 {
+        eprintln!("{} has no SHADER_INT64: only the 32-bit loads run here", g.info.name);
+        return;
+    }
+    let run = |w: LoadWidth| {
+        let g = spall::gpu::Gpu::open(None, Some(w)).unwrap();
+        assert_eq!(g.loads, w);
+        let mut sim = bonded_block_on(g);
+        sim.step(500).unwrap();
+        sim.set_minimiser(true).unwrap();
+        sim.step(100).unwrap();
+        (fingerprint(&sim), sim.contacts().unwrap().len())
+    };
+    let (narrow, c32) = run(LoadWidth::W32);
+    let (wide, c64) = run(LoadWidth::W64);
+    assert!(
+        narrow.2.len() > 100 && c32 > 1000,
+        "damage and contacts happened: {} {c32}",
+        narrow.2.len()
+    );
+    assert!(narrow.0 == wide.0, "particles differ between the load widths");
+    assert!(narrow.1 == wide.1, "bonds differ between the load widths");
+    assert_eq!(narrow.2, wide.2, "event logs differ between the load widths");
+    assert_eq!((narrow.3, narrow.4, c32), (wide.3, wide.4, c64));
 }
 
 #[test]
