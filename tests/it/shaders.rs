@@ -20,6 +20,55 @@ fn all_shaders_validate() {
     }
 }
 
+/// Every kernel, with both load widths and its pipeline constants, translates with naga to MSL
+/// (Metal 2.4, which has 64-bit integers) and HLSL (shader model 6.0): what wgpu's Metal and
+/// DX12 backends do before their own compilers, which are not on this machine.
+#[test]
+fn every_kernel_translates_for_metal_and_dx12() {
+    use naga::back::{hlsl, msl};
+    for w in [LoadWidth::W32, LoadWidth::W64] {
+        let modules = spall::shaders::all_with(w);
+        for k in KERNELS.iter() {
+            let src = modules.iter().find(|m| m.name == k.module).unwrap();
+            let c = spall::shaders::validate(src).unwrap();
+            let mut constants = naga::back::PipelineConstants::default();
+            for (name, v) in k.constants {
+                constants.insert(name.to_string(), *v);
+            }
+            let ep = (naga::ShaderStage::Compute, k.entry);
+            let (module, info) = naga::back::pipeline_constants::process_overrides(&c.module, &c.info, Some(ep), &constants)
+                .unwrap_or_else(|e| panic!("{w:?} {}: overrides: {e}", k.entry));
+            let mo = msl::Options {
+                lang_version: (2, 4),
+                ..Default::default()
+            };
+            let mp = msl::PipelineOptions {
+                entry_point: Some((ep.0, k.entry.to_string())),
+                ..Default::default()
+            };
+            let (text, _) = msl::write_string(&module, &info, &mo, &mp).unwrap_or_else(|e| panic!("{w:?} {}: MSL: {e}", k.entry));
+            // the kernels that load through the views reach Metal with 64-bit integers; the 32-bit
+            // modules have none
+            let wide = ["contact_forces", "integrate", "nbr_count", "nbr_fill"].contains(&k.entry);
+            if w == LoadWidth::W32 || wide {
+                assert_eq!(text.contains("ulong"), w == LoadWidth::W64, "{w:?} {}", k.entry);
+            }
+            let ho = hlsl::Options {
+                shader_model: hlsl::ShaderModel::V6_0,
+                ..Default::default()
+            };
+            let hp = hlsl::PipelineOptions {
+                entry_point: Some((ep.0, k.entry.to_string())),
+            };
+            let mut out = String::new();
+            hlsl::Writer::new(&mut out, &ho, &hp)
+                .write(&module, &info, None)
+                .unwrap_or_else(|e| panic!("{w:?} {}: HLSL: {e}", k.entry));
+            assert!(out.contains(k.entry), "{w:?}: the HLSL has {}", k.entry);
+        }
+    }
+}
+
 /// (name, offset) of every field of a Rust mirror, in declaration order.
 macro_rules! fields {
     ($ty:ty; $($f:ident),* $(,)?) => {
