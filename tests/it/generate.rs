@@ -133,23 +133,35 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
     }
 }
 
+/// The 33 mm cube of seed 3 (5,577 particles) is shipped as scenarios/data/castlegate-cube-33mm.spall,
+/// with its generation report, and measured here as loaded: its generation takes 6–7 minutes on
+/// lavapipe, a third of CI's budget. That the file is, bitwise, what its scenario makes with
+/// today's generator is the opt-in `shipped_specimens_are_what_their_scenarios_make`; generation
+/// itself runs in CI in the cylinder, cut, thesis-order, resume and CLI tests. SPALL_GEN_SIDE or
+/// SPALL_GEN_SEED generates the cube here instead, of that side or seed.
 #[test]
 fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     let g = gpu();
     let s = side();
     let seed = std::env::var("SPALL_GEN_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
-    let spec = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [s, s, s] }, 0.2e6, seed);
-    let mut last = String::new();
-    let mut progress = |phase: &str, steps: u64| {
-        if phase != last {
-            eprintln!("  {phase} from step {steps}");
-            last = phase.to_string();
-        }
+    let (sim, r) = if std::env::var_os("SPALL_GEN_SIDE").is_none() && std::env::var_os("SPALL_GEN_SEED").is_none() {
+        let st = spall::state::State::load(&shipped_specimen("castlegate-cube-33mm")).unwrap();
+        let r: spall::generate::GenerateReport = serde_json::from_value(st.header.info["generation"].clone()).unwrap();
+        (spall::Simulation::restore(g.clone(), &st).unwrap(), r)
+    } else {
+        let spec = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [s, s, s] }, 0.2e6, seed);
+        let mut last = String::new();
+        let mut progress = |phase: &str, steps: u64| {
+            if phase != last {
+                eprintln!("  {phase} from step {steps}");
+                last = phase.to_string();
+            }
+        };
+        generate(&g, &spec, &mut progress).unwrap()
     };
-    let (sim, r) = generate(&g, &spec, &mut progress).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
-    // measured (33 mm, lavapipe, alone): seed 3, 7,093 placed, 5,577 kept, porosity 0.420,
-    // coordination 5.25, 47,000 steps, 169 s
+    // measured (33 mm, lavapipe, alone): seed 3, 7,093 placed, 5,632 kept, porosity 0.416,
+    // coordination 5.29, 53,600 steps, 393 s (the shipped file)
     let min = if s >= 0.032 { 5000 } else { 300 };
     assert_specimen(&sim, &r, min);
 
@@ -460,6 +472,7 @@ fn generation_resumed_from_its_checkpoints_ends_bitwise_as_never_interrupted() {
 fn shipped_specimens_are_what_their_scenarios_make() {
     let dir = temp_dir("shipped");
     for name in [
+        "castlegate-cube-33mm",
         "castlegate-cylinder-small",
         "castlegate-slab-quick",
         "sws-disk-quick",
