@@ -267,19 +267,14 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     }
 }
 
+/// The shipped scenarios/data/castlegate-cylinder-small.spall (R 7 mm, 18 mm high, seed 3), with
+/// its generation report, measured as loaded: the laboratory programme's test generates it in CI
+/// and checks that the file is, bitwise, what it made, so the 40 s of its generation run once.
 #[test]
 fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
-    let g = gpu();
-    let spec = GenerateSpec::new(
-        Material::castlegate(),
-        Shape::Cylinder {
-            radius: 0.007,
-            height: 0.018,
-        },
-        0.2e6,
-        3,
-    );
-    let (sim, r) = generate(&g, &spec, &mut |_: &str, _: u64| {}).unwrap();
+    let st = spall::state::State::load(&shipped_specimen("castlegate-cylinder-small")).unwrap();
+    let r: spall::generate::GenerateReport = serde_json::from_value(st.header.info["generation"].clone()).unwrap();
+    let sim = spall::Simulation::restore(gpu(), &st).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // stresses: radial and both platens
     assert_specimen(&sim, &r, 300);

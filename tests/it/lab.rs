@@ -3,7 +3,7 @@
 //! properties, and the Mohr–Coulomb fit over them), the quick elastic wellbore against Kirsch;
 //! bad programmes refused by name.
 
-use crate::common::{spall_cmd, temp_dir, with_shipped_specimen};
+use crate::common::{sections, shipped_specimen, spall_cmd, temp_dir, with_shipped_specimen};
 use serde_json::Value;
 
 #[test]
@@ -27,6 +27,13 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
     assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     eprintln!("{stdout}");
     assert!(out.join("specimen/specimen.spall").exists(), "the specimen was generated first");
+    // and it is, bitwise, the shipped scenarios/data/castlegate-cylinder-small.spall that the
+    // generation test measures: CI's check that generation still makes it
+    let state = |p: &std::path::Path| sections(spall::state::State::load(p).unwrap());
+    assert!(
+        state(&out.join("specimen/specimen.spall")) == state(&shipped_specimen("castlegate-cylinder-small")),
+        "generate-castlegate-cylinder-small.json no longer makes the shipped specimen: copy OUT/specimen/specimen.spall over it"
+    );
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let r = &summary["results"];
     let tests = r["tests"].as_array().unwrap();
