@@ -133,7 +133,15 @@ fn assert_specimen(sim: &spall::Simulation, r: &spall::generate::GenerateReport,
     }
 }
 
-/// The 33 mm cube of seed 3 (5,577 particles) is shipped as scenarios/data/castlegate-cube-33mm.spall,
+/// A shipped specimen (scenarios/data/NAME.spall) loaded, with the report of the generation
+/// that made it, which its header carries.
+fn shipped_with_report(g: &spall::gpu::Gpu, name: &str) -> (spall::Simulation, spall::generate::GenerateReport) {
+    let st = spall::state::State::load(&shipped_specimen(name)).unwrap();
+    let r = serde_json::from_value(st.header.info["generation"].clone()).expect("a generation report in its header");
+    (spall::Simulation::restore(g.clone(), &st).unwrap(), r)
+}
+
+/// The 33 mm cube of seed 3 (5,632 particles) is shipped as scenarios/data/castlegate-cube-33mm.spall,
 /// with its generation report, and measured here as loaded: its generation takes 6–7 minutes on
 /// lavapipe, a third of CI's budget. That the file is, bitwise, what its scenario makes with
 /// today's generator is the opt-in `shipped_specimens_are_what_their_scenarios_make`; generation
@@ -145,9 +153,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
     let s = side();
     let seed = std::env::var("SPALL_GEN_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
     let (sim, r) = if std::env::var_os("SPALL_GEN_SIDE").is_none() && std::env::var_os("SPALL_GEN_SEED").is_none() {
-        let st = spall::state::State::load(&shipped_specimen("castlegate-cube-33mm")).unwrap();
-        let r: spall::generate::GenerateReport = serde_json::from_value(st.header.info["generation"].clone()).unwrap();
-        (spall::Simulation::restore(g.clone(), &st).unwrap(), r)
+        shipped_with_report(&g, "castlegate-cube-33mm")
     } else {
         let spec = GenerateSpec::new(Material::castlegate(), Shape::Box { size: [s, s, s] }, 0.2e6, seed);
         let mut last = String::new();
@@ -272,9 +278,7 @@ fn bonded_cube_of_5000_particles_reaches_its_stress_in_equilibrium() {
 /// and checks that the file is, bitwise, what it made, so the 40 s of its generation run once.
 #[test]
 fn bonded_cylinder_grows_in_its_own_walls_to_its_stress() {
-    let st = spall::state::State::load(&shipped_specimen("castlegate-cylinder-small")).unwrap();
-    let r: spall::generate::GenerateReport = serde_json::from_value(st.header.info["generation"].clone()).unwrap();
-    let sim = spall::Simulation::restore(gpu(), &st).unwrap();
+    let (sim, r) = shipped_with_report(&gpu(), "castlegate-cylinder-small");
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // stresses: radial and both platens
     assert_specimen(&sim, &r, 300);
