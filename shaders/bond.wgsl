@@ -27,7 +27,7 @@ fn bond_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     let gap = dist - pa.radius - pb.radius;
     let ra = (pa.radius + 0.5 * gap) * n;       // A centre -> contact point
     let rb = ra - dist * n;                      // B centre -> contact point
-    let dt = ctrl_u.dt_prev;
+    let dt = ctrl.dt_prev;
     // lever arms at the half step of the velocities
     let dv = pb.vel - pa.vel;
     let dm = fd.approx - 0.5 * dt * dv;
@@ -53,7 +53,7 @@ fn bond_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
         var other = sigma;
         if (sigma >= b.sn) { mode = BOND_TENSION; value = sigma; other = tau; }
         bonds[k].state = mode;
-        bonds[k].step = ctrl_u.step;
+        bonds[k].step = ctrl.step;
         bonds[k].energy = 0.0;
         bond_out[slot] = vec4<f32>(0.0);
         bond_out[slot + 1u] = vec4<f32>(0.0);

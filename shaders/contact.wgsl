@@ -40,7 +40,7 @@ fn contact_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         var kt = 0.0;       // translational stiffness sum (normal + shear)
         var kr = 0.0;       // rotational stiffness sum
         var load = 0.0;     // largest normal contact force (crushing, SPEC §6)
-        let dt = ctrl_u.dt_prev;   // the interval the half-step velocities act over
+        let dt = ctrl.dt_prev;   // the interval the half-step velocities act over
         let law = contact_law();
         let s = nbr_start[i];
         let e = nbr_start[i + 1u];

@@ -16,7 +16,7 @@ fn integrate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     if (i >= params.n_particles || frozen()) { return; }
     var p = load_particle(i);
     if ((p.flags & FLAG_REMOVED) != 0u) { return; }
-    let dt = ctrl_u.dt;
+    let dt = ctrl.dt;
     var back = vec3<f32>(0.0);
     if ((p.flags & FLAG_DRIVEN) != 0u) {
         p.vel = params.group_velocity[group_of(p.flags)].xyz;

@@ -61,7 +61,7 @@ fn enumerate(i: u32, write: bool, base: u32) -> u32 {
         }
     }
     for (var w = 0u; w < params.n_walls; w++) {
-        let wall = walls_u[w];
+        let wall = walls[w];
         if (wall.enabled == 0u) { continue; }
         if (wall_gap_approx(wall, xi, me.w) < params.skin) {
             if (write) { nbr[base + count].id = WALL_BIT | w; }

@@ -192,46 +192,13 @@ fn non_finite(v: vec3<f32>) -> bool {
 @group(0) @binding(18) var<storage, read_write> bond_refs: array<u32>;       // [0, n]: CSR start per particle; then bond index | B_END_BIT
 @group(0) @binding(19) var<storage, read_write> events: array<Event>;
 
-// The fields of Ctrl the per-particle kernels read, as a uniform copy of the storage block
-// (src/engine/buffers.rs, MIRRORS): the host copies ctrl into ctrl_u and walls into walls_u after
-// every step_end and rebuild, so within a step the copies hold what ctrl and walls hold. A CPU
-// adapter loads a storage word lane by lane through memory; a uniform word at a uniform address
-// once. Only step_end and rebuild_finish write these fields (FIRE's fields, which fire_ctrl
-// writes within a step, are read from ctrl). walls_u serves loops in which every lane reads the
-// same wall; the contact pass indexes walls per lane and reads the storage buffer.
-struct CtrlU {
-    rebuild: u32,
-    overflow: u32,
-    dt_min_bits: u32,
-    n_events: u32,
-    step: u32,
-    rebuilds: u32,
-    dt: f32,
-    dt_prev: f32,
-    time_hi: i32,
-    time_lo: u32,
-    nbr_total: u32,
-    halt: u32,
-    dt_crit: f32,
-    fire_alpha: f32,
-    fire_count: u32,
-    fire_mix: f32,
-    fault: u32,
-    fault_kind: u32,
-    fault_step: u32,
-    _c0: u32,
-}
-
-@group(0) @binding(25) var<uniform> ctrl_u: CtrlU;
-@group(0) @binding(26) var<uniform> walls_u: array<Wall, MAX_WALLS>;
-
 // Linear index of a particle in a 2-D dispatch of WG-wide workgroups.
 fn particle_index(wid: vec3<u32>, lid: u32) -> u32 {
     return (wid.y * params.dispatch_x + wid.x) * WG + lid;
 }
 
 fn frozen() -> bool {
-    return ctrl_u.halt != 0u;
+    return ctrl.halt != 0u;
 }
 
 // ---- 64-bit integers from 32-bit halves --------------------------------------------------
@@ -424,8 +391,8 @@ fn rotate_shear(v: vec3<f32>, n: vec3<f32>, spin_n: vec3<f32>, dt: f32) -> vec3<
 fn log_event(kind: u32, id: u32, value: f32, other: f32, pos: vec3<f32>) {
     let slot = atomicAdd(&ctrl.n_events, 1u);
     if (slot < params.event_capacity) {
-        let t = (f32(ctrl_u.time_hi) * TWO32 + f32(ctrl_u.time_lo)) / TIME_SCALE;
-        events[slot] = Event((kind << EVENT_KIND_SHIFT) | id, ctrl_u.step, value, other, pos, t);
+        let t = (f32(ctrl.time_hi) * TWO32 + f32(ctrl.time_lo)) / TIME_SCALE;
+        events[slot] = Event((kind << EVENT_KIND_SHIFT) | id, ctrl.step, value, other, pos, t);
     }
 }
 

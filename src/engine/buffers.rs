@@ -79,30 +79,12 @@ pub const VIEWS64: [(u32, Buf, &str); 5] = [
     (24, Buf::Refpos, "refpos64"),
 ];
 
-/// Uniform copies of two small buffers that every lane of the per-particle kernels reads: (binding,
-/// the buffer it copies, its WGSL name). The host copies them from their storage buffers at the
-/// start of each submission, after a rebuild and after each step (`Simulation::step`), the only
-/// points where the control block's read fields and the walls change. CPU adapters load a
-/// storage word lane by lane through memory, and a uniform word at a uniform address once
-/// (docs/performance.md), so the kernels read the control block through `ctrl_u`, and the
-/// walls through `walls_u` where every lane reads the same wall (the neighbour search's loop
-/// over the walls). The contact pass's wall entries index the walls per lane, and a uniform
-/// array would be gathered for all eight lanes where one or two have a wall: it reads storage.
-pub const MIRRORS: [(u32, Buf, &str); 2] = [(25, Buf::Ctrl, "ctrl_u"), (26, Buf::Walls, "walls_u")];
-
-/// Whether `binding` is a uniform block (the parameters and the mirrors).
-pub fn is_uniform(binding: u32) -> bool {
-    binding == Buf::Params as u32 || MIRRORS.iter().any(|m| m.0 == binding)
-}
-
-/// The buffer bound at `binding`: the table's, the one a 64-bit view views, or the one a
-/// mirror copies.
+/// The buffer bound at `binding`: the table's, or the one a 64-bit view views.
 pub fn buffer_at(binding: u32) -> Buf {
     match BUFFERS.get(binding as usize) {
         Some(spec) => spec.buf,
         None => VIEWS64
             .iter()
-            .chain(MIRRORS.iter())
             .find(|v| v.0 == binding)
             .map(|v| v.1)
             .unwrap_or_else(|| panic!("no buffer at binding {binding}")),
@@ -115,8 +97,8 @@ impl Buf {
     }
 }
 
-/// The buffers, indexed by `Buf`, and the uniform mirrors, in the order of `MIRRORS`.
-pub struct Buffers(Vec<wgpu::Buffer>, Vec<wgpu::Buffer>);
+/// The buffers, indexed by `Buf`.
+pub struct Buffers(Vec<wgpu::Buffer>);
 
 impl Buffers {
     /// Buffers of the given sizes in bytes (`sizes[b]` for `Buf` b; the uniform is sized by
@@ -130,38 +112,11 @@ impl Buffers {
                 storage_buffer(gpu, s.label, sizes(s.buf))?
             });
         }
-        let mirrors = MIRRORS
-            .iter()
-            .map(|&(_, buf, name)| {
-                gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(name),
-                    size: v[buf as usize].size(),
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-            .collect();
-        Ok(Buffers(v, mirrors))
+        Ok(Buffers(v))
     }
 
     pub fn get(&self, b: Buf) -> &wgpu::Buffer {
         &self.0[b as usize]
-    }
-
-    /// The buffer bound at `binding`: a mirror's own, or the table's (`buffer_at`).
-    pub fn bound(&self, binding: u32) -> &wgpu::Buffer {
-        match MIRRORS.iter().position(|m| m.0 == binding) {
-            Some(k) => &self.1[k],
-            None => self.get(buffer_at(binding)),
-        }
-    }
-
-    /// Records the copies that bring the mirrors up to date with their storage buffers.
-    pub fn sync_mirrors(&self, enc: &mut wgpu::CommandEncoder) {
-        for (k, &(_, buf, _)) in MIRRORS.iter().enumerate() {
-            let src = self.get(buf);
-            enc.copy_buffer_to_buffer(src, 0, &self.1[k], 0, src.size());
-        }
     }
 
     /// Replaces a buffer (grown lists, installed bonds).
@@ -171,7 +126,7 @@ impl Buffers {
 
     /// Bytes of all buffers.
     pub fn total_bytes(&self) -> u64 {
-        self.0.iter().chain(&self.1).map(|b| b.size()).sum()
+        self.0.iter().map(|b| b.size()).sum()
     }
 }
 

@@ -2,7 +2,7 @@
 //! bind-group layout of exactly the bindings it uses (naga's analysis of the module), compiled
 //! once per device and shared by every simulation on it (`Gpu::kernels`).
 
-use super::buffers::{is_uniform, Buffers};
+use super::buffers::{buffer_at, Buf, Buffers};
 use crate::error::{Error, Result};
 use crate::gpu::Gpu;
 use crate::shaders::LoadWidth;
@@ -120,7 +120,7 @@ pub fn storage_buffers_needed(width: LoadWidth) -> Result<u32> {
     let r = slot.get_or_init(|| match bindings_per_kernel(width) {
         Ok(per) => Ok(per
             .iter()
-            .map(|set| set.iter().filter(|&&b| !is_uniform(b)).count() as u32)
+            .map(|set| set.iter().filter(|&&b| b != Buf::Params as u32).count() as u32)
             .max()
             .unwrap_or(0)),
         Err(Error::Shader { name, message }) => Err((name, message)),
@@ -137,7 +137,7 @@ pub struct Kernels {
 }
 
 fn layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    let ty = if is_uniform(binding) {
+    let ty = if binding == Buf::Params as u32 {
         wgpu::BufferBindingType::Uniform
     } else {
         wgpu::BufferBindingType::Storage { read_only: false }
@@ -231,7 +231,7 @@ impl Kernels {
                     .iter()
                     .map(|&b| wgpu::BindGroupEntry {
                         binding: b,
-                        resource: bufs.bound(b).as_entire_binding(),
+                        resource: bufs.get(buffer_at(b)).as_entire_binding(),
                     })
                     .collect();
                 gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {

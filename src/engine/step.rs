@@ -83,15 +83,6 @@ impl Simulation {
         }
     }
 
-    /// Records `f`'s dispatches in a compute pass of their own.
-    fn pass(&self, enc: &mut wgpu::CommandEncoder, label: &str, f: impl FnOnce(&mut Encoder)) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(label),
-            timestamp_writes: None,
-        });
-        f(&mut self.encoder(&mut pass));
-    }
-
     /// Advances `steps` steps, up to `steps_per_submit` per GPU submission.
     pub fn step(&mut self, steps: u64) -> Result<()> {
         let mut remaining = steps;
@@ -104,27 +95,26 @@ impl Simulation {
                 .gpu
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
-            // the uniform mirrors of the control block and the walls (buffers::MIRRORS) are
-            // copied wherever those change for the kernels that read them: the host's writes
-            // before this submission, the rebuild's, and each step's step_end
-            self.bufs.sync_mirrors(&mut enc);
-            if self.need_rebuild {
-                self.pass(&mut enc, "rebuild", |e| self.encode_rebuild(e, self.recovering));
-                self.bufs.sync_mirrors(&mut enc);
-            }
-            // sums steps (critical Δt, crush recovery, wall sums): every steps_per_submit-th
-            // step of the run, and the submission's last step for the wall sums the host
-            // reads. A rebuild halt that cuts a submission short skips only its last step:
-            // the next submission plans from the step actually reached, so the fixed
-            // cadence holds whatever the rebuilds do.
-            for s in 0..k {
-                let sums = s + 1 == k || (self.steps + s + 1).is_multiple_of(spb);
-                self.pass(&mut enc, "step", |e| self.encode_step(e, sums));
-                if s + 1 < k {
-                    self.bufs.sync_mirrors(&mut enc);
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("steps"),
+                    timestamp_writes: None,
+                });
+                let mut enc = self.encoder(&mut pass);
+                if self.need_rebuild {
+                    self.encode_rebuild(&mut enc, self.recovering);
                 }
+                // sums steps (critical Δt, crush recovery, wall sums): every steps_per_submit-th
+                // step of the run, and the submission's last step for the wall sums the host
+                // reads. A rebuild halt that cuts a submission short skips only its last step:
+                // the next submission plans from the step actually reached, so the fixed
+                // cadence holds whatever the rebuilds do.
+                for s in 0..k {
+                    let sums = s + 1 == k || (self.steps + s + 1).is_multiple_of(spb);
+                    self.encode_step(&mut enc, sums);
+                }
+                enc.dispatch(Kernel::WallReduce, 1, 1);
             }
-            self.pass(&mut enc, "wall sums", |e| e.dispatch(Kernel::WallReduce, 1, 1));
             self.gpu.queue.submit([enc.finish()]);
             let c = self.ctrl()?;
             self.next_dt = c.dt as f64;
@@ -222,7 +212,6 @@ impl Simulation {
                 .gpu
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
-            sim.bufs.sync_mirrors(&mut enc);
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("profile"),
