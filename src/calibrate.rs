@@ -32,6 +32,10 @@
 //!    reachable target is within tolerance, after `JOINT_FAILS` steps in a row that do not
 //!    help (the closest the ranges and the response's noise allow), or when the budget is spent.
 //!
+//! A strength measured on a test that stopped at its axial-strain cap with the stress still
+//! rising is the last stress, not a failure peak: the report marks such a UCS or peak as a lower
+//! bound, and φ and c fitted through such stresses as not from failure peaks (`capped_tests`).
+//!
 //! Residuals are scaled by their tolerance, r = (measured − target) / (tolerance · |target|)
 //! for moduli and strengths, and (measured − target) / tolerance for ν and φ (absolute
 //! tolerances); a target is within tolerance at |r| ≤ 1.
@@ -674,6 +678,10 @@ pub struct Eval {
     pub spread: Vec<Option<f64>>,
     /// The runs' wall-clock, summed over the specimens.
     pub wall_clock_s: f64,
+    /// Per target: for a strength (UCS, a peak, φ, c), the confinements [Pa] of the tests it
+    /// rests on whose stress was still rising when the test stopped at its axial-strain cap.
+    /// There the "peak" is the last stress, a lower bound of the strength (`capped_tests`).
+    pub capped: Vec<Vec<f64>>,
 }
 
 impl Eval {
@@ -934,6 +942,29 @@ impl Runner<'_> {
             .map(|(t, m)| m.map_or(f64::NAN, |m| t.residual(m)))
             .collect();
         let wall_clock_s = results.iter().flatten().filter_map(|r| r["wall_clock_s"].as_f64()).sum();
+        let at_cap: Vec<f64> = {
+            let mut v: Vec<f64> = results.iter().flatten().flat_map(|r| capped_tests(r)).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        let capped = self
+            .cal
+            .targets
+            .iter()
+            .map(|t| match t.property.as_str() {
+                "ucs" | "peak" => {
+                    let c = t.confinement.unwrap_or(0.0);
+                    at_cap
+                        .iter()
+                        .copied()
+                        .filter(|&s| (s - c).abs() <= 1e-9 * c.abs().max(1.0))
+                        .collect()
+                }
+                "friction_angle" | "cohesion" => at_cap.clone(),
+                _ => Vec::new(),
+            })
+            .collect();
         Ok(Eval {
             run,
             stage,
@@ -942,6 +973,7 @@ impl Runner<'_> {
             residual,
             spread,
             wall_clock_s,
+            capped,
         })
     }
 
@@ -999,6 +1031,22 @@ fn specimen_value(res: Option<&Value>, t: &Target) -> Option<f64> {
         "cohesion" => res["mohr_coulomb"]["cohesion"].as_f64(),
         p => prop(p),
     }
+}
+
+/// The confinements of the tests of a triaxial summary's `results` whose stress was still rising
+/// when they stopped at their axial-strain cap: the largest stress sits at the last strain (within
+/// 2% of it), so what the programme reports as the peak is a lower bound of the strength.
+pub fn capped_tests(res: &Value) -> Vec<f64> {
+    res["tests"].as_array().map_or(Vec::new(), |ts| {
+        ts.iter()
+            .filter(|t| t["stopped_at"] == "axial strain")
+            .filter_map(|t| {
+                let end = t["axial_strain_final"].as_f64()?;
+                let at = t["properties"]["peak_strain"].as_f64()?;
+                (at >= 0.98 * end).then_some(t["confinement"].as_f64()?)
+            })
+            .collect()
+    })
 }
 
 /// The (σ3, peak σ1) of every test of a triaxial summary's `results` that has a peak, in order.
@@ -1216,6 +1264,26 @@ fn target_results(cal: &Calibration, best: &Eval, evals: &[Eval], reach: &Reach)
                     None => "not measured in the best run".into(),
                 },
             )
+        };
+        let note = if best.capped[k].is_empty() {
+            note
+        } else {
+            let s3: Vec<String> = best.capped[k].iter().map(|c| format!("{}", c / 1e6)).collect();
+            let tests = format!(
+                "the stress was still rising when the test{} at σ3 = {} MPa stopped at the axial-strain cap (raise axial_strain_max in the base)",
+                if s3.len() > 1 { "s" } else { "" },
+                s3.join(", ")
+            );
+            let lower = if matches!(t.property.as_str(), "ucs" | "peak") {
+                format!("a lower bound: {tests}")
+            } else {
+                format!("not from failure peaks: {tests}")
+            };
+            if note.is_empty() {
+                lower
+            } else {
+                format!("{note}; {lower}")
+            }
         };
         targets.push(TargetResult {
             target: t.label(),
@@ -1697,6 +1765,7 @@ mod tests {
             residual: vec![f64::NAN],
             spread: vec![None],
             wall_clock_s: 0.0,
+            capped: vec![Vec::new()],
         };
         // E_c doubled alone: E 1 -> 1.5 GPa, d ln E / d ln E_c = ln 1.5 / ln 2 = 0.585
         let a = ev(vec![4e9, 0.5], Some(1e9));
@@ -1724,6 +1793,25 @@ mod tests {
         // damping shortens it along the same direction's quadrant
         let d2 = lm_step(&jac, &[-4.0, -7.0], 10.0);
         assert!(d2[0] > 0.0 && d2[0] < 2.0 && d2[1] > 0.0 && d2[1] < 5.0 / 3.0, "{d2:?}");
+    }
+
+    #[test]
+    fn a_peak_at_the_strain_cap_is_a_lower_bound() {
+        // three tests as a triaxial summary writes them: still rising at its cap (the UCS of the
+        // Castlegate calibration's run 11 on the small cylinder), past its peak at its cap, and
+        // stopped at the residual with the peak at its cap's strain
+        let res = serde_json::json!({ "tests": [
+            { "confinement": 0.0, "stopped_at": "axial strain", "axial_strain_final": 0.010002517787156466,
+              "properties": { "peak": 18.4e6, "peak_strain": 0.0099 } },
+            { "confinement": 2.41e6, "stopped_at": "axial strain", "axial_strain_final": 0.0100025,
+              "properties": { "peak": 37.7e6, "peak_strain": 0.0095 } },
+            { "confinement": 5.17e6, "stopped_at": "residual", "axial_strain_final": 0.011,
+              "properties": { "peak": 55.9e6, "peak_strain": 0.0109 } },
+            { "confinement": 7.58e6, "stopped_at": "axial strain", "axial_strain_final": 0.01,
+              "properties": { "peak": null, "peak_strain": null } }
+        ]});
+        assert_eq!(capped_tests(&res), vec![0.0]);
+        assert!(capped_tests(&serde_json::json!({})).is_empty());
     }
 
     #[test]
