@@ -955,11 +955,7 @@ impl Runner<'_> {
             .map(|t| match t.property.as_str() {
                 "ucs" | "peak" => {
                     let c = t.confinement.unwrap_or(0.0);
-                    at_cap
-                        .iter()
-                        .copied()
-                        .filter(|&s| (s - c).abs() <= 1e-9 * c.abs().max(1.0))
-                        .collect()
+                    at_cap.iter().copied().filter(|&s| same_confinement(s, c)).collect()
                 }
                 "friction_angle" | "cohesion" => at_cap.clone(),
                 _ => Vec::new(),
@@ -1015,6 +1011,11 @@ impl Runner<'_> {
     }
 }
 
+/// Whether two confinements [Pa] are the same test's (as written to and read back from JSON).
+fn same_confinement(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * b.abs().max(1.0)
+}
+
 /// A target's value in one specimen's triaxial summary (`results`): its test's property, or
 /// the programme's Mohr–Coulomb φ or c.
 fn specimen_value(res: Option<&Value>, t: &Target) -> Option<f64> {
@@ -1023,7 +1024,7 @@ fn specimen_value(res: Option<&Value>, t: &Target) -> Option<f64> {
     let test = res["tests"]
         .as_array()?
         .iter()
-        .find(|t| t["confinement"].as_f64().is_some_and(|s| (s - c).abs() <= 1e-9 * c.abs().max(1.0)));
+        .find(|t| t["confinement"].as_f64().is_some_and(|s| same_confinement(s, c)));
     let prop = |name: &str| test?["properties"][name].as_f64();
     match t.property.as_str() {
         "ucs" => prop("peak"),
@@ -1046,6 +1047,25 @@ pub fn capped_tests(res: &Value) -> Vec<f64> {
                 (at >= 0.98 * end).then_some(t["confinement"].as_f64()?)
             })
             .collect()
+    })
+}
+
+/// What the report adds to a target resting on the tests at confinements `capped` [Pa], which
+/// stopped at their strain cap still rising (`capped_tests`); `None` when there are none.
+fn capped_note(property: &str, capped: &[f64]) -> Option<String> {
+    if capped.is_empty() {
+        return None;
+    }
+    let s3: Vec<String> = capped.iter().map(|c| format!("{}", c / 1e6)).collect();
+    let tests = format!(
+        "the stress was still rising when the test{} at σ3 = {} MPa stopped at the axial-strain cap (raise axial_strain_max in the base)",
+        if s3.len() > 1 { "s" } else { "" },
+        s3.join(", ")
+    );
+    Some(if matches!(property, "ucs" | "peak") {
+        format!("a lower bound: {tests}")
+    } else {
+        format!("not from failure peaks: {tests}")
     })
 }
 
@@ -1265,25 +1285,10 @@ fn target_results(cal: &Calibration, best: &Eval, evals: &[Eval], reach: &Reach)
                 },
             )
         };
-        let note = if best.capped[k].is_empty() {
-            note
-        } else {
-            let s3: Vec<String> = best.capped[k].iter().map(|c| format!("{}", c / 1e6)).collect();
-            let tests = format!(
-                "the stress was still rising when the test{} at σ3 = {} MPa stopped at the axial-strain cap (raise axial_strain_max in the base)",
-                if s3.len() > 1 { "s" } else { "" },
-                s3.join(", ")
-            );
-            let lower = if matches!(t.property.as_str(), "ucs" | "peak") {
-                format!("a lower bound: {tests}")
-            } else {
-                format!("not from failure peaks: {tests}")
-            };
-            if note.is_empty() {
-                lower
-            } else {
-                format!("{note}; {lower}")
-            }
+        let note = match (capped_note(&t.property, &best.capped[k]), note.is_empty()) {
+            (None, _) => note,
+            (Some(c), true) => c,
+            (Some(c), false) => format!("{note}; {c}"),
         };
         targets.push(TargetResult {
             target: t.label(),
@@ -1797,9 +1802,9 @@ mod tests {
 
     #[test]
     fn a_peak_at_the_strain_cap_is_a_lower_bound() {
-        // three tests as a triaxial summary writes them: still rising at its cap (the UCS of the
-        // Castlegate calibration's run 11 on the small cylinder), past its peak at its cap, and
-        // stopped at the residual with the peak at its cap's strain
+        // four tests as a triaxial summary writes them: still rising at its cap (the UCS of the
+        // Castlegate calibration's run 11 on the small cylinder), past its peak at its cap,
+        // stopped at the residual with the peak at its last strain, and one without a peak
         let res = serde_json::json!({ "tests": [
             { "confinement": 0.0, "stopped_at": "axial strain", "axial_strain_final": 0.010002517787156466,
               "properties": { "peak": 18.4e6, "peak_strain": 0.0099 } },
@@ -1812,6 +1817,18 @@ mod tests {
         ]});
         assert_eq!(capped_tests(&res), vec![0.0]);
         assert!(capped_tests(&serde_json::json!({})).is_empty());
+        // what the report says of them: a strength is a lower bound, a fit is not through peaks
+        assert_eq!(capped_note("young", &[]), None);
+        let ucs = capped_note("ucs", &[0.0]).unwrap();
+        assert!(
+            ucs.starts_with("a lower bound: ") && ucs.contains("the test at σ3 = 0 MPa stopped"),
+            "{ucs}"
+        );
+        let c = capped_note("cohesion", &[0.0, 2.41e6]).unwrap();
+        assert!(
+            c.starts_with("not from failure peaks: ") && c.contains("the tests at σ3 = 0, 2.41 MPa"),
+            "{c}"
+        );
     }
 
     #[test]
