@@ -100,6 +100,29 @@ pub struct CalibrationFile {
     /// through every specimen's peaks). Default: the base's one specimen.
     #[serde(default)]
     pub seeds: Option<Vec<u64>>,
+    /// The one-to-one stage's pairs, in the order they are taken, in place of the thesis'
+    /// (`PAIRS`): for a specimen on which another parameter governs a target (the bonded
+    /// fraction the UCS, say). Targets left out join in the joint stage only.
+    #[serde(default)]
+    pub pairs: Option<Vec<PairSpec>>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairSpec {
+    /// A target's property.
+    pub property: String,
+    /// σ3 [Pa] of the target, where the property has targets at several (default: the lowest
+    /// not already paired).
+    #[serde(default)]
+    pub confinement: Option<f64>,
+    /// One of the calibration's parameters; each serves one target.
+    pub parameter: String,
+    /// The prior sensitivity of the target to ln(parameter): d ln(value) / d ln(p) for a
+    /// relative target, d value / d ln(p) for ν and φ [degrees]; its sign is the direction.
+    /// Default: the thesis order's prior where it lists the pair.
+    #[serde(default)]
+    pub sensitivity: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -291,6 +314,30 @@ pub struct Calibration {
     /// read once it exists).
     material: Option<Material>,
     base_edit: MaterialEdit,
+    /// The file's own one-to-one pairs (target, parameter, prior), or none for the thesis'.
+    pairs: Option<Vec<(usize, usize, f64)>>,
+}
+
+impl Calibration {
+    /// The one-to-one pairs (target index, parameter index, prior sensitivity), in order: the
+    /// file's own, or the thesis' (`pairing`).
+    pub fn pairing(&self) -> Vec<(usize, usize, f64)> {
+        self.pairs.clone().unwrap_or_else(|| pairing(&self.targets, &self.params))
+    }
+    /// The pairs in words: "ucs ← bonded_fraction, …", and whose order they are.
+    pub fn pairing_text(&self) -> String {
+        let ps = self.pairing();
+        let list: Vec<String> = ps
+            .iter()
+            .map(|&(t, p, _)| format!("{} ← {}", self.targets[t].label(), self.params[p].name))
+            .collect();
+        let whose = if self.pairs.is_some() { "the file's" } else { "the thesis'" };
+        if list.is_empty() {
+            format!("none ({whose} order pairs no target with these parameters)")
+        } else {
+            format!("{} ({whose} order)", list.join(", "))
+        }
+    }
 }
 
 /// Whether `path` holds a calibration file (an object with `base` and `targets`).
@@ -343,6 +390,10 @@ pub fn load(file: &Path) -> Result<Calibration> {
     let targets = check_targets(&cf.targets, &confining, &err)?;
     let own = material.as_ref().or(generated.as_ref());
     let params = check_parameters(&cf.parameters, own, &base_edit, &err)?;
+    let pairs = match &cf.pairs {
+        None => None,
+        Some(ps) => Some(check_pairs(ps, &targets, &params, &err)?),
+    };
     if cf.budget.runs == 0 {
         return Err(err("budget.runs", "0: give at least one run".into()));
     }
@@ -372,7 +423,93 @@ pub fn load(file: &Path) -> Result<Calibration> {
         seeds,
         material,
         base_edit,
+        pairs,
     })
+}
+
+/// A file's own pairs: each names a target of the file and one of its parameters, each target
+/// and each parameter once, with a prior sensitivity that is finite and not zero.
+fn check_pairs(
+    specs: &[PairSpec],
+    targets: &[Target],
+    params: &[Param],
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<Vec<(usize, usize, f64)>> {
+    if specs.is_empty() {
+        return Err(err(
+            "pairs",
+            "an empty list: give at least one pair, or leave the field out for the thesis' order".into(),
+        ));
+    }
+    let mut out: Vec<(usize, usize, f64)> = Vec::new();
+    for (k, ps) in specs.iter().enumerate() {
+        let f = |name: &str| format!("pairs[{k}].{name}");
+        let props: Vec<String> = targets.iter().map(|t| t.label()).collect();
+        let mut ts: Vec<usize> = (0..targets.len())
+            .filter(|&j| targets[j].property == ps.property)
+            .filter(|&j| match (ps.confinement, targets[j].confinement) {
+                (Some(c), Some(tc)) => same_confinement(c, tc),
+                (Some(_), None) => false,
+                (None, _) => true,
+            })
+            .filter(|&j| !out.iter().any(|o| o.0 == j))
+            .collect();
+        ts.sort_by(|&a, &b| {
+            targets[a]
+                .confinement
+                .unwrap_or(0.0)
+                .total_cmp(&targets[b].confinement.unwrap_or(0.0))
+        });
+        let Some(&t) = ts.first() else {
+            let at = ps.confinement.map(|c| format!(" at σ3 = {} MPa", c / 1e6)).unwrap_or_default();
+            return Err(err(
+                &f("property"),
+                format!(
+                    "'{}'{at} is not a target of this file, or is paired already (targets: {})",
+                    ps.property,
+                    props.join(", ")
+                ),
+            ));
+        };
+        let Some(p) = params.iter().position(|q| q.name == ps.parameter) else {
+            let names: Vec<&str> = params.iter().map(|q| q.name.as_str()).collect();
+            return Err(err(
+                &f("parameter"),
+                format!("'{}' is not one of this file's parameters ({})", ps.parameter, names.join(", ")),
+            ));
+        };
+        if let Some(o) = out.iter().find(|o| o.1 == p) {
+            return Err(err(
+                &f("parameter"),
+                format!(
+                    "'{}' serves {} already: a parameter serves one target",
+                    ps.parameter,
+                    targets[o.0].label()
+                ),
+            ));
+        }
+        let prior = ps.sensitivity.or_else(|| {
+            PAIRS
+                .iter()
+                .find(|(prop, _)| *prop == ps.property)
+                .and_then(|(_, prefs)| prefs.iter().find(|(n, _)| *n == ps.parameter))
+                .map(|(_, s)| *s)
+        });
+        let Some(prior) = prior else {
+            return Err(err(
+                &f("sensitivity"),
+                format!(
+                    "missing: the thesis' order does not pair {} with {}, so give its prior sensitivity (d ln value / d ln parameter; its sign the direction)",
+                    ps.property, ps.parameter
+                ),
+            ));
+        };
+        if !prior.is_finite() || prior == 0.0 {
+            return Err(err(&f("sensitivity"), format!("{prior}: give a finite value, not 0")));
+        }
+        out.push((t, p, prior));
+    }
+    Ok(out)
 }
 
 /// The seeds of a calibration on several packings: at least one, each once, for a base that
@@ -734,6 +871,8 @@ pub struct CalibrationSummary {
     pub specimens: usize,
     /// The run whose parameters are the result.
     pub best_run: usize,
+    /// The one-to-one stage's pairs in the order taken, and whose order it is.
+    pub one_to_one: String,
     pub parameters: Vec<(String, f64)>,
     pub targets: Vec<TargetResult>,
     pub material_file: String,
@@ -1170,6 +1309,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         runs: r.evals.len(),
         specimens: r.specimens.len(),
         best_run: best.run,
+        one_to_one: cal.pairing_text(),
         parameters: cal.params.iter().zip(&best.x).map(|(p, v)| (p.name.clone(), *v)).collect(),
         targets,
         material_file: opt.out.join("material.json").display().to_string(),
@@ -1431,7 +1571,7 @@ fn refine(r: &mut Runner, bounds: &[(f64, f64)]) -> std::result::Result<Option<S
     }
     for _ in 0..REFINE_SWEEPS {
         let mut stepped = false;
-        for (t, p, prior) in pairing(&cal.targets, &cal.params) {
+        for (t, p, prior) in cal.pairing() {
             let Some(m) = cur.measured[t].filter(|_| on[t] && !cur.within(t)) else {
                 continue;
             };
@@ -1487,7 +1627,7 @@ fn one_to_one(
     let nt = cal.targets.len();
     let set = |x: &[f64], j: usize, lnv: f64| with_param(cal, bounds, x, j, lnv);
     let all_within = |e: &Eval| (0..nt).all(|k| e.within(k));
-    for (t, p, prior) in pairing(&cal.targets, &cal.params) {
+    for (t, p, prior) in cal.pairing() {
         let target = &cal.targets[t];
         let gv = target.g(target.value);
         let mut slope = prior;

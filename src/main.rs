@@ -506,20 +506,20 @@ fn cmd_check(CheckArgs { scenarios, allow_overlap }: CheckArgs) -> spall::Result
     for s in &scenarios {
         if spall::calibrate::is_calibration_file(s) {
             match spall::calibrate::load(s) {
-                Ok(c) => println!(
-                    "{}: ok (a calibration of {} parameters to {} targets{})",
-                    s.display(),
-                    c.params.len(),
-                    c.targets.len(),
-                    if c.seeds.is_empty() {
-                        String::new()
-                    } else {
-                        match c.seeds.as_slice() {
-                            [one] => format!(", on the packing of seed {one}"),
-                            many => format!(", on the mean of {} packings: seeds {many:?}", many.len()),
-                        }
-                    }
-                ),
+                Ok(c) => {
+                    let seeds = match c.seeds.as_slice() {
+                        [] => String::new(),
+                        [one] => format!(", on the packing of seed {one}"),
+                        many => format!(", on the mean of {} packings: seeds {many:?}", many.len()),
+                    };
+                    println!(
+                        "{}: ok (a calibration of {} parameters to {} targets{seeds})",
+                        s.display(),
+                        c.params.len(),
+                        c.targets.len()
+                    );
+                    println!("  one to one, in order: {}", c.pairing_text());
+                }
                 Err(e) => {
                     eprintln!("error: {e}");
                     failed += 1;

@@ -411,6 +411,53 @@ fn bad_calibrations_are_refused_by_name() {
         !o.status.success() && e.contains("seeds") && e.contains("generates its specimen"),
         "{e}"
     );
+    // the file's own one-to-one pairs: each names a target and a parameter of the file, each
+    // parameter once, with a prior the thesis' order gives or the file does
+    let pairs = |pairs: &str| -> (bool, String, String) {
+        let f = dir.path().join("pairs.json");
+        std::fs::write(
+            &f,
+            format!(
+                r#"{{ "base": "base.json", "targets": [{ok_t}, {{ "property": "young", "confinement": 2.41e6, "value": 5e9, "tolerance": 0.1 }}],
+                     "parameters": {{ {ok_p}, "bonded_fraction": {{ "range": [0.2, 0.9] }}, "contact_modulus": {{ "range": [1e9, 5e10] }} }},
+                     "pairs": [{pairs}] }}"#
+            ),
+        )
+        .unwrap();
+        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+        let txt = |b: &[u8]| String::from_utf8_lossy(b).to_string();
+        (o.status.success(), txt(&o.stdout), txt(&o.stderr))
+    };
+    let (ok, _, e) = pairs(r#"{ "property": "cohesion", "parameter": "bonded_fraction" }"#);
+    assert!(
+        !ok && e.contains("pairs[0].property") && e.contains("'cohesion' is not a target"),
+        "{e}"
+    );
+    let (ok, _, e) = pairs(r#"{ "property": "ucs", "parameter": "friction" }"#);
+    assert!(
+        !ok && e.contains("pairs[0].parameter") && e.contains("'friction' is not one of"),
+        "{e}"
+    );
+    let (ok, _, e) = pairs(
+        r#"{ "property": "ucs", "parameter": "bonded_fraction" }, { "property": "young", "confinement": 2.41e6, "parameter": "bonded_fraction" }"#,
+    );
+    assert!(
+        !ok && e.contains("pairs[1].parameter") && e.contains("serves ucs at σ3 = 0 MPa already"),
+        "{e}"
+    );
+    let (ok, _, e) = pairs(r#"{ "property": "young", "confinement": 2.41e6, "parameter": "bond_strength_scale" }"#);
+    assert!(!ok && e.contains("pairs[0].sensitivity") && e.contains("missing"), "{e}");
+    let (ok, _, e) = pairs(r#"{ "property": "ucs", "parameter": "bonded_fraction", "sensitivity": 0 }"#);
+    assert!(!ok && e.contains("pairs[0].sensitivity") && e.contains("not 0"), "{e}");
+    let (ok, _, e) = pairs("");
+    assert!(!ok && e.contains("pairs") && e.contains("empty"), "{e}");
+    // a good list is taken in its order, the rest of the targets left to the joint stage
+    let (ok, out, e) = pairs(r#"{ "property": "ucs", "parameter": "bonded_fraction", "sensitivity": 2 }"#);
+    assert!(ok, "{e}");
+    assert!(
+        out.contains("one to one, in order: ucs at σ3 = 0 MPa ← bonded_fraction (the file's order)"),
+        "{out}"
+    );
     // a good one passes the same check
     let f = dir.path().join("good.json");
     std::fs::write(
@@ -420,7 +467,12 @@ fn bad_calibrations_are_refused_by_name() {
     .unwrap();
     let o = spall_cmd().arg("check").arg(&f).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("a calibration of 1 parameters to 1 targets"));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("a calibration of 1 parameters to 1 targets"), "{out}");
+    assert!(
+        out.contains("one to one, in order: ucs at σ3 = 0 MPa ← bond_strength_scale (the thesis' order)"),
+        "{out}"
+    );
 }
 
 #[test]
