@@ -494,19 +494,46 @@ fn shipped_specimens_are_what_their_scenarios_make() {
     }
 }
 
+/// The cut test's specimen: the shipped small cylinder's size, from a block 2 R_max wider (a
+/// 62-grain cut of a 5 × 10 mm cylinder did not come to rest in 200,000 steps).
+fn cut_spec() -> GenerateSpec {
+    let mut spec = GenerateSpec::new(
+        Material::castlegate(),
+        Shape::Cylinder {
+            radius: 0.007,
+            height: 0.018,
+        },
+        0.2e6,
+        3,
+    );
+    spec.block_margin = Some(0.0026);
+    spec
+}
+
+/// The generation checkpoint of `cut_spec()`'s block at its bonding (`At::Bond`): 1,257 grains
+/// kept of 1,688 placed, after growth and floater rounds (48,800 steps, 150 s of the 250 s the
+/// whole generation took on lavapipe). The file is, bitwise, what today's generator writes there:
+/// the opt-in `the_shipped_cut_block_is_the_generations_checkpoint`.
+const CUT_BLOCK: &str = "castlegate-cut-block-small";
+
 /// A cylinder cut from the interior of a bonded block (SPEC §9 step 6): the grains kept lie
 /// wholly inside the asked cylinder, the block's bonds among them are kept, the cut specimen
 /// comes to rest at σ0 in its own cylinder wall and platens (the block's z walls) with the
 /// asked bonded fraction; the grains it keeps below 3 contacts with no bond (loose) are
 /// recounted here by brute force against the report, which counts the grains cut away too.
+/// The block's growth is shipped (`CUT_BLOCK`): the generation resumes at its bonding, which a
+/// resumed generation does bitwise as one never interrupted (the resume test), and bonds the
+/// block, brings it to rest at σ0, cuts and settles the cylinder here.
 #[test]
 fn a_cylinder_cut_from_a_bonded_block_rests_at_its_stress() {
-    // the shipped small cylinder's size, from a block 2 R_max wider (a 62-grain cut of a
-    // 5 × 10 mm cylinder did not come to rest in 200,000 steps)
     let (radius, height) = (0.007, 0.018);
-    let mut spec = GenerateSpec::new(Material::castlegate(), Shape::Cylinder { radius, height }, 0.2e6, 3);
-    spec.block_margin = Some(0.0026);
-    let (sim, r) = generate(&gpu(), &spec, &mut |_: &str, _: u64| {}).unwrap();
+    let spec = cut_spec();
+    let block = spall::state::State::load(&shipped_specimen(CUT_BLOCK)).unwrap();
+    assert_eq!(
+        block.header.info["generation"]["at"]["phase"], "bond",
+        "the shipped block is not at its bonding"
+    );
+    let (sim, r) = spall::generate::generate_from(&gpu(), &spec, &mut |_: &str, _: u64| {}, None, Some(&block)).unwrap();
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     assert!(
         r.particles >= 150 && r.cut_away > r.particles,
@@ -577,4 +604,47 @@ fn a_cylinder_cut_from_a_bonded_block_rests_at_its_stress() {
     assert_eq!(lone.len(), r.loose, "loose grains by brute force against the report");
     assert_eq!(spall::generate::cut_floaters(&sim).unwrap().len(), r.loose);
     assert!(r.loose * 4 < r.particles, "{} of {} grains loose", r.loose, r.particles);
+}
+
+/// Opt-in (`cargo test --release --test it the_shipped_cut_block -- --ignored`; about 2.5
+/// minutes on lavapipe): the shipped cut block (`CUT_BLOCK`) is, bitwise, the checkpoint today's
+/// generator writes at the block's bonding. A change to generation that changes it means
+/// re-making it: SPALL_WRITE_CUT_BLOCK=1 writes the new one over the shipped file.
+#[test]
+#[ignore]
+fn the_shipped_cut_block_is_the_generations_checkpoint() {
+    use spall::generate::{generate_from, Checkpoints};
+    let spec = cut_spec();
+    let mut at_bond = None;
+    let mut keep = |st: spall::state::State| {
+        if st.header.info["generation"]["at"]["phase"] == "bond" {
+            at_bond = Some(st);
+        }
+        Ok(())
+    };
+    // a checkpoint at every resume point, the bonding's among them
+    let every = Checkpoints {
+        every_steps: Some(1),
+        every_seconds: None,
+        write: &mut keep,
+    };
+    let _ = generate_from(&gpu(), &spec, &mut |_: &str, _: u64| {}, Some(every), None).unwrap();
+    let made = at_bond.expect("no checkpoint at the block's bonding");
+    let path = shipped_specimen(CUT_BLOCK);
+    if std::env::var_os("SPALL_WRITE_CUT_BLOCK").is_some() {
+        made.save(&path).unwrap();
+        return;
+    }
+    let shipped = spall::state::State::load(&path).unwrap();
+    // the sections bitwise; the header's info but for the seconds the generation had taken
+    let info = |st: &spall::state::State| {
+        let mut v = st.header.info.clone();
+        v["generation"]["seconds"] = serde_json::Value::Null;
+        v
+    };
+    assert!(info(&made) == info(&shipped), "the shipped cut block's generation state differs");
+    assert!(
+        sections(made) == sections(shipped),
+        "scenarios/data/{CUT_BLOCK}.spall is not what the generator writes at the block's bonding"
+    );
 }
