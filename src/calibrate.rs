@@ -105,6 +105,13 @@ pub struct CalibrationFile {
     /// fraction the UCS, say). Targets left out join in the joint stage only.
     #[serde(default)]
     pub pairs: Option<Vec<PairSpec>>,
+    /// "measured": before the one-to-one stage a round moves each parameter alone by a factor
+    /// of two from the start, and each target is paired with the parameter that moved it most
+    /// (in tolerances), one parameter per target, taken in the thesis' order of the targets;
+    /// that round's runs also give the joint stage its Jacobian. "thesis" (the default): the
+    /// thesis' order, `PAIRS`.
+    #[serde(default)]
+    pub pairing: Option<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -316,6 +323,8 @@ pub struct Calibration {
     base_edit: MaterialEdit,
     /// The file's own one-to-one pairs (target, parameter, prior), or none for the thesis'.
     pairs: Option<Vec<(usize, usize, f64)>>,
+    /// Pair by a measuring round instead (`"pairing": "measured"`).
+    pub measure_pairs: bool,
 }
 
 impl Calibration {
@@ -326,12 +335,27 @@ impl Calibration {
     }
     /// The pairs in words: "ucs ← bonded_fraction, …", and whose order they are.
     pub fn pairing_text(&self) -> String {
-        let ps = self.pairing();
+        if self.measure_pairs {
+            return format!(
+                "measured: a first round of {} runs, each parameter alone ×2, pairs each target with the parameter that moves it most",
+                self.params.len()
+            );
+        }
+        self.pairs_text(&self.pairing())
+    }
+    /// `ps` in words.
+    fn pairs_text(&self, ps: &[(usize, usize, f64)]) -> String {
         let list: Vec<String> = ps
             .iter()
             .map(|&(t, p, _)| format!("{} ← {}", self.targets[t].label(), self.params[p].name))
             .collect();
-        let whose = if self.pairs.is_some() { "the file's" } else { "the thesis'" };
+        let whose = if self.measure_pairs {
+            "measured"
+        } else if self.pairs.is_some() {
+            "the file's"
+        } else {
+            "the thesis'"
+        };
         if list.is_empty() {
             format!("none ({whose} order pairs no target with these parameters)")
         } else {
@@ -394,6 +418,14 @@ pub fn load(file: &Path) -> Result<Calibration> {
         None => None,
         Some(ps) => Some(check_pairs(ps, &targets, &params, &err)?),
     };
+    let measure_pairs = match cf.pairing.as_deref() {
+        None | Some("thesis") => false,
+        Some("measured") if pairs.is_some() => {
+            return Err(err("pairing", "\"measured\" with a \"pairs\" list: give one or the other".into()))
+        }
+        Some("measured") => true,
+        Some(o) => return Err(err("pairing", format!("'{o}': \"thesis\" (the default) or \"measured\""))),
+    };
     if cf.budget.runs == 0 {
         return Err(err("budget.runs", "0: give at least one run".into()));
     }
@@ -424,6 +456,7 @@ pub fn load(file: &Path) -> Result<Calibration> {
         material,
         base_edit,
         pairs,
+        measure_pairs,
     })
 }
 
@@ -912,6 +945,9 @@ struct Runner<'a> {
     /// Per target, the parameter and range end ("upper", "lower") or "flat" that make it
     /// unreachable, as the search finds them (a budget that runs out later still reports them).
     reach: Reach,
+    /// The one-to-one pairs (target, parameter, prior) in order: the file's, the thesis', or
+    /// those the measuring round found.
+    pairs: Vec<(usize, usize, f64)>,
 }
 
 impl Runner<'_> {
@@ -1228,6 +1264,9 @@ impl From<Error> for HaltOr {
     }
 }
 
+/// A one-to-one pair: (target index, parameter index, prior sensitivity).
+pub type Pair = (usize, usize, f64);
+
 /// The one-to-one pairs: (target index, parameter index, prior sensitivity), in the order of
 /// `PAIRS`; a parameter serves one target.
 pub fn pairing(targets: &[Target], params: &[Param]) -> Vec<(usize, usize, f64)> {
@@ -1280,6 +1319,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         start: Instant::now(),
         log: Vec::new(),
         reach: vec![None; cal.targets.len()],
+        pairs: cal.pairing(),
     };
     let stopped = match search(&mut r) {
         Ok(why) => why,
@@ -1309,7 +1349,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
         runs: r.evals.len(),
         specimens: r.specimens.len(),
         best_run: best.run,
-        one_to_one: cal.pairing_text(),
+        one_to_one: cal.pairs_text(&r.pairs),
         parameters: cal.params.iter().zip(&best.x).map(|(p, v)| (p.name.clone(), *v)).collect(),
         targets,
         material_file: opt.out.join("material.json").display().to_string(),
@@ -1518,6 +1558,18 @@ fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
     // the Jacobian of the scaled residuals in ln(parameter), column by column as the runs give
     // them; `None` until a run has moved that parameter alone
     let mut jac: Vec<Option<Vec<f64>>> = vec![None; cal.params.len()];
+    if cal.measure_pairs {
+        let runs = measuring_round(r, &bounds, &cur)?;
+        let (pairs, cols) = measured_pairs(cal, &cur, &runs);
+        jac = cols;
+        let text = cal.pairs_text(&pairs);
+        r.say(format!("measured pairs: {text}"));
+        write_sensitivity(r, &cur, &runs)?;
+        r.pairs = pairs;
+        if let Some(done) = runs.iter().find(|e| (0..cal.targets.len()).all(|k| e.within(k))) {
+            return Ok(format!("every target within tolerance in the measuring round (run {})", done.run));
+        }
+    }
     if let Some(done) = one_to_one(r, &bounds, cur, &mut jac)? {
         return Ok(done);
     }
@@ -1525,6 +1577,119 @@ fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
         return Ok(done);
     }
     joint(r, &bounds, jac)
+}
+
+/// The measuring round: from the start run `cur`, one run per parameter with that parameter
+/// alone moved by a factor of two, up where its range allows (else down; by less where the
+/// range is narrower).
+fn measuring_round(r: &mut Runner, bounds: &[(f64, f64)], cur: &Eval) -> std::result::Result<Vec<Eval>, HaltOr> {
+    let cal = r.cal;
+    let points = (0..cal.params.len())
+        .map(|j| {
+            let lp = cur.x[j].ln();
+            let (up, down) = (bounds[j].1 - lp, lp - bounds[j].0);
+            let l2 = 2f64.ln();
+            let dl = if up >= l2 || up >= down { up.min(l2) } else { -down.min(l2) };
+            (
+                with_param(cal, bounds, &cur.x, j, lp + dl),
+                format!("measure {}", cal.params[j].name),
+            )
+        })
+        .collect();
+    r.round(points)
+}
+
+/// What the measuring round found: per target (rows) and parameter (columns), the change of
+/// the target per unit ln(parameter), in its solving quantity `g` (ln for a relative target)
+/// and in tolerances; `None` where a run failed.
+pub fn sensitivities(cal: &Calibration, cur: &Eval, runs: &[Eval]) -> Vec<Vec<Option<(f64, f64)>>> {
+    (0..cal.targets.len())
+        .map(|t| {
+            let target = &cal.targets[t];
+            runs.iter()
+                .enumerate()
+                .map(|(j, e)| {
+                    let dl = e.x[j].ln() - cur.x[j].ln();
+                    let (m0, m1) = (cur.measured[t]?, e.measured[t]?);
+                    (dl.abs() > 1e-12).then(|| {
+                        let dg = (target.g(m1) - target.g(m0)) / dl;
+                        (dg, dg.abs() / target.tolerance)
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The pairs the measuring round gives, and the Jacobian columns its runs measured. Greedy: the
+/// largest effect (tolerances per unit ln p) of any unpaired target and unused parameter is
+/// paired first, until no effect reaches a quarter of a tolerance per doubling (the "flat"
+/// threshold); the pairs are then taken in the thesis' order of their targets' properties
+/// (`PAIRS`), the lowest confinement first. A target left unpaired joins the joint stage only.
+pub fn measured_pairs(cal: &Calibration, cur: &Eval, runs: &[Eval]) -> (Vec<Pair>, Vec<Option<Vec<f64>>>) {
+    let nt = cal.targets.len();
+    let sens = sensitivities(cal, cur, runs);
+    let mut pairs: Vec<(usize, usize, f64)> = Vec::new();
+    loop {
+        let mut best: Option<(usize, usize, f64, f64)> = None;
+        for (t, row) in sens.iter().enumerate() {
+            if pairs.iter().any(|p| p.0 == t) {
+                continue;
+            }
+            for (j, v) in row.iter().enumerate() {
+                let Some((dg, effect)) = *v else { continue };
+                if pairs.iter().any(|p| p.1 == j) || effect * 2f64.ln() < 0.25 {
+                    continue;
+                }
+                // ties go to the lower index, so the choice is a function of the runs alone
+                if best.is_none_or(|b| effect > b.3) {
+                    best = Some((t, j, dg, effect));
+                }
+            }
+        }
+        let Some((t, j, dg, _)) = best else { break };
+        pairs.push((t, j, dg));
+    }
+    let rank = |t: usize| {
+        let prop = &cal.targets[t].property;
+        (
+            PAIRS.iter().position(|(p, _)| p == prop).unwrap_or(PAIRS.len()),
+            cal.targets[t].confinement.unwrap_or(0.0),
+        )
+    };
+    pairs.sort_by(|a, b| {
+        let (ra, rb) = (rank(a.0), rank(b.0));
+        ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.0.cmp(&b.0))
+    });
+    let cols = runs
+        .iter()
+        .enumerate()
+        .map(|(j, e)| {
+            let dl = e.x[j].ln() - cur.x[j].ln();
+            (dl.abs() > 1e-12 && e.residual.iter().chain(&cur.residual).all(|v| v.is_finite()))
+                .then(|| (0..nt).map(|k| (e.residual[k] - cur.residual[k]) / dl).collect())
+        })
+        .collect();
+    (pairs, cols)
+}
+
+/// OUT/sensitivity.csv: the measuring round's table, one row per target, per parameter the
+/// change per unit ln(parameter) (ln of the value for a relative target) and in tolerances.
+fn write_sensitivity(r: &Runner, cur: &Eval, runs: &[Eval]) -> Result<()> {
+    let cal = r.cal;
+    let mut s = String::from("target");
+    for p in &cal.params {
+        s += &format!(",{0}_per_ln,{0}_tolerances_per_ln", p.name);
+    }
+    s += "\n";
+    for (t, row) in sensitivities(cal, cur, runs).iter().enumerate() {
+        s += &cal.targets[t].label().replace(',', "");
+        for v in row {
+            s += &v.map_or(",,".into(), |(dg, e)| format!(",{dg:.4e},{e:.4}"));
+        }
+        s += "\n";
+    }
+    crate::output::write_atomic(&r.opt.out.join("sensitivity.csv"), s.as_bytes())
 }
 
 /// A measured secant worth stepping on: the prior's sign, and not lost in the noise (at least a
@@ -1571,7 +1736,7 @@ fn refine(r: &mut Runner, bounds: &[(f64, f64)]) -> std::result::Result<Option<S
     }
     for _ in 0..REFINE_SWEEPS {
         let mut stepped = false;
-        for (t, p, prior) in cal.pairing() {
+        for (t, p, prior) in r.pairs.clone() {
             let Some(m) = cur.measured[t].filter(|_| on[t] && !cur.within(t)) else {
                 continue;
             };
@@ -1627,7 +1792,7 @@ fn one_to_one(
     let nt = cal.targets.len();
     let set = |x: &[f64], j: usize, lnv: f64| with_param(cal, bounds, x, j, lnv);
     let all_within = |e: &Eval| (0..nt).all(|k| e.within(k));
-    for (t, p, prior) in cal.pairing() {
+    for (t, p, prior) in r.pairs.clone() {
         let target = &cal.targets[t];
         let gv = target.g(target.value);
         let mut slope = prior;
@@ -1999,5 +2164,101 @@ mod tests {
         let pairs: Vec<(usize, usize)> = pairing(&targets, &params).iter().map(|x| (x.0, x.1)).collect();
         // E -> E_c, ν -> k_n/k_s, UCS -> strengths, φ -> μ
         assert_eq!(pairs, vec![(2, 2), (1, 3), (0, 1), (3, 0)]);
+    }
+
+    /// A calibration of `targets` and `params` for the pairing functions alone.
+    fn bare(targets: Vec<Target>, params: Vec<Param>) -> Calibration {
+        Calibration {
+            file: PathBuf::from("cal.json"),
+            name: String::new(),
+            material_name: "m".into(),
+            base: Value::Null,
+            confining: vec![0.0, 2.41e6],
+            targets,
+            params,
+            budget: BudgetSpec::default(),
+            specimen: Ok(PathBuf::from("s.spall")),
+            seeds: Vec::new(),
+            material: None,
+            base_edit: MaterialEdit::default(),
+            pairs: None,
+            measure_pairs: true,
+        }
+    }
+
+    #[test]
+    fn measured_pairs_go_to_the_largest_effect_first_and_in_the_thesis_order() {
+        let t = |p: &str, c: Option<f64>, v: f64, tol: f64| Target {
+            property: p.into(),
+            confinement: c,
+            value: v,
+            tolerance: tol,
+        };
+        let targets = vec![
+            t("friction_angle", None, 46.5, 2.0),
+            t("ucs", Some(0.0), 21.5e6, 0.1),
+            t("young", Some(2.41e6), 5.1e9, 0.1),
+            t("residual", Some(2.41e6), 9e6, 0.1),
+        ];
+        let p = |n: &str, x: f64| Param {
+            name: n.into(),
+            range: [x / 10.0, x * 10.0],
+            start: x,
+        };
+        let params = vec![p("contact_modulus", 7e9), p("bonded_fraction", 0.3), p("friction", 0.5)];
+        let cal = bare(targets, params);
+        let ev = |run: usize, x: Vec<f64>, m: [f64; 4]| {
+            let residual = (0..4).map(|k| cal.targets[k].residual(m[k])).collect();
+            Eval {
+                run,
+                stage: String::new(),
+                x,
+                measured: m.iter().map(|&v| Some(v)).collect(),
+                residual,
+                spread: vec![None; 4],
+                wall_clock_s: 0.0,
+                capped: vec![Vec::new(); 4],
+            }
+        };
+        let cur = ev(0, vec![7e9, 0.3, 0.5], [40.0, 10e6, 2e9, 5e6]);
+        // each parameter doubled alone: E_c moves E most (and the UCS a little), λ the UCS far
+        // more than E_c moves E, μ moves φ; nothing moves the residual by a quarter tolerance
+        let runs = vec![
+            ev(1, vec![14e9, 0.3, 0.5], [40.2, 10.5e6, 3e9, 5.01e6]),
+            ev(2, vec![7e9, 0.6, 0.5], [41.0, 30e6, 2.6e9, 5.02e6]),
+            ev(3, vec![7e9, 0.3, 1.0], [46.0, 11e6, 2.05e9, 5.0e6]),
+        ];
+        let (pairs, cols) = measured_pairs(&cal, &cur, &runs);
+        let which: Vec<(usize, usize)> = pairs.iter().map(|x| (x.0, x.1)).collect();
+        // UCS ← λ (15.8 tolerances per ln) first, then E ← E_c (5.8), then φ ← μ (4.3); taken
+        // in the thesis' order: E, UCS, φ; the residual unpaired
+        assert_eq!(which, vec![(2, 0), (1, 1), (0, 2)]);
+        let l2 = 2f64.ln();
+        assert!((pairs[0].2 - (3e9f64 / 2e9).ln() / l2).abs() < 1e-12, "{pairs:?}");
+        assert!((pairs[1].2 - 3f64.ln() / l2).abs() < 1e-12, "{pairs:?}");
+        assert!((pairs[2].2 - 6.0 / l2).abs() < 1e-12, "{pairs:?}");
+        // the Jacobian's columns: residual changes per unit ln p
+        let c0 = cols[0].as_ref().unwrap();
+        assert!((c0[2] - (cal.targets[2].residual(3e9) - cal.targets[2].residual(2e9)) / l2).abs() < 1e-9);
+        // where λ moves E more than E_c does, E takes λ and the UCS is left its next best
+        let runs2 = vec![
+            ev(1, vec![14e9, 0.3, 0.5], [40.2, 12e6, 2.2e9, 5.0e6]),
+            ev(2, vec![7e9, 0.6, 0.5], [41.0, 11e6, 8e9, 5.0e6]),
+            ev(3, vec![7e9, 0.3, 1.0], [46.0, 10.1e6, 2.05e9, 5.0e6]),
+        ];
+        let (pairs2, _) = measured_pairs(&cal, &cur, &runs2);
+        let which2: Vec<(usize, usize)> = pairs2.iter().map(|x| (x.0, x.1)).collect();
+        assert_eq!(which2, vec![(2, 1), (1, 0), (0, 2)]);
+        // a failed run (no measurement) pairs nothing through its parameter
+        let mut runs3 = runs.clone();
+        runs3[1].measured = vec![None; 4];
+        runs3[1].residual = vec![f64::NAN; 4];
+        let (pairs3, cols3) = measured_pairs(&cal, &cur, &runs3);
+        assert!(pairs3.iter().all(|x| x.1 != 1), "{pairs3:?}");
+        assert!(cols3[1].is_none());
+        assert_eq!(
+            cal.pairs_text(&pairs),
+            "young at σ3 = 2.41 MPa ← contact_modulus, ucs at σ3 = 0 MPa ← bonded_fraction, friction_angle ← friction (measured order)"
+        );
     }
 }

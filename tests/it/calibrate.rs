@@ -451,6 +451,24 @@ fn bad_calibrations_are_refused_by_name() {
     assert!(!ok && e.contains("pairs[0].sensitivity") && e.contains("not 0"), "{e}");
     let (ok, _, e) = pairs("");
     assert!(!ok && e.contains("pairs") && e.contains("empty"), "{e}");
+    let pairing = |how: &str| -> String {
+        let f = dir.path().join("pairing.json");
+        std::fs::write(
+            &f,
+            format!(r#"{{ "base": "base.json", "targets": [{ok_t}], "parameters": {{ {ok_p} }}, {how} }}"#),
+        )
+        .unwrap();
+        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+        assert!(!o.status.success(), "accepted: {how}");
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let e = pairing(r#""pairing": "guessed""#);
+    assert!(
+        e.contains("pairing") && e.contains("'guessed'") && e.contains("\"measured\""),
+        "{e}"
+    );
+    let e = pairing(r#""pairing": "measured", "pairs": [{ "property": "ucs", "parameter": "bond_strength_scale" }]"#);
+    assert!(e.contains("pairing") && e.contains("one or the other"), "{e}");
     // a good list is taken in its order, the rest of the targets left to the joint stage
     let (ok, out, e) = pairs(r#"{ "property": "ucs", "parameter": "bonded_fraction", "sensitivity": 2 }"#);
     assert!(ok, "{e}");
@@ -539,4 +557,82 @@ fn material_edits_change_the_bond_network_and_stiffness_of_a_made_specimen() {
     let mut s = spall::Simulation::restore(gpu.clone(), &st).unwrap();
     let e = s.replace_bonds(&[], 0.0, [0.0, 1.0]).unwrap_err().to_string();
     assert!(e.contains("leaves no bond"), "{e}");
+}
+
+/// `"pairing": "measured"`: a first round moves each parameter alone by ×2 from the start; its
+/// table (OUT/sensitivity.csv) pairs each target with the parameter that moved it most, and the
+/// summary names the pairs taken. A UCS programme (one test a run, about 8 s on lavapipe) with
+/// E at σ3 = 0 and the UCS as targets, E_c and the strengths free, four runs: the start, the
+/// two measuring runs and one step.
+#[test]
+fn measured_pairing_pairs_each_target_with_what_moved_it_most() {
+    let dir = temp_dir("calibrate-measured");
+    base(dir.path(), "[0]");
+    let f = dir.path().join("measured.json");
+    std::fs::write(
+        &f,
+        r#"{ "base": "base.json", "pairing": "measured",
+             "targets": [ { "property": "young", "confinement": 0, "value": 9e9, "tolerance": 0.03 },
+                          { "property": "ucs", "value": 30e6, "tolerance": 0.03 } ],
+             "parameters": { "contact_modulus": { "range": [1e9, 3e10] },
+                             "bond_strength_scale": { "range": [0.2, 5.0] } },
+             "budget": { "runs": 4 } }"#,
+    )
+    .unwrap();
+    let o = spall_cmd().arg("check").arg(&f).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("measured: a first round of 2 runs"));
+    let out = dir.path().join("cal");
+    let o = spall_cmd().arg("calibrate").arg(&f).arg("--out").arg(&out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    eprintln!("{stderr}");
+    let s = json(&out.join("summary.json"));
+    let r = &s["results"];
+    assert_eq!(r["runs"].as_u64(), Some(4), "{stderr}");
+    // the measuring round: runs 1 and 2, each one parameter doubled from the specimen's value
+    let csv = std::fs::read_to_string(out.join("iterations.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[1][1], "measure contact_modulus");
+    assert_eq!(rows[2][1], "measure bond_strength_scale");
+    let num = |row: usize, col: usize| rows[row][col].parse::<f64>().unwrap();
+    assert!((num(1, 2) / num(0, 2) - 2.0).abs() < 1e-9 && num(1, 3) == num(0, 3));
+    assert!((num(2, 3) / num(0, 3) - 2.0).abs() < 1e-9 && num(2, 2) == num(0, 2));
+    // the table: per target, per parameter, d ln(value)/d ln(p) and that in tolerances, from
+    // those runs' values (iterations.csv: E at column 4, the UCS at 6)
+    let sens = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
+    let table: Vec<Vec<f64>> = sens
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let l2 = 2f64.ln();
+    for (t, col) in [(0usize, 4usize), (1, 6)] {
+        for j in 0..2 {
+            let want = (num(1 + j, col) / num(0, col)).ln() / l2;
+            assert!((table[t][2 * j] - want).abs() <= 1e-4 * want.abs().max(1e-3), "{sens}");
+            assert!(
+                (table[t][2 * j + 1] - want.abs() / 0.03).abs() <= 1e-3 * want.abs().max(1e-3) / 0.03,
+                "{sens}"
+            );
+        }
+    }
+    // a stiffer contact makes a stiffer rock
+    assert!(table[0][0] > 0.0, "{sens}");
+    // the pairs: greedy on the table, largest effect first, one parameter each
+    let effect = |t: usize, j: usize| table[t][2 * j + 1];
+    let (t0, j0) = [(0, 0), (0, 1), (1, 0), (1, 1)]
+        .into_iter()
+        .fold((0, 0), |b, c| if effect(c.0, c.1) > effect(b.0, b.1) { c } else { b });
+    let mut want: Vec<(usize, usize)> = vec![(t0, j0), (1 - t0, 1 - j0)];
+    want.retain(|&(t, j)| effect(t, j) * l2 >= 0.25);
+    want.sort();
+    let names = ["contact_modulus", "bond_strength_scale"];
+    let labels = ["young at σ3 = 0 MPa", "ucs at σ3 = 0 MPa"];
+    let text: Vec<String> = want.iter().map(|&(t, j)| format!("{} ← {}", labels[t], names[j])).collect();
+    assert_eq!(
+        r["one_to_one"].as_str().unwrap(),
+        format!("{} (measured order)", text.join(", ")),
+        "{sens}"
+    );
+    // the step after the round moves the first pair's parameter
+    assert!(rows[3][1].starts_with(&format!("one-to-one {}", names[want[0].1])), "{csv}");
 }
