@@ -15,7 +15,11 @@
 //!    So is a target that does not respond to its parameter: doubled or halved (or more), the
 //!    parameter moved it by less than a quarter of its tolerance (the quick Castlegate
 //!    cylinder's UCS against the bond strengths, its bonds too few to carry the failure). The
-//!    joint stage leaves such a target out rather than chase it.
+//!    joint stage leaves such a target out rather than chase it. A file may give its own pairs
+//!    instead (`"pairs"`: the order to take them, with priors), or have them measured
+//!    (`"pairing": "measured"`): a first round moves each parameter alone by ×2 and pairs
+//!    each target with the parameter that moved it most (`measured_pairs`), its runs giving the
+//!    joint stage its Jacobian.
 //! 2. **Round again.** The one-to-one steps once more, in the same order, from the best run and
 //!    on the slopes the runs measured, as the thesis goes round its order by hand; each step
 //!    starts from the run before it (at most `REFINE_SWEEPS` sweeps, ending at one that takes
