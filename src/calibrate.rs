@@ -325,21 +325,34 @@ pub struct Calibration {
     /// read once it exists).
     material: Option<Material>,
     base_edit: MaterialEdit,
-    /// The file's own one-to-one pairs (target, parameter, prior), or none for the thesis'.
-    pairs: Option<Vec<(usize, usize, f64)>>,
-    /// Pair by a measuring round instead (`"pairing": "measured"`).
-    pub measure_pairs: bool,
+    /// Where the one-to-one pairs come from.
+    pairing: Pairing,
+}
+
+/// Where a calibration's one-to-one pairs come from.
+#[derive(Clone, Debug)]
+enum Pairing {
+    /// The thesis' order (`PAIRS`).
+    Thesis,
+    /// The file's own list (`"pairs"`).
+    File(Vec<Pair>),
+    /// A measuring round (`"pairing": "measured"`).
+    Measured,
 }
 
 impl Calibration {
     /// The one-to-one pairs (target index, parameter index, prior sensitivity), in order: the
-    /// file's own, or the thesis' (`pairing`).
-    pub fn pairing(&self) -> Vec<(usize, usize, f64)> {
-        self.pairs.clone().unwrap_or_else(|| pairing(&self.targets, &self.params))
+    /// file's own, or the thesis' (`pairing`); none yet where the measuring round finds them.
+    pub fn pairing(&self) -> Vec<Pair> {
+        match &self.pairing {
+            Pairing::Thesis => pairing(&self.targets, &self.params),
+            Pairing::File(ps) => ps.clone(),
+            Pairing::Measured => Vec::new(),
+        }
     }
     /// The pairs in words: "ucs ← bonded_fraction, …", and whose order they are.
     pub fn pairing_text(&self) -> String {
-        if self.measure_pairs {
+        if matches!(self.pairing, Pairing::Measured) {
             return format!(
                 "measured: a first round of {} runs, each parameter alone ×2, pairs each target with the parameter that moves it most",
                 self.params.len()
@@ -348,20 +361,21 @@ impl Calibration {
         self.pairs_text(&self.pairing())
     }
     /// `ps` in words.
-    fn pairs_text(&self, ps: &[(usize, usize, f64)]) -> String {
+    fn pairs_text(&self, ps: &[Pair]) -> String {
         let list: Vec<String> = ps
             .iter()
             .map(|&(t, p, _)| format!("{} ← {}", self.targets[t].label(), self.params[p].name))
             .collect();
-        let whose = if self.measure_pairs {
-            "measured"
-        } else if self.pairs.is_some() {
-            "the file's"
-        } else {
-            "the thesis'"
+        let whose = match self.pairing {
+            Pairing::Measured => "measured",
+            Pairing::File(_) => "the file's",
+            Pairing::Thesis => "the thesis'",
         };
         if list.is_empty() {
-            format!("none ({whose} order pairs no target with these parameters)")
+            match self.pairing {
+                Pairing::Measured => "none (the measuring round paired no target, or did not finish)".into(),
+                _ => format!("none ({whose} order pairs no target with these parameters)"),
+            }
         } else {
             format!("{} ({whose} order)", list.join(", "))
         }
@@ -418,17 +432,12 @@ pub fn load(file: &Path) -> Result<Calibration> {
     let targets = check_targets(&cf.targets, &confining, &err)?;
     let own = material.as_ref().or(generated.as_ref());
     let params = check_parameters(&cf.parameters, own, &base_edit, &err)?;
-    let pairs = match &cf.pairs {
-        None => None,
-        Some(ps) => Some(check_pairs(ps, &targets, &params, &err)?),
-    };
-    let measure_pairs = match cf.pairing.as_deref() {
-        None | Some("thesis") => false,
-        Some("measured") if pairs.is_some() => {
-            return Err(err("pairing", "\"measured\" with a \"pairs\" list: give one or the other".into()))
-        }
-        Some("measured") => true,
-        Some(o) => return Err(err("pairing", format!("'{o}': \"thesis\" (the default) or \"measured\""))),
+    let pairing = match (cf.pairing.as_deref(), &cf.pairs) {
+        (None | Some("thesis"), None) => Pairing::Thesis,
+        (None | Some("thesis"), Some(ps)) => Pairing::File(check_pairs(ps, &targets, &params, &err)?),
+        (Some("measured"), Some(_)) => return Err(err("pairing", "\"measured\" with a \"pairs\" list: give one or the other".into())),
+        (Some("measured"), None) => Pairing::Measured,
+        (Some(o), _) => return Err(err("pairing", format!("'{o}': \"thesis\" (the default) or \"measured\""))),
     };
     if cf.budget.runs == 0 {
         return Err(err("budget.runs", "0: give at least one run".into()));
@@ -459,29 +468,22 @@ pub fn load(file: &Path) -> Result<Calibration> {
         seeds,
         material,
         base_edit,
-        pairs,
-        measure_pairs,
+        pairing,
     })
 }
 
 /// A file's own pairs: each names a target of the file and one of its parameters, each target
 /// and each parameter once, with a prior sensitivity that is finite and not zero.
-fn check_pairs(
-    specs: &[PairSpec],
-    targets: &[Target],
-    params: &[Param],
-    err: &dyn Fn(&str, String) -> Error,
-) -> Result<Vec<(usize, usize, f64)>> {
+fn check_pairs(specs: &[PairSpec], targets: &[Target], params: &[Param], err: &dyn Fn(&str, String) -> Error) -> Result<Vec<Pair>> {
     if specs.is_empty() {
         return Err(err(
             "pairs",
             "an empty list: give at least one pair, or leave the field out for the thesis' order".into(),
         ));
     }
-    let mut out: Vec<(usize, usize, f64)> = Vec::new();
+    let mut out: Vec<Pair> = Vec::new();
     for (k, ps) in specs.iter().enumerate() {
         let f = |name: &str| format!("pairs[{k}].{name}");
-        let props: Vec<String> = targets.iter().map(|t| t.label()).collect();
         let mut ts: Vec<usize> = (0..targets.len())
             .filter(|&j| targets[j].property == ps.property)
             .filter(|&j| match (ps.confinement, targets[j].confinement) {
@@ -491,14 +493,10 @@ fn check_pairs(
             })
             .filter(|&j| !out.iter().any(|o| o.0 == j))
             .collect();
-        ts.sort_by(|&a, &b| {
-            targets[a]
-                .confinement
-                .unwrap_or(0.0)
-                .total_cmp(&targets[b].confinement.unwrap_or(0.0))
-        });
+        lowest_confinement_first(targets, &mut ts);
         let Some(&t) = ts.first() else {
             let at = ps.confinement.map(|c| format!(" at σ3 = {} MPa", c / 1e6)).unwrap_or_default();
+            let props: Vec<String> = targets.iter().map(|t| t.label()).collect();
             return Err(err(
                 &f("property"),
                 format!(
@@ -951,7 +949,7 @@ struct Runner<'a> {
     reach: Reach,
     /// The one-to-one pairs (target, parameter, prior) in order: the file's, the thesis', or
     /// those the measuring round found.
-    pairs: Vec<(usize, usize, f64)>,
+    pairs: Vec<Pair>,
 }
 
 impl Runner<'_> {
@@ -1271,19 +1269,23 @@ impl From<Error> for HaltOr {
 /// A one-to-one pair: (target index, parameter index, prior sensitivity).
 pub type Pair = (usize, usize, f64);
 
+/// Sorts target indices by their test's confinement, the lowest first (stable).
+fn lowest_confinement_first(targets: &[Target], ts: &mut [usize]) {
+    ts.sort_by(|&a, &b| {
+        targets[a]
+            .confinement
+            .unwrap_or(0.0)
+            .total_cmp(&targets[b].confinement.unwrap_or(0.0))
+    });
+}
+
 /// The one-to-one pairs: (target index, parameter index, prior sensitivity), in the order of
 /// `PAIRS`; a parameter serves one target.
-pub fn pairing(targets: &[Target], params: &[Param]) -> Vec<(usize, usize, f64)> {
-    let mut out: Vec<(usize, usize, f64)> = Vec::new();
+pub fn pairing(targets: &[Target], params: &[Param]) -> Vec<Pair> {
+    let mut out: Vec<Pair> = Vec::new();
     for (prop, prefs) in PAIRS {
-        // targets of this property, the lowest confinement first
         let mut ts: Vec<usize> = (0..targets.len()).filter(|&k| targets[k].property == *prop).collect();
-        ts.sort_by(|&a, &b| {
-            targets[a]
-                .confinement
-                .unwrap_or(0.0)
-                .total_cmp(&targets[b].confinement.unwrap_or(0.0))
-        });
+        lowest_confinement_first(targets, &mut ts);
         for t in ts {
             if let Some((p, s)) = prefs.iter().find_map(|(name, s)| {
                 let p = params.iter().position(|q| q.name == *name)?;
@@ -1562,7 +1564,7 @@ fn search(r: &mut Runner) -> std::result::Result<String, HaltOr> {
     // the Jacobian of the scaled residuals in ln(parameter), column by column as the runs give
     // them; `None` until a run has moved that parameter alone
     let mut jac: Vec<Option<Vec<f64>>> = vec![None; cal.params.len()];
-    if cal.measure_pairs {
+    if matches!(cal.pairing, Pairing::Measured) {
         let runs = measuring_round(r, &bounds, &cur)?;
         let (pairs, cols) = measured_pairs(cal, &cur, &runs);
         jac = cols;
@@ -1633,7 +1635,7 @@ pub fn sensitivities(cal: &Calibration, cur: &Eval, runs: &[Eval]) -> Vec<Vec<Op
 pub fn measured_pairs(cal: &Calibration, cur: &Eval, runs: &[Eval]) -> (Vec<Pair>, Vec<Option<Vec<f64>>>) {
     let nt = cal.targets.len();
     let sens = sensitivities(cal, cur, runs);
-    let mut pairs: Vec<(usize, usize, f64)> = Vec::new();
+    let mut pairs: Vec<Pair> = Vec::new();
     loop {
         let mut best: Option<(usize, usize, f64, f64)> = None;
         for (t, row) in sens.iter().enumerate() {
@@ -2185,8 +2187,7 @@ mod tests {
             seeds: Vec::new(),
             material: None,
             base_edit: MaterialEdit::default(),
-            pairs: None,
-            measure_pairs: true,
+            pairing: Pairing::Measured,
         }
     }
 
@@ -2260,6 +2261,17 @@ mod tests {
         let (pairs3, cols3) = measured_pairs(&cal, &cur, &runs3);
         assert!(pairs3.iter().all(|x| x.1 != 1), "{pairs3:?}");
         assert!(cols3[1].is_none());
+        // a parameter left over whose effect falls short of a quarter tolerance per doubling
+        // (μ on E: ln 1.025 / ln 2 / 0.1 · ln 2 = 0.247) pairs nothing: E is left to the joint
+        // stage
+        let runs4 = vec![
+            ev(1, vec![14e9, 0.3, 0.5], [40.0, 20e6, 2e9, 5.0e6]),
+            ev(2, vec![7e9, 0.6, 0.5], [46.0, 10e6, 2e9, 5.0e6]),
+            ev(3, vec![7e9, 0.3, 1.0], [40.0, 10e6, 2.05e9, 5.0e6]),
+        ];
+        let (pairs4, _) = measured_pairs(&cal, &cur, &runs4);
+        let which4: Vec<(usize, usize)> = pairs4.iter().map(|x| (x.0, x.1)).collect();
+        assert_eq!(which4, vec![(1, 0), (0, 1)]);
         assert_eq!(
             cal.pairs_text(&pairs),
             "young at σ3 = 2.41 MPa ← contact_modulus, ucs at σ3 = 0 MPa ← bonded_fraction, friction_angle ← friction (measured order)"

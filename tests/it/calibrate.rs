@@ -356,16 +356,18 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
 fn bad_calibrations_are_refused_by_name() {
     let dir = temp_dir("calibrate-bad");
     base(dir.path(), "[0, 2.41e6]");
-    let check = |targets: &str, params: &str| -> String {
-        let f = dir.path().join("bad.json");
-        std::fs::write(
-            &f,
-            format!(r#"{{ "base": "base.json", "targets": [{targets}], "parameters": {{ {params} }} }}"#),
-        )
-        .unwrap();
+    // `spall check` on a calibration file of the base and `fields`: (passed, stdout, stderr)
+    let checked = |fields: &str| -> (bool, String, String) {
+        let f = dir.path().join("cal.json");
+        std::fs::write(&f, format!(r#"{{ "base": "base.json", {fields} }}"#)).unwrap();
         let o = spall_cmd().arg("check").arg(&f).output().unwrap();
-        assert!(!o.status.success(), "accepted: {targets} / {params}");
-        String::from_utf8_lossy(&o.stderr).to_string()
+        let txt = |b: &[u8]| String::from_utf8_lossy(b).to_string();
+        (o.status.success(), txt(&o.stdout), txt(&o.stderr))
+    };
+    let check = |targets: &str, params: &str| -> String {
+        let (ok, _, e) = checked(&format!(r#""targets": [{targets}], "parameters": {{ {params} }}"#));
+        assert!(!ok, "accepted: {targets} / {params}");
+        e
     };
     let ok_t = r#"{ "property": "ucs", "value": 5e6, "tolerance": 0.05 }"#;
     let ok_p = r#""bond_strength_scale": { "range": [0.5, 2] }"#;
@@ -399,34 +401,16 @@ fn bad_calibrations_are_refused_by_name() {
     let e = check(ok_t, "");
     assert!(e.contains("parameters") && e.contains("at least one parameter"), "{e}");
     // seeds need a base that generates its specimen: this one names a file
-    let f = dir.path().join("seeds.json");
-    std::fs::write(
-        &f,
-        format!(r#"{{ "base": "base.json", "seeds": [1, 2], "targets": [{ok_t}], "parameters": {{ {ok_p} }} }}"#),
-    )
-    .unwrap();
-    let o = spall_cmd().arg("check").arg(&f).output().unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && e.contains("seeds") && e.contains("generates its specimen"),
-        "{e}"
-    );
+    let (ok, _, e) = checked(&format!(r#""seeds": [1, 2], "targets": [{ok_t}], "parameters": {{ {ok_p} }}"#));
+    assert!(!ok && e.contains("seeds") && e.contains("generates its specimen"), "{e}");
     // the file's own one-to-one pairs: each names a target and a parameter of the file, each
     // parameter once, with a prior the thesis' order gives or the file does
     let pairs = |pairs: &str| -> (bool, String, String) {
-        let f = dir.path().join("pairs.json");
-        std::fs::write(
-            &f,
-            format!(
-                r#"{{ "base": "base.json", "targets": [{ok_t}, {{ "property": "young", "confinement": 2.41e6, "value": 5e9, "tolerance": 0.1 }}],
-                     "parameters": {{ {ok_p}, "bonded_fraction": {{ "range": [0.2, 0.9] }}, "contact_modulus": {{ "range": [1e9, 5e10] }} }},
-                     "pairs": [{pairs}] }}"#
-            ),
-        )
-        .unwrap();
-        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
-        let txt = |b: &[u8]| String::from_utf8_lossy(b).to_string();
-        (o.status.success(), txt(&o.stdout), txt(&o.stderr))
+        checked(&format!(
+            r#""targets": [{ok_t}, {{ "property": "young", "confinement": 2.41e6, "value": 5e9, "tolerance": 0.1 }}],
+               "parameters": {{ {ok_p}, "bonded_fraction": {{ "range": [0.2, 0.9] }}, "contact_modulus": {{ "range": [1e9, 5e10] }} }},
+               "pairs": [{pairs}]"#
+        ))
     };
     let (ok, _, e) = pairs(r#"{ "property": "cohesion", "parameter": "bonded_fraction" }"#);
     assert!(
@@ -452,15 +436,9 @@ fn bad_calibrations_are_refused_by_name() {
     let (ok, _, e) = pairs("");
     assert!(!ok && e.contains("pairs") && e.contains("empty"), "{e}");
     let pairing = |how: &str| -> String {
-        let f = dir.path().join("pairing.json");
-        std::fs::write(
-            &f,
-            format!(r#"{{ "base": "base.json", "targets": [{ok_t}], "parameters": {{ {ok_p} }}, {how} }}"#),
-        )
-        .unwrap();
-        let o = spall_cmd().arg("check").arg(&f).output().unwrap();
-        assert!(!o.status.success(), "accepted: {how}");
-        String::from_utf8_lossy(&o.stderr).to_string()
+        let (ok, _, e) = checked(&format!(r#""targets": [{ok_t}], "parameters": {{ {ok_p} }}, {how}"#));
+        assert!(!ok, "accepted: {how}");
+        e
     };
     let e = pairing(r#""pairing": "guessed""#);
     assert!(
@@ -477,15 +455,8 @@ fn bad_calibrations_are_refused_by_name() {
         "{out}"
     );
     // a good one passes the same check
-    let f = dir.path().join("good.json");
-    std::fs::write(
-        &f,
-        format!(r#"{{ "base": "base.json", "targets": [{ok_t}], "parameters": {{ {ok_p} }} }}"#),
-    )
-    .unwrap();
-    let o = spall_cmd().arg("check").arg(&f).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let out = String::from_utf8_lossy(&o.stdout);
+    let (ok, out, e) = checked(&format!(r#""targets": [{ok_t}], "parameters": {{ {ok_p} }}"#));
+    assert!(ok, "{e}");
     assert!(out.contains("a calibration of 1 parameters to 1 targets"), "{out}");
     assert!(
         out.contains("one to one, in order: ucs at σ3 = 0 MPa ← bond_strength_scale (the thesis' order)"),
