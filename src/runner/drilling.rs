@@ -369,6 +369,103 @@ fn start_run<'a>(
     })
 }
 
+/// What a drilling run writes while it steps: the ParaView series every `vtk_every` steps (once
+/// per step at most) and its checkpoints.
+struct Outputs<'a> {
+    vtk: Option<crate::vtk::Series>,
+    every: Option<u64>,
+    next: u64,
+    last: Option<u64>,
+    ck: Checkpoints<'a>,
+}
+
+impl Outputs<'_> {
+    /// A ParaView snapshot at `step` if one is due (or `force`d) and none was written there.
+    fn snapshot(&mut self, sim: &Simulation, step: u64, force: bool) -> Result<()> {
+        if let (Some(v), Some(every)) = (self.vtk.as_mut(), self.every) {
+            if (force || step >= self.next) && self.last != Some(step) {
+                let ps = sim.particles()?;
+                let stress = crate::vtk::particle_stresses(&ps, &crate::measure::pair_contacts(sim)?);
+                v.write(step, sim.time()?, &ps, Some(&stress), sim.events())?;
+                self.next = step + every;
+                self.last = Some(step);
+            }
+        }
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, sim: &Simulation, at: &At) -> Result<()> {
+        self.ck.offer(sim, at.step, || serde_json::json!({ "drilling": at }))
+    }
+}
+
+/// The drilling's stepping, shared by its two stages.
+struct Stepping<'r, 'a> {
+    sim: &'r mut Simulation,
+    at: &'r mut At,
+    hist: &'r mut History,
+    outs: &'r mut Outputs<'a>,
+    servo: &'r BoxServo,
+    progress: &'r mut Progress,
+}
+
+impl Stepping<'_, '_> {
+    /// The ramp, from where it stands: the hole's grains and bonds lose their stiffness in
+    /// `ramp_stages` equal decrements (the bonds' from `base_bonds`, before drilling); then the
+    /// grains go, with their contacts and bonds.
+    fn ramp(&mut self, d: &crate::scenario::DrillingSpec, base_bonds: &[crate::engine::layout::GpuBond], quiet: bool) -> Result<()> {
+        if !quiet && self.at.ramp_done == 0 {
+            eprintln!(
+                "drilling: {} grains in the hole ({} in flaws), stiffness ramped to 0 over {} steps",
+                self.at.hole.len(),
+                self.at.flaw_grains,
+                d.ramp_steps
+            );
+        }
+        let per = d.ramp_steps / d.ramp_stages as u64;
+        for k in self.at.ramp_done + 1..=d.ramp_stages {
+            let f = 1.0 - k as f64 / d.ramp_stages as f64;
+            self.sim.set_stiffness_factors(&self.at.hole, f)?;
+            self.sim.scale_bond_stiffness(&self.at.hole, base_bonds, f)?;
+            if per > 0 {
+                self.servo.run(self.sim, per)?;
+                self.at.step += per;
+            }
+            self.at.ramp_done = k;
+            self.hist.row(self.sim, "ramp", self.at.step, self.servo)?;
+            self.outs.snapshot(self.sim, self.at.step, false)?;
+            self.outs.checkpoint(self.sim, self.at)?;
+            self.progress.update(self.at.step - self.at.loading);
+        }
+        self.sim.remove_particles(&self.at.hole)?;
+        self.at.stage = "equilibrium".into();
+        Ok(())
+    }
+
+    /// Cycles with the far field held until the walls hold it within 1% (or 1 kPa) and the
+    /// unbalanced-force ratio is at most `equilibrium_ratio`, or `max_steps` are spent; returns
+    /// whether it was reached and the stresses the walls held last.
+    fn equilibrium(&mut self, d: &crate::scenario::DrillingSpec) -> Result<(bool, [f64; 3])> {
+        let chunk = d.history_every.max(10 * d.servo.interval as u64);
+        let mut held = self.servo.read(&self.sim.walls()?)?.stress;
+        while self.at.eq_steps < d.max_steps {
+            let r = self.servo.run(self.sim, chunk)?;
+            self.at.eq_steps += chunk;
+            self.at.step += chunk;
+            held = r.stress;
+            let u = self.hist.row(self.sim, "equilibrium", self.at.step, self.servo)?;
+            self.outs.snapshot(self.sim, self.at.step, false)?;
+            self.progress.update(self.at.step - self.at.loading);
+            let ok = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
+            if ok && u <= d.equilibrium_ratio {
+                return Ok((true, held));
+            }
+            self.outs.checkpoint(self.sim, self.at)?;
+        }
+        Ok((false, held))
+    }
+}
+
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
@@ -384,95 +481,49 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         mut at,
         mut hist,
         resumed_from,
-        mut ck,
+        ck,
         drill_begins,
     } = start_run(job, opt, &gpu, &out, &servo, resume, &hash)?;
     sim.set_steps_per_submit(d.steps_per_submit);
-    let g = at.geometry;
     // the state before drilling, for the porosity it started from and the bonds' own stiffness
     let before_path = out.path.join("before.spall");
     let (before, base_bonds) = {
         let b = Simulation::restore(gpu.clone(), &crate::state::State::load(&before_path)?)?;
         (Field::of(&b)?, b.raw_bonds()?)
     };
-    let mut vtk = match d.vtk_every {
-        Some(_) => Some(crate::vtk::Series::resume(&out.path.join("vtk"), at.step)?),
-        None => None,
-    };
-    let (mut vtk_next, mut vtk_last) = (0u64, None);
-    let mut snapshot = |sim: &Simulation, step: u64, force: bool| -> Result<()> {
-        if let (Some(v), Some(every)) = (vtk.as_mut(), d.vtk_every) {
-            if (force || step >= vtk_next) && vtk_last != Some(step) {
-                let ps = sim.particles()?;
-                let stress = crate::vtk::particle_stresses(&ps, &crate::measure::pair_contacts(sim)?);
-                v.write(step, sim.time()?, &ps, Some(&stress), sim.events())?;
-                vtk_next = step + every;
-                vtk_last = Some(step);
-            }
-        }
-        Ok(())
+    let mut outs = Outputs {
+        vtk: match d.vtk_every {
+            Some(_) => Some(crate::vtk::Series::resume(&out.path.join("vtk"), at.step)?),
+            None => None,
+        },
+        every: d.vtk_every,
+        next: 0,
+        last: None,
+        ck,
     };
     if drill_begins {
-        snapshot(&sim, at.step, true)?;
+        outs.snapshot(&sim, at.step, true)?;
     }
-    let mut checkpoint = |sim: &Simulation, at: &At| ck.offer(sim, at.step, || serde_json::json!({ "drilling": at }));
-
-    // the ramp: the hole's grains and bonds lose their stiffness in equal decrements
-    let per = d.ramp_steps / d.ramp_stages as u64;
     let (t_drill, step_drill) = (Instant::now(), at.step);
     let mut progress = Progress::budget("drilling", d.ramp_steps + d.max_steps, opt.quiet);
-    if at.stage == "ramp" {
-        if !opt.quiet && at.ramp_done == 0 {
-            eprintln!(
-                "drilling: {} grains in the hole ({} in flaws), stiffness ramped to 0 over {} steps",
-                at.hole.len(),
-                at.flaw_grains,
-                d.ramp_steps
-            );
-        }
-        for k in at.ramp_done + 1..=d.ramp_stages {
-            let f = 1.0 - k as f64 / d.ramp_stages as f64;
-            sim.set_stiffness_factors(&at.hole, f)?;
-            sim.scale_bond_stiffness(&at.hole, &base_bonds, f)?;
-            if per > 0 {
-                servo.run(&mut sim, per)?;
-                at.step += per;
-            }
-            at.ramp_done = k;
-            hist.row(&sim, "ramp", at.step, &servo)?;
-            snapshot(&sim, at.step, false)?;
-            checkpoint(&sim, &at)?;
-            progress.update(at.step - at.loading);
-        }
-        sim.remove_particles(&at.hole)?;
-        at.stage = "equilibrium".into();
+    let mut stepping = Stepping {
+        sim: &mut sim,
+        at: &mut at,
+        hist: &mut hist,
+        outs: &mut outs,
+        servo: &servo,
+        progress: &mut progress,
+    };
+    if stepping.at.stage == "ramp" {
+        stepping.ramp(d, &base_bonds, opt.quiet)?;
     }
-
-    // to equilibrium with the far field held
-    let chunk = d.history_every.max(10 * d.servo.interval as u64);
-    let mut reached = false;
-    let mut held = servo.read(&sim.walls()?)?.stress;
-    while at.eq_steps < d.max_steps {
-        let r = servo.run(&mut sim, chunk)?;
-        at.eq_steps += chunk;
-        at.step += chunk;
-        held = r.stress;
-        let u = hist.row(&sim, "equilibrium", at.step, &servo)?;
-        snapshot(&sim, at.step, false)?;
-        progress.update(at.step - at.loading);
-        let ok = (0..3).all(|k| (r.stress[k] - d.stress[k]).abs() <= (0.01 * d.stress[k]).max(1e3));
-        if ok && u <= d.equilibrium_ratio {
-            reached = true;
-            break;
-        }
-        checkpoint(&sim, &at)?;
-    }
+    let (reached, held) = stepping.equilibrium(d)?;
     hist.file.finish()?;
     let drill_rate = {
         let live = sim.particles()?.iter().filter(|p| !p.removed).count() as f64;
         live * (at.step - step_drill) as f64 / t_drill.elapsed().as_secs_f64().max(1e-9)
     };
-    snapshot(&sim, at.step, true)?;
+    outs.snapshot(&sim, at.step, true)?;
     // the last row read it, at this step
     let u_final = match hist.rows.last() {
         Some(r) if r.0 == at.step => r.4,
@@ -484,6 +535,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
             d.max_steps, d.equilibrium_ratio
         );
     }
+    let g = at.geometry;
     let info = serde_json::json!({ "drilling": { "geometry": g, "events_from": at.events_from, "stress": d.stress } });
     crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("final.spall"))?;
     out.wrote("final.spall");
@@ -510,7 +562,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         walls_final: held,
         far_field_ratio: [0, 1, 2].map(|k| held[k] / d.stress[k]),
         steps_loading: at.loading,
-        steps_ramp: per * d.ramp_stages as u64,
+        steps_ramp: d.ramp_steps / d.ramp_stages as u64 * d.ramp_stages as u64,
         steps_equilibrium: at.eq_steps,
         equilibrium_reached: reached,
         unbalanced_ratio_final: u_final,
