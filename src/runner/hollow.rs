@@ -534,6 +534,26 @@ struct TwcAt {
     step: u64,
 }
 
+/// Whether the newest stage's volumetric strain increment (to `latest` from the last of
+/// `done`, the stages before it) is more than `factor` × the elastic stages' mean increment. The
+/// elastic stages are the first third of the increments so far (at least two), the first one,
+/// from no pressure to the first stage, left out; until there is one increment beyond them, no.
+fn volumetric_jump(done: &[f64], latest: f64, factor: f64) -> bool {
+    let dv: Vec<f64> = std::iter::once(0.0)
+        .chain(done.iter().copied())
+        .chain(std::iter::once(latest))
+        .collect::<Vec<_>>()
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .collect();
+    let n_el = (dv.len() / 3).max(2);
+    if dv.len() <= n_el + 1 {
+        return false;
+    }
+    let elastic = dv[1..=n_el].iter().sum::<f64>() / n_el as f64;
+    elastic > 0.0 && *dv.last().unwrap() > factor * elastic
+}
+
 /// A stage's row of stages.csv.
 fn stage_line(st: &TwcStage) -> String {
     format!(
@@ -639,23 +659,9 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
         f.flush()?;
         progress.update(k as u64);
         // the collapse: a stage the servo could not hold, or a volumetric strain increment far
-        // beyond the elastic stages' (the first third of the stages so far, at least two)
-        let jump = {
-            let dv: Vec<f64> = std::iter::once(0.0)
-                .chain(at.stages.iter().map(|s| s.volumetric_strain))
-                .chain(std::iter::once(st.volumetric_strain))
-                .collect::<Vec<_>>()
-                .windows(2)
-                .map(|w| w[1] - w[0])
-                .collect();
-            let n_el = (dv.len() / 3).max(2);
-            if dv.len() > n_el + 1 {
-                let elastic = dv[1..=n_el].iter().sum::<f64>() / n_el as f64;
-                elastic > 0.0 && *dv.last().unwrap() > t.collapse_strain_jump * elastic
-            } else {
-                false
-            }
-        };
+        // beyond the elastic stages'
+        let done: Vec<f64> = at.stages.iter().map(|s| s.volumetric_strain).collect();
+        let jump = volumetric_jump(&done, st.volumetric_strain, t.collapse_strain_jump);
         let held_p = at.stages.last().map_or(0.0, |s| s.pressure);
         at.stages.push(st);
         if !held {
@@ -724,4 +730,28 @@ fn plot_twc(out: &OutDir, stages: &[TwcStage], collapse: Option<f64>) -> Result<
         ));
     }
     crate::plot::write(out, "pressure_volumetric.png", &c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::volumetric_jump;
+
+    #[test]
+    fn the_collapse_is_an_increment_beyond_the_elastic_stages() {
+        // increments 1e-4 each (the first, from no pressure, 5e-4 and left out of the mean)
+        let el = [5e-4, 6e-4, 7e-4];
+        // two elastic increments and none beyond them: too early to tell, whatever comes
+        assert!(!volumetric_jump(&el[..2], 1.0, 5.0));
+        // the fourth stage's increment against the mean of increments 2-3 (1e-4), factor 5
+        assert!(!volumetric_jump(&el, 7e-4 + 4.9e-4, 5.0));
+        assert!(volumetric_jump(&el, 7e-4 + 5.1e-4, 5.0));
+        // with more stages the elastic part grows to a third of the increments: stages 1-9 at
+        // 1e-4 a stage from 5e-4, the 10th's 4e-4 is 4x their mean
+        let long: Vec<f64> = (0..9).map(|k| 5e-4 + 1e-4 * k as f64).collect();
+        let last = *long.last().unwrap();
+        assert!(!volumetric_jump(&long, last + 4e-4, 5.0));
+        assert!(volumetric_jump(&long, last + 4e-4, 3.9));
+        // a specimen that contracts no more (elastic mean 0) has no jump to measure against
+        assert!(!volumetric_jump(&[5e-4, 5e-4, 5e-4], 1.0, 5.0));
+    }
 }
