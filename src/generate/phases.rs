@@ -133,6 +133,53 @@ fn unsettled(e: Error, sim: &Simulation, phase: &str, (s, r): ([f64; 3], f64), (
     Error::NotConverged { stage, message }
 }
 
+/// A packing relaxed at its present size: the walls' stresses, the unbalanced-force ratio, the
+/// chunks it took, and whether the mean stress had stopped drifting.
+struct Relaxed {
+    sig: [f64; 3],
+    ratio: f64,
+    k: u32,
+    steady: bool,
+}
+
+/// Cycles in chunks until the packing is at rest with its mean stress steady (a packing below
+/// jamming relaxes with a small unbalanced force while its stress decays steadily), goes loose
+/// (under `LOOSE` σ0: no ratio read), or `REST_CHUNKS` are spent.
+fn relax_at_size(sim: &mut Simulation, run: &mut Run, ctl: &WallServo, chunk: u64) -> Result<Relaxed> {
+    let sigma0 = run.spec.isotropic_stress;
+    let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
+    let mut p_last = f64::NAN;
+    loop {
+        sim.step(chunk)?;
+        run.spend("growth", chunk)?;
+        k += 1;
+        let sig = ctl.read(&sim.walls()?)?;
+        let p = (sig[0] + sig[1] + sig[2]) / 3.0;
+        if p < LOOSE * sigma0 {
+            return Ok(Relaxed { sig, ratio, k, steady });
+        }
+        ratio = unbalanced_ratio(sim)?;
+        steady = (p - p_last).abs() <= STEADY * p_last;
+        p_last = p;
+        if (ratio <= REST && steady) || k >= REST_CHUNKS {
+            return Ok(Relaxed { sig, ratio, k, steady });
+        }
+    }
+}
+
+/// The packing's affine bulk stiffness dp/d(ln s) from its particle contacts at `radii`: the
+/// pairs' affine stiffness summed over 3 × the specimen's volume `vol`.
+fn affine_modulus(sim: &Simulation, law: &crate::model::ContactLaw, radii: &[f64], vol: f64) -> Result<f64> {
+    let mut m = 0.0;
+    for c in sim.contacts()? {
+        if c.j & crate::engine::layout::WALL_BIT == 0 {
+            let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
+            m += law.pair_affine_stiffness(ra, rb);
+        }
+    }
+    Ok(m / (3.0 * vol))
+}
+
 /// The radius growth of phase 2: the radii grow together, frictionless, inside the fixed walls,
 /// with the packing relaxed to its energy minimum by FIRE at every size (the radius expansion of
 /// Potyondy & Cundall 2004, as a compress-and-minimise jamming protocol). The radii first grow
@@ -185,27 +232,7 @@ pub(super) fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServ
                 sim.set_radii(&radii, true)?;
             }
             g.applied = Some(s);
-            let (mut ratio, mut k, mut steady) = (f64::INFINITY, 0, false);
-            let mut sig;
-            let mut p_last = f64::NAN;
-            loop {
-                sim.step(chunk)?;
-                run.spend("growth", chunk)?;
-                k += 1;
-                sig = ctl.read(&sim.walls()?)?;
-                let p = (sig[0] + sig[1] + sig[2]) / 3.0;
-                if p < LOOSE * sigma0 {
-                    break;
-                }
-                ratio = unbalanced_ratio(sim)?;
-                // at rest, and the stress no longer drifting (a packing below jamming relaxes
-                // with a small unbalanced force while its stress decays steadily)
-                steady = (p - p_last).abs() <= STEADY * p_last;
-                p_last = p;
-                if (ratio <= REST && steady) || k >= REST_CHUNKS {
-                    break;
-                }
-            }
+            let Relaxed { sig, ratio, k, steady } = relax_at_size(sim, run, ctl, chunk)?;
             let p = (sig[0] + sig[1] + sig[2]) / 3.0;
             if debug {
                 eprintln!(
@@ -248,16 +275,7 @@ pub(super) fn grow(sim: &mut Simulation, run: &mut Run, vol: f64, ctl: &WallServ
             }
             let loaded = p >= LOOSE * sigma0;
             // the affine stiffness, when the contacts carry load (no readback while loose)
-            let mut m = 0.0;
-            if loaded {
-                for c in sim.contacts()? {
-                    if c.j & crate::engine::layout::WALL_BIT == 0 {
-                        let (ra, rb) = (radii[c.i as usize], radii[c.j as usize]);
-                        m += law.pair_affine_stiffness(ra, rb);
-                    }
-                }
-                m /= 3.0 * vol;
-            }
+            let m = if loaded { affine_modulus(sim, &law, &radii, vol)? } else { 0.0 };
             let m_est = match last {
                 Some((s1, p1)) if loaded && s != s1 => ((p - p1) / (s / s1).ln()).clamp(0.02 * m, m),
                 _ => m,
