@@ -80,6 +80,9 @@ fn prepare(
     generation: Option<&std::path::Path>,
 ) -> Result<Simulation> {
     let mut sim = super::box_specimen(gpu, out, opt, &job.specimen, generation)?;
+    if let Some(m) = &job.scenario.wellbore.material {
+        super::triaxial::apply_material(&mut sim, m)?;
+    }
     super::switch_off_failure(&mut sim, false, false)?;
     Ok(sim)
 }

@@ -498,6 +498,9 @@ pub struct WellboreSpec {
     pub stress: [f64; 3],
     /// The hole's radius [m]; at most a quarter of the slab's smaller side.
     pub hole_radius: f64,
+    /// Micro-parameters changed on the slab before loading (breakage and crushing stay off).
+    #[serde(default)]
+    pub material: Option<MaterialEdit>,
     /// Width of each measurement ring [m] (default: the largest particle diameter)...
     #[serde(default)]
     pub ring_width: Option<f64>,

@@ -498,6 +498,9 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
         cx.bounded("wellbore.ring_width", rw, crate::model::limits::RADIUS)?;
     }
     cx.range("wellbore.rings", w.rings as f64, 1.0, 50.0)?;
+    if let Some(m) = &w.material {
+        material_edit(cx, "wellbore.material", m)?;
+    }
     cx.range("wellbore.sector_deg", w.sector_deg, 1.0, 45.0)?;
     cx.range("wellbore.poisson", w.poisson, 0.0, 0.5)?;
     cx.range("wellbore.equilibrium_ratio", w.equilibrium_ratio, 1e-5, 0.5)?;

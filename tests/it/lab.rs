@@ -278,6 +278,11 @@ fn bad_wellbores_are_refused_by_name() {
     );
     let e = check(&format!(r#"{}, "stress": [40e6, 20e6], "hole_radius": 0.006"#, g(&slab)));
     assert!(e.contains("wellbore.stress: invalid length 2"), "{e}");
+    let e = check(&format!(
+        r#"{}, "stress": [40e6, 20e6, 30e6], "hole_radius": 0.006, "material": {{ "friction": -1 }}"#,
+        g(&slab)
+    ));
+    assert!(e.contains("wellbore.material.friction: must be in [0, 100] (got -1)"), "{e}");
 }
 
 #[test]
