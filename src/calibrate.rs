@@ -663,7 +663,8 @@ fn check_targets(specs: &[TargetSpec], confining: &[f64], err: &dyn Fn(&str, Str
 }
 
 /// The parameters of a calibration file, checked, each starting from its `start`, else from
-/// the specimen's material `own` (within the range), else from the range's geometric middle.
+/// the base's value (the specimen's material `own` with the base's edit; within the range), else
+/// from the range's geometric middle.
 fn check_parameters(
     specs: &serde_json::Map<String, Value>,
     own: Option<&Material>,
@@ -696,7 +697,12 @@ fn check_parameters(
                 return Err(err(&format!("{field}.start"), format!("{s} is outside the range [{lo}, {hi}]")));
             }
         }
-        let own = own.and_then(|m| current(name, m));
+        // the base's own value: its material edit's scale of the strengths, where it sets one
+        // (`own` holds the strengths already scaled, and a run's scale replaces the base's)
+        let own = own.and_then(|m| current(name, m)).map(|v| match name {
+            "bond_strength_scale" => base_edit.bond_strength_scale.unwrap_or(v),
+            _ => v,
+        });
         let start = ps.start.or(own).map(|s| s.clamp(lo, hi)).unwrap_or((lo * hi).sqrt());
         params.push(Param {
             name: name.to_string(),
@@ -2064,6 +2070,33 @@ fn plot_convergence(out: &crate::output::OutDir, cal: &Calibration, evals: &[Eva
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parameter_starts_from_the_bases_edit() {
+        let err = |f: &str, m: String| Error::input(f, m);
+        let specs: serde_json::Map<String, Value> = serde_json::from_str(
+            r#"{ "bond_strength_scale": { "range": [0.2, 20] }, "friction": { "range": [0.2, 5] },
+                 "contact_modulus": { "range": [1e9, 1e11], "start": 2e10 } }"#,
+        )
+        .unwrap();
+        let base = MaterialEdit {
+            bond_strength_scale: Some(1.6),
+            friction: Some(0.46),
+            ..Default::default()
+        };
+        let own = material_with(&crate::model::Material::castlegate(), &base);
+        let p = check_parameters(&specs, Some(&own), &base, &err).unwrap();
+        let start = |n: &str| p.iter().find(|q| q.name == n).unwrap().start;
+        // the base scales the strengths by 1.6: a run's scale replaces that one, so it starts there
+        assert_eq!(start("bond_strength_scale"), 1.6);
+        assert_eq!(start("friction"), 0.46);
+        assert_eq!(start("contact_modulus"), 2e10);
+        // without an edit the scale starts at the specimen's own strengths
+        let none = MaterialEdit::default();
+        let own = material_with(&crate::model::Material::castlegate(), &none);
+        let p = check_parameters(&specs, Some(&own), &none, &err).unwrap();
+        assert_eq!(p.iter().find(|q| q.name == "bond_strength_scale").unwrap().start, 1.0);
+    }
 
     #[test]
     fn the_refinement_steps_on_the_secant_of_two_runs_that_moved_its_parameter_alone() {
