@@ -321,8 +321,8 @@ pub struct Calibration {
     /// The seeds the generated specimen is made with, one specimen each (OUT/specimen-seed-S);
     /// empty: the base's one specimen.
     pub seeds: Vec<u64>,
-    /// The specimen's material with the base's own material edit (none when it is generated:
-    /// read once it exists).
+    /// The specimen's own material, before the base's edit (none when it is generated: read
+    /// once it exists). A run's edit, the base's with the parameters set, applies to it.
     material: Option<Material>,
     base_edit: MaterialEdit,
     /// Where the one-to-one pairs come from.
@@ -419,19 +419,20 @@ pub fn load(file: &Path) -> Result<Calibration> {
     let base_edit = t.material.unwrap_or_default();
     // the specimen's material: read from its file, or (for the parameters' starts only) the one
     // its generation will give it; a generated specimen's own is read once it is made
-    let (specimen, material, generated) = match (&job.source, base["triaxial"]["specimen"].clone()) {
-        (crate::scenario::SpecimenSource::File { state, .. }, Value::String(p)) => {
-            (Ok(PathBuf::from(p)), Some(material_with(&state.header.material, &base_edit)), None)
-        }
+    let (specimen, material, own) = match (&job.source, base["triaxial"]["specimen"].clone()) {
+        (crate::scenario::SpecimenSource::File { state, .. }, Value::String(p)) => (
+            Ok(PathBuf::from(p)),
+            Some(state.header.material.clone()),
+            material_with(&state.header.material, &base_edit),
+        ),
         (crate::scenario::SpecimenSource::Generate(g), spec) => {
             let p = spec["generate"].as_str().map(PathBuf::from).unwrap_or_else(|| g.file.clone());
-            (Err(p), None, Some(material_with(&g.spec.material, &base_edit)))
+            (Err(p), None, material_with(&g.spec.material, &base_edit))
         }
         _ => return Err(err("base", "triaxial.specimen: a specimen file or {\"generate\": file}".into())),
     };
     let targets = check_targets(&cf.targets, &confining, &err)?;
-    let own = material.as_ref().or(generated.as_ref());
-    let params = check_parameters(&cf.parameters, own, &base_edit, &err)?;
+    let params = check_parameters(&cf.parameters, Some(&own), &base_edit, &err)?;
     let pairing = match (cf.pairing.as_deref(), &cf.pairs) {
         (None | Some("thesis"), None) => Pairing::Thesis,
         (None | Some("thesis"), Some(ps)) => Pairing::File(check_pairs(ps, &targets, &params, &err)?),
@@ -714,6 +715,15 @@ fn check_parameters(
         return Err(err(
             &format!("parameters.{k}"),
             format!("unknown parameter (known: {})", PARAMETERS.join(", ")),
+        ));
+    }
+    if let Some(p) = params
+        .iter()
+        .find(|p| base_edit.bond_strength_scale.is_some() && (p.name == "bond_normal_strength" || p.name == "bond_shear_strength"))
+    {
+        return Err(err(
+            &format!("parameters.{}", p.name),
+            "the base's triaxial.material scales the strengths (bond_strength_scale), which would scale this one too: calibrate bond_strength_scale instead, or take the scale out of the base".into(),
         ));
     }
     if params.iter().any(|p| p.name == "bond_strength_scale")
@@ -1318,7 +1328,7 @@ pub fn run(cal: &Calibration, opt: &CalibrateOptions) -> Result<Option<Calibrati
     let specimens = prepare_specimens(cal, opt, &exe)?;
     let material = match &cal.material {
         Some(m) => m.clone(),
-        None => material_with(&crate::state::State::load(&specimens[0])?.header.material, &cal.base_edit),
+        None => crate::state::State::load(&specimens[0])?.header.material,
     };
     let adapter = crate::gpu::Gpu::new(opt.adapter).map(|g| g.describe()).unwrap_or_default();
     let mut r = Runner {
@@ -1496,12 +1506,18 @@ fn target_results(cal: &Calibration, best: &Eval, evals: &[Eval], reach: &Reach)
     targets
 }
 
+/// The material a run at `x` tests: the specimen's own `material` with the run's edit (the base's
+/// edit with the parameters set), applied as the run applies it. Applied to the base-edited
+/// material instead, a base's strength scale would count twice.
+fn calibrated_material(material: &Material, base_edit: &MaterialEdit, params: &[Param], x: &[f64]) -> Material {
+    material_with(material, &edit_of(base_edit, params, x, Some(material)))
+}
+
 /// OUT/material.json (the specimen's material with the best run's parameters, and the
 /// calibration recorded beside it), the convergence plot, summary.json and the log.
 fn write_result(out: &crate::output::OutDir, r: &Runner, best: &Eval, summary: &CalibrationSummary) -> Result<()> {
     let cal = r.cal;
-    let edit = edit_of(&cal.base_edit, &cal.params, &best.x, Some(&r.material));
-    let mat = material_with(&r.material, &edit);
+    let mat = calibrated_material(&r.material, &cal.base_edit, &cal.params, &best.x);
     let mut record = serde_json::json!({
         "file": cal.file.display().to_string(),
         "base": cal.base,
@@ -2072,6 +2088,38 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_calibrated_material_is_the_one_the_best_run_tested() {
+        let own = crate::model::Material::castlegate();
+        let b0 = own.bond.unwrap();
+        let base = MaterialEdit {
+            bond_strength_scale: Some(1.6),
+            friction: Some(0.46),
+            ..Default::default()
+        };
+        let params = vec![Param {
+            name: "bond_strength_scale".into(),
+            range: [0.2, 20.0],
+            start: 1.6,
+        }];
+        // the run's scale (2) replaces the base's (1.6): strengths x 2 of the specimen's own, and
+        // the base's friction kept
+        let m = calibrated_material(&own, &base, &params, &[2.0]);
+        let b = m.bond.unwrap();
+        assert_eq!(b.normal_strength, 2.0 * b0.normal_strength);
+        assert_eq!(b.shear_strength, 2.0 * b0.shear_strength);
+        let crate::model::ContactLaw::Linear(c) = &m.contact;
+        assert_eq!(c.friction, 0.46);
+        // a parameter the base does not scale, with the base's scale left as it is
+        let params = vec![Param {
+            name: "friction".into(),
+            range: [0.2, 5.0],
+            start: 0.46,
+        }];
+        let m = calibrated_material(&own, &base, &params, &[0.9]);
+        assert_eq!(m.bond.unwrap().normal_strength, 1.6 * b0.normal_strength);
+    }
+
+    #[test]
     fn a_parameter_starts_from_the_bases_edit() {
         let err = |f: &str, m: String| Error::input(f, m);
         let specs: serde_json::Map<String, Value> = serde_json::from_str(
@@ -2096,6 +2144,14 @@ mod tests {
         let own = material_with(&crate::model::Material::castlegate(), &none);
         let p = check_parameters(&specs, Some(&own), &none, &err).unwrap();
         assert_eq!(p.iter().find(|q| q.name == "bond_strength_scale").unwrap().start, 1.0);
+        // a strength of its own under the base's scale would be scaled too: refused by name
+        let specs: serde_json::Map<String, Value> = serde_json::from_str(r#"{ "bond_normal_strength": { "range": [1e7, 1e9] } }"#).unwrap();
+        let own = material_with(&crate::model::Material::castlegate(), &base);
+        let e = check_parameters(&specs, Some(&own), &base, &err).unwrap_err().to_string();
+        assert!(
+            e.contains("parameters.bond_normal_strength") && e.contains("scales the strengths"),
+            "{e}"
+        );
     }
 
     #[test]
