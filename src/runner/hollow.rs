@@ -740,17 +740,19 @@ mod tests {
     fn the_collapse_is_an_increment_beyond_the_elastic_stages() {
         // increments 1e-4 each (the first, from no pressure, 5e-4 and left out of the mean)
         let el = [5e-4, 6e-4, 7e-4];
-        // two elastic increments and none beyond them: too early to tell, whatever comes
-        assert!(!volumetric_jump(&el[..2], 1.0, 5.0));
+        // two elastic increments and none beyond them: too early to tell, whatever comes (a
+        // factor under 2 would see this one's jump if it joined the elastic window)
+        assert!(!volumetric_jump(&el[..2], 1.0, 1.5));
         // the fourth stage's increment against the mean of increments 2-3 (1e-4), factor 5
         assert!(!volumetric_jump(&el, 7e-4 + 4.9e-4, 5.0));
         assert!(volumetric_jump(&el, 7e-4 + 5.1e-4, 5.0));
-        // with more stages the elastic part grows to a third of the increments: stages 1-9 at
-        // 1e-4 a stage from 5e-4, the 10th's 4e-4 is 4x their mean
-        let long: Vec<f64> = (0..9).map(|k| 5e-4 + 1e-4 * k as f64).collect();
-        let last = *long.last().unwrap();
-        assert!(!volumetric_jump(&long, last + 4e-4, 5.0));
-        assert!(volumetric_jump(&long, last + 4e-4, 3.9));
+        // with more stages the elastic part grows to a third of the increments: 9 stages, the
+        // increments after the first 1, 2, 3, then 4 (e-4), so the elastic mean is 2e-4 (a
+        // window of 2 would give 1.5e-4, of 4 2.5e-4, shifted by one 3e-4); the 10th's 1e-3 is
+        // 5x that mean
+        let done = [5e-4, 6e-4, 8e-4, 1.1e-3, 1.5e-3, 1.9e-3, 2.3e-3, 2.7e-3, 3.1e-3];
+        assert!(volumetric_jump(&done, 4.1e-3, 4.9));
+        assert!(!volumetric_jump(&done, 4.1e-3, 5.1));
         // a specimen that contracts no more (elastic mean 0) has no jump to measure against
         assert!(!volumetric_jump(&[5e-4, 5e-4, 5e-4], 1.0, 5.0));
     }
