@@ -369,11 +369,10 @@ fn start_run<'a>(
     })
 }
 
-/// What a drilling run writes while it steps: the ParaView series every `vtk_every` steps (once
-/// per step at most) and its checkpoints.
+/// What a drilling run writes while it steps: the ParaView series with its interval in steps
+/// (`vtk_every`; once per step at most) and its checkpoints.
 struct Outputs<'a> {
-    vtk: Option<crate::vtk::Series>,
-    every: Option<u64>,
+    vtk: Option<(crate::vtk::Series, u64)>,
     next: u64,
     last: Option<u64>,
     ck: Checkpoints<'a>,
@@ -382,12 +381,12 @@ struct Outputs<'a> {
 impl Outputs<'_> {
     /// A ParaView snapshot at `step` if one is due (or `force`d) and none was written there.
     fn snapshot(&mut self, sim: &Simulation, step: u64, force: bool) -> Result<()> {
-        if let (Some(v), Some(every)) = (self.vtk.as_mut(), self.every) {
+        if let Some((v, every)) = self.vtk.as_mut() {
             if (force || step >= self.next) && self.last != Some(step) {
                 let ps = sim.particles()?;
                 let stress = crate::vtk::particle_stresses(&ps, &crate::measure::pair_contacts(sim)?);
                 v.write(step, sim.time()?, &ps, Some(&stress), sim.events())?;
-                self.next = step + every;
+                self.next = step + *every;
                 self.last = Some(step);
             }
         }
@@ -493,10 +492,9 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
     };
     let mut outs = Outputs {
         vtk: match d.vtk_every {
-            Some(_) => Some(crate::vtk::Series::resume(&out.path.join("vtk"), at.step)?),
+            Some(every) => Some((crate::vtk::Series::resume(&out.path.join("vtk"), at.step)?, every)),
             None => None,
         },
-        every: d.vtk_every,
         next: 0,
         last: None,
         ck,
