@@ -221,10 +221,19 @@ impl Gpu {
         Ok(k)
     }
 
-    /// A one-line description: name, backend, type.
+    /// A one-line description: name, backend, type, driver version, load width. The driver's
+    /// version is part of it because two versions of one driver can differ by 2× in speed (Mesa
+    /// 22.3 and 25.0's lavapipe on the same machine: docs/performance.md) and may round floats
+    /// differently, so a figure or a bitwise comparison names the one it ran on.
     pub fn describe(&self) -> String {
+        let driver = if self.info.driver_info.trim().is_empty() {
+            self.info.driver.trim()
+        } else {
+            self.info.driver_info.trim()
+        };
+        let driver = if driver.is_empty() { String::new() } else { format!("{driver}, ") };
         format!(
-            "{} ({:?}, {:?}, {}-bit loads)",
+            "{} ({:?}, {:?}, {driver}{}-bit loads)",
             self.info.name,
             self.info.backend,
             self.info.device_type,
