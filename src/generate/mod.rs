@@ -658,16 +658,8 @@ pub fn generate(gpu: &Gpu, spec: &GenerateSpec, progress: ProgressFn) -> Result<
     generate_from(gpu, spec, progress, None, None)
 }
 
-/// `generate`, handing checkpoints to `checkpoints` as it goes, and continuing from `resume`
-/// (one of those checkpoints) when given: the result is then bitwise the one a run never
-/// interrupted gives. A checkpoint of another spec is refused.
-pub fn generate_from<'a>(
-    gpu: &Gpu,
-    spec: &'a GenerateSpec,
-    progress: ProgressFn<'a>,
-    checkpoints: Option<Checkpoints<'a>>,
-    resume: Option<&crate::state::State>,
-) -> Result<(Simulation, GenerateReport)> {
+/// The generation settings a specimen cannot be made from, refused by field.
+fn check(spec: &GenerateSpec) -> Result<()> {
     let mat = &spec.material;
     let [r0, r1] = mat.radius;
     if !(r0 > 0.0 && r1 >= r0) {
@@ -688,10 +680,15 @@ pub fn generate_from<'a>(
             format!("must be > 0 (got {})", spec.isotropic_stress),
         ));
     }
-    // a cylinder cut from a block: the block is a box around it, `block_margin` wider on every
-    // side, made as a bonded specimen at rest at σ0 in the block's setup; then the cylinder is
-    // cut from it (phases::cut_cylinder) and comes to rest in its own walls
-    let block = match (spec.shape, spec.block_margin) {
+    Ok(())
+}
+
+/// The block a cylinder is cut from: a box around it, `block_margin` wider on every side, made
+/// as a bonded specimen at rest at σ0 in this setup; then the cylinder is cut from it
+/// (phases::cut_cylinder) and comes to rest in its own walls. `None` for a specimen grown in its
+/// own walls.
+fn block_setup<'g>(gpu: &'g Gpu, spec: &GenerateSpec) -> Result<Option<Setup<'g>>> {
+    Ok(match (spec.shape, spec.block_margin) {
         (Shape::Cylinder { radius, height }, Some(m)) => {
             if !(m >= 0.0 && m.is_finite()) {
                 return Err(Error::input("generate.block_margin", format!("must be >= 0 (got {m})")));
@@ -721,7 +718,21 @@ pub fn generate_from<'a>(
             return Err(Error::input("generate.block_margin", "only a cylinder is cut from a block"));
         }
         _ => None,
-    };
+    })
+}
+
+/// `generate`, handing checkpoints to `checkpoints` as it goes, and continuing from `resume`
+/// (one of those checkpoints) when given: the result is then bitwise the one a run never
+/// interrupted gives. A checkpoint of another spec is refused.
+pub fn generate_from<'a>(
+    gpu: &Gpu,
+    spec: &'a GenerateSpec,
+    progress: ProgressFn<'a>,
+    checkpoints: Option<Checkpoints<'a>>,
+    resume: Option<&crate::state::State>,
+) -> Result<(Simulation, GenerateReport)> {
+    check(spec)?;
+    let block = block_setup(gpu, spec)?;
     let index = if block.is_some() { [CUT_WALL, 4, 5] } else { [0, 1, 2] };
     let setup = Setup::new(gpu, spec, spec.shape, (DVec3::ZERO, index), Vec::new())?;
     let now = Instant::now();

@@ -481,6 +481,111 @@ struct Loading {
     dt: f64,
 }
 
+/// The grains of the specimen's core as made: within 0.85 of its radius of the axis and 0.3 of
+/// the platens' gap of mid-height. Their radial motion is the UCS's radial strain, which has no
+/// wall to read it from.
+fn core_grains(p0: &[DVec3], axis_point: DVec3, r_spec: f64, (zb, zt): (f64, f64)) -> Vec<bool> {
+    p0.iter()
+        .map(|p| {
+            let rho = ((p.x - axis_point.x).powi(2) + (p.y - axis_point.y).powi(2)).sqrt();
+            rho <= 0.85 * r_spec && (p.z - 0.5 * (zb + zt)).abs() <= 0.3 * (zt - zb)
+        })
+        .collect()
+}
+
+/// Runs `steps` steps of loading: with σ3 > 0 the cylinder servo holds `target` on the wall and
+/// drives the platens at the strain rate; unconfined, the platens move at the strain rate of the
+/// specimen's present height and nothing holds the sides.
+fn advance(sim: &mut Simulation, spec: &Specimen, t: &crate::scenario::TriaxialSpec, s3: f64, target: f64) -> Result<()> {
+    let (c, [b, top]) = (spec.cylinder, spec.platens);
+    if s3 > 0.0 {
+        let servo = CylinderServo::new(c, [b, top], target.max(0.0), AxialControl::StrainRate(t.strain_rate), t.servo)?;
+        return servo.run(sim, t.history_every).map(|_| ());
+    }
+    let w = sim.walls()?;
+    let h = spec.height(&w);
+    for p in [b, top] {
+        sim.set_wall_velocity(p, w[p].normal * (-t.strain_rate * 0.5 * h))?;
+    }
+    sim.step(t.history_every)
+}
+
+/// One history row's measurements, from the walls and the particles.
+struct Row {
+    /// Axial strain, from the platens' gap.
+    axial: f64,
+    /// Radial strain: the wall's for a triaxial, the core grains' for a UCS.
+    radial: f64,
+    /// Radial strain of the core grains, both kinds.
+    radial_particles: f64,
+    axial_stress: f64,
+    lateral_stress: f64,
+    /// |σ_bottom − σ_top|: how far the two platens disagree.
+    platen_difference: f64,
+    kinetic: f64,
+    strain_energy: f64,
+}
+
+/// What the loading measures against: the specimen as it was when the loading began.
+struct Reference<'a, 's> {
+    spec: &'a Specimen<'s>,
+    h0: f64,
+    rc0: f64,
+    axis_point: DVec3,
+    p0: Vec<DVec3>,
+    core: Vec<bool>,
+    area_ucs: f64,
+}
+
+impl Reference<'_, '_> {
+    fn measure(&self, sim: &Simulation, s3: f64) -> Result<Row> {
+        let (c, [b, top]) = (self.spec.cylinder, self.spec.platens);
+        let w = sim.walls()?;
+        let h = self.spec.height(&w);
+        let ps = sim.particles()?;
+        let radial_particles = particle_radial_strain(&ps, &self.p0, self.axis_point, &self.core);
+        let confined = s3 > 0.0;
+        let area = if confined { PI * w[c].radius * w[c].radius } else { self.area_ucs };
+        // the particles already read, the bonds' energy once (`Simulation::energy` adds it)
+        let (kinetic, se) = crate::engine::energy_of(&ps, &sim.forces()?);
+        Ok(Row {
+            axial: (self.h0 - h) / self.h0,
+            radial: if confined {
+                -(w[c].radius - self.rc0) / self.rc0
+            } else {
+                radial_particles
+            },
+            radial_particles,
+            axial_stress: 0.5 * (w[b].normal_force + w[top].normal_force) / area,
+            lateral_stress: if confined {
+                w[c].normal_force / (2.0 * PI * w[c].radius * h)
+            } else {
+                0.0
+            },
+            platen_difference: (w[b].normal_force - w[top].normal_force).abs() / area,
+            kinetic,
+            strain_energy: se + sim.bond_energy()?,
+        })
+    }
+}
+
+impl Loading {
+    /// Records a row: the curve, the rows for the plots, the peak so far.
+    fn record(&mut self, r: &Row, s3: f64, peak_dev: &mut f64) {
+        let (ea, er, sa) = (r.axial, r.radial, r.axial_stress);
+        self.curve.axial_strain.push(ea);
+        self.curve.radial_strain.push(er);
+        self.curve.axial_stress.push(sa);
+        self.rows.push([ea, sa - s3, ea + 2.0 * er]);
+        self.energies.push((ea, r.kinetic, r.strain_energy));
+        self.platen_difference.push((ea, r.platen_difference));
+        if sa - s3 > *peak_dev {
+            *peak_dev = sa - s3;
+            self.peak_strain = ea;
+        }
+    }
+}
+
 /// The loading: the platens at the strain rate, the wall's servo holding σ3 (none for a UCS),
 /// a history row every `history_every` steps into `dir`, until the set axial strain or the
 /// residual; `r_spec` is the specimen's radius as made.
@@ -495,18 +600,19 @@ fn load(
 ) -> Result<Loading> {
     let (c, [b, top]) = (spec.cylinder, spec.platens);
     let w = sim.walls()?;
-    let (h0, rc0) = (spec.height(&w), w[c].radius);
     let axis_point = w[c].point;
     let p0: Vec<DVec3> = sim.particles()?.iter().map(|p| p.pos).collect();
     let (zb, zt) = (w[b].point.z.min(w[top].point.z), w[b].point.z.max(w[top].point.z));
-    let core: Vec<bool> = p0
-        .iter()
-        .map(|p| {
-            let rho = ((p.x - axis_point.x).powi(2) + (p.y - axis_point.y).powi(2)).sqrt();
-            rho <= 0.85 * r_spec && (p.z - 0.5 * (zb + zt)).abs() <= 0.3 * (zt - zb)
-        })
-        .collect();
-    let area_ucs = PI * r_spec * r_spec;
+    let core = core_grains(&p0, axis_point, r_spec, (zb, zt));
+    let reference = Reference {
+        spec,
+        h0: spec.height(&w),
+        rc0: w[c].radius,
+        axis_point,
+        p0,
+        core,
+        area_ucs: PI * r_spec * r_spec,
+    };
     let mut hist = dir.create("history.csv")?;
     hist.line("step,time,axial_strain,radial_strain,radial_strain_particles,volumetric_strain,axial_stress,lateral_stress,deviator,bonds_broken_tension,bonds_broken_shear,crushed,kinetic_energy,strain_energy,platen_difference")?;
     let mut l = Loading {
@@ -533,65 +639,29 @@ fn load(
     // `LATERAL_INTEGRAL` × the error per row (at most half of σ3), takes the lag out
     let mut offset = 0.0;
     l.stopped_at = loop {
-        if s3 > 0.0 {
-            let servo = CylinderServo::new(
-                c,
-                [b, top],
-                (s3 + offset).max(0.0),
-                AxialControl::StrainRate(t.strain_rate),
-                t.servo,
-            )?;
-            servo.run(sim, t.history_every)?;
-        } else {
-            let w = sim.walls()?;
-            let h = spec.height(&w);
-            for p in [b, top] {
-                sim.set_wall_velocity(p, w[p].normal * (-t.strain_rate * 0.5 * h))?;
-            }
-            sim.step(t.history_every)?;
-        }
+        advance(sim, spec, t, s3, s3 + offset)?;
         l.steps += t.history_every;
-        let w = sim.walls()?;
-        let h = spec.height(&w);
-        let ea = (h0 - h) / h0;
-        let er_wall = -(w[c].radius - rc0) / rc0;
-        let ps = sim.particles()?;
-        let er_p = particle_radial_strain(&ps, &p0, axis_point, &core);
-        let er = if s3 > 0.0 { er_wall } else { er_p };
-        let area = if s3 > 0.0 { PI * w[c].radius * w[c].radius } else { area_ucs };
-        let sa = 0.5 * (w[b].normal_force + w[top].normal_force) / area;
-        let dp = (w[b].normal_force - w[top].normal_force).abs() / area;
-        let sl = if s3 > 0.0 {
-            w[c].normal_force / (2.0 * PI * w[c].radius * h)
-        } else {
-            0.0
-        };
+        let r = reference.measure(sim, s3)?;
+        let (ea, sa, sl) = (r.axial, r.axial_stress, r.lateral_stress);
         if s3 > 0.0 {
             l.lateral_error = l.lateral_error.max((sl - s3).abs() / s3);
             offset = (offset + LATERAL_INTEGRAL * (s3 - sl)).clamp(-0.5 * s3, 0.5 * s3);
         }
-        // the particles already read, the bonds' energy once (`Simulation::energy` adds it)
-        let (ke, se) = crate::engine::energy_of(&ps, &sim.forces()?);
-        let se = se + sim.bond_energy()?;
         let (bt, bs, cr) = damage(sim);
         hist.line(&format!(
-            "{},{:.9e},{ea:.9e},{er:.9e},{er_p:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{ke:.9e},{se:.9e},{dp:.9e}",
+            "{},{:.9e},{ea:.9e},{:.9e},{:.9e},{:.9e},{sa:.9e},{sl:.9e},{:.9e},{bt},{bs},{cr},{:.9e},{:.9e},{:.9e}",
             l.steps,
             sim.time()? - time0,
-            ea + 2.0 * er,
-            sa - s3
+            r.radial,
+            r.radial_particles,
+            ea + 2.0 * r.radial,
+            sa - s3,
+            r.kinetic,
+            r.strain_energy,
+            r.platen_difference
         ))?;
         hist.flush()?;
-        l.curve.axial_strain.push(ea);
-        l.curve.radial_strain.push(er);
-        l.curve.axial_stress.push(sa);
-        l.rows.push([ea, sa - s3, ea + 2.0 * er]);
-        l.energies.push((ea, ke, se));
-        l.platen_difference.push((ea, dp));
-        if sa - s3 > peak_dev {
-            peak_dev = sa - s3;
-            l.peak_strain = ea;
-        }
+        l.record(&r, s3, &mut peak_dev);
         progress.update(l.steps.min(budget));
         if ea >= t.axial_strain_max {
             break "axial strain";
