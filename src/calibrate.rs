@@ -1051,7 +1051,12 @@ impl Runner<'_> {
             if let Some(a) = self.opt.adapter {
                 extra.extend(["--adapter".to_string(), a.to_string()]);
             }
-            crate::sweep::run_with(&sub, &self.exe, self.opt.jobs, &extra, false)?;
+            let say = if self.opt.quiet {
+                crate::sweep::Say::Failures
+            } else {
+                crate::sweep::Say::Tests
+            };
+            crate::sweep::run_with(&sub, &self.exe, self.opt.jobs, &extra, say)?;
         }
         let mut out = Vec::new();
         for (k, (x, stage)) in points.into_iter().enumerate() {

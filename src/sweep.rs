@@ -257,20 +257,35 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
 /// Runs every point as `exe run <scenario> --out <folder>`, `jobs` at a time; returns the points
 /// that failed with their messages (a failed point is a row of the table too).
 pub fn run(plan: &Plan, exe: &Path, jobs: usize, extra: &[String]) -> Result<Vec<(String, String)>> {
-    run_with(plan, exe, jobs, extra, true)
+    run_with(plan, exe, jobs, extra, Say::Points)
 }
 
-/// `run`, saying each point's start and end on stderr when `verbose`.
-pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], verbose: bool) -> Result<Vec<(String, String)>> {
+/// How much `run_with` says on stderr while its points run.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Say {
+    /// Nothing but the points that failed.
+    Failures,
+    /// Each point's start and end.
+    Points,
+    /// Each test a programme finishes (a calibration's runs take many minutes each).
+    Tests,
+}
+
+/// `run`, saying on stderr what `say` asks for.
+pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say) -> Result<Vec<(String, String)>> {
     let jobs = jobs.max(1);
     let mut failed = Vec::new();
     let mut queue = plan.points.iter();
-    let mut running: Vec<(&Point, std::process::Child)> = Vec::new();
+    let mut running: Vec<(&Point, std::process::Child, usize)> = Vec::new();
+    let mut polls = 0u64;
     loop {
         while running.len() < jobs {
             let Some(p) = queue.next() else { break };
             let dir = plan.out.join(&p.name);
             let log = std::fs::File::create(dir.join("log.txt")).map_err(|e| Error::io(dir.join("log.txt"), e))?;
+            // the point runs whole (--force): an earlier attempt's list of finished tests is
+            // not this one's
+            let _ = std::fs::remove_file(dir.join("progress.json"));
             let child = std::process::Command::new(exe)
                 .arg("run")
                 .arg(&p.scenario)
@@ -282,25 +297,34 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], verbose:
                 .stderr(log)
                 .spawn()
                 .map_err(|e| Error::io(exe, e))?;
-            if verbose {
+            if say == Say::Points {
                 eprintln!("{}: started ({})", p.name, describe(&p.values));
             }
-            running.push((p, child));
+            running.push((p, child, 0));
         }
         if running.is_empty() {
             break;
         }
-        // wait for the first to end
+        // wait for the first to end, saying the tests finished meanwhile every 10 s
         let k = loop {
-            if let Some(k) = running.iter_mut().position(|(_, c)| matches!(c.try_wait(), Ok(Some(_)))) {
+            if let Some(k) = running.iter_mut().position(|(_, c, _)| matches!(c.try_wait(), Ok(Some(_)))) {
                 break k;
+            }
+            polls += 1;
+            if say == Say::Tests && polls.is_multiple_of(200) {
+                for (p, _, seen) in running.iter_mut() {
+                    *seen = say_tests(&plan.out.join(&p.name), &p.name, *seen);
+                }
             }
             std::thread::sleep(std::time::Duration::from_millis(50));
         };
-        let (p, mut c) = running.remove(k);
+        let (p, mut c, seen) = running.remove(k);
         let status = c.wait().map_err(|e| Error::io(exe, e))?;
+        if say == Say::Tests {
+            say_tests(&plan.out.join(&p.name), &p.name, seen);
+        }
         if status.success() {
-            if verbose {
+            if say == Say::Points {
                 eprintln!("{}: done", p.name);
             }
         } else {
@@ -311,6 +335,32 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], verbose:
         }
     }
     Ok(failed)
+}
+
+/// Says on stderr each test of a programme's DIR/progress.json after the first `seen`; returns
+/// how many it holds (a run without one, or not a programme, holds none).
+fn say_tests(dir: &Path, name: &str, seen: usize) -> usize {
+    let Some(tests) = std::fs::read_to_string(dir.join("progress.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .and_then(|v| v["tests"].as_array().cloned())
+    else {
+        return seen;
+    };
+    for (k, t) in tests.iter().enumerate().skip(seen) {
+        let mpa = |v: &Value| v.as_f64().map_or("?".to_string(), |x| format!("{:.2}", x / 1e6));
+        let pct = t["properties"]["peak_strain"]
+            .as_f64()
+            .map_or("?".to_string(), |x| format!("{:.2}%", 100.0 * x));
+        let secs = t["wall_clock_s"].as_f64().map_or("?".to_string(), |x| format!("{x:.0} s"));
+        eprintln!(
+            "{name}: test {} done (σ3 {} MPa: peak {} MPa at {pct}, {secs})",
+            k + 1,
+            mpa(&t["confinement"]),
+            mpa(&t["properties"]["peak"])
+        );
+    }
+    tests.len().max(seen)
 }
 
 fn describe(values: &[(String, Value)]) -> String {

@@ -82,6 +82,14 @@ fn calibration_recovers_a_synthetic_truth_from_parameters_30_to_50_percent_off()
     let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     eprintln!("{stderr}\n{stdout}");
     assert!(o.status.success(), "{stderr}");
+    // while a run goes on, each test it finishes is said, with the one at the start's peak
+    let start_ucs = json(&out.join("runs/run-000/summary.json"))["results"]["tests"][0]["properties"]["peak"]
+        .as_f64()
+        .unwrap();
+    let line = format!("run-000: test 1 done (σ3 0.00 MPa: peak {:.2} MPa at", start_ucs / 1e6);
+    assert!(stderr.contains(&line), "no '{line}' in:\n{stderr}");
+    assert!(stderr.contains("run-000: test 2 done (σ3 2.41 MPa: peak "), "{stderr}");
+    assert_eq!(stderr.matches("run-000: test ").count(), 2, "{stderr}");
     let s = json(&out.join("summary.json"));
     let r = &s["results"];
     assert_eq!(r["status"], "converged");
