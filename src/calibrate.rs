@@ -1056,7 +1056,7 @@ impl Runner<'_> {
             } else {
                 crate::sweep::Say::Tests
             };
-            crate::sweep::run_with(&sub, &self.exe, self.opt.jobs, &extra, say)?;
+            crate::sweep::run_with(&sub, &self.exe, self.opt.jobs, &extra, say, self.opt.resume)?;
         }
         let mut out = Vec::new();
         for (k, (x, stage)) in points.into_iter().enumerate() {

@@ -257,7 +257,7 @@ pub fn plan(file: &Path, out: &Path, force: bool) -> Result<Plan> {
 /// Runs every point as `exe run <scenario> --out <folder>`, `jobs` at a time; returns the points
 /// that failed with their messages (a failed point is a row of the table too).
 pub fn run(plan: &Plan, exe: &Path, jobs: usize, extra: &[String]) -> Result<Vec<(String, String)>> {
-    run_with(plan, exe, jobs, extra, Say::Points)
+    run_with(plan, exe, jobs, extra, Say::Points, false)
 }
 
 /// How much `run_with` says on stderr while its points run.
@@ -271,8 +271,9 @@ pub enum Say {
     Tests,
 }
 
-/// `run`, saying on stderr what `say` asks for.
-pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say) -> Result<Vec<(String, String)>> {
+/// `run`, saying on stderr what `say` asks for. With `resume`, a programme point interrupted
+/// earlier (its progress.json written by the same scenario text) keeps the tests it finished.
+pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say, resume: bool) -> Result<Vec<(String, String)>> {
     let jobs = jobs.max(1);
     let mut failed = Vec::new();
     let mut queue = plan.points.iter();
@@ -283,15 +284,21 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say
             let Some(p) = queue.next() else { break };
             let dir = plan.out.join(&p.name);
             let log = std::fs::File::create(dir.join("log.txt")).map_err(|e| Error::io(dir.join("log.txt"), e))?;
-            // the point runs whole (--force): an earlier attempt's list of finished tests is
-            // not this one's
-            let _ = std::fs::remove_file(dir.join("progress.json"));
-            let child = std::process::Command::new(exe)
-                .arg("run")
-                .arg(&p.scenario)
-                .arg("--out")
-                .arg(&dir)
-                .args(["--force", "--quiet"])
+            // the point runs whole (--force), or, resumed, goes on from the tests an interrupted
+            // attempt of the same scenario finished; any other attempt's list is not this one's
+            let progress = dir.join("progress.json");
+            let kept = if resume { kept_tests(&progress, &p.scenario) } else { 0 };
+            if kept == 0 {
+                let _ = std::fs::remove_file(&progress);
+            } else if say != Say::Failures {
+                eprintln!("{}: {kept} test(s) kept from the interrupted attempt", p.name);
+            }
+            let mut cmd = std::process::Command::new(exe);
+            cmd.arg("run").arg(&p.scenario).arg("--out").arg(&dir).args(["--force", "--quiet"]);
+            if kept > 0 {
+                cmd.arg("--resume").arg(&progress);
+            }
+            let child = cmd
                 .args(extra)
                 .stdout(log.try_clone().map_err(|e| Error::io(&dir, e))?)
                 .stderr(log)
@@ -300,7 +307,7 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say
             if say == Say::Points {
                 eprintln!("{}: started ({})", p.name, describe(&p.values));
             }
-            running.push((p, child, 0));
+            running.push((p, child, kept));
         }
         if running.is_empty() {
             break;
@@ -335,6 +342,18 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say
         }
     }
     Ok(failed)
+}
+
+/// How many tests the programme progress file at `progress` holds, if the scenario file
+/// `scenario` wrote it as it is now (0 for none, another scenario's, or an unreadable one).
+fn kept_tests(progress: &Path, scenario: &Path) -> usize {
+    let Ok(hash) = crate::runner::file_hash(scenario) else { return 0 };
+    std::fs::read_to_string(progress)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .filter(|v| v["scenario_hash"].as_str() == Some(hash.as_str()))
+        .and_then(|v| v["tests"].as_array().map(Vec::len))
+        .unwrap_or(0)
 }
 
 /// Says on stderr each test of a programme's DIR/progress.json after the first `seen`; returns

@@ -129,17 +129,35 @@ fn calibration_recovers_a_synthetic_truth_from_parameters_30_to_50_percent_off()
         let o = spall_cmd().arg("check").arg(&g).output().unwrap();
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     }
-    // deterministic: resumed, it makes the same decisions from the same runs, bitwise, with no
-    // new run
+    // deterministic: resumed, it makes the same decisions from the same runs, bitwise; its last
+    // run, interrupted after its first test, keeps that test and runs only the second
+    let last = out.join(format!("runs/run-{:03}", runs - 1));
+    let mut prog = json(&last.join("progress.json"));
+    assert_eq!(prog["tests"].as_array().unwrap().len(), 2);
+    prog["tests"].as_array_mut().unwrap().truncate(1);
+    std::fs::write(last.join("progress.json"), prog.to_string()).unwrap();
+    std::fs::remove_file(last.join("summary.json")).unwrap();
     let o = spall_cmd()
         .arg("calibrate")
         .arg(&f)
         .arg("--out")
         .arg(&out)
-        .args(["--resume", "--quiet"])
+        .arg("--resume")
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let name = format!("run-{:03}", runs - 1);
+    assert!(
+        stderr.contains(&format!("{name}: 1 test(s) kept from the interrupted attempt")),
+        "{stderr}"
+    );
+    assert_eq!(stderr.matches(&format!("{name}: test 2 done")).count(), 1, "{stderr}");
+    assert_eq!(
+        stderr.matches(": test ").count(),
+        1,
+        "only the interrupted run's second test runs:\n{stderr}"
+    );
     let again = json(&out.join("summary.json"));
     assert_eq!(again["results"]["parameters"], r["parameters"]);
     assert_eq!(again["results"]["runs"], r["runs"]);
