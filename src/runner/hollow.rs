@@ -572,6 +572,31 @@ fn stage_line(st: &TwcStage) -> String {
     )
 }
 
+/// The platens' distance apart along their normal.
+fn platen_gap(w: &[crate::engine::WallState], platens: [usize; 2]) -> f64 {
+    (w[platens[1]].point - w[platens[0]].point).dot(w[platens[1]].normal).abs()
+}
+
+/// A new TWC: drills the hole along the cylinder wall `c`'s axis and records the specimen's
+/// height and radius, which the stages' strains are taken against.
+fn drill_twc(sim: &mut Simulation, t: &crate::scenario::TwcSpec, (c, platens): (usize, [usize; 2]), quiet: bool) -> Result<TwcAt> {
+    let w = sim.walls()?;
+    let drilled = drill_along_z(sim, w[c].point, t.hole_radius)?.len();
+    if !quiet {
+        eprintln!(
+            "twc: drilled {drilled} particles (r < {} m); pressure in steps of {:.3e} Pa to {:.3e} Pa",
+            t.hole_radius, t.pressure_step, t.max_pressure
+        );
+    }
+    Ok(TwcAt {
+        drilled,
+        h0: platen_gap(&w, platens),
+        r0: w[c].radius,
+        stages: Vec::new(),
+        step: 0,
+    })
+}
+
 /// Runs the TWC test; writes OUT/summary.json, OUT/stages.csv and the pressure–strain plot.
 pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
     let t = &job.scenario.twc;
@@ -588,7 +613,6 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
         at,
     } = open_cylinder_run::<TwcAt>(&job.file, opt, &job.source, "twc")?;
     sim.set_steps_per_submit(t.steps_per_submit);
-    let height = |w: &[crate::engine::WallState]| (w[platens[1]].point - w[platens[0]].point).dot(w[platens[1]].normal).abs();
     let mut at = match at {
         Some(at) => {
             if !opt.quiet {
@@ -596,25 +620,8 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
             }
             at
         }
-        None => {
-            let w = sim.walls()?;
-            let drilled = drill_along_z(&mut sim, w[c].point, t.hole_radius)?.len();
-            if !opt.quiet {
-                eprintln!(
-                    "twc: drilled {drilled} particles (r < {} m); pressure in steps of {:.3e} Pa to {:.3e} Pa",
-                    t.hole_radius, t.pressure_step, t.max_pressure
-                );
-            }
-            TwcAt {
-                drilled,
-                h0: height(&w),
-                r0: w[c].radius,
-                stages: Vec::new(),
-                step: 0,
-            }
-        }
+        None => drill_twc(&mut sim, t, (c, platens), opt.quiet)?,
     };
-    let (h0, r0) = (at.h0, at.r0);
     let n_stages = (t.max_pressure / t.pressure_step).round().max(1.0) as usize;
     let mut progress = Progress::new("twc", n_stages as u64, opt.quiet);
     let mut f = out.create("stages.csv")?;
@@ -639,8 +646,7 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
         at.step = 0;
         ck.count_from(0);
         let w = sim.walls()?;
-        let ea = (h0 - height(&w)) / h0;
-        let er = (r0 - w[c].radius) / r0;
+        let (ea, er) = ((at.h0 - platen_gap(&w, platens)) / at.h0, (at.r0 - w[c].radius) / at.r0);
         let (bt, bs, cr) = damage(&sim);
         let st = TwcStage {
             pressure: p,
@@ -681,20 +687,16 @@ pub fn run_twc(job: &TwcJob, opt: &RunOptions) -> Result<TwcSummary> {
         particles: sim.particles()?.iter().filter(|p| !p.removed).count(),
         drilled: at.drilled,
         hole_radius: t.hole_radius,
-        outer_radius: r0,
-        height: h0,
+        outer_radius: at.r0,
+        height: at.h0,
         collapse_pressure: collapse.map(|c| c.0),
         collapse_by: collapse.map(|c| c.1.to_string()),
         stages: at.stages,
         wall_clock_s: start.elapsed().as_secs_f64(),
     };
     if !opt.quiet {
-        match summary.collapse_pressure {
-            Some(p) => eprintln!(
-                "twc: collapsed above {:.3e} Pa ({})",
-                p,
-                summary.collapse_by.as_deref().unwrap_or("")
-            ),
+        match collapse {
+            Some((p, by)) => eprintln!("twc: collapsed above {p:.3e} Pa ({by})"),
             None => eprintln!("twc: no collapse up to {:.3e} Pa", t.max_pressure),
         }
     }
