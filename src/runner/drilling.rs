@@ -465,6 +465,34 @@ impl Stepping<'_, '_> {
     }
 }
 
+/// OUT/final.spall: the drilled slab with what the breakout analysis needs to be run again
+/// (`spall analyze`): the hole's geometry, the first event after drilling began, the stresses.
+fn save_final(sim: &Simulation, at: &At, stress: [f64; 3], out: &OutDir) -> Result<()> {
+    let info = serde_json::json!({ "drilling": { "geometry": at.geometry, "events_from": at.events_from, "stress": stress } });
+    crate::state::State::of(sim, "specimen", info)?.save(&out.path.join("final.spall"))?;
+    out.wrote("final.spall");
+    Ok(())
+}
+
+/// The slab's size between its box walls (x, y, z).
+fn slab_size(sim: &Simulation) -> Result<[f64; 3]> {
+    let w = sim.walls()?;
+    Ok([
+        w[1].point.x - w[0].point.x,
+        w[3].point.y - w[2].point.y,
+        w[5].point.z - w[4].point.z,
+    ])
+}
+
+/// The grains left wholly inside the hole's radius: the drilled ones fallen back, or spalled
+/// in from the wall.
+fn grains_in_hole(now: &Field, g: &Geometry, hole_radius: f64) -> usize {
+    now.grains
+        .iter()
+        .filter(|q| !q.removed && (DVec2::new(q.pos.x, q.pos.y) - g.center).length() + q.radius < hole_radius)
+        .count()
+}
+
 pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSummary> {
     let d = &job.scenario.drilling;
     // a checkpoint is read before anything in the output folder changes
@@ -534,19 +562,9 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         );
     }
     let g = at.geometry;
-    let info = serde_json::json!({ "drilling": { "geometry": g, "events_from": at.events_from, "stress": d.stress } });
-    crate::state::State::of(&sim, "specimen", info)?.save(&out.path.join("final.spall"))?;
-    out.wrote("final.spall");
+    save_final(&sim, &at, d.stress, &out)?;
     let (breakout, now, dmg) = breakout_of(&sim, &before, &g, at.events_from)?;
     write_analysis(&out, &sim, &now, &before, &breakout, &dmg, d.stress)?;
-    let slab = {
-        let w = sim.walls()?;
-        [
-            w[1].point.x - w[0].point.x,
-            w[3].point.y - w[2].point.y,
-            w[5].point.z - w[4].point.z,
-        ]
-    };
     let summary = DrillingSummary {
         scenario: job.file.display().to_string(),
         adapter,
@@ -555,7 +573,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         flaw_grains: at.flaw_grains,
         hole_radius: d.hole_radius,
         hole_center: g.center.to_array(),
-        slab,
+        slab: slab_size(&sim)?,
         applied: d.stress,
         walls_final: held,
         far_field_ratio: [0, 1, 2].map(|k| held[k] / d.stress[k]),
@@ -566,11 +584,7 @@ pub fn run_drilling(job: &DrillingJob, opt: &RunOptions) -> Result<DrillingSumma
         unbalanced_ratio_final: u_final,
         damage_before_drilling: at.before_damage,
         resumed_from_step: resumed_from,
-        grains_in_hole: now
-            .grains
-            .iter()
-            .filter(|q| !q.removed && (DVec2::new(q.pos.x, q.pos.y) - g.center).length() + q.radius < d.hole_radius)
-            .count(),
+        grains_in_hole: grains_in_hole(&now, &g, d.hole_radius),
         particle_updates_per_s: drill_rate,
         breakout,
         wall_clock_s: start.elapsed().as_secs_f64(),
