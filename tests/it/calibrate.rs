@@ -100,9 +100,13 @@ fn calibration_recovers_a_synthetic_truth_from_parameters_30_to_50_percent_off()
     assert!((achieved(0) / e_true - 1.0).abs() <= 0.03, "E {} vs {e_true}", achieved(0));
     assert!((achieved(1) - nu_true).abs() <= 0.02, "ν {} vs {nu_true}", achieved(1));
     assert!((achieved(2) / ucs_true - 1.0).abs() <= 0.05, "UCS {} vs {ucs_true}", achieved(2));
-    // E_c moved towards the truth from 36% low
+    // E_c, which alone sets E, comes back to the truth's 7 GPa from 36% low (measured 7.33 GPa,
+    // +4.7%). The other two are not identifiable on this 410-grain specimen and are not asserted:
+    // ν is within its 0.02 at k_n/k_s 0.3 (the truth's 0.2), and the strengths move the UCS
+    // little here (× 0.65 → × 0.57 took it from 3.99 to 3.85 MPa, the truth's 3.73 at × 1), so
+    // the run that meets it stops at × 0.57
     let ec = r["parameters"][0][1].as_f64().unwrap();
-    assert!(ec > 5.0e9, "E_c {ec}");
+    assert!(rel(ec, 7e9) < 0.1, "E_c {ec}");
     // the log: one row per run, and the plot
     let rows = std::fs::read_to_string(out.join("iterations.csv")).unwrap().lines().count() - 1;
     assert_eq!(rows as u64, runs);

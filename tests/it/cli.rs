@@ -29,7 +29,16 @@ fn run_writes_results_and_refuses_to_overwrite() {
     // ±0.05 m/s, see guard.rs) 1.4 · ½ (2m) (0.05 + 3 v_e)² = 352.8 J, far above what they carry
     let bound = r["kinetic_energy_bound_j"].as_f64().unwrap();
     assert!((bound - 352.8).abs() < 0.1, "{bound}");
-    assert!(r["kinetic_energy_final_j"].as_f64().unwrap() < 1e-6 * bound);
+    // undamped and elastic: the spheres leave with the kinetic energy they came with,
+    // 2 · ½ m v² = (4/3 π R³ ρ) v² = 2.7751e-8 J
+    let m = 4.0 / 3.0 * std::f64::consts::PI * 1e-9 * 2650.0;
+    let ke = r["kinetic_energy_final_j"].as_f64().unwrap();
+    eprintln!(
+        "kinetic energy after the collision {ke:.6e} J, before {:.6e} J",
+        m * 0.05f64.powi(2)
+    );
+    // measured 6e-6 relative
+    assert!((ke / (m * 0.05f64.powi(2)) - 1.0).abs() < 1e-4, "{ke}");
     assert_eq!(summary["inputs"]["time_step"]["fixed"], 5e-9);
     let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
     let header = hist.lines().next().unwrap();
@@ -219,6 +228,10 @@ fn particles_starting_on_top_of_each_other_are_refused_unless_allowed() {
     let o = run(s.to_str().unwrap(), &dir.path().join("out2"), &["--allow-overlap"]);
     let msg = String::from_utf8_lossy(&o.stderr);
     assert!(!msg.contains("--allow-overlap"), "{msg}");
+    // 10 steps of 1 ns push the pair apart far slower than the guard's limit
+    assert!(o.status.success(), "{msg}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out2/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["results"]["steps"], 10, "{summary}");
 }
 
 #[test]

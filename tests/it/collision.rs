@@ -49,12 +49,19 @@ fn head_on_collision_duration_and_restitution() {
         prev_gap = gap;
     }
     let duration = t_out.unwrap() - t_in.unwrap();
-    // positions are sampled at whole steps, so the crossing estimate is good to ~dt^2
-    assert!(rel(duration, t_contact) < 0.01, "duration {duration} vs {t_contact}");
+    eprintln!(
+        "contact duration {duration:.9e} s, closed form {t_contact:.9e} s: {:.3e} off",
+        rel(duration, t_contact)
+    );
+    // the contact begins and ends at the first step after each crossing, so the duration is
+    // the closed form's to within a step (measured 9.6e-4 short, 0.39 of one of the 400 steps)
+    assert!(rel(duration, t_contact) < 2.5e-3, "duration {duration} vs {t_contact}");
     sim.step(10).unwrap();
     let p = sim.particles().unwrap();
     let e = (p[1].vel.x - p[0].vel.x) / (2.0 * v0);
-    assert!((e - 1.0).abs() < 0.005, "restitution {e}");
+    eprintln!("restitution {e:.9}");
+    // undamped: elastic to 1e-6 (measured 1 + 9.8e-7)
+    assert!((e - 1.0).abs() < 1e-4, "restitution {e}");
     // momentum is conserved exactly in a pair evaluated by both particles with the same numbers
     assert!((p[0].vel.x + p[1].vel.x).abs() < 1e-9, "momentum {}", p[0].vel.x + p[1].vel.x);
 }

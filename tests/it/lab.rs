@@ -3,7 +3,7 @@
 //! properties, and the Mohr–Coulomb fit over them), the quick elastic wellbore against Kirsch;
 //! bad programmes refused by name.
 
-use crate::common::{sections, shipped_specimen, spall_cmd, temp_dir, with_shipped_specimen};
+use crate::common::{rel, sections, shipped_specimen, spall_cmd, temp_dir, with_shipped_specimen};
 use serde_json::Value;
 
 #[test]
@@ -87,7 +87,30 @@ fn a_quick_programme_generates_its_specimen_and_derives_ordered_properties() {
         mc["cohesion"].as_f64().unwrap(),
         mc["r_squared"].as_f64().unwrap(),
     );
-    assert!(phi > 0.0 && phi < 90.0 && c.is_finite() && r2 > 0.0 && r2 <= 1.0, "{mc}");
+    // the fit is the least-squares line σ1 = m σ3 + b through the summary's own peaks, done
+    // again here by hand: tan²(45° + φ/2) = m, c = b / (2 √m), R² = 1 − SS_res / SS_tot
+    let n = peaks.len() as f64;
+    let (mx, my) = (
+        peaks.iter().map(|p| p.0).sum::<f64>() / n,
+        peaks.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let m = peaks.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / peaks.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let b = my - m * mx;
+    let ss_res: f64 = peaks.iter().map(|p| (p.1 - (m * p.0 + b)).powi(2)).sum();
+    let ss_tot: f64 = peaks.iter().map(|p| (p.1 - my).powi(2)).sum();
+    let phi_hand = 2.0 * m.sqrt().atan().to_degrees() - 90.0;
+    assert!((phi - phi_hand).abs() < 1e-9, "φ {phi} against {phi_hand} by hand");
+    assert!(
+        rel(c, b / (2.0 * m.sqrt())) < 1e-9,
+        "c {c} against {} by hand",
+        b / (2.0 * m.sqrt())
+    );
+    assert!(
+        (r2 - (1.0 - ss_res / ss_tot)).abs() < 1e-9,
+        "R² {r2} against {} by hand",
+        1.0 - ss_res / ss_tot
+    );
+    assert!(phi > 0.0 && phi < 90.0 && r2 > 0.0 && r2 <= 1.0, "{mc}");
     let peaks_csv = std::fs::read_to_string(out.join("peaks.csv")).unwrap();
     assert_eq!(peaks_csv.lines().count(), 4);
     assert!(!out.join("INCOMPLETE").exists());
@@ -470,6 +493,19 @@ fn the_quick_hollow_disk_builds_its_radial_stress_from_the_hole_to_the_outer_wal
     // Risnes' plastic radius lies inside the disk
     let rc = r["analytic"]["r_c"].as_f64().unwrap();
     assert!(rc > 0.004 && rc < 0.024, "R_c {rc}");
+    // ...and is the scenario's: Risnes' solution for its hole, its disk's radius, its outer
+    // stress and its c and φ, which every ring's analytic stresses are taken from
+    let a = &r["analytic"];
+    let f = |k: &str| a[k].as_f64().unwrap();
+    assert_eq!((f("r_i"), f("sigma_ro"), f("cohesion")), (0.004, outer, 0.65e6), "{a}");
+    assert!((f("friction_angle_rad") - 33f64.to_radians()).abs() < 1e-15, "{a}");
+    let risnes = spall::analytic::Risnes::new(0.004, f("r_o"), outer, 0.65e6, 33f64.to_radians());
+    assert_eq!(risnes.r_c, rc);
+    for ring in rings {
+        let g = |k: &str| ring[k].as_f64().unwrap();
+        let (ar, at) = risnes.at(0.5 * (g("r_in") + g("r_out")));
+        assert!(rel(g("analytic_rr"), ar) < 1e-12 && rel(g("analytic_tt"), at) < 1e-12, "{ring}");
+    }
     let csv = std::fs::read_to_string(out.join("rings.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + n);
     for png in ["stress_profile.png", "coordination_profile.png"] {

@@ -105,7 +105,12 @@ fn removed_grains_are_not_measured() {
     pairs.push((n_live, 0));
     pairs.push((n_live, 1));
     assert_eq!(coordination_of(&grains, &pairs), live);
-    assert!(live.0 > 1.5, "coordination {live:?}");
+    // 12³ grains, 11 · 12² pairs along x: 2 · 1584 / 1728 = 11/6 in all; the mechanical one
+    // leaves out the 288 grains at the x faces, which have one contact: (3168 − 288) / 1440 = 2
+    assert!(
+        (live.0 - 11.0 / 6.0).abs() < 1e-12 && (live.1 - 2.0).abs() < 1e-12,
+        "coordination {live:?}"
+    );
 }
 
 #[test]

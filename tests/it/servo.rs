@@ -105,6 +105,11 @@ fn stress_inside_equals_the_wall_stress_and_uniaxial_strain_has_the_right_ratios
             break;
         }
     }
+    assert!(
+        (0..3).all(|a| rel(r.stress[a], p) < 0.005),
+        "the servo did not bring the walls to {p} Pa: {:?}",
+        r.stress
+    );
     // a box inset by one grain radius from the walls: every plane through it cuts the whole
     // cross-section, so it averages the stiffer core and the looser rim the way the walls do.
     // (An interior sphere reads 8-16% high here: the host packer leaves the core denser, and a
@@ -203,13 +208,19 @@ fn cylinder_wall_holds_its_pressure_while_the_platens_move() {
     assert!(rel(r.radial_stress, p) < 0.01 && rel(r.axial_stress, p) < 0.01, "{r:?}");
     // the platens close in at 2/s while the cylinder holds p
     let tri = CylinderServo::new(0, [1, 2], p, AxialControl::StrainRate(2.0), settings()).unwrap();
-    let h0 = r.height;
+    let (h0, t0) = (r.height, sim.time().unwrap());
     let mut worst: f64 = 0.0;
     for _ in 0..250 {
         r = tri.run(&mut sim, 20).unwrap();
         worst = worst.max(rel(r.radial_stress, p));
     }
     let strain = 1.0 - r.height / h0;
+    // each platen moves at rate · h / 2, re-read every 20 steps: h = h0 exp(−rate t)
+    let elapsed = sim.time().unwrap() - t0;
+    let log_strain = -(r.height / h0).ln();
+    eprintln!("log strain {log_strain:.6e} against 2/s × {elapsed:.6e} s = {:.6e}", 2.0 * elapsed);
+    // measured 1.6e-5 relative
+    assert!(rel(log_strain, 2.0 * elapsed) < 1e-3, "the platens' strain rate");
     eprintln!(
         "cylinder: axial strain {:.3}%, axial stress {:.4e} Pa, radial {:.4e} Pa (worst deviation {:.2}%), radius {:.5}",
         strain * 100.0,

@@ -102,7 +102,8 @@ fn gpu_matches_cpu_twin() {
         vmax = vmax.max(c.vel.length());
     }
     eprintln!("after 100 steps: |dx| max {worst_x:e} m, |dv| max {worst_v:e} m/s of {vmax:e}");
-    // 100 steps of a stiff packing moved particles by ~1e-5 m; f32 forces keep them within 1e-9 m
+    // 100 steps of a stiff packing moved particles by ~1e-5 m; f32 forces keep them within
+    // 2e-9 m of the f64 twin
     assert!(worst_x < 2e-9, "positions differ by {worst_x:e} m");
     assert!(worst_v < 1e-4 * vmax, "velocities differ by {worst_v:e} m/s");
 }

@@ -41,9 +41,9 @@ fn shrinking_cylinder_presses_a_fixed_sphere_with_k_times_overlap() {
         "cylinder: axial force {:?}, radial {:.9} vs K U {:.9}, stiffness {} vs {}",
         w.force, w.normal_force, expect, w.stiffness, k
     );
-    // exact to the integer gap's resolution, 2^-31 of the distance from the axis (9e-12 m here;
-    // f32 geometry would be off by ~1e-9 m, 0.5% of this overlap)
-    let resolution = rc0 * 2f64.powi(-30);
+    // exact to two units of the integer gap's resolution, 2^-31 of the distance from the axis
+    // (9e-12 m here; f32 geometry would be off by ~1e-9 m, 0.5% of this overlap)
+    let resolution = 2.0 * rc0 * 2f64.powi(-31);
     assert!(
         (w.normal_force - expect).abs() < k * resolution,
         "radial force {} vs {}",
