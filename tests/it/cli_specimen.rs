@@ -152,7 +152,10 @@ fn generate_load_checkpoint_resume() {
     let n = last.len();
     let s: Vec<f64> = last[n - 3..].iter().map(|v| v.parse().unwrap()).collect();
     eprintln!("servo stresses at the end: {s:?}");
-    assert!(s[0] > s[1] && s[1] > s[2], "three different stresses: {s:?}");
+    // each wall at its own target after 1,000 steps (measured 1.1%, 0.9% and 3.1% off)
+    for (v, t) in s.iter().zip([6e5, 4e5, 2e5]) {
+        assert!((v / t - 1.0).abs() < 0.05, "servo stresses {s:?} against (0.6, 0.4, 0.2) MPa");
+    }
 
     // a damaged checkpoint is refused and the results stay as they were
     let bytes = std::fs::read(&ck).unwrap();

@@ -129,14 +129,24 @@ fn the_quick_base_case_drills_breaks_across_sigma_h_and_analyses_itself() {
     assert!(stdout.contains("report:") && stdout.contains("report.html") && stdout.contains("cross_section.png"));
     let kind = b["kind"].as_str().unwrap();
     assert!(["uniform", "V-shaped", "fracture-like"].contains(&kind), "{kind}");
-    // the damage in damage.csv is the breakout's, the rose holds it all
+    // the damage in damage.csv is the breakout's; the rose bins all of it that lies within the
+    // analysis' extent from the axis (measured 384 of 459 rows)
     let csv = std::fs::read_to_string(out.join("damage.csv")).unwrap();
+    assert!(csv.starts_with("kind,x,y,z,r,theta_deg\n"), "{}", &csv[..40.min(csv.len())]);
+    let extent = b["geometry"]["extent"].as_f64().unwrap();
+    let near = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(4).unwrap().parse::<f64>().unwrap() < extent)
+        .count() as u64;
     let rose: u64 = b["rose"].as_array().unwrap().iter().map(|x| x[1].as_u64().unwrap()).sum();
-    assert!(
-        csv.lines().count() as u64 > rose,
-        "{} rows, {rose} in the rose",
-        csv.lines().count()
+    assert_eq!(
+        near,
+        rose,
+        "{} rows, {near} within {extent} m, {rose} in the rose",
+        csv.lines().count() - 1
     );
+    assert!(rose > 0);
     for png in ["cross_section.png", "damage_rose.png", "porosity_map.png"] {
         assert_eq!(&std::fs::read(out.join(png)).unwrap()[1..4], b"PNG", "{png}");
     }
