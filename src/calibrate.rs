@@ -595,11 +595,29 @@ fn check_targets(specs: &[TargetSpec], confining: &[f64], err: &dyn Fn(&str, Str
                 format!("{} is not a value of {} (> 0 and finite)", ts.value, ts.property),
             ));
         }
-        if !(ts.tolerance > 0.0 && ts.tolerance.is_finite()) {
+        // ν of an isotropic solid lies in (−1, 0.5), φ in (0°, 90°)
+        let open_range = match ts.property.as_str() {
+            "poisson" => Some((-1.0, 0.5)),
+            "friction_angle" => Some((0.0, 90.0)),
+            _ => None,
+        };
+        if let Some((a, b)) = open_range.filter(|&(a, b)| !(ts.value > a && ts.value < b)) {
+            return Err(err(
+                &f("value"),
+                format!("{} is not a value of {} (between {a} and {b})", ts.value, ts.property),
+            ));
+        }
+        // a tolerance as wide as the quantity's own range is no target
+        let max_tol = match ts.property.as_str() {
+            "poisson" => 0.5,
+            "friction_angle" => 45.0,
+            _ => 1.0,
+        };
+        if !(ts.tolerance > 0.0 && ts.tolerance <= max_tol) {
             return Err(err(
                 &f("tolerance"),
                 format!(
-                    "{} must be > 0 (relative for moduli and strengths, absolute for ν and φ)",
+                    "{} must be in (0, {max_tol}] (relative for moduli and strengths, absolute for ν and φ in degrees)",
                     ts.tolerance
                 ),
             ));
@@ -692,6 +710,14 @@ fn check_parameters(
         }
         if !(hi > lo) {
             return Err(err(&format!("{field}.range"), format!("[{lo}, {hi}] is empty: give lo < hi")));
+        }
+        if let Some((a, b)) = crate::scenario::edit_limit(name) {
+            if lo < a || hi > b {
+                return Err(err(
+                    &format!("{field}.range"),
+                    format!("[{lo}, {hi}] goes outside what {name} may be, [{a:e}, {b:e}]"),
+                ));
+            }
         }
         if let Some(s) = ps.start {
             if !(lo..=hi).contains(&s) {

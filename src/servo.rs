@@ -21,13 +21,26 @@ pub struct ServoSettings {
 }
 
 impl ServoSettings {
-    pub fn validate(&self) -> Result<()> {
-        if self.interval == 0 || !(self.relax > 0.0 && self.relax <= 1.0) || !(self.max_speed > 0.0) {
-            return Err(Error::Usage(format!(
-                "servo settings out of range: interval >= 1, relax in (0, 1], max_speed > 0 (got {self:?})"
-            )));
+    /// The first setting out of its range, with why; None when every one is in range.
+    pub fn out_of_range(&self) -> Option<(&'static str, String)> {
+        if !(self.relax > 0.0 && self.relax <= 1.0) {
+            return Some(("relax", format!("{} must be in (0, 1]", self.relax)));
         }
-        Ok(())
+        // a wall faster than 100 m/s crosses a grain in a few steps of any rock's time step
+        if !(self.max_speed > 0.0 && self.max_speed <= 100.0) {
+            return Some(("max_speed", format!("{:e} m/s must be in (0, 100]", self.max_speed)));
+        }
+        if !(1..=1_000_000).contains(&self.interval) {
+            return Some(("interval", format!("{} steps must be in [1, 1000000]", self.interval)));
+        }
+        None
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        match self.out_of_range() {
+            Some((field, why)) => Err(Error::Usage(format!("servo settings: {field}: {why}"))),
+            None => Ok(()),
+        }
     }
 }
 

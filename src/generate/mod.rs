@@ -683,6 +683,31 @@ fn check(spec: &GenerateSpec) -> Result<()> {
     Ok(())
 }
 
+/// The most grains a generation places (a 1e8-grain box is ~40 GB of GPU state; the GPU's
+/// storage bindings hold 4 GiB at most, 128 MiB on lavapipe).
+pub const MAX_PLACED: f64 = 5e7;
+
+/// E[r³] of radii uniform in [r0, r1].
+pub(crate) fn mean_cube(r0: f64, r1: f64) -> f64 {
+    if r1 > r0 {
+        (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
+    } else {
+        r0.powi(3)
+    }
+}
+
+/// How many grains the generation of `spec` places: its placement box (a box; a cylinder's
+/// square prism, or the block it is cut from) at the target porosity.
+pub fn placed_estimate(spec: &GenerateSpec) -> f64 {
+    let [r0, r1] = spec.material.radius;
+    let ext = match (spec.shape, spec.block_margin) {
+        (Shape::Box { size }, _) => DVec3::from_array(size),
+        (Shape::Cylinder { radius, height }, None) => DVec3::new(2.0 * radius, 2.0 * radius, height),
+        (Shape::Cylinder { radius, height }, Some(m)) => DVec3::new(2.0 * (radius + m), 2.0 * (radius + m), height + 2.0 * m),
+    };
+    (1.0 - spec.porosity) * ext.x * ext.y * ext.z / (4.0 / 3.0 * std::f64::consts::PI * mean_cube(r0, r1))
+}
+
 /// The block a cylinder is cut from: a box around it, `block_margin` wider on every side, made
 /// as a bonded specimen at rest at σ0 in this setup; then the cylinder is cut from it
 /// (phases::cut_cylinder) and comes to rest in its own walls. `None` for a specimen grown in its

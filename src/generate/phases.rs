@@ -331,12 +331,7 @@ pub(super) fn place(set: &Setup, run: &mut Run) -> Result<(Simulation, At)> {
     let mat = &spec.material;
     let [r0, r1] = mat.radius;
     // N for the target porosity: E[r^3] of the uniform radius distribution
-    let mean_r3 = if r1 > r0 {
-        (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0))
-    } else {
-        r0.powi(3)
-    };
-    let n = ((1.0 - spec.porosity) * set.prism / (4.0 / 3.0 * std::f64::consts::PI * mean_r3)).round() as usize;
+    let n = ((1.0 - spec.porosity) * set.prism / (4.0 / 3.0 * std::f64::consts::PI * super::mean_cube(r0, r1))).round() as usize;
     let half = crate::pack::dense_box(n, 0.5 * r0, 0.5 * r1, set.ext, spec.seed ^ 0x6E0E_5A7E);
     let half: Vec<ParticleInit> = half
         .into_iter()

@@ -35,6 +35,7 @@ mod validate;
 
 pub use resolve::{read_particle_csv, state_particles, Resolved};
 pub use schema::*;
+pub(crate) use validate::edit_limit;
 pub use validate::{box_extent, cylinder_walls};
 
 use crate::error::{Error, Result};

@@ -77,7 +77,9 @@ pub(super) fn resolve(sc: Scenario, path: &Path) -> Result<Resolved> {
     };
     let n_walls = specimen.as_ref().map_or(walls.len(), |s| s.header.walls);
     if let Some(sv) = &sc.servo {
-        sv.settings.validate().map_err(|e| cx.err("servo.settings", e.to_string()))?;
+        if let Some((name, why)) = sv.settings.out_of_range() {
+            return Err(cx.err(&format!("servo.settings.{name}"), why));
+        }
         match &sv.kind {
             ServoKind::Box { first_wall, stress } => {
                 if first_wall.checked_add(6).is_none_or(|end| end > n_walls) {

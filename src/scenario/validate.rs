@@ -185,6 +185,14 @@ pub(super) fn resolve_material(cx: &Ctx, spec: &MaterialSpec) -> Result<Material
     Ok(m)
 }
 
+/// Servo settings in range, the one that is not named (`FIELD.relax`, ...).
+fn servo(cx: &Ctx, field: &str, s: &crate::servo::ServoSettings) -> Result<()> {
+    match s.out_of_range() {
+        Some((name, why)) => Err(cx.err(&format!("{field}.{name}"), why)),
+        None => Ok(()),
+    }
+}
+
 /// The generation settings of a `generate` scenario, validated.
 pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::generate::GenerateSpec> {
     let material = resolve_material(cx, &g.material)?;
@@ -225,7 +233,7 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
         cx.range("checkpoint_minutes", m, 0.0, 1e6)?;
     }
     if let Some(sv) = sec.servo {
-        sv.validate().map_err(|e| cx.err("generate.servo", e.to_string()))?;
+        servo(cx, "generate.servo", &sv)?;
         spec.servo = sv;
     }
     if let Some(k) = sec.wall_stiffness {
@@ -250,6 +258,18 @@ pub(super) fn generate_spec(cx: &Ctx, g: &GenerateScenario) -> Result<crate::gen
         }
         spec.block_margin = Some(m);
     }
+    let n = crate::generate::placed_estimate(&spec);
+    if n > crate::generate::MAX_PLACED {
+        return Err(cx.err(
+            "generate.shape",
+            format!(
+                "the shape with radii {:e}-{:e} m places about {n:.2e} grains (at most {:.0e}): a smaller specimen or larger grains",
+                spec.material.radius[0],
+                spec.material.radius[1],
+                crate::generate::MAX_PLACED
+            ),
+        ));
+    }
     Ok(spec)
 }
 
@@ -269,7 +289,7 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
     cx.range("triaxial.consolidation_steps", t.consolidation_steps as f64, 1.0, 1e9)?;
     cx.range("triaxial.history_every", t.history_every as f64, 1.0, 1e7)?;
     cx.range("triaxial.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;
-    t.servo.validate().map_err(|e| cx.err("triaxial.servo", e.to_string()))?;
+    servo(cx, "triaxial.servo", &t.servo)?;
     if let Some(m) = &t.material {
         material_edit(cx, "triaxial.material", m)?;
     }
@@ -285,48 +305,58 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
 }
 
 /// A programme's material edit in range.
+/// The range each number of a programme's material edit may take (`bond_radius_max`: the α
+/// range's upper end); a calibration's parameter ranges are held to the same.
+pub(crate) const EDIT_LIMITS: &[(&str, f64, f64)] = &[
+    ("contact_modulus", 1e3, 1e13),
+    ("friction", 0.0, 100.0),
+    ("contact_stiffness_ratio", 1e-3, 1e3),
+    ("bond_stiffness_ratio", 1e-3, 1e3),
+    ("bond_modulus", 1e3, 1e13),
+    ("bonded_fraction", 1e-3, 1.0),
+    ("bond_radius_max", 1e-3, 10.0),
+    ("bond_strength_scale", 1e-3, 1e3),
+    ("bond_normal_strength", 1.0, 1e30),
+    ("bond_shear_strength", 1.0, 1e30),
+    ("crushing_strength", 1.0, 1e30),
+    ("crushing_porosity_min", 0.0, 0.99),
+    ("crushing_porosity_radius", 0.5, 10.0),
+];
+
+/// The range of `name` in [`EDIT_LIMITS`].
+pub(crate) fn edit_limit(name: &str) -> Option<(f64, f64)> {
+    EDIT_LIMITS.iter().find(|l| l.0 == name).map(|l| (l.1, l.2))
+}
+
 fn material_edit(cx: &Ctx, field: &str, m: &MaterialEdit) -> Result<()> {
-    if let Some(e) = m.contact_modulus {
-        cx.range(&format!("{field}.contact_modulus"), e, 1e3, 1e13)?;
-    }
-    if let Some(mu) = m.friction {
-        cx.range(&format!("{field}.friction"), mu, 0.0, 100.0)?;
-    }
     for (name, v) in [
+        ("contact_modulus", m.contact_modulus),
+        ("friction", m.friction),
         ("contact_stiffness_ratio", m.contact_stiffness_ratio),
         ("bond_stiffness_ratio", m.bond_stiffness_ratio),
+        ("bond_modulus", m.bond_modulus),
+        ("bonded_fraction", m.bonded_fraction),
     ] {
-        if let Some(v) = v {
-            cx.range(&format!("{field}.{name}"), v, 1e-3, 1e3)?;
+        if let (Some(v), Some((lo, hi))) = (v, edit_limit(name)) {
+            cx.range(&format!("{field}.{name}"), v, lo, hi)?;
         }
     }
-    if let Some(e) = m.bond_modulus {
-        cx.range(&format!("{field}.bond_modulus"), e, 1e3, 1e13)?;
-    }
-    if let Some(l) = m.bonded_fraction {
-        cx.range(&format!("{field}.bonded_fraction"), l, 1e-3, 1.0)?;
-    }
     if let Some([a0, a1]) = m.bond_radius_multiplier {
-        cx.range(&format!("{field}.bond_radius_multiplier[0]"), a0, 0.0, 10.0)?;
-        cx.range(&format!("{field}.bond_radius_multiplier[1]"), a1, a0.max(1e-3), 10.0)?;
-    }
-    if let Some(f) = m.bond_strength_scale {
-        cx.range(&format!("{field}.bond_strength_scale"), f, 1e-3, 1e3)?;
+        let (lo, hi) = edit_limit("bond_radius_max").unwrap_or((1e-3, 10.0));
+        cx.range(&format!("{field}.bond_radius_multiplier[0]"), a0, 0.0, hi)?;
+        cx.range(&format!("{field}.bond_radius_multiplier[1]"), a1, a0.max(lo), hi)?;
     }
     for (name, v) in [
+        ("bond_strength_scale", m.bond_strength_scale),
         ("bond_normal_strength", m.bond_normal_strength),
         ("bond_shear_strength", m.bond_shear_strength),
         ("crushing_strength", m.crushing_strength),
+        ("crushing_porosity_min", m.crushing_porosity_min),
+        ("crushing_porosity_radius", m.crushing_porosity_radius),
     ] {
-        if let Some(v) = v {
-            cx.range(&format!("{field}.{name}"), v, 1.0, 1e30)?;
+        if let (Some(v), Some((lo, hi))) = (v, edit_limit(name)) {
+            cx.range(&format!("{field}.{name}"), v, lo, hi)?;
         }
-    }
-    if let Some(n) = m.crushing_porosity_min {
-        cx.range(&format!("{field}.crushing_porosity_min"), n, 0.0, 0.99)?;
-    }
-    if let Some(r) = m.crushing_porosity_radius {
-        cx.range(&format!("{field}.crushing_porosity_radius"), r, 0.5, 10.0)?;
     }
     if m.bond_normal_strength.is_some() != m.bond_shear_strength.is_some() {
         return Err(cx.err(field, "give bond_normal_strength and bond_shear_strength together"));
@@ -412,7 +442,7 @@ pub(super) fn hollow_disk(cx: &Ctx, sc: HollowDiskScenario, path: &Path) -> Resu
     cx.range("hollow_disk.checkpoint_minutes", h.checkpoint_minutes, 0.0, 1e6)?;
     cx.range("hollow_disk.max_steps", h.max_steps as f64, 1.0, 1e9)?;
     cx.range("hollow_disk.steps_per_submit", h.steps_per_submit as f64, 1.0, 10_000.0)?;
-    h.servo.validate().map_err(|e| cx.err("hollow_disk.servo", e.to_string()))?;
+    servo(cx, "hollow_disk.servo", &h.servo)?;
     let (source, radius) = cylinder_source(cx, "hollow_disk.specimen", &h.specimen, path)?;
     hole_in_cylinder(cx, "hollow_disk.hole_radius", h.hole_radius, radius)?;
     Ok(super::HollowDiskJob {
@@ -435,7 +465,7 @@ pub(super) fn twc(cx: &Ctx, sc: TwcScenario, path: &Path) -> Result<super::TwcJo
     cx.range("twc.stage_steps", t.stage_steps as f64, 1.0, 1e9)?;
     cx.range("twc.collapse_strain_jump", t.collapse_strain_jump, 1.5, 1e6)?;
     cx.range("twc.steps_per_submit", t.steps_per_submit as f64, 1.0, 10_000.0)?;
-    t.servo.validate().map_err(|e| cx.err("twc.servo", e.to_string()))?;
+    servo(cx, "twc.servo", &t.servo)?;
     let (source, radius) = cylinder_source(cx, "twc.specimen", &t.specimen, path)?;
     hole_in_cylinder(cx, "twc.hole_radius", t.hole_radius, radius)?;
     Ok(super::TwcJob {
@@ -510,7 +540,7 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
     cx.range("wellbore.checkpoint_minutes", w.checkpoint_minutes, 0.0, 1e6)?;
     cx.range("wellbore.max_steps", w.max_steps as f64, 1.0, 1e9)?;
     cx.range("wellbore.steps_per_submit", w.steps_per_submit as f64, 1.0, 10_000.0)?;
-    w.servo.validate().map_err(|e| cx.err("wellbore.servo", e.to_string()))?;
+    servo(cx, "wellbore.servo", &w.servo)?;
     let base = path.parent().unwrap_or(Path::new("."));
     let rel = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
     // the slab's smaller side across the hole, to check the hole against
@@ -585,11 +615,20 @@ pub(super) fn drilling(cx: &Ctx, sc: DrillingScenario, path: &Path) -> Result<su
     cx.bounded("drilling.hole_radius", d.hole_radius, crate::model::limits::RADIUS)?;
     cx.range("drilling.ramp_steps", d.ramp_steps as f64, 0.0, 1e9)?;
     cx.range("drilling.ramp_stages", d.ramp_stages as f64, 1.0, 1000.0)?;
+    if d.ramp_steps > 0 && d.ramp_steps < d.ramp_stages as u64 {
+        return Err(cx.err(
+            "drilling.ramp_steps",
+            format!(
+                "{} steps cannot hold {} stages: give at least one step a stage (or 0 for no ramp)",
+                d.ramp_steps, d.ramp_stages
+            ),
+        ));
+    }
     cx.range("drilling.equilibrium_ratio", d.equilibrium_ratio, 1e-5, 0.5)?;
     cx.range("drilling.max_steps", d.max_steps as f64, 1.0, 1e10)?;
     cx.range("drilling.history_every", d.history_every as f64, 1.0, 1e7)?;
     cx.range("drilling.steps_per_submit", d.steps_per_submit as f64, 1.0, 10_000.0)?;
-    d.servo.validate().map_err(|e| cx.err("drilling.servo", e.to_string()))?;
+    servo(cx, "drilling.servo", &d.servo)?;
     if let Some(m) = &d.material {
         material_edit(cx, "drilling.material", m)?;
     }

@@ -407,7 +407,37 @@ fn bad_calibrations_are_refused_by_name() {
         "{e}"
     );
     let e = check(r#"{ "property": "ucs", "value": 5e6, "tolerance": 0 }"#, ok_p);
-    assert!(e.contains("targets[0].tolerance") && e.contains("must be > 0"), "{e}");
+    assert!(e.contains("targets[0].tolerance") && e.contains("must be in (0, 1]"), "{e}");
+    // a tolerance as wide as the quantity, and values no rock has
+    let e = check(r#"{ "property": "ucs", "value": 5e6, "tolerance": 1e9 }"#, ok_p);
+    assert!(e.contains("targets[0].tolerance: 1000000000 must be in (0, 1]"), "{e}");
+    let e = check(r#"{ "property": "friction_angle", "value": 200, "tolerance": 2 }"#, ok_p);
+    assert!(
+        e.contains("targets[0].value: 200 is not a value of friction_angle (between 0 and 90)"),
+        "{e}"
+    );
+    let e = check(
+        r#"{ "property": "poisson", "confinement": 2.41e6, "value": -3, "tolerance": 0.03 }"#,
+        ok_p,
+    );
+    assert!(
+        e.contains("targets[0].value: -3 is not a value of poisson (between -1 and 0.5)"),
+        "{e}"
+    );
+    let e = check(
+        r#"{ "property": "poisson", "confinement": 2.41e6, "value": 0.2, "tolerance": 0.9 }"#,
+        ok_p,
+    );
+    assert!(e.contains("targets[0].tolerance: 0.9 must be in (0, 0.5]"), "{e}");
+    // a range beyond what the parameter may be is refused by the calibration's own field, not
+    // by the run it would make
+    let e = check(ok_t, r#""bonded_fraction": { "range": [0.5, 1.5] }"#);
+    assert!(
+        e.contains("parameters.bonded_fraction.range: [0.5, 1.5] goes outside what bonded_fraction may be, [1e-3, 1e0]"),
+        "{e}"
+    );
+    let e = check(ok_t, r#""friction": { "range": [0.1, 500] }"#);
+    assert!(e.contains("parameters.friction.range") && e.contains("goes outside"), "{e}");
     let e = check(r#"{ "property": "ucs", "value": 5e6, "tolerance": -0.1 }"#, ok_p);
     assert!(e.contains("targets[0].tolerance"), "{e}");
     let e = check(ok_t, r#""contact_modulus": { "range": [5e9, 5e9] }"#);

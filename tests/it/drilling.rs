@@ -251,6 +251,11 @@ fn bad_drilling_input_is_refused_by_name() {
         g(&slab)
     ));
     assert!(e.contains("drilling.ramp_stages: must be in [1, 1000] (got 0)"), "{e}");
+    let e = check(&format!(
+        r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "ramp_steps": 10, "ramp_stages": 1000"#,
+        g(&slab)
+    ));
+    assert!(e.contains("drilling.ramp_steps: 10 steps cannot hold 1000 stages"), "{e}");
     let e = check(&format!(r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006"#, g(&cyl)));
     assert!(
         e.contains("drilling.specimen.generate") && e.contains("does not generate a box"),

@@ -313,6 +313,20 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
     );
     let e = err(&servo(r#"{ "box": { "frist_wall": 6, "stress": [1e5, 1e5, 1e5] } }"#));
     assert!(e.contains("unknown field `frist_wall`"), "{e}");
+    // each servo setting out of range is named on its own
+    let e = err(&servo(r#"{ "box": { "stress": [1e5, 1e5, 1e5] }, "settings": { "relax": 2 } }"#));
+    assert!(e.contains("servo.settings.relax: 2 must be in (0, 1]"), "{e}");
+    let e = err(&servo(
+        r#"{ "box": { "stress": [1e5, 1e5, 1e5] }, "settings": { "max_speed": 1e300 } }"#,
+    ));
+    assert!(e.contains("servo.settings.max_speed: 1e300 m/s must be in (0, 100]"), "{e}");
+    let e = err(&servo(
+        r#"{ "box": { "stress": [1e5, 1e5, 1e5] }, "settings": { "interval": 4000000000 } }"#,
+    ));
+    assert!(
+        e.contains("servo.settings.interval: 4000000000 steps must be in [1, 1000000]"),
+        "{e}"
+    );
     let cyl = r#", "walls": [ { "cylinder": { "point": [0, 0, 0], "axis": [0, 0, 1], "radius": 0.01 } }, { "box_fit": { "margin": 0 }, "faces": "z" } ]"#;
     let cservo = |s: &str| with(&format!("{cyl}, \"servo\": {s}"));
     let e = err(&cservo(
@@ -343,6 +357,19 @@ fn servo_and_generation_inputs_that_the_run_would_refuse_are_refused_by_the_chec
     assert!(
         e.contains("generate.shape.box.size[0]: must be in [0.0052, 2000] (got 0.004)"),
         "{e}"
+    );
+    // a specimen of more grains than any GPU holds is refused before its placement is drawn
+    // (it asked the host for 9.9 TB): a 2 m cube of 0.1 mm grains at porosity 0.35, 1.24e12
+    let big = spall::scenario::parse_job(
+        r#"{ "material": { "base": "sws", "radius": [1e-4, 1e-4] }, "generate": { "shape": { "box": { "size": [2, 2, 2] } }, "isotropic_stress": 2e4 } }"#,
+        Path::new("gen.json"),
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
+    assert!(
+        big.contains("generate.shape: the shape with radii 1e-4-1e-4 m places about 1.24e12 grains (at most 5e7)"),
+        "{big}"
     );
     let e = gen(r#"{ "box": { "size": [0.02, 0.02, 0.02], "sise": 1 } }"#);
     assert!(e.contains("unknown field `sise`"), "{e}");
