@@ -35,7 +35,7 @@ enum Cmd {
 #[derive(clap::Args)]
 struct RunArgs {
     scenario: PathBuf,
-    /// Output folder (default: out/<scenario name>)
+    /// Output folder (default: out/<the scenario file's name without .json>)
     #[arg(long)]
     out: Option<PathBuf>,
     /// Overwrite earlier results in the output folder
@@ -98,7 +98,7 @@ struct AdaptersArgs {
 struct SweepArgs {
     /// The sweep file (omit with --gather)
     sweep: Option<PathBuf>,
-    /// Output folder (default: out/<sweep name>)
+    /// Output folder (default: out/<the sweep file's name without .json>)
     #[arg(long)]
     out: Option<PathBuf>,
     /// Points run at a time (child processes)
@@ -118,7 +118,7 @@ struct SweepArgs {
 #[derive(clap::Args)]
 struct CalibrateArgs {
     calibration: PathBuf,
-    /// Output folder (default: out/<calibration name>)
+    /// Output folder (default: out/<the calibration file's name without .json>)
     #[arg(long)]
     out: Option<PathBuf>,
     /// Runs of a round at a time (child processes)
