@@ -463,11 +463,38 @@ fn default_steps_per_submit() -> u32 {
 }
 
 /// Where a programme's specimen comes from.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 #[serde(untagged)]
 pub enum SpecimenSpec {
     File(PathBuf),
     Generate(GenerateRef),
+}
+
+impl<'de> Deserialize<'de> for SpecimenSpec {
+    /// A path, or `{"generate": path}`; anything else is refused saying which of the two it
+    /// is not (serde's own untagged error names neither).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let forms = "a specimen file's path, or {\"generate\": \"file.json\"}";
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::String(s) => Ok(SpecimenSpec::File(PathBuf::from(s))),
+            serde_json::Value::Object(m) => {
+                if let Some(k) = m.keys().find(|k| k.as_str() != "generate") {
+                    return Err(D::Error::custom(format!("unknown field `{k}`: expected {forms}")));
+                }
+                match m.get("generate") {
+                    Some(serde_json::Value::String(g)) => Ok(SpecimenSpec::Generate(GenerateRef {
+                        generate: PathBuf::from(g),
+                    })),
+                    Some(v) => Err(D::Error::custom(format!(
+                        "generate: expected a generate scenario's path, found {v}"
+                    ))),
+                    None => Err(D::Error::custom(format!("an empty object: expected {forms}"))),
+                }
+            }
+            v => Err(D::Error::custom(format!("expected {forms}, found {v}"))),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -268,6 +268,17 @@ fn bad_programmes_are_refused_by_name() {
     );
     let e = check(r#""specimen": "no-such.spall", "confining": [0]"#);
     assert!(e.contains("triaxial.specimen") && e.contains("no-such.spall"), "{e}");
+    // a misspelt specimen object says which key and what the two forms are
+    let e = check(&format!(r#""specimen": {{ "generat": "{}" }}, "confining": [0]"#, spec.display()));
+    assert!(
+        e.contains(r#"triaxial.specimen: unknown field `generat`: expected a specimen file's path, or {"generate": "file.json"}"#),
+        "{e}"
+    );
+    let e = check(r#""specimen": 5, "confining": [0]"#);
+    assert!(
+        e.contains("triaxial.specimen: expected a specimen file's path") && e.contains("found 5"),
+        "{e}"
+    );
 }
 
 #[test]
