@@ -409,6 +409,19 @@ fn cylinder_source(cx: &Ctx, field: &str, spec: &SpecimenSpec, path: &Path) -> R
     })
 }
 
+/// Measurement rings `rings` × `width` wide from the hole's wall reach no further than `reach`
+/// (a ring beyond the specimen holds no grain to measure).
+fn rings_fit(cx: &Ctx, field: &str, (hole, rings, width): (f64, usize, f64), reach: f64, what: &str) -> Result<()> {
+    let end = hole + rings as f64 * width;
+    if end > reach {
+        return Err(cx.err(
+            field,
+            format!("{rings} ring(s) of {width} m from the hole's wall ({hole} m) reach {end} m, beyond {what} ({reach} m)"),
+        ));
+    }
+    Ok(())
+}
+
 /// A hole along a cylinder's axis: within a third of its radius.
 fn hole_in_cylinder(cx: &Ctx, field: &str, hole: f64, radius: f64) -> Result<()> {
     cx.bounded(field, hole, crate::model::limits::RADIUS)?;
@@ -445,6 +458,15 @@ pub(super) fn hollow_disk(cx: &Ctx, sc: HollowDiskScenario, path: &Path) -> Resu
     servo(cx, "hollow_disk.servo", &h.servo)?;
     let (source, radius) = cylinder_source(cx, "hollow_disk.specimen", &h.specimen, path)?;
     hole_in_cylinder(cx, "hollow_disk.hole_radius", h.hole_radius, radius)?;
+    if let Some(rw) = h.ring_width {
+        rings_fit(
+            cx,
+            "hollow_disk.ring_width",
+            (h.hole_radius, h.rings.unwrap_or(1), rw),
+            radius,
+            "the disk's radius",
+        )?;
+    }
     Ok(super::HollowDiskJob {
         scenario: sc,
         source,
@@ -579,6 +601,15 @@ pub(super) fn wellbore(cx: &Ctx, sc: WellboreScenario, path: &Path) -> Result<su
                 w.hole_radius
             ),
         ));
+    }
+    if let Some(rw) = w.ring_width {
+        rings_fit(
+            cx,
+            "wellbore.ring_width",
+            (w.hole_radius, w.rings, rw),
+            0.5 * side,
+            "half the slab's smaller side",
+        )?;
     }
     Ok(super::WellboreJob {
         scenario: sc,

@@ -312,6 +312,15 @@ fn bad_wellbores_are_refused_by_name() {
     );
     let e = check(&format!(r#"{}, "stress": [40e6, 20e6], "hole_radius": 0.006"#, g(&slab)));
     assert!(e.contains("wellbore.stress: invalid length 2"), "{e}");
+    // rings that leave the slab: 50 of 1 m from a 6 mm hole, in a slab 24 mm from axis to wall
+    let e = check(&format!(
+        r#"{}, "stress": [40e6, 20e6, 30e6], "hole_radius": 0.006, "ring_width": 1, "rings": 50"#,
+        g(&slab)
+    ));
+    assert!(
+        e.contains("wellbore.ring_width: 50 ring(s) of 1 m from the hole's wall (0.006 m) reach 50.006 m, beyond half the slab's smaller side (0.024 m)"),
+        "{e}"
+    );
     let e = check(&format!(
         r#"{}, "stress": [40e6, 20e6, 30e6], "hole_radius": 0.006, "material": {{ "friction": -1 }}"#,
         g(&slab)
@@ -607,6 +616,17 @@ fn bad_hollow_cylinders_are_refused_by_name() {
     );
     let e = check("hollow_disk", &format!(r#"{}, "outer_stress": -1, "hole_radius": 0.004"#, g(&cyl)));
     assert!(e.contains("hollow_disk.outer_stress: must be in"), "{e}");
+    let e = check(
+        "hollow_disk",
+        &format!(
+            r#"{}, "outer_stress": 25e6, "hole_radius": 0.004, "ring_width": 0.5, "rings": 200"#,
+            g(&cyl)
+        ),
+    );
+    assert!(
+        e.contains("hollow_disk.ring_width: 200 ring(s) of 0.5 m from the hole's wall (0.004 m) reach 100.004 m, beyond the disk's radius (0.024 m)"),
+        "{e}"
+    );
     let e = check(
         "hollow_disk",
         &format!(
