@@ -716,8 +716,23 @@ pub(super) fn drilling(cx: &Ctx, sc: DrillingScenario, path: &Path) -> Result<su
         cx.finite3("drilling.hole_center", [hc[0], hc[1], 0.0])?;
     }
     let c = d.hole_center.map_or(0.5 * (lo + hi).truncate(), glam::DVec2::from_array);
+    if d.hole_center.is_some() && !(c.x > lo.x && c.x < hi.x && c.y > lo.y && c.y < hi.y) {
+        return Err(cx.err(
+            "drilling.hole_center",
+            format!(
+                "({:e}, {:e}) m is outside the slab, x in [{:e}, {:e}] and y in [{:e}, {:e}] m",
+                c.x, c.y, lo.x, hi.x, lo.y, hi.y
+            ),
+        ));
+    }
     // the hole, its flaws included, inside the slab with a hole radius to spare
-    let reach = d.hole_radius + d.flaws.iter().map(|f| f.length).fold(0.0, f64::max);
+    // a flaw is a slot `length` out from the wall and `width` across: its far corners lie at
+    // √((R + L)² + (w/2)²) from the axis
+    let reach = d
+        .flaws
+        .iter()
+        .map(|f| (d.hole_radius + f.length).hypot(0.5 * f.width))
+        .fold(d.hole_radius, f64::max);
     let room = (c.x - lo.x).min(hi.x - c.x).min(c.y - lo.y).min(hi.y - c.y);
     if reach + d.hole_radius > room {
         return Err(cx.err(

@@ -256,6 +256,17 @@ fn bad_drilling_input_is_refused_by_name() {
         g(&slab)
     ));
     assert!(e.contains("drilling.ramp_steps: 10 steps cannot hold 1000 stages"), "{e}");
+    let e = check(&format!(
+        r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "hole_center": [1, 0]"#,
+        g(&slab)
+    ));
+    assert!(e.contains("drilling.hole_center: (1e0, 0e0) m is outside the slab"), "{e}");
+    // a flaw 5 m wide reaches far beyond the 48 mm slab, though it is only 1 mm long
+    let e = check(&format!(
+        r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006, "flaws": [{{ "theta_deg": 0, "length": 0.001, "width": 5 }}]"#,
+        g(&slab)
+    ));
+    assert!(e.contains("drilling.hole_radius: the hole (radius 0.006 m, flaws to 2.500"), "{e}");
     let e = check(&format!(r#"{}, "stress": [50e6, 20e6, 30e6], "hole_radius": 0.006"#, g(&cyl)));
     assert!(
         e.contains("drilling.specimen.generate") && e.contains("does not generate a box"),
