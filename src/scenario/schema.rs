@@ -604,7 +604,7 @@ pub struct HollowDiskSpec {
     pub specimen: SpecimenSpec,
     /// σ_ro [Pa] on the cylinder wall.
     pub outer_stress: f64,
-    /// R_i [m]; at most a third of the specimen's radius.
+    /// R_i [m]; at most 0.4 of the specimen's radius.
     pub hole_radius: f64,
     /// C and φ of the analytical solution's plastic zone (the thesis: 0.65 MPa and 33° for
     /// SWS); without them the comparison is with the elastic thick-walled cylinder (Lamé).

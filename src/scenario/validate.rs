@@ -422,7 +422,7 @@ fn rings_fit(cx: &Ctx, field: &str, (hole, rings, width): (f64, usize, f64), rea
     Ok(())
 }
 
-/// A hole along a cylinder's axis: within a third of its radius.
+/// A hole along a cylinder's axis: at most 0.4 of its radius.
 fn hole_in_cylinder(cx: &Ctx, field: &str, hole: f64, radius: f64) -> Result<()> {
     cx.bounded(field, hole, crate::model::limits::RADIUS)?;
     if hole > radius / 2.5 {
