@@ -257,8 +257,8 @@ fn a_calibration_on_two_seeds_makes_two_packings_and_judges_their_mean() {
     let cal = |seeds: &str| {
         format!(
             r#"{{ "base": "base.json", "seeds": {seeds},
-                 "targets": [ {{ "property": "young", "confinement": 2.41e6, "value": 2e9, "tolerance": 10 }},
-                              {{ "property": "friction_angle", "value": 30, "tolerance": 60 }} ],
+                 "targets": [ {{ "property": "young", "confinement": 2.41e6, "value": 2e9, "tolerance": 1 }},
+                              {{ "property": "friction_angle", "value": 30, "tolerance": 45 }} ],
                  "parameters": {{ "contact_modulus": {{ "range": [1e9, 1e11] }} }},
                  "budget": {{ "runs": 2 }} }}"#
         )
