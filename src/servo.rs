@@ -26,7 +26,8 @@ impl ServoSettings {
         if !(self.relax > 0.0 && self.relax <= 1.0) {
             return Some(("relax", format!("{} must be in (0, 1]", self.relax)));
         }
-        // a wall faster than 100 m/s crosses a grain in a few steps of any rock's time step
+        // the generation and the programmes run their walls at 0.05–1 m/s; 100 m/s is no
+        // servo of a quasi-static test, and a speed near f64's limit overflows the walls' motion
         if !(self.max_speed > 0.0 && self.max_speed <= 100.0) {
             return Some(("max_speed", format!("{:e} m/s must be in (0, 100]", self.max_speed)));
         }

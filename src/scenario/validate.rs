@@ -304,7 +304,6 @@ pub(super) fn triaxial(cx: &Ctx, sc: TriaxialScenario, path: &Path) -> Result<su
     })
 }
 
-/// A programme's material edit in range.
 /// The range each number of a programme's material edit may take (`bond_radius_max`: the α
 /// range's upper end); a calibration's parameter ranges are held to the same.
 pub(crate) const EDIT_LIMITS: &[(&str, f64, f64)] = &[
@@ -328,6 +327,7 @@ pub(crate) fn edit_limit(name: &str) -> Option<(f64, f64)> {
     EDIT_LIMITS.iter().find(|l| l.0 == name).map(|l| (l.1, l.2))
 }
 
+/// A programme's material edit in range.
 fn material_edit(cx: &Ctx, field: &str, m: &MaterialEdit) -> Result<()> {
     for (name, v) in [
         ("contact_modulus", m.contact_modulus),
