@@ -344,13 +344,16 @@ pub fn run_with(plan: &Plan, exe: &Path, jobs: usize, extra: &[String], say: Say
     Ok(failed)
 }
 
+/// A programme's progress.json at `path`, if there is a readable one.
+fn read_progress(path: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
 /// How many tests the programme progress file at `progress` holds, if the scenario file
 /// `scenario` wrote it as it is now (0 for none, another scenario's, or an unreadable one).
 fn kept_tests(progress: &Path, scenario: &Path) -> usize {
     let Ok(hash) = crate::runner::file_hash(scenario) else { return 0 };
-    std::fs::read_to_string(progress)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+    read_progress(progress)
         .filter(|v| v["scenario_hash"].as_str() == Some(hash.as_str()))
         .and_then(|v| v["tests"].as_array().map(Vec::len))
         .unwrap_or(0)
@@ -359,11 +362,7 @@ fn kept_tests(progress: &Path, scenario: &Path) -> usize {
 /// Says on stderr each test of a programme's DIR/progress.json after the first `seen`; returns
 /// how many it holds (a run without one, or not a programme, holds none).
 fn say_tests(dir: &Path, name: &str, seen: usize) -> usize {
-    let Some(tests) = std::fs::read_to_string(dir.join("progress.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .and_then(|v| v["tests"].as_array().cloned())
-    else {
+    let Some(tests) = read_progress(&dir.join("progress.json")).and_then(|v| v["tests"].as_array().cloned()) else {
         return seen;
     };
     for (k, t) in tests.iter().enumerate().skip(seen) {
